@@ -1,0 +1,142 @@
+"""Pieces shared by the subcommands: model options, configuration, progress, safe output."""
+
+import argparse
+import contextlib
+import os
+import sys
+import tempfile
+import time
+from typing import Any, Dict, IO, Iterator, Optional
+
+from . import CommandError
+from ..core.models import model_parameter_names, MODELS
+from ..parameters import GyroConfig, load_params_file, resolve, SPECS
+
+
+def model_option_names() -> list:
+    """Return every model parameter name, over all models, in table order."""
+    names = {name for model in MODELS for name in model_parameter_names(model)}
+    return [spec.name for spec in SPECS.values() if spec.name in names]
+
+
+def add_config_options(parser: argparse.ArgumentParser, dt_required: bool = False) -> None:
+    """
+    Add ``--params``, ``--node-name``, ``--model``, each model parameter and ``--dt``.
+
+    Command-line values override the params file, which overrides the defaults.
+
+    :param parser: the subcommand's parser.
+    :param dt_required: True where ``--dt`` must be given unless the params file sets it.
+    """
+    group = parser.add_argument_group(
+        'model', 'The rotation. Values override the params file, which overrides the defaults.')
+    group.add_argument('--params', metavar='FILE.yaml',
+                       help='ROS 2 params file, as the node reads it (--params-file)')
+    group.add_argument('--node-name', default='virtual_gyro', metavar='NAME',
+                       help='node whose section of the params file to read (default: '
+                            '%(default)s)')
+    group.add_argument('--model', choices=sorted(MODELS),
+                       help=f'reference model (default: {SPECS["model"].default})')
+    for name in model_option_names():
+        spec = SPECS[name]
+        group.add_argument(f'--{name.replace("_", "-")}', dest=name, type=float, metavar='X',
+                           help=f'{spec.description} (default: {spec.default!r})')
+    hint = ' (required unless the params file sets dt)' if dt_required else ''
+    group.add_argument('--dt', type=float, metavar='S',
+                       help=f'tick length, s, rounded to integer ns{hint} (default: '
+                            f'{SPECS["dt"].default!r})')
+
+
+def load_config(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None,
+                dt_required: bool = False) -> GyroConfig:
+    """
+    Merge defaults, the params file and command-line values, and validate them.
+
+    :param args: parsed arguments with the options of :func:`add_config_options`.
+    :param extra: further command-line values (e.g. gravity), None entries ignored.
+    :param dt_required: raise if neither the params file nor ``--dt`` sets dt.
+    """
+    values: Dict[str, Any] = {}
+    if args.params:
+        values.update(load_params_file(args.params, args.node_name))
+    for name in ['model', 'dt'] + model_option_names():
+        if getattr(args, name, None) is not None:
+            values[name] = getattr(args, name)
+    for name, value in (extra or {}).items():
+        if value is not None:
+            values[name] = value
+    if dt_required and 'dt' not in values:
+        raise CommandError('give the tick length with --dt S (or set dt in --params FILE)')
+    return resolve(values)
+
+
+class Progress:
+    """A one-line progress report on stderr, shown only on a terminal and for long work."""
+
+    def __init__(self, total: int, label: str, stream: IO[str] = sys.stderr,
+                 min_seconds: float = 1.0) -> None:
+        """
+        Start counting.
+
+        :param total: the amount of work, in any unit.
+        :param label: what is being done.
+        :param stream: where to write.
+        :param min_seconds: show nothing for work that ends sooner.
+        """
+        self.total = max(total, 1)
+        self.label = label
+        self.stream = stream
+        self.min_seconds = min_seconds
+        self.enabled = stream.isatty()
+        self.start = time.monotonic()
+        self.last = 0.0
+        self.shown = False
+
+    def update(self, done: int) -> None:
+        """
+        Report ``done`` units finished.
+
+        :param done: the units finished so far.
+        """
+        now = time.monotonic()
+        if not self.enabled or now - self.start < self.min_seconds or now - self.last < 0.2:
+            return
+        self.last = now
+        self.shown = True
+        fraction = done / self.total
+        eta = (now - self.start) * (1.0 - fraction) / max(fraction, 1e-9)
+        self.stream.write(f'\r{self.label}: {100.0 * fraction:5.1f} % ({done}/{self.total}), '
+                          f'{eta:.0f} s left ')
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the line, if one was shown."""
+        if self.shown:
+            self.stream.write('\n')
+            self.stream.flush()
+
+
+@contextlib.contextmanager
+def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
+    """
+    Write to a temporary file beside ``path`` and rename it into place only on success.
+
+    An interrupted or failed write leaves nothing behind, and never a half-written ``path``.
+
+    :param path: the final file.
+    :param binary: open in binary mode.
+    """
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise CommandError(f'cannot write {path!r}: folder {directory!r} does not exist')
+    handle, temporary = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path),
+                                         suffix='.part')
+    try:
+        with os.fdopen(handle, 'wb' if binary else 'w', encoding=None if binary else 'utf-8',
+                       newline=None if binary else '') as stream:
+            yield stream
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise

@@ -1,0 +1,220 @@
+"""
+Continuous reference models of rigid-body rotation.
+
+Every model gives its attitude quaternion in closed form as a :class:`QuaternionSeries`; the
+body rate, the exact increments and the specific force are derived from it by exact algebra
+(:mod:`quat_ref_node.core.trig_series`), so a new model costs only its quaternion.
+Conventions are those of :mod:`quat_ref_node.core.rotation`.
+"""
+
+import abc
+import inspect
+from typing import Any, Callable, Dict, Mapping, Sequence, Tuple, Type
+
+import numpy
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ParameterError, require_real
+from .trig_series import Harmonics, QuaternionSeries, TrigSeries
+
+Array = NDArray[numpy.float64]
+
+#: Largest |rate| accepted for any model frequency, rad/s: far beyond any rigid body, and small
+#: enough that phases at long times keep their digits.
+MAX_RATE = 1.0e4
+
+
+class ReferenceModel(abc.ABC):
+    """
+    A rotation with closed-form attitude, body rate, increments and specific force.
+
+    Model time ``t`` starts at 0 with the body aligned with the reference frame, unless a model
+    states otherwise. Tick ``n`` ends at ``t_n = n dt``; its increment covers
+    ``[(n-1) dt, n dt]``. All methods are vectorized over times or ticks.
+    """
+
+    #: The name used in parameters and descriptions, e.g. ``'three_frequency'``.
+    name: str = ''
+
+    def __init__(self) -> None:
+        """Derive the rate and specific-force series from the model's quaternion."""
+        base = self.base_frequencies()
+        q = self.quaternion_series()
+        rate = (q.conjugate() * q.derivative(base)).components[1:]
+        up = QuaternionSeries([0.0, 0.0, 0.0, 1.0], q.dimension)
+        # Accelerometer at the pivot of a body at rest in gravity: C^T (0, 0, g), per unit g.
+        force = (q.conjugate() * up * q).components[1:]
+        self._quaternion = Harmonics.from_series(q.components, base)
+        self._rate = Harmonics.from_series([2.0 * c for c in rate], base)
+        self._force = Harmonics.from_series(force, base)
+
+    @abc.abstractmethod
+    def base_frequencies(self) -> Tuple[float, ...]:
+        """Return the base frequencies b (rad/s) over which the quaternion series is written."""
+
+    @abc.abstractmethod
+    def quaternion_series(self) -> QuaternionSeries:
+        """Return the attitude quaternion as an exact series over the base frequencies."""
+
+    @abc.abstractmethod
+    def parameters(self) -> Dict[str, float]:
+        """Return the model's parameters, as accepted by its constructor."""
+
+    def quaternion(self, t: ArrayLike) -> Array:
+        """
+        Return the attitude quaternion at times ``t`` (s), shape (N, 4), scalar first.
+
+        :param t: times, s.
+        """
+        return self._quaternion.evaluate(numpy.atleast_1d(numpy.asarray(t, dtype=float)))
+
+    def angular_velocity(self, t: ArrayLike) -> Array:
+        """
+        Return the body-frame angular velocity at times ``t``, shape (N, 3), rad/s.
+
+        :param t: times, s.
+        """
+        return self._rate.evaluate(numpy.atleast_1d(numpy.asarray(t, dtype=float)))
+
+    def specific_force(self, t: ArrayLike, gravity: float) -> Array:
+        """
+        Return the specific force at the pivot, body frame, shape (N, 3), m/s^2.
+
+        :param t: times, s.
+        :param gravity: the magnitude of gravity g, m/s^2 (reference z is up).
+        """
+        return gravity * self._force.evaluate(numpy.atleast_1d(numpy.asarray(t, dtype=float)))
+
+    def quaternion_at_ticks(self, first: int, count: int, dt_ns: int) -> Array:
+        """
+        Return the quaternion at ``t_n = n dt`` for ``count`` ticks from ``first``, (N, 4).
+
+        :param first: the first tick index.
+        :param count: the number of ticks.
+        :param dt_ns: the tick length, integer nanoseconds.
+        """
+        return self._quaternion.evaluate_ticks(first, count, dt_ns)
+
+    def increments(self, first: int, count: int, dt_ns: int) -> Array:
+        """
+        Return the exact angular increments over ``[(n-1) dt, n dt]``, (N, 3), rad.
+
+        :param first: the first tick index n (tick n covers ``[(n-1) dt, n dt]``).
+        :param count: the number of ticks.
+        :param dt_ns: the tick length, integer nanoseconds.
+        """
+        return self._rate.interval_integrals(first, count, dt_ns)
+
+    def mean_specific_force(self, first: int, count: int, dt_ns: int, gravity: float) -> Array:
+        """
+        Return the exact mean specific force over each tick, (N, 3), m/s^2.
+
+        :param first: the first tick index n.
+        :param count: the number of ticks.
+        :param dt_ns: the tick length, integer nanoseconds.
+        :param gravity: the magnitude of gravity g, m/s^2.
+        """
+        return (gravity / (dt_ns * 1e-9)) * self._force.interval_integrals(first, count, dt_ns)
+
+    def rate_harmonics(self) -> Harmonics:
+        """Return the body rate's real harmonics (frequencies, cosine and sine coefficients)."""
+        return self._rate
+
+    def __repr__(self) -> str:
+        """Return the model and its parameters."""
+        arguments = ', '.join(f'{k}={v!r}' for k, v in self.parameters().items())
+        return f'{type(self).__name__}({arguments})'
+
+
+def _trig(dimension: int) -> Tuple[Callable[[int], TrigSeries], Callable[[int], TrigSeries]]:
+    return (lambda j: TrigSeries.cos(j, dimension)), (lambda j: TrigSeries.sin(j, dimension))
+
+
+class ThreeFrequencyModel(ReferenceModel):
+    """
+    Three-frequency trigonometric model of the second type (Plaksiy 2016, eq. 4 and 6).
+
+    With ``phi = k1 t``, ``psi = k2 t``, ``chi = k3 t`` and ``eta^2 + xi^2 = 1``::
+
+        l0 = cos phi cos psi cos chi + sin phi sin psi sin chi
+        l1 = eta cos psi sin chi - xi sin psi cos chi
+        l2 = eta sin psi cos chi + xi cos psi sin chi
+        l3 = sin phi cos psi cos chi - cos phi sin psi sin chi
+    """
+
+    name = 'three_frequency'
+
+    def __init__(self, k1: float, k2: float, k3: float, eta: float = 1.0,
+                 xi: float = 0.0) -> None:
+        """
+        Validate and store the parameters.
+
+        :param k1: rate of phi, rad/s, any sign, zero allowed.
+        :param k2: rate of psi, rad/s.
+        :param k3: rate of chi, rad/s.
+        :param eta: mixing coefficient, with ``eta^2 + xi^2 = 1`` within 1e-9.
+        :param xi: mixing coefficient.
+        """
+        self.k1, self.k2, self.k3 = (
+            require_real(name, value, -MAX_RATE, MAX_RATE, 'rad/s')
+            for name, value in (('k1', k1), ('k2', k2), ('k3', k3)))
+        self.eta = require_real('eta', eta, -1.0, 1.0)
+        self.xi = require_real('xi', xi, -1.0, 1.0)
+        if abs(self.eta ** 2 + self.xi ** 2 - 1.0) > 1e-9:
+            raise ParameterError(
+                'eta, xi', (eta, xi), 'eta**2 + xi**2 = 1 within 1e-9 (the quaternion norm is 1 '
+                f'only then; here eta**2 + xi**2 = {self.eta ** 2 + self.xi ** 2!r})')
+        super().__init__()
+
+    def base_frequencies(self) -> Tuple[float, ...]:
+        """Return (k1, k2, k3)."""
+        return (self.k1, self.k2, self.k3)
+
+    def quaternion_series(self) -> QuaternionSeries:
+        """Return eq. 4 with eq. 6 as an exact series."""
+        cos, sin = _trig(3)
+        c1, c2, c3 = cos(0), cos(1), cos(2)
+        s1, s2, s3 = sin(0), sin(1), sin(2)
+        return QuaternionSeries([
+            c1 * c2 * c3 + s1 * s2 * s3,
+            self.eta * c2 * s3 - self.xi * s2 * c3,
+            self.eta * s2 * c3 + self.xi * c2 * s3,
+            s1 * c2 * c3 - c1 * s2 * s3,
+        ], 3)
+
+    def parameters(self) -> Dict[str, float]:
+        """Return k1, k2, k3, eta, xi."""
+        return {'k1': self.k1, 'k2': self.k2, 'k3': self.k3, 'eta': self.eta, 'xi': self.xi}
+
+
+MODELS: Dict[str, Type[ReferenceModel]] = {
+    ThreeFrequencyModel.name: ThreeFrequencyModel,
+}
+
+
+def model_parameter_names(name: str) -> Sequence[str]:
+    """
+    Return the constructor parameters of the model called ``name``.
+
+    :param name: a key of :data:`MODELS`.
+    """
+    return [p for p in inspect.signature(_model_class(name).__init__).parameters if p != 'self']
+
+
+def _model_class(name: str) -> Type[ReferenceModel]:
+    if name not in MODELS:
+        raise ParameterError('model', name, 'one of ' + ', '.join(sorted(MODELS)))
+    return MODELS[name]
+
+
+def make_model(name: str, parameters: Mapping[str, Any]) -> ReferenceModel:
+    """
+    Build a model by name, taking only the parameters that model uses.
+
+    :param name: a key of :data:`MODELS`.
+    :param parameters: a superset of the model's parameters (others are ignored).
+    :returns: the validated model.
+    """
+    cls = _model_class(name)
+    wanted = {k: parameters[k] for k in model_parameter_names(name) if k in parameters}
+    return cls(**wanted)

@@ -1,0 +1,86 @@
+"""What a virtual gyro emits per tick, computed block by block with bounded memory."""
+
+from dataclasses import dataclass
+from typing import Iterator, Optional
+
+import numpy
+from numpy.typing import NDArray
+
+from .errors import require_int, require_real
+from .models import ReferenceModel
+from .timebase import Timebase
+
+#: Ticks per block: large enough to amortize numpy overhead, small enough to bound memory.
+DEFAULT_BLOCK = 65536
+
+
+@dataclass(frozen=True)
+class TickBlock:
+    """
+    Consecutive ticks ``first ... first+count-1``, all arrays with ``count`` rows.
+
+    :param first: the first tick index n.
+    :param stamps_ns: stamp of each tick's end, ``t0 + n dt``, int64 ns.
+    :param increments: exact angular increment over the tick, rad, (N, 3).
+    :param rates: mean body rate over the tick, increment / dt, rad/s, (N, 3).
+    :param quaternions: attitude at the tick's end, scalar first, (N, 4).
+    :param specific_force: exact mean specific force over the tick, m/s^2, (N, 3), or None
+        when gravity is not modelled.
+    """
+
+    first: int
+    stamps_ns: NDArray[numpy.int64]
+    increments: NDArray[numpy.float64]
+    rates: NDArray[numpy.float64]
+    quaternions: NDArray[numpy.float64]
+    specific_force: Optional[NDArray[numpy.float64]]
+
+    @property
+    def count(self) -> int:
+        """Return the number of ticks in the block."""
+        return len(self.stamps_ns)
+
+
+def compute_block(model: ReferenceModel, timebase: Timebase, first: int, count: int,
+                  gravity: Optional[float] = None) -> TickBlock:
+    """
+    Compute one block of ticks.
+
+    :param model: the reference model.
+    :param timebase: tick length and stamp origin.
+    :param first: the first tick index (>= 1: tick 0 is the initial instant, which covers no
+        interval; its truth is ``model.quaternion_at_ticks(0, 1, dt_ns)``).
+    :param count: the number of ticks (>= 0).
+    :param gravity: g in m/s^2 for the specific force, or None to leave it out.
+    """
+    first = require_int('first tick', first, 1)
+    count = require_int('count', count, 0)
+    dt_ns = timebase.dt_ns
+    increments = model.increments(first, count, dt_ns)
+    force = None
+    if gravity is not None:
+        gravity = require_real('gravity', gravity, 0.0, 1000.0, 'm/s^2')
+        force = model.mean_specific_force(first, count, dt_ns, gravity)
+    return TickBlock(first=first, stamps_ns=timebase.stamps_ns(first, count),
+                     increments=increments, rates=increments / timebase.dt,
+                     quaternions=model.quaternion_at_ticks(first, count, dt_ns),
+                     specific_force=force)
+
+
+def iter_blocks(model: ReferenceModel, timebase: Timebase, first: int, count: int,
+                gravity: Optional[float] = None,
+                block_size: int = DEFAULT_BLOCK) -> Iterator[TickBlock]:
+    """
+    Yield consecutive :class:`TickBlock` of at most ``block_size`` ticks covering the range.
+
+    :param model: the reference model.
+    :param timebase: tick length and stamp origin.
+    :param first: the first tick index.
+    :param count: the total number of ticks.
+    :param gravity: g in m/s^2, or None.
+    :param block_size: the largest block, ticks.
+    """
+    block_size = require_int('block_size', block_size, 1)
+    end = first + require_int('count', count, 0)
+    for start in range(first, end, block_size):
+        yield compute_block(model, timebase, start, min(block_size, end - start), gravity)

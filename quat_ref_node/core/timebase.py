@@ -1,0 +1,68 @@
+"""Tick timing in integer nanoseconds: no float time is ever accumulated."""
+
+from dataclasses import dataclass
+
+import numpy
+from numpy.typing import NDArray
+
+from .errors import ParameterError, require_int, require_real
+
+NS_PER_S = 1_000_000_000
+
+
+def seconds_to_ns(name: str, seconds: float) -> int:
+    """
+    Convert a positive duration in seconds to integer nanoseconds, rounding to nearest.
+
+    :param name: the parameter's name, for the error message.
+    :param seconds: the duration, s; it must round to at least 1 ns.
+    :returns: the duration in ns.
+    """
+    value = require_real(name, seconds, 0.0, 1.0e6, 's')
+    ns = round(value * NS_PER_S)
+    if ns < 1:
+        raise ParameterError(name, seconds, 'a duration of at least 1e-9 s (1 ns) and at most '
+                             '1e6 s')
+    return ns
+
+
+@dataclass(frozen=True)
+class Timebase:
+    """
+    Tick ``n`` ends at stamp ``t0_ns + n dt_ns``; model time there is ``n dt``.
+
+    :param dt_ns: the tick length, ns (>= 1).
+    :param t0_ns: the stamp of model time 0, ns since the clock's epoch (>= 0).
+    """
+
+    dt_ns: int
+    t0_ns: int = 0
+
+    def __post_init__(self) -> None:
+        """Validate the fields."""
+        object.__setattr__(self, 'dt_ns',
+                           require_int('dt_ns', self.dt_ns, 1, NS_PER_S * 10**6, 'ns'))
+        object.__setattr__(self, 't0_ns', require_int('t0_ns', self.t0_ns, 0, 2**62, 'ns'))
+
+    @property
+    def dt(self) -> float:
+        """Return the tick length in seconds (for display and rates; never accumulated)."""
+        return self.dt_ns / NS_PER_S
+
+    def stamps_ns(self, first: int, count: int) -> NDArray[numpy.int64]:
+        """
+        Return the stamps of ticks ``first ... first+count-1``, integer ns.
+
+        :param first: the first tick index.
+        :param count: the number of ticks.
+        """
+        return self.t0_ns + self.dt_ns * numpy.arange(first, first + count, dtype=numpy.int64)
+
+    def model_time(self, stamps_ns: NDArray[numpy.int64]) -> NDArray[numpy.float64]:
+        """
+        Return model time (s) at integer-ns stamps, exact up to one rounding.
+
+        :param stamps_ns: stamps, ns since the clock's epoch.
+        """
+        offsets = numpy.asarray(stamps_ns, dtype=numpy.int64) - self.t0_ns
+        return offsets.astype(float) / NS_PER_S

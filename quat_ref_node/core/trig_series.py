@@ -1,0 +1,322 @@
+"""
+A small exact algebra of finite trigonometric series, and their exact evaluation.
+
+A reference model's quaternion is a finite sum of products of ``cos(b_j t)`` and ``sin(b_j t)``
+for a few base frequencies ``b``. Such a function is written exactly as
+
+    f(t) = sum over integer vectors v of  c_v * exp(i (v . b) t)
+
+with complex coefficients ``c_v``. Sums, products and time derivatives stay in that form, so the
+body rate ``2 conj(q) * dq/dt`` and the specific force ``conj(q) * (0, g) * q`` are derived with
+no approximation and no hand-copied formulas. :class:`Harmonics` then holds the real form
+``sum_k A_k cos(f_k t) + B_k sin(f_k t)`` of several such functions and evaluates values and
+exact interval integrals over ticks.
+"""
+
+import math
+from typing import Dict, Iterable, Mapping, Sequence, Tuple, Union
+
+import numpy
+from numpy.typing import NDArray
+
+FrequencyVector = Tuple[int, ...]
+Scalar = Union[int, float, complex]
+
+
+class TrigSeries:
+    """A real function ``sum_v c_v exp(i (v . b) t)``, v integer vectors over base frequencies."""
+
+    __slots__ = ('terms', 'dimension')
+
+    def __init__(self, terms: Mapping[FrequencyVector, complex], dimension: int) -> None:
+        """
+        Build a series from its coefficients.
+
+        :param terms: coefficient ``c_v`` for each integer vector ``v`` of length ``dimension``.
+        :param dimension: the number of base frequencies.
+        """
+        self.terms: Dict[FrequencyVector, complex] = {v: c for v, c in terms.items() if c != 0}
+        self.dimension = dimension
+
+    @classmethod
+    def constant(cls, value: float, dimension: int) -> 'TrigSeries':
+        """
+        Return the constant function ``value``.
+
+        :param value: the constant.
+        :param dimension: the number of base frequencies.
+        """
+        return cls({(0,) * dimension: complex(value)}, dimension)
+
+    @classmethod
+    def cos(cls, index: int, dimension: int) -> 'TrigSeries':
+        """
+        Return the series of the cosine of base frequency ``index`` times t.
+
+        :param index: which base frequency.
+        :param dimension: the number of base frequencies.
+        """
+        up = tuple(int(j == index) for j in range(dimension))
+        down = tuple(-u for u in up)
+        return cls({up: 0.5, down: 0.5}, dimension)
+
+    @classmethod
+    def sin(cls, index: int, dimension: int) -> 'TrigSeries':
+        """
+        Return the series of the sine of base frequency ``index`` times t.
+
+        :param index: which base frequency.
+        :param dimension: the number of base frequencies.
+        """
+        up = tuple(int(j == index) for j in range(dimension))
+        down = tuple(-u for u in up)
+        return cls({up: -0.5j, down: 0.5j}, dimension)
+
+    def _coerce(self, other: Union['TrigSeries', Scalar]) -> 'TrigSeries':
+        if isinstance(other, TrigSeries):
+            if other.dimension != self.dimension:
+                raise ValueError('series over different base frequencies cannot be combined')
+            return other
+        return TrigSeries.constant(other, self.dimension)
+
+    def __add__(self, other: Union['TrigSeries', Scalar]) -> 'TrigSeries':
+        other = self._coerce(other)
+        terms = dict(self.terms)
+        for v, c in other.terms.items():
+            terms[v] = terms.get(v, 0.0) + c
+        return TrigSeries(terms, self.dimension)
+
+    __radd__ = __add__
+
+    def __neg__(self) -> 'TrigSeries':
+        return TrigSeries({v: -c for v, c in self.terms.items()}, self.dimension)
+
+    def __sub__(self, other: Union['TrigSeries', Scalar]) -> 'TrigSeries':
+        return self + (-self._coerce(other))
+
+    def __rsub__(self, other: Scalar) -> 'TrigSeries':
+        return self._coerce(other) + (-self)
+
+    def __mul__(self, other: Union['TrigSeries', Scalar]) -> 'TrigSeries':
+        if not isinstance(other, TrigSeries):
+            return TrigSeries({v: c * other for v, c in self.terms.items()}, self.dimension)
+        other = self._coerce(other)
+        terms: Dict[FrequencyVector, complex] = {}
+        for v, c in self.terms.items():
+            for w, d in other.terms.items():
+                key = tuple(a + b for a, b in zip(v, w))
+                terms[key] = terms.get(key, 0.0) + c * d
+        return TrigSeries(terms, self.dimension)
+
+    __rmul__ = __mul__
+
+    def derivative(self, base: Sequence[float]) -> 'TrigSeries':
+        """
+        Return the time derivative, each term multiplied by ``i (v . b)``.
+
+        :param base: the base frequencies b, rad/s.
+        """
+        return TrigSeries({v: c * 1j * _dot(v, base) for v, c in self.terms.items()},
+                          self.dimension)
+
+
+def _dot(v: FrequencyVector, base: Sequence[float]) -> float:
+    return math.fsum(a * b for a, b in zip(v, base))
+
+
+class QuaternionSeries:
+    """A quaternion whose four components (scalar first) are :class:`TrigSeries`."""
+
+    __slots__ = ('components',)
+
+    def __init__(self, components: Sequence[Union[TrigSeries, Scalar]], dimension: int) -> None:
+        """
+        Build a quaternion series.
+
+        :param components: four series or constants, scalar first.
+        :param dimension: the number of base frequencies.
+        """
+        if len(components) != 4:
+            raise ValueError('a quaternion has four components')
+        zero = TrigSeries.constant(0.0, dimension)
+        self.components = tuple(zero + c for c in components)
+
+    @property
+    def dimension(self) -> int:
+        """Return the number of base frequencies."""
+        return self.components[0].dimension
+
+    def __mul__(self, other: 'QuaternionSeries') -> 'QuaternionSeries':
+        """Return the Hamilton product."""
+        a0, a1, a2, a3 = self.components
+        b0, b1, b2, b3 = other.components
+        return QuaternionSeries([
+            a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+        ], self.dimension)
+
+    def conjugate(self) -> 'QuaternionSeries':
+        """Return ``(q0, -q1, -q2, -q3)``."""
+        q0, q1, q2, q3 = self.components
+        return QuaternionSeries([q0, -q1, -q2, -q3], self.dimension)
+
+    def derivative(self, base: Sequence[float]) -> 'QuaternionSeries':
+        """
+        Return the componentwise time derivative.
+
+        :param base: the base frequencies, rad/s.
+        """
+        return QuaternionSeries([c.derivative(base) for c in self.components], self.dimension)
+
+    @classmethod
+    def axis_rotation(cls, axis: int, half_angle_cos: TrigSeries,
+                      half_angle_sin: TrigSeries) -> 'QuaternionSeries':
+        """
+        Return a rotation about a body axis from the cosine and sine of its half angle.
+
+        :param axis: 0, 1 or 2 for x, y, z.
+        :param half_angle_cos: ``cos(angle / 2)`` as a series.
+        :param half_angle_sin: ``sin(angle / 2)`` as a series.
+        """
+        dimension = half_angle_cos.dimension
+        parts: list = [half_angle_cos, 0.0, 0.0, 0.0]
+        parts[axis + 1] = half_angle_sin
+        return cls(parts, dimension)
+
+
+def _canonical(v: FrequencyVector) -> Tuple[FrequencyVector, int]:
+    """Return ``(w, s)`` with ``v = s w`` and the first nonzero entry of ``w`` positive."""
+    for a in v:
+        if a != 0:
+            return (v, 1) if a > 0 else (tuple(-b for b in v), -1)
+    return v, 1
+
+
+class Harmonics:
+    """
+    The real form ``sum_k A_k cos(f_k t) + B_k sin(f_k t)`` of several functions at once.
+
+    Terms with equal numeric frequency are merged, so resonant parameter sets (two integer
+    vectors with the same frequency, or a frequency of exactly zero) need no special case.
+    """
+
+    def __init__(self, frequencies: NDArray[numpy.float64], cos_coefficients: NDArray,
+                 sin_coefficients: NDArray) -> None:
+        """
+        Hold the terms.
+
+        :param frequencies: f_k >= 0, shape (T,), rad/s.
+        :param cos_coefficients: A, shape (T, C): one column per function.
+        :param sin_coefficients: B, shape (T, C).
+        """
+        self.frequencies = numpy.asarray(frequencies, dtype=float)
+        self.cos_coefficients = numpy.asarray(cos_coefficients, dtype=float)
+        self.sin_coefficients = numpy.asarray(sin_coefficients, dtype=float)
+
+    @classmethod
+    def from_series(cls, series: Iterable[TrigSeries], base: Sequence[float]) -> 'Harmonics':
+        """
+        Convert complex-exponential series into merged real harmonics.
+
+        :param series: the functions, one column each.
+        :param base: the base frequencies, rad/s.
+        """
+        series = list(series)
+        by_frequency: Dict[float, Tuple[list, list]] = {}
+        for column, s in enumerate(series):
+            for v, c in s.terms.items():
+                w, sign = _canonical(v)
+                frequency = _dot(w, base)
+                # c exp(i s f t) = Re(c) cos(f t) - s Im(c) sin(f t) + (imaginary part that the
+                # conjugate term cancels, since the function is real)
+                a, b = c.real, -sign * c.imag
+                if frequency < 0.0:
+                    frequency, b = -frequency, -b
+                frequency = abs(frequency)  # turn -0.0 into 0.0
+                if frequency == 0.0:
+                    b = 0.0
+                cos_column, sin_column = by_frequency.setdefault(
+                    frequency, ([0.0] * len(series), [0.0] * len(series)))
+                cos_column[column] += a
+                sin_column[column] += b
+        frequencies = sorted(by_frequency)
+        if not frequencies:
+            frequencies = [0.0]
+            by_frequency[0.0] = ([0.0] * len(series), [0.0] * len(series))
+        return cls(numpy.array(frequencies),
+                   numpy.array([by_frequency[f][0] for f in frequencies]),
+                   numpy.array([by_frequency[f][1] for f in frequencies]))
+
+    def evaluate(self, t: NDArray[numpy.float64]) -> NDArray[numpy.float64]:
+        """
+        Return the functions' values at arbitrary times.
+
+        :param t: times, shape (N,), s.
+        :returns: values, shape (N, C).
+        """
+        phase = numpy.multiply.outer(numpy.asarray(t, dtype=float), self.frequencies)
+        return numpy.cos(phase) @ self.cos_coefficients + numpy.sin(phase) @ self.sin_coefficients
+
+    def evaluate_ticks(self, first: int, count: int, dt_ns: int) -> NDArray[numpy.float64]:
+        """
+        Return the values at tick instants ``t_n = n dt`` for ``n = first ... first+count-1``.
+
+        :param first: the first tick index.
+        :param count: the number of ticks.
+        :param dt_ns: the tick length, integer nanoseconds.
+        :returns: values, shape (count, C).
+        """
+        phasors = tick_phasors(self.frequencies, 2 * first, count, dt_ns)
+        return (phasors @ (self.cos_coefficients - 1j * self.sin_coefficients)).real
+
+    def interval_integrals(self, first: int, count: int, dt_ns: int) -> NDArray[numpy.float64]:
+        """
+        Return the exact integrals over ``[(n-1) dt, n dt]`` for each tick n.
+
+        Uses ``integral = dt sinc(f dt / 2) (A cos(f t_m) + B sin(f t_m))`` with ``t_m`` the
+        interval's midpoint: no division by f (resonance-safe) and no difference of two large
+        antiderivatives (cancellation-free).
+
+        :param first: the first tick index n.
+        :param count: the number of ticks.
+        :param dt_ns: the tick length, integer nanoseconds.
+        :returns: integrals, shape (count, C).
+        """
+        dt = dt_ns * 1e-9
+        weights = dt * numpy.sinc(self.frequencies * dt / (2.0 * numpy.pi))
+        phasors = tick_phasors(self.frequencies, 2 * first - 1, count, dt_ns)
+        coefficients = (self.cos_coefficients - 1j * self.sin_coefficients) * weights[:, None]
+        return (phasors @ coefficients).real
+
+
+def tick_phasors(frequencies: NDArray[numpy.float64], first_half_tick: int, count: int,
+                 dt_ns: int) -> NDArray[numpy.complex128]:
+    """
+    Return ``exp(i f t)`` at ``t = h dt / 2`` for ``h = first_half_tick + 2 j``, j < count.
+
+    Times come from integers, never from accumulated floats. ``exp(i f t)`` is a product of a
+    coarse and a fine factor, each evaluated directly from its own integer time, so the cost is
+    one complex multiplication per value plus ``2 sqrt(count)`` complex exponentials, and the
+    result carries only two more roundings than a direct evaluation.
+
+    :param frequencies: f, shape (T,), rad/s.
+    :param first_half_tick: h of the first value (2n for tick instants, 2n - 1 for midpoints).
+    :param count: the number of values.
+    :param dt_ns: the tick length, integer nanoseconds.
+    :returns: phasors, shape (count, T).
+    """
+    if count <= 0:
+        return numpy.zeros((0, len(frequencies)), dtype=complex)
+    fine_count = max(1, math.isqrt(count - 1) + 1)
+    coarse_count = -(-count // fine_count)
+    half_dt_s = 0.5e-9
+    coarse_h = first_half_tick + 2 * fine_count * numpy.arange(coarse_count, dtype=numpy.int64)
+    fine_h = 2 * numpy.arange(fine_count, dtype=numpy.int64)
+    coarse = numpy.exp(1j * numpy.multiply.outer(
+        (coarse_h * dt_ns).astype(float) * half_dt_s, frequencies))
+    fine = numpy.exp(1j * numpy.multiply.outer(
+        (fine_h * dt_ns).astype(float) * half_dt_s, frequencies))
+    product = coarse[:, None, :] * fine[None, :, :]
+    return product.reshape(-1, len(frequencies))[:count]

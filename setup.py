@@ -1,0 +1,43 @@
+"""ament_python setup for quat_ref_node."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'quat_ref_node'
+
+
+def read_version() -> str:
+    """Return __version__ from the package without importing it."""
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), package_name, '__init__.py')
+    with open(path, encoding='utf-8') as stream:
+        for line in stream:
+            if line.startswith('__version__'):
+                return line.split('=', 1)[1].strip().strip("'")
+    raise RuntimeError('no __version__ in ' + path)
+
+
+setup(
+    name=package_name,
+    version=read_version(),
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='quat_ref_node developers',
+    maintainer_email='quat-ref-node@example.com',
+    description='Exact analytic virtual gyro: sensor_msgs/Imu increments and ground-truth '
+                'orientation from continuous reference models of rigid-body rotation.',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'quat_ref = quat_ref_node.cli:main',
+        ],
+    },
+)
