@@ -20,6 +20,16 @@ from .core.rotation import from_xyzw, to_xyzw
 from .core.ticks import TickBlock
 from .core.timebase import NS_PER_S
 
+#: Every topic the virtual gyro publishes: key -> (default name, ROS type). Names are relative,
+#: so a namespace or a remapping moves them.
+TOPICS = {
+    'imu': ('imu/data_raw', 'sensor_msgs/msg/Imu'),
+    'orientation': ('truth/orientation', 'geometry_msgs/msg/QuaternionStamped'),
+    'pose': ('truth/pose', 'geometry_msgs/msg/PoseStamped'),
+    'model': ('quat_ref/model', 'std_msgs/msg/String'),
+    'clock': ('/clock', 'rosgraph_msgs/msg/Clock'),
+}
+
 #: orientation_covariance of a raw gyro stream: element 0 = -1 means "not provided".
 ORIENTATION_NOT_PROVIDED = (-1.0,) + (0.0,) * 8
 #: All zeros means "covariance unknown": the values are exact, there is no noise model.

@@ -2,15 +2,28 @@
 
 import argparse
 import importlib
+import pkgutil
 import sys
 from typing import List, Optional
 
 from .. import __version__
 from ..core.errors import ParameterError
 
-#: Subcommand modules, in the order ``--help`` lists them. Each has ``register(subparsers)``,
-#: which adds its parser and sets ``run(args) -> int`` as the parser's ``handler`` default.
-SUBCOMMANDS = ('increments',)
+
+
+def subcommand_modules() -> list:
+    """
+    Return the subcommand modules of this package, by name.
+
+    A subcommand is a module here with ``register(subparsers)``, which adds its parser and sets
+    a ``handler(args) -> int`` default; a new subcommand needs only its own module.
+    """
+    modules = []
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda info: info.name):
+        module = importlib.import_module(f'{__name__}.{info.name}')
+        if hasattr(module, 'register'):
+            modules.append(module)
+    return modules
 
 
 class CommandError(Exception):
@@ -27,8 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
     subparsers = parser.add_subparsers(title='commands', dest='command', metavar='COMMAND')
     subparsers.required = True
-    for name in SUBCOMMANDS:
-        importlib.import_module(f'{__name__}.{name}').register(subparsers)
+    for module in subcommand_modules():
+        module.register(subparsers)
     return parser
 
 
