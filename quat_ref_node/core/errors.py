@@ -27,7 +27,7 @@ class ParameterError(ValueError):
         self.name = name
         self.value = value
         self.allowed = allowed
-        super().__init__(f'parameter {name!r} = {value!r} is invalid: allowed {allowed}')
+        super().__init__(f'parameter {name!r} = {value!r} is invalid; expected {allowed}')
 
 
 def require_real(name: str, value: object, minimum: Optional[float] = None,
