@@ -75,12 +75,23 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
     ParameterSpec('clock_mode', 'wall', 'wall: real-time pacing on a steady clock; sim: '
                   'publish /clock with model time.', choices=('sim', 'wall')),
     ParameterSpec('rate_multiplier', 1.0, 'sim mode: speed relative to real time; 0 = as fast '
-                  'as possible.', 0.0, 1.0e6),
+                  'as possible; may change while running.', 0.0, 1.0e6, read_only=False),
     ParameterSpec('duration', 0.0, 'Publish round(duration / dt) ticks, then exit; 0 = forever, '
                   's.', 0.0, 1.0e9),
     ParameterSpec('qos_reliability', 'reliable', 'QoS reliability of the published topics.',
                   choices=('best_effort', 'reliable')),
     ParameterSpec('qos_depth', 100, 'QoS history depth of the published topics.', 1, 100000),
+    ParameterSpec('wait_for_subscribers', 0, 'Node only: before tick 0, wait until imu/data_raw '
+                  'has this many subscribers; 0 = start at once.', 0, 1000),
+    ParameterSpec('alpha', 0.01, 'coning: cone half-angle, rad, in [0, pi].',
+                  0.0, 3.141592653589793),
+    ParameterSpec('omega', 1.0, 'coning: coning frequency Omega, rad/s.', -1.0e4, 1.0e4),
+    ParameterSpec('omega_p', 0.1, 'precession: precession rate about the reference x axis, '
+                  'rad/s.', -1.0e4, 1.0e4),
+    ParameterSpec('omega_s', 1.0, 'precession: spin rate about the body x axis, rad/s.',
+                  -1.0e4, 1.0e4),
+    ParameterSpec('theta', 0.5, 'precession: nutation angle between spin and precession axes, '
+                  'rad, in [0, pi].', 0.0, 3.141592653589793),
 )
 
 SPECS: Dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
@@ -103,6 +114,7 @@ class GyroConfig:
     :param duration_ticks: the number of ticks to publish, 0 = forever.
     :param qos_reliability: ``'reliable'`` or ``'best_effort'``.
     :param qos_depth: the QoS depth.
+    :param wait_for_subscribers: the node waits for this many imu/data_raw subscribers.
     """
 
     model_name: str
@@ -117,6 +129,7 @@ class GyroConfig:
     duration_ticks: int
     qos_reliability: str
     qos_depth: int
+    wait_for_subscribers: int = 0
 
     def description(self, t0_ns: int) -> ModelDescription:
         """
@@ -192,7 +205,7 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
         frame_id=checked['frame_id'], reference_frame_id=checked['reference_frame_id'],
         clock_mode=checked['clock_mode'], rate_multiplier=checked['rate_multiplier'],
         duration_ticks=duration_ticks, qos_reliability=checked['qos_reliability'],
-        qos_depth=checked['qos_depth'])
+        qos_depth=checked['qos_depth'], wait_for_subscribers=checked['wait_for_subscribers'])
 
 
 def load_params_file(path: str, node_name: str = 'virtual_gyro') -> Dict[str, Any]:

@@ -10,7 +10,6 @@ from .. import __version__
 from ..core.errors import ParameterError
 
 
-
 def subcommand_modules() -> list:
     """
     Return the subcommand modules of this package, by name.
@@ -20,6 +19,8 @@ def subcommand_modules() -> list:
     """
     modules = []
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda info: info.name):
+        if info.name.startswith('_'):
+            continue  # __main__ runs the command when imported
         module = importlib.import_module(f'{__name__}.{info.name}')
         if hasattr(module, 'register'):
             modules.append(module)

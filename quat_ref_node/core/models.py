@@ -9,6 +9,7 @@ Conventions are those of :mod:`quat_ref_node.core.rotation`.
 
 import abc
 import inspect
+import math
 from typing import Any, Callable, Dict, Mapping, Sequence, Tuple, Type
 
 import numpy
@@ -187,8 +188,97 @@ class ThreeFrequencyModel(ReferenceModel):
         return {'k1': self.k1, 'k2': self.k2, 'k3': self.k3, 'eta': self.eta, 'xi': self.xi}
 
 
+class ConingModel(ReferenceModel):
+    """
+    Classic coning: the body x axis sweeps a cone of half-angle alpha at frequency Omega.
+
+    ``Lambda(t) = (cos(alpha/2), 0, sin(alpha/2) cos(Omega t), sin(alpha/2) sin(Omega t))``: a
+    tilt by alpha about a reference axis that turns in the y-z plane. It does NOT start at
+    identity: at t = 0 the body is already tilted by alpha about the y axis. The quaternion is
+    periodic, yet the x gyro integrates a constant ``-Omega (1 - cos alpha)``: the classic
+    coning test of attitude algorithms (MODEL.md section 9).
+    """
+
+    name = 'coning'
+
+    def __init__(self, alpha: float, omega: float) -> None:
+        """
+        Validate and store the parameters.
+
+        :param alpha: the cone half-angle, rad, in [0, pi].
+        :param omega: the coning frequency Omega, rad/s, any sign.
+        """
+        self.alpha = require_real('alpha', alpha, 0.0, math.pi, 'rad')
+        self.omega = require_real('omega', omega, -MAX_RATE, MAX_RATE, 'rad/s')
+        super().__init__()
+
+    def base_frequencies(self) -> Tuple[float, ...]:
+        """Return (Omega,)."""
+        return (self.omega,)
+
+    def quaternion_series(self) -> QuaternionSeries:
+        """Return the coning quaternion as an exact series."""
+        cos, sin = _trig(1)
+        tilt = math.sin(self.alpha / 2.0)
+        return QuaternionSeries([math.cos(self.alpha / 2.0), 0.0, tilt * cos(0), tilt * sin(0)],
+                                1)
+
+    def parameters(self) -> Dict[str, float]:
+        """Return alpha, omega."""
+        return {'alpha': self.alpha, 'omega': self.omega}
+
+
+class PrecessionModel(ReferenceModel):
+    """
+    Regular precession: ``Lambda(t) = q_x(omega_p t) * q_y(theta) * q_x(omega_s t)``.
+
+    ``q_a(beta)`` is the rotation by beta about axis a: the body spins at omega_s about its x
+    axis, which is tilted by the nutation angle theta and precesses at omega_p about the
+    reference x axis. Body rate: ``(omega_s + omega_p cos theta, omega_p sin theta
+    sin(omega_s t), omega_p sin theta cos(omega_s t))``. It does NOT start at identity unless
+    theta = 0: at t = 0 the body is tilted by theta about the y axis. Coning is the case
+    ``omega_p = Omega, omega_s = -Omega, theta = alpha`` (MODEL.md section 9).
+    """
+
+    name = 'precession'
+
+    def __init__(self, omega_p: float, omega_s: float, theta: float) -> None:
+        """
+        Validate and store the parameters.
+
+        :param omega_p: the precession rate about the reference x axis, rad/s, any sign.
+        :param omega_s: the spin rate about the body x axis, rad/s, any sign.
+        :param theta: the nutation angle between the two axes, rad, in [0, pi].
+        """
+        self.omega_p, self.omega_s = (
+            require_real(name, value, -MAX_RATE, MAX_RATE, 'rad/s')
+            for name, value in (('omega_p', omega_p), ('omega_s', omega_s)))
+        self.theta = require_real('theta', theta, 0.0, math.pi, 'rad')
+        super().__init__()
+
+    def base_frequencies(self) -> Tuple[float, ...]:
+        """Return (omega_p / 2, omega_s / 2): the half angles of the two turning rotations."""
+        return (0.5 * self.omega_p, 0.5 * self.omega_s)
+
+    def quaternion_series(self) -> QuaternionSeries:
+        """Return the product of the three rotations as an exact series."""
+        cos, sin = _trig(2)
+        precession = QuaternionSeries.axis_rotation(0, cos(0), sin(0))
+        nutation = QuaternionSeries.axis_rotation(
+            1, TrigSeries.constant(math.cos(self.theta / 2.0), 2),
+            TrigSeries.constant(math.sin(self.theta / 2.0), 2))
+        spin = QuaternionSeries.axis_rotation(0, cos(1), sin(1))
+        return precession * nutation * spin
+
+    def parameters(self) -> Dict[str, float]:
+        """Return omega_p, omega_s, theta."""
+        return {'omega_p': self.omega_p, 'omega_s': self.omega_s, 'theta': self.theta}
+
+
 MODELS: Dict[str, Type[ReferenceModel]] = {
     ThreeFrequencyModel.name: ThreeFrequencyModel,
+    ConingModel.name: ConingModel,
+    PrecessionModel.name: PrecessionModel,
 }
 
 
