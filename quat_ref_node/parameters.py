@@ -131,6 +131,15 @@ class GyroConfig:
     qos_depth: int
     wait_for_subscribers: int = 0
 
+    @property
+    def modelled_gravity(self) -> Optional[float]:
+        """
+        Return g for the core's specific force, or None when gravity is 0.
+
+        None makes the messages carry exact zeros (0 g would give signed zeros).
+        """
+        return self.gravity if self.gravity > 0.0 else None
+
     def description(self, t0_ns: int) -> ModelDescription:
         """
         Return the description of this configuration started at ``t0_ns``.

@@ -5,7 +5,8 @@ Quaternion order is converted only through :func:`quat_ref_node.core.rotation.to
 :func:`quat_ref_node.core.rotation.from_xyzw`.
 """
 
-from typing import List
+import importlib
+from typing import Iterator, List, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Quaternion, QuaternionStamped
@@ -36,6 +37,16 @@ ORIENTATION_NOT_PROVIDED = (-1.0,) + (0.0,) * 8
 COVARIANCE_UNKNOWN = (0.0,) * 9
 
 
+def message_class(type_name: str) -> type:
+    """
+    Return the Python class of a ROS message type such as ``'sensor_msgs/msg/Imu'``.
+
+    :param type_name: ``package/msg/Name``, as in :data:`TOPICS`.
+    """
+    package, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
 def time_from_ns(stamp_ns: int) -> Time:
     """
     Return a builtin_interfaces/Time for an integer-ns stamp (no float on the way).
@@ -61,7 +72,11 @@ def quaternion_message(q: NDArray[numpy.float64]) -> Quaternion:
 
     :param q: shape (4,), scalar first.
     """
-    x, y, z, w = to_xyzw(q).tolist()
+    return _quaternion_from_xyzw(to_xyzw(q).tolist())
+
+
+def _quaternion_from_xyzw(xyzw: Sequence[float]) -> Quaternion:
+    x, y, z, w = xyzw
     return Quaternion(x=x, y=y, z=z, w=w)
 
 
@@ -74,39 +89,53 @@ def quaternion_from_message(message: Quaternion) -> NDArray[numpy.float64]:
     return from_xyzw([message.x, message.y, message.z, message.w])
 
 
-def imu_messages(block: TickBlock, frame_id: str) -> List[Imu]:
+def imu_message(stamp_ns: int, rate: Sequence[float], force: Sequence[float],
+                frame_id: str) -> Imu:
     """
-    Return one raw-gyro sensor_msgs/Imu per tick of ``block``.
+    Return the raw-gyro sensor_msgs/Imu of one tick.
 
     angular_velocity is the exact mean rate over the tick (increment / dt);
-    linear_acceleration the exact mean specific force (zero when gravity is off);
-    orientation is not provided (orientation_covariance[0] = -1).
+    linear_acceleration the exact mean specific force (zeros when gravity is off);
+    orientation is not provided (orientation_covariance[0] = -1) and the other covariances are
+    all zero, which means "unknown": the values are exact and carry no noise model.
+
+    :param stamp_ns: the stamp of the tick's end, ns.
+    :param rate: the mean body rate (x, y, z), rad/s.
+    :param force: the mean specific force (x, y, z), m/s^2.
+    :param frame_id: the body frame.
+    """
+    message = Imu()
+    message.header.stamp = time_from_ns(stamp_ns)
+    message.header.frame_id = frame_id
+    message.orientation_covariance = ORIENTATION_NOT_PROVIDED
+    message.angular_velocity.x, message.angular_velocity.y, message.angular_velocity.z = rate
+    message.angular_velocity_covariance = COVARIANCE_UNKNOWN
+    (message.linear_acceleration.x, message.linear_acceleration.y,
+     message.linear_acceleration.z) = force
+    message.linear_acceleration_covariance = COVARIANCE_UNKNOWN
+    return message
+
+
+def imu_messages(block: TickBlock, frame_id: str) -> List[Imu]:
+    """
+    Return one raw-gyro sensor_msgs/Imu per tick of ``block`` (see :func:`imu_message`).
 
     :param block: the ticks.
     :param frame_id: the body frame.
     """
-    rates = block.rates.tolist()
+    return [imu_message(stamp_ns, rate, force, frame_id)
+            for stamp_ns, rate, force in zip(block.stamps_ns.tolist(), block.rates.tolist(),
+                                             _forces(block))]
+
+
+def _forces(block: TickBlock) -> List[List[float]]:
     if block.specific_force is None:
-        forces = [[0.0, 0.0, 0.0]] * block.count
-    else:
-        forces = block.specific_force.tolist()
-    messages = []
-    for stamp_ns, rate, force in zip(block.stamps_ns.tolist(), rates, forces):
-        message = Imu()
-        message.header.stamp = time_from_ns(stamp_ns)
-        message.header.frame_id = frame_id
-        message.orientation_covariance = ORIENTATION_NOT_PROVIDED
-        message.angular_velocity.x, message.angular_velocity.y, message.angular_velocity.z = rate
-        message.angular_velocity_covariance = COVARIANCE_UNKNOWN
-        (message.linear_acceleration.x, message.linear_acceleration.y,
-         message.linear_acceleration.z) = force
-        message.linear_acceleration_covariance = COVARIANCE_UNKNOWN
-        messages.append(message)
-    return messages
+        return [[0.0, 0.0, 0.0]] * block.count
+    return block.specific_force.tolist()
 
 
 def truth_messages(stamp_ns: int, q: NDArray[numpy.float64],
-                   reference_frame_id: str) -> tuple:
+                   reference_frame_id: str) -> Tuple[QuaternionStamped, PoseStamped]:
     """
     Return ``(QuaternionStamped, PoseStamped)`` of the true attitude at one stamp.
 
@@ -114,14 +143,38 @@ def truth_messages(stamp_ns: int, q: NDArray[numpy.float64],
     :param q: the true attitude, scalar first, body to reference.
     :param reference_frame_id: the reference frame.
     """
+    return _truth_from_xyzw(stamp_ns, to_xyzw(q).tolist(), reference_frame_id)
+
+
+def _truth_from_xyzw(stamp_ns: int, xyzw: Sequence[float],
+                     reference_frame_id: str) -> Tuple[QuaternionStamped, PoseStamped]:
     orientation = QuaternionStamped()
     orientation.header.stamp = time_from_ns(stamp_ns)
     orientation.header.frame_id = reference_frame_id
-    orientation.quaternion = quaternion_message(q)
+    orientation.quaternion = _quaternion_from_xyzw(xyzw)
     pose = PoseStamped()
     pose.header = orientation.header
     pose.pose.orientation = orientation.quaternion
     return orientation, pose
+
+
+def tick_messages(block: TickBlock, frame_id: str, reference_frame_id: str
+                  ) -> Iterator[Tuple[Imu, QuaternionStamped, PoseStamped]]:
+    """
+    Yield ``(Imu, QuaternionStamped, PoseStamped)`` for each tick of ``block``, built lazily.
+
+    The messages equal those of :func:`imu_messages` and :func:`truth_messages`; building them
+    one tick at a time lets a paced publisher spread the work between deadlines.
+
+    :param block: the ticks.
+    :param frame_id: the body frame of the IMU messages.
+    :param reference_frame_id: the reference frame of the truth messages.
+    """
+    columns = zip(block.stamps_ns.tolist(), block.rates.tolist(), _forces(block),
+                  to_xyzw(block.quaternions).tolist())
+    for stamp_ns, rate, force, xyzw in columns:
+        yield (imu_message(stamp_ns, rate, force, frame_id),
+               *_truth_from_xyzw(stamp_ns, xyzw, reference_frame_id))
 
 
 def clock_message(stamp_ns: int) -> Clock:

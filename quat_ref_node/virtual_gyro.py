@@ -1,0 +1,344 @@
+"""
+``virtual_gyro``: the rclpy node that publishes exact IMU increments and truth at 1 / dt.
+
+Per tick ``n >= 1``, stamped ``t0 + n dt`` exactly in integer ns, in this order: ``/clock``
+(sim mode only), ``imu/data_raw``, ``truth/orientation``, ``truth/pose``. Tick 0 (stamp ``t0``)
+publishes only the truth (and ``/clock``), after the model description on ``quat_ref/model``
+(transient local, once). Ticks are computed block by block by the core and turned into messages
+by :mod:`quat_ref_node.ros_conversion`; a dedicated thread publishes each tick at its absolute
+deadline on the steady clock (:mod:`quat_ref_node.pacing`), while the executor serves the
+parameter services.
+"""
+
+import argparse
+import sys
+import textwrap
+import threading
+from typing import Any, Dict, Iterator, List, Optional, Sequence
+
+from geometry_msgs.msg import PoseStamped, QuaternionStamped
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+import rclpy
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+import rclpy.logging
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+from sensor_msgs.msg import Imu
+
+from . import __version__
+from .core.errors import ParameterError
+from .core.ticks import compute_block
+from .core.timebase import NS_PER_S, Timebase
+from .pacing import MAX_LATE_TOLERANCE_NS, Pacer
+from .parameters import check_value, PARAMETERS, ParameterSpec, resolve
+from .ros_conversion import (clock_message, message_class, model_message, tick_messages,
+                             TOPICS, truth_messages)
+
+NODE_NAME = 'virtual_gyro'
+#: Ticks computed per core call: amortizes numpy, and stays far below one tick's time to compute.
+BLOCK_TICKS = 256
+#: How long a finished run waits for reliable subscribers to acknowledge the last ticks, s.
+ACK_TIMEOUT_S = 5.0
+#: Per-tick topics, in publishing order (the clock first, in sim mode only).
+TICK_TOPICS = ('clock', 'imu', 'orientation', 'pose')
+HELP_WIDTH = 90
+
+
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """
+    Return the ROS parameter descriptor of one row of the parameter table.
+
+    Float rows are dynamically typed so that ``k3: 0`` in YAML (an integer) is accepted; the
+    table's own check then converts it.
+
+    :param spec: the row.
+    """
+    result = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
+                                 additional_constraints=spec.allowed())
+    if isinstance(spec.default, float):
+        result.dynamic_typing = True
+        if spec.minimum is not None and spec.maximum is not None:
+            result.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
+    elif isinstance(spec.default, int) and spec.minimum is not None and spec.maximum is not None:
+        result.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                             to_value=int(spec.maximum), step=1)]
+    return result
+
+
+class VirtualGyro(Node):
+    """The virtual gyro node; :meth:`start` begins publishing, :attr:`finished` tells the end."""
+
+    def __init__(self, **node_options: Any) -> None:
+        """
+        Declare and validate the parameters, then create the publishers (nothing is sent yet).
+
+        :param node_options: passed to :class:`rclpy.node.Node` (context, parameter_overrides,
+            namespace, ...).
+        :raises ParameterError: for an invalid parameter (the node is destroyed first).
+        """
+        super().__init__(NODE_NAME, **node_options)
+        try:
+            self.config = resolve(self._declare_parameters())
+        except ParameterError:
+            self.destroy_node()
+            raise
+        config = self.config
+        sim = config.clock_mode == 'sim'
+        self.model = config.description(0).build_model()
+        self.pacer = Pacer(config.dt_ns, config.rate_multiplier if sim else 1.0)
+        reliable = config.qos_reliability == 'reliable'
+        qos = QoSProfile(depth=config.qos_depth, reliability=ReliabilityPolicy.RELIABLE
+                         if reliable else ReliabilityPolicy.BEST_EFFORT)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        keys = ['model'] + [key for key in TICK_TOPICS if sim or key != 'clock']
+        self.topic_publishers = {
+            key: self.create_publisher(message_class(TOPICS[key][1]), TOPICS[key][0],
+                                       latched if key == 'model' else qos)
+            for key in keys}
+        #: The last tick published (0 = only the truth at t0), and the stamp of tick 0.
+        self.ticks = 0
+        self.t0_ns: Optional[int] = None
+        #: Set with the number of ticks when the run ends by itself (duration reached).
+        self.finished = Future()
+        self._stop = threading.Event()
+        self._started_ns: Optional[int] = None
+        self._stopped_ns: Optional[int] = None
+        self._thread = threading.Thread(target=self._run, name='virtual_gyro ticks', daemon=True)
+        self.add_on_set_parameters_callback(self._check_change)
+        self.add_post_set_parameters_callback(self._apply_change)
+
+    def _declare_parameters(self) -> Dict[str, Any]:
+        for spec in PARAMETERS:
+            try:
+                self.declare_parameter(spec.name, spec.default, descriptor(spec))
+            except (InvalidParameterTypeException, InvalidParameterValueException):
+                # rclpy refused the given value: take it as it is, so that resolve() reports
+                # it with the parameter's allowed range.
+                self.declare_parameter(spec.name, spec.default, ParameterDescriptor(
+                    description=spec.description, read_only=True, dynamic_typing=True))
+        return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
+
+    def _check_change(self, parameters: List[Parameter]) -> SetParametersResult:
+        # rclpy has already refused read-only parameters; check the writable ones here.
+        for parameter in parameters:
+            if parameter.name == 'rate_multiplier' and self.config.clock_mode != 'sim':
+                return SetParametersResult(
+                    successful=False, reason='rate_multiplier applies only with clock_mode sim')
+            try:
+                check_value(parameter.name, parameter.value)
+            except ParameterError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply_change(self, parameters: List[Parameter]) -> None:
+        for parameter in parameters:
+            if parameter.name == 'rate_multiplier':
+                self.pacer.set_multiplier(check_value(parameter.name, parameter.value))
+                self.get_logger().info(f'rate_multiplier is now {parameter.value!r}')
+
+    def start(self) -> None:
+        """Start publishing in the pacing thread."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop publishing and wait for the pacing thread to end."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+    def summary(self) -> str:
+        """Return the one-line summary: ticks, late ticks, lateness."""
+        stats = self.pacer.stats
+        elapsed_s = 0.0
+        if self._started_ns is not None:
+            elapsed_s = ((self._stopped_ns or self.pacer.clock()) - self._started_ns) / NS_PER_S
+        rate = self.ticks / elapsed_s if elapsed_s > 0.0 else 0.0
+        text = (f'published {self.ticks} ticks ({self.ticks * self.config.dt_ns / NS_PER_S:g} s '
+                f'of model time) in {elapsed_s:.3f} s ({rate:.0f} ticks/s)')
+        if stats.count:
+            tolerance_ms = MAX_LATE_TOLERANCE_NS / 1e6
+            text += f'; {stats.summary()} (late: > min(dt/2, {tolerance_ms:g} ms))'
+        return text
+
+    def describe_start(self) -> str:
+        """Return what the node publishes and how it paces, for the start-up log line."""
+        config = self.config
+        names = ', '.join(publisher.topic_name for publisher in self.topic_publishers.values())
+        model = ', '.join(f'{k}={v!r}' for k, v in config.model_parameters.items())
+        if config.clock_mode == 'wall':
+            pacing = 'wall clock'
+        elif config.rate_multiplier == 0.0:
+            pacing = 'sim time on /clock, as fast as possible'
+        else:
+            pacing = f'sim time on /clock at {config.rate_multiplier:g} x real time'
+        length = (f'{config.duration_ticks} ticks' if config.duration_ticks
+                  else 'until Ctrl-C')
+        return (f'{config.model_name}({model}) at {NS_PER_S / config.dt_ns:g} Hz '
+                f'(dt = {config.dt_ns} ns), {pacing}, {length}; publishing {names}')
+
+    def _run(self) -> None:
+        try:
+            self._publish_ticks()
+        except Exception as error:
+            if self.context.ok() and not self._stop.is_set():
+                self.finished.set_exception(error)
+                return
+            # Publishing raced with a shutdown (Ctrl-C): that is the normal end.
+        finally:
+            self._stopped_ns = self.pacer.clock()
+        if not self.finished.done():
+            self.finished.set_result(self.ticks)
+
+    def _publish_ticks(self) -> None:
+        config = self.config
+        if not self._wait_for_subscribers():
+            return
+        t0_ns = self._start_time_ns()
+        self.t0_ns = t0_ns
+        ticks = self._tick_messages(config.timebase(t0_ns))
+        pending = next(ticks, None)  # the first block is ready before the clock starts
+        self._started_ns = self.pacer.start(0)
+        self.topic_publishers['model'].publish(model_message(config.description(t0_ns)))
+        orientation, pose = truth_messages(
+            t0_ns, self.model.quaternion_at_ticks(0, 1, config.dt_ns)[0],
+            config.reference_frame_id)
+        self._publish(t0_ns, None, orientation, pose)
+        while pending is not None:
+            tick, stamp_ns, imu, orientation, pose = pending
+            if not self.pacer.wait_for(tick, self._stop) or not self.context.ok():
+                return
+            self._publish(stamp_ns, imu, orientation, pose)
+            self.ticks = tick
+            pending = next(ticks, None)  # built while waiting for the next deadline
+        for publisher in self.topic_publishers.values():
+            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+
+    def _tick_messages(self, timebase: Timebase) -> Iterator[tuple]:
+        # (tick, stamp, Imu, QuaternionStamped, PoseStamped) of ticks 1, 2, ..., block by block.
+        config = self.config
+        last = config.duration_ticks or None
+        first = 1
+        while last is None or first <= last:
+            count = BLOCK_TICKS if last is None else min(BLOCK_TICKS, last - first + 1)
+            block = compute_block(self.model, timebase, first, count, config.modelled_gravity)
+            messages = tick_messages(block, config.frame_id, config.reference_frame_id)
+            for tick, stamp_ns, (imu, orientation, pose) in zip(
+                    range(first, first + count), block.stamps_ns.tolist(), messages):
+                yield tick, stamp_ns, imu, orientation, pose
+            first += count
+
+    def _publish(self, stamp_ns: int, imu: Optional[Imu], orientation: QuaternionStamped,
+                 pose: PoseStamped) -> None:
+        publishers = self.topic_publishers
+        if 'clock' in publishers:
+            publishers['clock'].publish(clock_message(stamp_ns))
+        if imu is not None:
+            publishers['imu'].publish(imu)
+        publishers['orientation'].publish(orientation)
+        publishers['pose'].publish(pose)
+
+    def _wait_for_subscribers(self) -> bool:
+        wanted = self.config.wait_for_subscribers
+        imu = self.topic_publishers['imu']
+        if wanted and imu.get_subscription_count() < wanted:
+            self.get_logger().info(f'waiting for {wanted} subscriber(s) on {imu.topic_name}')
+        while imu.get_subscription_count() < wanted:
+            if self._stop.wait(0.01) or not self.context.ok():
+                return False
+        return True
+
+    def _start_time_ns(self) -> int:
+        if self.config.start_time_ns >= 0:
+            return self.config.start_time_ns
+        if self.config.clock_mode == 'sim':
+            return 0
+        return self.get_clock().now().nanoseconds
+
+
+def help_text() -> str:
+    """Return the parameter list and examples shown by ``virtual_gyro --help``."""
+    lines = ['parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE.yaml; all',
+             'read-only unless marked "writable"):']
+    for spec in PARAMETERS:
+        access = 'writable' if not spec.read_only else 'read-only'
+        lines.append(f'  {spec.name} = {spec.default!r}  ({spec.allowed()}; {access})')
+        lines += textwrap.wrap(spec.description, HELP_WIDTH, initial_indent=' ' * 6,
+                               subsequent_indent=' ' * 6)
+    lines += ['', 'topics (relative names: a namespace or -r OLD:=NEW remapping moves them):']
+    lines += [f'  {name:<20} {kind}' for name, kind in TOPICS.values()]
+    lines += [
+        '', 'examples:',
+        '  virtual_gyro --ros-args --params-file config/quat_ref.yaml',
+        '  virtual_gyro --ros-args -p dt:=0.001 -p duration:=10.0',
+        '  virtual_gyro --ros-args --params-file config/paper_fig5_6.yaml \\',
+        '      -p clock_mode:=sim -p rate_multiplier:=0.0',
+        '  virtual_gyro --ros-args -r imu/data_raw:=/estimator/imu -r __ns:=/sim',
+        'On a ROS 2 install the same with "ros2 run quat_ref_node virtual_gyro --ros-args ..."; '
+        'the',
+        'config files are in $(ros2 pkg prefix quat_ref_node)/share/quat_ref_node/config.',
+        'Stop with Ctrl-C (or SIGTERM): it prints one summary line (ticks, late ticks, '
+        'lateness).']
+    return '\n'.join(lines)
+
+
+def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
+    """
+    Parse the non-ROS arguments (``--help``, ``--version``); exit on a bad one.
+
+    :param argv: the full command line, program name first.
+    """
+    parser = argparse.ArgumentParser(
+        prog=NODE_NAME, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=textwrap.fill(
+            'Publish an exact analytic virtual IMU at 1 / dt: per tick the exact mean body rate '
+            'and specific force (sensor_msgs/Imu) and the true attitude of a continuous '
+            'reference model of rotation.', HELP_WIDTH),
+        epilog=help_text())
+    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
+    return parser.parse_args(remove_ros_args(args=list(argv))[1:])
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """
+    Run the node until its duration ends, Ctrl-C or SIGTERM; return the exit status.
+
+    :param argv: the command line, program name first (default: ``sys.argv``).
+    """
+    argv = list(sys.argv if argv is None else argv)
+    parse_arguments(argv)
+    rclpy.init(args=argv)
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    node: Optional[VirtualGyro] = None
+    status = 0
+    try:
+        node = VirtualGyro()
+        logger = rclpy.logging.get_logger(node.get_logger().name)
+        logger.info(node.describe_start())
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.start()
+        executor.spin_until_future_complete(node.finished)
+        if node.finished.done() and node.finished.exception() is not None:
+            raise node.finished.exception()
+    except ParameterError as error:
+        logger.error(f'{error}; nothing was published. See "virtual_gyro --help".')
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.stop()
+            summary = node.summary()
+            # Log after destroy_node: its logger would try /rosout, already gone after Ctrl-C.
+            node.destroy_node()
+            logger.info(summary)
+        rclpy.try_shutdown()
+    return status
