@@ -16,6 +16,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
+from . import cdr
 from .core.description import ModelDescription
 from .core.rotation import from_xyzw, to_xyzw
 from .core.ticks import TickBlock
@@ -193,3 +194,68 @@ def model_message(description: ModelDescription) -> String:
     :param description: the description.
     """
     return String(data=description.to_json())
+
+
+# --- Serialized messages for bags, many at once (the same fields as the message objects above).
+
+def quaternion_xyzw_default() -> Tuple[float, float, float, float]:
+    """Return the (x, y, z, w) of a default-constructed geometry_msgs/Quaternion (identity)."""
+    default = Quaternion()
+    return (default.x, default.y, default.z, default.w)
+
+
+def serialized_imu(block: TickBlock, frame_id: str) -> NDArray[numpy.uint8]:
+    """
+    Return the CDR bytes of :func:`imu_messages` for every tick of ``block``, one row each.
+
+    :param block: the ticks.
+    :param frame_id: the body frame.
+    """
+    sec, nanosec = cdr.split_stamps(block.stamps_ns)
+    force = 0.0 if block.specific_force is None else block.specific_force
+    return cdr.imu_layout(frame_id).encode(block.count, {
+        'stamp_sec': sec, 'stamp_nanosec': nanosec,
+        'orientation': quaternion_xyzw_default(),
+        'orientation_covariance': ORIENTATION_NOT_PROVIDED,
+        'angular_velocity': block.rates, 'angular_velocity_covariance': COVARIANCE_UNKNOWN,
+        'linear_acceleration': force, 'linear_acceleration_covariance': COVARIANCE_UNKNOWN})
+
+
+def serialized_truth(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
+                     reference_frame_id: str) -> Tuple[NDArray[numpy.uint8],
+                                                       NDArray[numpy.uint8]]:
+    """
+    Return the CDR bytes of :func:`truth_messages` at many stamps: (orientations, poses).
+
+    :param stamps_ns: the stamps, ns.
+    :param quaternions: the true attitudes, (N, 4), scalar first.
+    :param reference_frame_id: the reference frame.
+    """
+    sec, nanosec = cdr.split_stamps(stamps_ns)
+    xyzw = to_xyzw(quaternions)
+    stamp = {'stamp_sec': sec, 'stamp_nanosec': nanosec}
+    count = len(xyzw)
+    orientation = cdr.quaternion_stamped_layout(reference_frame_id).encode(
+        count, {**stamp, 'quaternion': xyzw})
+    pose = cdr.pose_stamped_layout(reference_frame_id).encode(
+        count, {**stamp, 'position': 0.0, 'orientation': xyzw})
+    return orientation, pose
+
+
+def serialized_clock(stamps_ns: NDArray[numpy.int64]) -> NDArray[numpy.uint8]:
+    """
+    Return the CDR bytes of :func:`clock_message` at many stamps, one row each.
+
+    :param stamps_ns: the stamps, ns.
+    """
+    sec, nanosec = cdr.split_stamps(stamps_ns)
+    return cdr.clock_layout().encode(len(sec), {'clock_sec': sec, 'clock_nanosec': nanosec})
+
+
+def serialized_model(description: ModelDescription) -> bytes:
+    """
+    Return the CDR bytes of :func:`model_message`.
+
+    :param description: the description.
+    """
+    return cdr.string_message(description.to_json())

@@ -1,0 +1,575 @@
+"""
+Rosbag2 bags of what the virtual gyro publishes: fast writing and reading for evaluation.
+
+Writing uses rosbags' :class:`~rosbags.rosbag2.Writer` (connections, message definitions and
+type hashes, ``metadata.yaml`` version 9) with storage back-ends that take a whole block of
+ticks at once. rosbags' own per-message ``write()`` tops out near 250,000 messages/s even with
+no serialization at all, so the MCAP back-end here builds each chunk (message records and
+message index) with numpy from the CDR rows of :mod:`quat_ref_node.ros_conversion`, and the
+SQLite back-end inserts with one ``executemany`` per block.
+
+A bag is written into ``OUT.part/NAME`` and renamed to ``OUT`` only once complete: ``OUT``
+always holds a finished, readable bag. A stop request (SIGINT, SIGTERM) ends the bag at a tick
+boundary and finalizes it; a process killed outright leaves ``OUT.part``.
+"""
+
+from dataclasses import dataclass
+import os
+from pathlib import Path
+import shutil
+import struct
+from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
+import zlib
+
+import numpy
+from numpy.typing import NDArray
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
+                                QosReliability, QosTime)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.errors import ReaderError
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+from rosbags.typesys import get_typestore, Stores
+
+from . import __version__
+from . import ros_conversion
+from .core.description import ModelDescription
+from .core.ticks import iter_blocks
+from .parameters import GyroConfig
+
+#: Storage formats: name -> rosbags plugin. MCAP is the default of ROS 2 Jazzy.
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+
+#: Topic keys of :data:`ros_conversion.TOPICS` in the order their connections are created.
+BAG_TOPICS = ('model', 'clock', 'imu', 'orientation', 'pose')
+
+#: Ticks computed and written per block: bounds memory (about 10 MB) and stop latency.
+BLOCK_TICKS = 16384
+
+#: Infinite deadline, lifespan and lease (RMW_DURATION_INFINITE), as a default publisher reports.
+INFINITE = QosTime(9223372036, 854775807)
+
+
+class BagError(Exception):
+    """A bag cannot be written or read; the message says why and what to do."""
+
+
+def bag_topic(key: str) -> str:
+    """
+    Return the fully qualified name of topic ``key`` of :data:`ros_conversion.TOPICS`.
+
+    Bags store absolute names, as ``ros2 bag record`` does for a node in the root namespace.
+
+    :param key: the topic key.
+    """
+    name = ros_conversion.TOPICS[key][0]
+    return name if name.startswith('/') else '/' + name
+
+
+def offered_qos(config: GyroConfig) -> Dict[str, Qos]:
+    """
+    Return the QoS each publisher of the node offers, as ``ros2 bag record`` stores it.
+
+    Data topics use the configured reliability and depth, volatile; the model description is
+    reliable, transient local, depth 1, so late subscribers still get it.
+
+    :param config: the configuration.
+    """
+    reliability = {'reliable': QosReliability.RELIABLE,
+                   'best_effort': QosReliability.BEST_EFFORT}[config.qos_reliability]
+
+    def profile(depth: int, reliable: QosReliability, durability: QosDurability) -> Qos:
+        return Qos(QosHistory.KEEP_LAST, depth, reliable, durability, INFINITE, INFINITE,
+                   QosLiveliness.AUTOMATIC, INFINITE, False)
+    data = profile(config.qos_depth, reliability, QosDurability.VOLATILE)
+    qos = {key: data for key in BAG_TOPICS}
+    qos['model'] = profile(1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
+    return qos
+
+
+# --- MCAP records (https://mcap.dev/spec), built as bytes.
+
+MAGIC = b'\x89MCAP0\r\n'
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
+OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS = 0x06, 0x07, 0x08, 0x0B
+OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0E, 0x0F
+#: Bytes of a message record before its data: opcode, length, channel, sequence, two times.
+MESSAGE_PREFIX = struct.calcsize('<BQHIQQ')
+#: Target uncompressed chunk size, bytes.
+CHUNK_BYTES = 1 << 20
+#: A message index entry: log time and offset of the record in the chunk's records.
+INDEX_ENTRY = numpy.dtype([('log_time', '<u8'), ('offset', '<u8')])
+
+
+def _string(text: str) -> bytes:
+    data = text.encode('utf-8')
+    return struct.pack('<I', len(data)) + data
+
+
+def _string_map(entries: Sequence[Tuple[str, str]]) -> bytes:
+    body = b''.join(_string(key) + _string(value) for key, value in entries)
+    return struct.pack('<I', len(body)) + body
+
+
+def _record(opcode: int, body: bytes) -> bytes:
+    return struct.pack('<BQ', opcode, len(body)) + body
+
+
+@dataclass
+class _Chunk:
+    """The records of the chunk being filled, and its message index per channel."""
+
+    parts: List[bytes]
+    size: int
+    start: int
+    end: int
+    index: Dict[int, List[NDArray]]
+
+
+class McapStorage:
+    """
+    MCAP storage for rosbags' Writer (ros2 profile, uncompressed chunks, full summary).
+
+    Besides the per-message :meth:`write` of rosbags' storage protocol it has
+    :meth:`write_rows`, which appends many messages at once with numpy.
+    """
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        """
+        Create ``path/NAME.mcap`` and write the header.
+
+        :param path: the bag directory.
+        :param compression: must be none.
+        """
+        if compression != CompressionMode.NONE:
+            raise BagError('the MCAP writer of quat_ref_node writes uncompressed chunks only')
+        self.path = path / f'{path.name}.mcap'
+        self._file = self.path.open('xb')
+        self._crc = 0
+        self._schemas: Dict[str, Tuple[int, bytes]] = {}
+        self._channels: List[bytes] = []
+        self._chunk_indexes: List[bytes] = []
+        self._counts: Dict[int, int] = {}
+        self._start, self._end = 2**64 - 1, 0
+        self._chunk = self._new_chunk()
+        self._write(MAGIC)
+        self._write(_record(OP_HEADER, _string('ros2') + _string(f'quat_ref_node {__version__}')))
+
+    @staticmethod
+    def _new_chunk() -> _Chunk:
+        return _Chunk([], 0, 2**64 - 1, 0, {})
+
+    def _write(self, data: bytes) -> None:
+        self._crc = zlib.crc32(data, self._crc)
+        self._file.write(data)
+
+    def add_msgtype(self, connection: Connection) -> None:
+        """
+        Write the schema of a message type (ros2msg or ros2idl text).
+
+        :param connection: a connection of that type.
+        """
+        encoding = 'ros2idl' if connection.msgdef.data.startswith('=' * 80 + '\nIDL: ') \
+            else 'ros2msg'
+        schema_id = len(self._schemas) + 1
+        definition = connection.msgdef.data.encode('utf-8')
+        record = _record(OP_SCHEMA, struct.pack('<H', schema_id) + _string(connection.msgtype)
+                         + _string(encoding) + struct.pack('<I', len(definition)) + definition)
+        self._schemas[connection.msgtype] = (schema_id, record)
+        self._write(record)
+
+    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        """
+        Write the channel of a connection, with its QoS and type hash as Jazzy stores them.
+
+        :param connection: the connection.
+        :param offered_qos_profiles: the YAML of its offered QoS profiles.
+        """
+        schema_id = self._schemas[connection.msgtype][0]
+        record = _record(OP_CHANNEL, struct.pack('<HH', connection.id, schema_id)
+                         + _string(connection.topic) + _string('cdr')
+                         + _string_map([('offered_qos_profiles', offered_qos_profiles),
+                                        ('topic_type_hash', connection.digest)]))
+        self._channels.append(record)
+        self._counts[connection.id] = 0
+        self._write(record)
+
+    def write(self, connection: Connection, timestamp: int, data: bytes) -> None:
+        """
+        Append one message.
+
+        :param connection: its connection.
+        :param timestamp: its log time, ns.
+        :param data: its serialized bytes.
+        """
+        self.write_rows([connection], numpy.array([timestamp], dtype=numpy.int64),
+                        [numpy.frombuffer(data, dtype=numpy.uint8)[None, :]])
+
+    def write_rows(self, connections: Sequence[Connection], stamps: NDArray[numpy.int64],
+                   payloads: Sequence[NDArray[numpy.uint8]]) -> None:
+        """
+        Append ``len(stamps)`` rows of messages, one per connection in each row.
+
+        Row i holds, in connection order, ``payloads[k][i]`` logged at ``stamps[i]``.
+
+        :param connections: the connections, one per payload matrix.
+        :param stamps: log time of each row, ns, non-decreasing.
+        :param payloads: serialized messages, shape (rows, size_k) each.
+        """
+        sizes = [MESSAGE_PREFIX + payload.shape[1] for payload in payloads]
+        row_bytes = sum(sizes)
+        template = numpy.zeros(row_bytes, dtype=numpy.uint8)
+        column = 0
+        columns = []
+        for connection, size in zip(connections, sizes):
+            template[column:column + 15] = numpy.frombuffer(
+                struct.pack('<BQHI', OP_MESSAGE, size - 9, connection.id, 0), dtype=numpy.uint8)
+            columns.append(column)
+            column += size
+        first = 0
+        while first < len(stamps):
+            room = max(1, (CHUNK_BYTES - self._chunk.size) // row_bytes)
+            last = min(len(stamps), first + room)
+            rows = numpy.empty((last - first, row_bytes), dtype=numpy.uint8)
+            rows[:] = template
+            times = stamps[first:last].astype('<u8')
+            time_bytes = times.view(numpy.uint8).reshape(-1, 8)
+            base = self._chunk.size + row_bytes * numpy.arange(last - first, dtype=numpy.uint64)
+            for connection, payload, start, size in zip(connections, payloads, columns, sizes):
+                rows[:, start + 15:start + 23] = time_bytes
+                rows[:, start + 23:start + 31] = time_bytes
+                rows[:, start + MESSAGE_PREFIX:start + size] = payload[first:last]
+                entries = numpy.empty(last - first, dtype=INDEX_ENTRY)
+                entries['log_time'] = times
+                entries['offset'] = base + start
+                self._chunk.index.setdefault(connection.id, []).append(entries)
+                self._counts[connection.id] += last - first
+            self._chunk.parts.append(rows.tobytes())
+            self._chunk.size += rows.size
+            self._chunk.start = min(self._chunk.start, int(times[0]))
+            self._chunk.end = max(self._chunk.end, int(times[-1]))
+            if self._chunk.size >= CHUNK_BYTES:
+                self._close_chunk()
+            first = last
+
+    def _close_chunk(self) -> None:
+        chunk = self._chunk
+        if not chunk.size:
+            return
+        self._start, self._end = min(self._start, chunk.start), max(self._end, chunk.end)
+        records = b''.join(chunk.parts)
+        chunk_start = self._file.tell()
+        self._write(_record(OP_CHUNK, struct.pack(
+            '<QQQI', chunk.start, chunk.end, len(records), zlib.crc32(records))
+            + _string('') + struct.pack('<Q', len(records)) + records))
+        chunk_length = self._file.tell() - chunk_start
+        offsets = []
+        for channel_id in sorted(chunk.index):
+            entries = numpy.concatenate(chunk.index[channel_id]).tobytes()
+            offsets.append(struct.pack('<HQ', channel_id, self._file.tell()))
+            self._write(_record(OP_MESSAGE_INDEX,
+                                struct.pack('<HI', channel_id, len(entries)) + entries))
+        index_length = self._file.tell() - chunk_start - chunk_length
+        offset_map = b''.join(offsets)
+        self._chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack(
+            '<QQQQI', chunk.start, chunk.end, chunk_start, chunk_length, len(offset_map))
+            + offset_map + struct.pack('<Q', index_length) + _string('')
+            + struct.pack('<QQ', len(records), len(records))))
+        self._chunk = self._new_chunk()
+
+    def close(self, version: int, metadata: str) -> None:
+        """
+        Write the last chunk, the rosbag2 metadata record, the summary and the footer.
+
+        :param version: the rosbag2 metadata version (unused: it is in ``metadata``).
+        :param metadata: the bag's metadata as YAML.
+        """
+        self._close_chunk()
+        metadata_start = self._file.tell()
+        self._write(_record(OP_METADATA, _string('rosbag2') + _string_map(
+            [('serialized_metadata', metadata), ('ROS_DISTRO', 'jazzy')])))
+        metadata_index = _record(OP_METADATA_INDEX, struct.pack(
+            '<QQ', metadata_start, self._file.tell() - metadata_start) + _string('rosbag2'))
+        self._write(_record(OP_DATA_END, struct.pack('<I', self._crc)))
+        if not self._counts or not sum(self._counts.values()):
+            self._start = self._end = 0
+        channel_counts = b''.join(struct.pack('<HQ', channel, count)
+                                  for channel, count in sorted(self._counts.items()))
+        statistics = _record(OP_STATISTICS, struct.pack(
+            '<QHIIIIQQI', sum(self._counts.values()), len(self._schemas), len(self._channels),
+            0, 1, len(self._chunk_indexes), self._start, self._end, len(channel_counts))
+            + channel_counts)
+        groups = [(OP_SCHEMA, [record for _, record in self._schemas.values()]),
+                  (OP_CHANNEL, self._channels), (OP_STATISTICS, [statistics]),
+                  (OP_CHUNK_INDEX, self._chunk_indexes), (OP_METADATA_INDEX, [metadata_index])]
+        summary_start = self._file.tell()
+        summary = bytearray()
+        offsets = bytearray()
+        for opcode, records in groups:
+            if records:
+                group = b''.join(records)
+                offsets += _record(OP_SUMMARY_OFFSET, struct.pack(
+                    '<BQQ', opcode, summary_start + len(summary), len(group)))
+                summary += group
+        summary_offset_start = summary_start + len(summary)
+        summary += offsets
+        footer_fields = struct.pack('<BQQQ', OP_FOOTER, 20, summary_start, summary_offset_start)
+        summary_crc = zlib.crc32(footer_fields, zlib.crc32(summary))
+        self._write(bytes(summary) + footer_fields + struct.pack('<I', summary_crc) + MAGIC)
+        self._file.close()
+
+    def abort(self) -> None:
+        """Close the file as it is (no summary): what a killed process would leave."""
+        self._file.close()
+
+
+class Sqlite3Storage(Sqlite3Writer):
+    """rosbags' SQLite storage with :meth:`write_rows` (one executemany per block)."""
+
+    def write_rows(self, connections: Sequence[Connection], stamps: NDArray[numpy.int64],
+                   payloads: Sequence[NDArray[numpy.uint8]]) -> None:
+        """
+        Append rows of messages; see :meth:`McapStorage.write_rows`.
+
+        :param connections: the connections, one per payload matrix.
+        :param stamps: log time of each row, ns.
+        :param payloads: serialized messages, shape (rows, size_k) each.
+        """
+        columns = [(connection.id, payload.tobytes(), payload.shape[1])
+                   for connection, payload in zip(connections, payloads)]
+        self.cursor.executemany(
+            'INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)',
+            ((topic, stamp, data[row * size:(row + 1) * size])
+             for row, stamp in enumerate(stamps.tolist()) for topic, data, size in columns))
+
+
+class BagWriter(Writer):
+    """rosbags' Writer with the block-writing storages above."""
+
+    STORAGE_PLUGINS = {StoragePlugin.MCAP: McapStorage, StoragePlugin.SQLITE3: Sqlite3Storage}
+
+    def write_rows(self, connections: Sequence[Connection], stamps: NDArray[numpy.int64],
+                   payloads: Sequence[NDArray[numpy.uint8]]) -> None:
+        """
+        Write rows of messages, one per connection per row, in row order.
+
+        :param connections: the connections, one per payload matrix.
+        :param stamps: log time of each row, ns, non-decreasing.
+        :param payloads: serialized messages, shape (rows, size_k) each.
+        """
+        if not len(stamps):
+            return
+        self.storage.write_rows(connections, stamps, payloads)
+        for connection in connections:
+            self.counts[connection.id] += len(stamps)
+        self.min_timestamp = min(self.min_timestamp, int(stamps[0]))
+        self.max_timestamp = max(self.max_timestamp, int(stamps[-1]))
+
+
+@dataclass(frozen=True)
+class BagResult:
+    """
+    What :func:`write_bag` wrote.
+
+    :param path: the finished bag.
+    :param ticks: IMU ticks written (ticks 1 ... ticks).
+    :param messages: messages written, all topics.
+    :param interrupted: True when a stop request ended the bag early.
+    """
+
+    path: str
+    ticks: int
+    messages: int
+    interrupted: bool
+
+
+def staging_path(out: str) -> str:
+    """
+    Return the folder a bag is written into before it is renamed to ``out``.
+
+    :param out: the bag's final path.
+    """
+    return os.path.abspath(out) + '.part'
+
+
+def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Optional[int] = None,
+              should_stop: Callable[[], bool] = lambda: False,
+              progress: Callable[[int], None] = lambda done: None,
+              block_ticks: int = BLOCK_TICKS) -> BagResult:
+    """
+    Write the bag of what the virtual gyro publishes in sim mode for ``config``.
+
+    The bag holds ``quat_ref/model``, then ``/clock`` and the truth (``truth/orientation``,
+    ``truth/pose``) at tick 0 (stamp t0), then for each tick n = 1 ... ticks: ``/clock``,
+    ``imu/data_raw``, ``truth/orientation`` and ``truth/pose`` at ``t0 + n dt``, in the node's
+    publishing order, each logged at its own stamp. t0 is ``start_time_ns``, 0 when it is -1.
+
+    :param config: the configuration (its ``duration_ticks`` is the default tick count).
+    :param out: the bag folder to create; it must not exist.
+    :param storage: a key of :data:`STORAGES`.
+    :param ticks: the number of ticks (default: ``config.duration_ticks``, which must be > 0).
+    :param should_stop: polled between blocks; True ends and finalizes the bag early.
+    :param progress: called with the number of ticks written so far.
+    :param block_ticks: ticks computed and written at once.
+    :raises BagError: if ``out`` or its staging folder exists, or the storage is unknown.
+    """
+    if storage not in STORAGES:
+        raise BagError(f'unknown storage {storage!r}; expected one of {", ".join(STORAGES)}')
+    ticks = config.duration_ticks if ticks is None else ticks
+    if ticks < 1:
+        raise BagError('a bag needs a duration: give --duration S (or set duration in the '
+                       'params file)')
+    final = os.path.abspath(out)
+    staging = staging_path(out)
+    if os.path.lexists(final):
+        raise BagError(f'{out} exists already; quat_ref bag never overwrites: choose another '
+                       '--out or delete it')
+    if os.path.lexists(staging):
+        raise BagError(f'{staging} exists: it is left by a bag writer that was killed (or is '
+                       'still running); delete it and run again')
+    if not os.path.isdir(os.path.dirname(final)):
+        raise BagError(f'cannot write {out}: folder {os.path.dirname(final)} does not exist')
+    t0_ns = max(config.start_time_ns, 0)
+    description = config.description(t0_ns)
+    model = description.build_model()
+    timebase = config.timebase(t0_ns)
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    qos = offered_qos(config)
+    os.mkdir(staging)
+    writer = BagWriter(os.path.join(staging, os.path.basename(final)), version=9,
+                       storage_plugin=STORAGES[storage])
+    writer.set_custom_data('quat_ref_node.model', description.to_json())
+    writer.set_custom_data('quat_ref_node.version', __version__)
+    written = 0
+    interrupted = False
+    try:
+        writer.open()
+        connections = {key: writer.add_connection(
+            bag_topic(key), ros_conversion.TOPICS[key][1], typestore=typestore,
+            offered_qos_profiles=[qos[key]]) for key in BAG_TOPICS}
+        tick_connections = [connections[key] for key in ('clock', 'imu', 'orientation', 'pose')]
+        writer.write(connections['model'], t0_ns, ros_conversion.serialized_model(description))
+        stamp0 = timebase.stamps_ns(0, 1)
+        truth0 = ros_conversion.serialized_truth(
+            stamp0, model.quaternion_at_ticks(0, 1, config.dt_ns), config.reference_frame_id)
+        writer.write_rows([connections['clock'], connections['orientation'], connections['pose']],
+                          stamp0, [ros_conversion.serialized_clock(stamp0), *truth0])
+        for block in iter_blocks(model, timebase, 1, ticks, config.modelled_gravity,
+                                 block_ticks):
+            if should_stop():
+                interrupted = True
+                break
+            orientation, pose = ros_conversion.serialized_truth(
+                block.stamps_ns, block.quaternions, config.reference_frame_id)
+            writer.write_rows(tick_connections, block.stamps_ns, [
+                ros_conversion.serialized_clock(block.stamps_ns),
+                ros_conversion.serialized_imu(block, config.frame_id), orientation, pose])
+            written += block.count
+            progress(written)
+        writer.close()
+    except BaseException:
+        writer.abort()
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    os.rename(writer.path, final)
+    os.rmdir(staging)
+    return BagResult(final, written, 4 + 4 * written, interrupted)
+
+
+# --- Reading.
+
+@dataclass(frozen=True)
+class Topic:
+    """
+    One topic of a bag.
+
+    :param name: its name.
+    :param msgtype: its ROS type, e.g. ``sensor_msgs/msg/Imu``.
+    :param count: its number of messages.
+    """
+
+    name: str
+    msgtype: str
+    count: int
+
+
+class BagReader:
+    """A rosbag2 bag opened for reading (MCAP or SQLite), with clear errors."""
+
+    def __init__(self, path: str) -> None:
+        """
+        Open the bag.
+
+        :param path: the bag folder (with metadata.yaml).
+        :raises BagError: if it does not exist or cannot be read as a rosbag2 bag.
+        """
+        if not os.path.exists(path):
+            raise BagError(f'no bag at {path}')
+        try:
+            self._reader = AnyReader([Path(path)],
+                                     default_typestore=get_typestore(Stores.ROS2_JAZZY))
+            self._reader.open()
+        except (AnyReaderError, ReaderError, OSError, ValueError, KeyError) as error:
+            raise BagError(f'cannot read {path} as a rosbag2 bag ({error}); a bag is a folder '
+                           'with metadata.yaml, as ros2 bag record and quat_ref bag write it'
+                           ) from None
+        self.path = path
+
+    def close(self) -> None:
+        """Close the bag."""
+        self._reader.close()
+
+    def __enter__(self) -> 'BagReader':
+        """Return the open reader."""
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        """Close the bag."""
+        self.close()
+
+    def topics(self) -> Dict[str, Topic]:
+        """Return the bag's topics by name."""
+        return {name: Topic(name, info.msgtype or '', info.msgcount)
+                for name, info in self._reader.topics.items()}
+
+    def find_topic(self, name: str) -> Optional[Topic]:
+        """
+        Return the topic called ``name`` (a leading ``/`` is optional), or None.
+
+        :param name: the topic name.
+        """
+        topics = self.topics()
+        return topics.get(name if name.startswith('/') else '/' + name) or topics.get(name)
+
+    def messages(self, topic: str) -> Iterator[Tuple[int, object]]:
+        """
+        Yield ``(log time ns, deserialized message)`` of one topic, in log-time order.
+
+        :param topic: the exact topic name.
+        :raises BagError: if a message cannot be decoded.
+        """
+        connections = [c for c in self._reader.connections if c.topic == topic]
+        try:
+            for connection, timestamp, data in self._reader.messages(connections):
+                yield timestamp, self._reader.deserialize(data, connection.msgtype)
+        except (AnyReaderError, ReaderError) as error:
+            raise BagError(f'cannot decode {topic} in {self.path}: {error}') from None
+
+    def model_description(self, topic: str) -> Optional[ModelDescription]:
+        """
+        Return the first model description on ``topic``, or None if the topic is absent.
+
+        :param topic: the model topic.
+        :raises BagError: if its message is not a quat_ref_node model description.
+        """
+        found = self.find_topic(topic)
+        if found is None:
+            return None
+        for _, message in self.messages(found.name):
+            try:
+                return ModelDescription.from_json(message.data)
+            except ValueError as error:
+                raise BagError(f'{found.name} in {self.path} does not hold a quat_ref_node '
+                               f'model description: {error}') from None
+        return None

@@ -1,0 +1,118 @@
+"""``quat_ref bag``: write a rosbag2 bag of exactly what the virtual gyro publishes."""
+
+import argparse
+import os
+import signal
+import sys
+import time
+from types import FrameType
+from typing import Dict, Optional
+
+from . import CommandError
+from .common import add_config_options, load_config, Progress
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """
+    Add the ``bag`` subcommand.
+
+    :param subparsers: the ``quat_ref`` subparsers.
+    """
+    parser = subparsers.add_parser(
+        'bag', help='write a rosbag2 bag of what the virtual gyro publishes',
+        description='Write a rosbag2 bag (Jazzy layout, metadata version 9) holding exactly '
+                    'what the virtual_gyro node publishes in sim mode for the configuration: '
+                    'quat_ref/model, then /clock and the truth at t0, then per tick /clock, '
+                    'imu/data_raw, truth/orientation and truth/pose, with the same stamps and '
+                    'CDR bytes, each logged at its own stamp. t0 is start_time_ns (0 when it '
+                    'is -1), so the same input gives the same bag, byte for byte.',
+        epilog='The bag is written into OUT.part/ and renamed to OUT when complete, so OUT '
+               'is always a finished bag. Ctrl-C (SIGINT) or SIGTERM ends it early at a tick '
+               'boundary and still finalizes it (exit status 130 or 143). A process killed '
+               'with kill -9 leaves only OUT.part/: an MCAP file without summary and no '
+               'metadata.yaml (SQLite: no committed messages); delete it and run again. '
+               'Example: quat_ref bag --params config/quat_ref.yaml --duration 60 --out '
+               'regress_bag')
+    add_config_options(parser)
+    output = parser.add_argument_group('bag')
+    output.add_argument('--duration', type=float, metavar='S',
+                        help='model time to record, s: round(S / dt) ticks (required unless '
+                             'the params file sets duration)')
+    output.add_argument('--out', required=True, metavar='DIR',
+                        help='the bag folder to create; it must not exist')
+    output.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
+                        help='storage format (default: %(default)s, as on Jazzy)')
+    output.add_argument('--gravity', type=float, metavar='G',
+                        help='gravity for the specific force, m/s^2; 0 = zero acceleration '
+                             '(default: the params file, else 9.80665)')
+    output.add_argument('--start-time-ns', type=int, metavar='NS',
+                        help='stamp of model time 0, ns (default: the params file, else 0)')
+    parser.set_defaults(handler=run)
+
+
+class StopRequest:
+    """Turn SIGINT and SIGTERM into a flag polled between blocks, while installed."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        """Install nothing yet."""
+        self.signal: Optional[int] = None
+        self._previous: Dict[int, object] = {}
+
+    def __enter__(self) -> 'StopRequest':
+        """Install the handlers."""
+        for number in self.SIGNALS:
+            self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        """Restore the previous handlers."""
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+    def _handle(self, number: int, frame: Optional[FrameType]) -> None:
+        self.signal = number
+
+    def __call__(self) -> bool:
+        """Return True once a signal arrived."""
+        return self.signal is not None
+
+
+def run(args: argparse.Namespace) -> int:
+    """
+    Write the bag; return the exit status (0, or 128 + signal when stopped early).
+
+    :param args: the parsed arguments.
+    """
+    from .. import bags
+
+    config = load_config(args, extra={'duration': args.duration, 'gravity': args.gravity,
+                                      'start_time_ns': args.start_time_ns})
+    if config.duration_ticks < 1:
+        raise CommandError('give the model time to record with --duration S (or set duration '
+                           'in --params FILE)')
+    progress = Progress(config.duration_ticks, f'bag {args.out}')
+    start = time.monotonic()
+    try:
+        with StopRequest() as stop:
+            result = bags.write_bag(config, args.out, args.storage, should_stop=stop,
+                                    progress=progress.update)
+    except bags.BagError as error:
+        raise CommandError(str(error)) from None
+    finally:
+        progress.close()
+    seconds = time.monotonic() - start
+    size = sum(entry.stat().st_size for entry in os.scandir(result.path))
+    if result.interrupted:
+        print(f'quat_ref bag: stopped by signal {stop.signal}: the bag ends at tick '
+              f'{result.ticks} of {config.duration_ticks} and is finalized', file=sys.stderr)
+    print(f'wrote {args.out} ({args.storage}): {result.ticks} ticks of {config.dt_ns * 1e-9:g} '
+          f's ({result.ticks * config.dt_ns * 1e-9:g} s of model time), {result.messages} '
+          f'messages, {size / 1e6:.1f} MB in {seconds:.2f} s')
+    with bags.BagReader(result.path) as reader:
+        counts = ', '.join(f'{topic.name} ({topic.count})' for topic in reader.topics().values())
+    print(f'topics: {counts}')
+    print(f'next: quat_ref evaluate {args.out} --estimate TOPIC   (offline error of an '
+          'estimator recorded with it), or replay it with ros2 bag play')
+    return 128 + stop.signal if result.interrupted else 0
