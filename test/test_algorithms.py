@@ -1,0 +1,300 @@
+"""
+Attitude algorithms against textbook results and independent computations.
+
+* Pure coning at small alpha: the measured drift of the 1-, 2-, 3- and 4-sample rotation-vector
+  algorithms is ``k alpha^2 Omega (Omega T)^p`` (MODEL.md section 9) within 2 %.
+* Error orders: halving the tick scales the error by ``2^order`` (Taylor updates: the orders of
+  the truncated series; every algorithm: its documented general-motion order).
+* The vectorized updates equal naive per-update loops written from MODEL.md's formulas with
+  ``test/reference.py``'s Hamilton product; the statistics equal numpy.polyfit on full series.
+"""
+
+import math
+
+import numpy
+import pytest
+from quat_ref_node.core.algorithms import (ALGORITHMS, attitude_error, CONING_DRIFT,
+                                           cumulative_product, evaluate, GENERAL_ORDER,
+                                           Propagator, RATES, select_algorithms)
+from quat_ref_node.core.errors import ParameterError
+from quat_ref_node.core.models import ConingModel, make_model, PrecessionModel
+from quat_ref_node.core.timebase import Timebase
+from reference import hamilton
+
+RNG_SEED = 20160501
+
+FIXED_AXIS = PrecessionModel(omega_p=0.0, omega_s=1.0, theta=0.3)  # constant rate about x
+GENERAL = [make_model('three_frequency', {'k1': 0.15, 'k2': 0.25, 'k3': 0.3}),
+           PrecessionModel(omega_p=0.7, omega_s=-1.3, theta=1.1)]
+
+
+def _run(model, dt_ns: int, ticks: int, name: str):
+    """Return the algorithm's updates over ``ticks`` ticks in one feed, and the truth there."""
+    algorithm = ALGORITHMS[name]
+    rates = model.rate_harmonics()
+    propagator = Propagator(algorithm, model.quaternion_at_ticks(0, 1, dt_ns)[0], dt_ns * 1e-9,
+                            rates.evaluate_ticks(0, 1, dt_ns)[0])
+    samples = (rates.evaluate_ticks(1, ticks, dt_ns) if algorithm.reads == RATES
+               else model.increments(1, ticks, dt_ns))
+    updates = propagator.feed(samples)
+    return updates, model.quaternion_at_ticks(0, ticks + 1, dt_ns)[updates.ticks]
+
+
+def _final_errors(model, dt_ns: int, duration: float, name: str):
+    """Return the final quaternion error (norm included) and attitude error angle."""
+    updates, truth = _run(model, dt_ns, round(duration * 1e9 / dt_ns), name)
+    unnormalized = updates.quaternions[-1] * updates.norms[-1]
+    return (float(numpy.linalg.norm(unnormalized - truth[-1])),
+            float(numpy.linalg.norm(attitude_error(truth[-1], updates.quaternions[-1]))))
+
+
+def test_cumulative_product_equals_a_sequential_loop():
+    """The tree prefix product equals multiplying one factor after another."""
+    rng = numpy.random.default_rng(RNG_SEED)
+    for count in (1, 2, 16, 17, 255, 4099):
+        factors = rng.normal(size=(count, 4))
+        # Not unit (the products stay exact) but near it, so 4099 of them do not overflow.
+        factors *= rng.uniform(0.99, 1.01, size=(count, 1)) / numpy.linalg.norm(
+            factors, axis=1, keepdims=True)
+        expected = [factors[0]]
+        for factor in factors[1:]:
+            expected.append(hamilton(expected[-1], factor))
+        got = cumulative_product(factors)
+        scale = numpy.linalg.norm(numpy.array(expected), axis=1, keepdims=True)
+        numpy.testing.assert_allclose(got / scale, numpy.array(expected) / scale, rtol=0,
+                                      atol=1e-12)
+
+
+def _naive_rotation_vector(increments, coefficients, initial):
+    """Run MODEL.md's N-sample rotation-vector update one update at a time, with floats."""
+    n = len(coefficients) + 1
+    q = list(initial)
+    out = []
+    for k in range(len(increments) // n):
+        group = increments[k * n:(k + 1) * n]
+        phi = numpy.sum(group, axis=0)
+        weighted = sum(c * group[i] for i, c in enumerate(coefficients))
+        phi = phi + numpy.cross(weighted, group[-1]) if coefficients else phi
+        angle = math.sqrt(float(phi @ phi))
+        step = [math.cos(angle / 2)] + list(math.sin(angle / 2) / angle * phi)
+        q = hamilton(q, step)
+        out.append(q)
+    return numpy.array(out)
+
+
+@pytest.mark.parametrize('name, coefficients', [
+    ('rotvec1', []), ('rotvec2', [2 / 3]), ('rotvec3', [9 / 20, 27 / 20]),
+    ('rotvec4', [54 / 105, 92 / 105, 214 / 105]),
+    ('rotvec5', [250 / 504, 525 / 504, 650 / 504, 1375 / 504])])
+def test_rotation_vector_updates_equal_a_naive_loop(name, coefficients):
+    """The vectorized N-sample updates equal MODEL.md's formula applied update by update."""
+    model, dt_ns = GENERAL[0], 50_000_000
+    updates, _ = _run(model, dt_ns, 600, name)
+    expected = _naive_rotation_vector(model.increments(1, 600, dt_ns), coefficients,
+                                      model.quaternion_at_ticks(0, 1, dt_ns)[0])
+    numpy.testing.assert_allclose(updates.quaternions, expected, rtol=0, atol=1e-13)
+
+
+def test_one_plus_previous_equals_a_naive_loop():
+    """``phi = dtheta_n + dtheta_{n-1} x dtheta_n / 12``, starting with dtheta_0 = 0."""
+    model, dt_ns = GENERAL[1], 50_000_000
+    increments = model.increments(1, 500, dt_ns)
+    q = list(model.quaternion_at_ticks(0, 1, dt_ns)[0])
+    previous = numpy.zeros(3)
+    expected = []
+    for increment in increments:
+        phi = increment + numpy.cross(previous, increment) / 12
+        angle = math.sqrt(float(phi @ phi))
+        q = hamilton(q, [math.cos(angle / 2)] + list(math.sin(angle / 2) / angle * phi))
+        expected.append(q)
+        previous = increment
+    updates, _ = _run(model, dt_ns, 500, 'rotvec_prev')
+    numpy.testing.assert_allclose(updates.quaternions, numpy.array(expected), rtol=0,
+                                  atol=1e-13)
+
+
+def test_rk4_equals_a_stage_by_stage_integration():
+    """The RK4 step quaternion equals the textbook four stages on the 4-vector ODE."""
+    model, dt_ns = GENERAL[0], 100_000_000
+    h = dt_ns * 1e-9
+    rates = model.rate_harmonics().evaluate_ticks(0, 401, dt_ns)
+
+    def derivative(q, omega):
+        return 0.5 * numpy.array(hamilton(q, [0.0, *omega]))
+
+    q = model.quaternion_at_ticks(0, 1, dt_ns)[0]
+    expected = []
+    for k in range(200):
+        start, middle, end = rates[2 * k], rates[2 * k + 1], rates[2 * k + 2]
+        k1 = derivative(q, start)
+        k2 = derivative(q + h * k1, middle)
+        k3 = derivative(q + h * k2, middle)
+        k4 = derivative(q + 2 * h * k3, end)
+        q = q + (2 * h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
+        expected.append(q)
+    expected = numpy.array(expected)
+    updates, _ = _run(model, dt_ns, 400, 'rk4_rate')
+    numpy.testing.assert_allclose(updates.quaternions * updates.norms[:, None], expected,
+                                  rtol=0, atol=1e-13)
+
+
+def test_taylor_norm_is_tracked():
+    """For a constant rate the first-order update's norm is ``(1 + theta^2 / 4)^(n / 2)``."""
+    dt_ns = 100_000_000
+    updates, _ = _run(FIXED_AXIS, dt_ns, 1000, 'taylor1')
+    angle = 1.0 * dt_ns * 1e-9
+    expected = (1 + angle * angle / 4) ** (numpy.arange(1, 1001) / 2)
+    numpy.testing.assert_allclose(updates.norms, expected, rtol=1e-12)
+
+
+@pytest.mark.parametrize('name', list(ALGORITHMS))
+def test_feeding_in_chunks_equals_one_feed(name):
+    """Buffering across blocks changes nothing: uneven chunks give the same updates."""
+    model, dt_ns = GENERAL[1], 20_000_000
+    whole, _ = _run(model, dt_ns, 997, name)
+    algorithm = ALGORITHMS[name]
+    rates = model.rate_harmonics()
+    propagator = Propagator(algorithm, model.quaternion_at_ticks(0, 1, dt_ns)[0], dt_ns * 1e-9,
+                            rates.evaluate_ticks(0, 1, dt_ns)[0])
+    samples = (rates.evaluate_ticks(1, 997, dt_ns) if algorithm.reads == RATES
+               else model.increments(1, 997, dt_ns))
+    pieces = [propagator.feed(samples[a:b]) for a, b in
+              ((0, 1), (1, 2), (2, 9), (9, 9), (9, 500), (500, 997))]
+    numpy.testing.assert_array_equal(numpy.concatenate([p.ticks for p in pieces]), whole.ticks)
+    numpy.testing.assert_allclose(numpy.concatenate([p.quaternions for p in pieces]),
+                                  whole.quaternions, rtol=0, atol=1e-14)
+    numpy.testing.assert_allclose(numpy.concatenate([p.norms for p in pieces]), whole.norms,
+                                  rtol=1e-13)
+
+
+@pytest.mark.parametrize('name, x, updates', [
+    ('rotvec1', 0.2, 2000),
+    ('rotvec2', 0.3, 4000),
+    ('rotvec3', 0.5, 10000),
+    ('rotvec4', 0.5, 20000),
+    ('rotvec_prev', 0.2, 4000),
+])
+def test_coning_drift_matches_the_textbook(name, x, updates):
+    """
+    Under pure coning the x-axis error drifts at ``k alpha^2 Omega (Omega T)^p`` within 2 %.
+
+    alpha = 1e-4 rad keeps the alpha^4 terms below 0.3 % even for the 4-sample algorithm
+    (at 1e-3 they add 27 % there); Omega T <= 0.5 keeps the next term of the (Omega T) series
+    below 0.6 %. The error rotation vector is in the body frame, whose x axis stays within
+    2 alpha of the cone axis. (rotvec_prev's 1/60 comes from the same expansion.)
+    """
+    alpha, dt_ns = 1e-4, 1_000_000
+    samples = ALGORITHMS[name].samples
+    omega = x / (samples * dt_ns * 1e-9)
+    model = ConingModel(alpha, omega)
+    result, = evaluate(model, Timebase(dt_ns), updates * samples, [ALGORITHMS[name]])
+    k, p = CONING_DRIFT[name]
+    expected = k * alpha ** 2 * omega * x ** p
+    assert result.drift[0] < 0.0
+    assert -result.drift[0] == pytest.approx(expected, rel=0.02)
+    assert numpy.all(numpy.abs(result.drift[1:]) < 0.1 * expected)
+
+
+@pytest.mark.parametrize('order, quaternion_order, attitude_order', [
+    (1, 1, 2), (2, 2, 2), (3, 3, 4), (4, 4, 4)])
+def test_taylor_orders_match_theory(order, quaternion_order, attitude_order):
+    """
+    For a constant rate, halving h divides the Taylor error by 2^order.
+
+    The truncated series of order m leaves ``O(theta^(m+1))`` per step in the quaternion
+    (norm included): ``O(h^m)`` after a fixed time. The attitude (norm ignored) is set by the
+    odd terms alone, so orders 1, 2 share ``O(h^2)`` and orders 3, 4 share ``O(h^4)``.
+    """
+    errors = numpy.array([_final_errors(FIXED_AXIS, dt_ns, 20.0, f'taylor{order}')
+                          for dt_ns in (40_000_000, 20_000_000, 10_000_000)])
+    measured = numpy.log2(errors[:-1] / errors[1:])
+    numpy.testing.assert_allclose(measured[:, 0], quaternion_order, atol=0.1)
+    numpy.testing.assert_allclose(measured[:, 1], attitude_order, atol=0.1)
+
+
+@pytest.mark.parametrize('name', [n for n in ALGORITHMS if n.startswith('rotvec')])
+def test_rotation_vector_algorithms_are_exact_for_a_fixed_axis(name):
+    """With a constant rate axis the increments commute: the rotation vector is exact."""
+    updates, truth = _run(FIXED_AXIS, 10_000_000, 3000, name)
+    angles = numpy.linalg.norm(attitude_error(truth, updates.quaternions), axis=1)
+    assert numpy.max(angles) < 1e-13
+
+
+@pytest.mark.parametrize('name', list(ALGORITHMS))
+def test_general_motion_orders_match_the_documentation(name):
+    """Halving h divides each algorithm's error by 2^GENERAL_ORDER on two generic motions."""
+    for model in GENERAL:
+        errors = numpy.array([_final_errors(model, dt_ns, 20.0, name)[1]
+                              for dt_ns in (20_000_000, 10_000_000)])
+        assert math.log2(errors[0] / errors[1]) == pytest.approx(GENERAL_ORDER[name],
+                                                                 abs=0.15)
+
+
+def test_attitude_error_is_the_body_frame_rotation_vector():
+    """``estimate = truth o exp(e / 2)`` gives back e, whatever the estimate's norm."""
+    rng = numpy.random.default_rng(RNG_SEED)
+    truth = rng.normal(size=(50, 4))
+    truth /= numpy.linalg.norm(truth, axis=1, keepdims=True)
+    errors = rng.normal(size=(50, 3)) * numpy.logspace(-12, 0, 50)[:, None]
+    angles = numpy.linalg.norm(errors, axis=1, keepdims=True)
+    steps = numpy.hstack([numpy.cos(angles / 2), numpy.sin(angles / 2) / angles * errors])
+    estimate = numpy.array([hamilton(t, s) for t, s in zip(truth, steps)])
+    scale = numpy.linspace(0.5, 3.0, 50)[:, None]
+    numpy.testing.assert_allclose(attitude_error(truth, scale * estimate), errors, rtol=1e-9,
+                                  atol=1e-15)
+    numpy.testing.assert_allclose(attitude_error(truth, -estimate), errors, rtol=1e-9,
+                                  atol=1e-15)
+
+
+def test_statistics_equal_direct_computation():
+    """max, final and least-squares drift over blocks equal numpy.polyfit on the full series."""
+    model, dt_ns, ticks = GENERAL[0], 20_000_000, 10_000
+    names = ['rotvec1', 'rotvec3', 'taylor1', 'rk4_rate']
+    results = evaluate(model, Timebase(dt_ns), ticks, [ALGORITHMS[n] for n in names],
+                       plot_points=100, block_size=777)
+    for name, result in zip(names, results):
+        updates, truth = _run(model, dt_ns, ticks, name)
+        error = attitude_error(truth, updates.quaternions)
+        angle = numpy.linalg.norm(error, axis=1)
+        times = updates.ticks * dt_ns * 1e-9
+        assert result.updates == len(updates.ticks) == ticks // ALGORITHMS[name].samples
+        # Blocks of 777 ticks group the products differently: equal up to rounding.
+        numpy.testing.assert_allclose(result.max_error, numpy.abs(error).max(axis=0), rtol=0,
+                                      atol=1e-13)
+        numpy.testing.assert_allclose(result.final_error, error[-1], rtol=0, atol=1e-13)
+        assert result.max_angle == pytest.approx(angle.max(), rel=0, abs=1e-13)
+        slopes = [numpy.polyfit(times, column, 1)[0] for column in error.T]
+        numpy.testing.assert_allclose(result.drift, slopes, rtol=1e-6, atol=1e-15)
+        assert result.angle_drift == pytest.approx(numpy.polyfit(times, angle, 1)[0],
+                                                   rel=1e-6, abs=1e-15)
+        assert result.max_norm_error == pytest.approx(numpy.max(numpy.abs(updates.norms - 1)),
+                                                      rel=1e-9, abs=1e-15)
+        assert 90 <= len(result.plot_times) <= 101
+        assert result.plot_angles.max() == pytest.approx(angle.max(), rel=0, abs=1e-13)
+        assert result.plot_times[-1] == pytest.approx(times[-1])
+
+
+def test_select_algorithms():
+    """'all', a list (duplicates dropped), and unknown names refused with the allowed list."""
+    assert [a.name for a in select_algorithms('all')] == list(ALGORITHMS)
+    assert [a.name for a in select_algorithms('rk4_rate, rotvec2,rk4_rate')] == [
+        'rk4_rate', 'rotvec2']
+    with pytest.raises(ParameterError) as caught:
+        select_algorithms('rotvec2,rotvec9')
+    assert "'rotvec9'" in str(caught.value)
+    assert all(name in str(caught.value) for name in ALGORITHMS)
+    with pytest.raises(ParameterError):
+        select_algorithms('')
+
+
+def test_rate_fed_algorithm_needs_the_initial_rate():
+    """A rate-fed algorithm without the rate at tick 0 is refused by name."""
+    with pytest.raises(ParameterError, match='initial_rate'):
+        Propagator(ALGORITHMS['euler_rate'], [1.0, 0.0, 0.0, 0.0], 0.01)
+
+
+def test_every_algorithm_documents_source_and_order():
+    """Each algorithm states where it comes from and its error order."""
+    for algorithm in ALGORITHMS.values():
+        assert algorithm.source and algorithm.summary
+        assert f'O(T^{GENERAL_ORDER[algorithm.name]})' in algorithm.error_order
