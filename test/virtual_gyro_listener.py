@@ -1,0 +1,151 @@
+"""
+Test helpers for the virtual_gyro tests: a recording subscriber, spinning, subprocess runs.
+
+Imported by ``test_virtual_gyro*.py``; not a test module itself.
+"""
+
+import os
+import subprocess
+import sys
+import time
+from typing import Callable, Dict, List, Sequence
+
+import numpy
+from quat_ref_node.ros_conversion import (message_class, ns_from_time, quaternion_from_message,
+                                          TOPICS)
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+#: The console script installed in the venv beside this interpreter.
+VIRTUAL_GYRO = os.path.join(os.path.dirname(sys.executable), 'virtual_gyro')
+#: The repository, whose config/ holds the shipped params files.
+REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: Upper bound for any wait: only reached when something is broken.
+TIMEOUT_S = 30.0
+
+
+def stamp_ns(message) -> int:
+    """
+    Return the header stamp (or the Clock's clock) of a message, integer ns.
+
+    :param message: a stamped message or a rosgraph_msgs/Clock.
+    """
+    return ns_from_time(message.clock if hasattr(message, 'clock') else message.header.stamp)
+
+
+class Listener(Node):
+    """Record every message on the virtual gyro's topics, per topic, in arrival order."""
+
+    def __init__(self, context: Context, namespace: str = '/', depth: int = 5000,
+                 keys: Sequence[str] = ('model', 'clock', 'orientation', 'pose', 'imu'),
+                 name: str = 'listener') -> None:
+        """
+        Subscribe to the topics of ``keys`` (imu last: the node waits for an imu subscriber).
+
+        :param context: the rclpy context.
+        :param namespace: the virtual gyro's namespace.
+        :param depth: the QoS depth, larger than any run.
+        :param keys: keys of :data:`quat_ref_node.ros_conversion.TOPICS`.
+        :param name: the node name.
+        """
+        super().__init__(name, context=context, namespace=namespace)
+        self.messages: Dict[str, List] = {key: [] for key in keys}
+        stream = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        for key in keys:
+            topic, type_name = TOPICS[key]
+            self.create_subscription(message_class(type_name), topic,
+                                     lambda message, key=key: self.messages[key].append(message),
+                                     latched if key == 'model' else stream)
+
+    def count(self, key: str) -> int:
+        """
+        Return how many messages arrived on the topic of ``key``.
+
+        :param key: a topic key.
+        """
+        return len(self.messages[key])
+
+    def stamps(self, key: str) -> List[int]:
+        """
+        Return the stamps received on the topic of ``key``, ns.
+
+        :param key: a topic key.
+        """
+        return [stamp_ns(message) for message in self.messages[key]]
+
+    def rates(self) -> numpy.ndarray:
+        """Return the received angular velocities, (N, 3)."""
+        return numpy.array([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z]
+                            for m in self.messages['imu']])
+
+    def forces(self) -> numpy.ndarray:
+        """Return the received linear accelerations, (N, 3)."""
+        return numpy.array([[m.linear_acceleration.x, m.linear_acceleration.y,
+                             m.linear_acceleration.z] for m in self.messages['imu']])
+
+    def quaternions(self, key: str = 'orientation') -> numpy.ndarray:
+        """
+        Return the received true attitudes, scalar first, (N, 4).
+
+        :param key: ``'orientation'`` or ``'pose'``.
+        """
+        return numpy.array([quaternion_from_message(
+            m.quaternion if key == 'orientation' else m.pose.orientation)
+            for m in self.messages[key]])
+
+
+def spin_until(executor: Executor, done: Callable[[], bool], timeout_s: float = TIMEOUT_S,
+               ) -> bool:
+    """
+    Spin until ``done()`` or the timeout; return ``done()``.
+
+    :param executor: spins the test's nodes.
+    :param done: the condition.
+    :param timeout_s: the bound, s.
+    """
+    end = time.monotonic() + timeout_s
+    while not done() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+    return done()
+
+
+def spin_for(executor: Executor, seconds: float) -> None:
+    """
+    Spin for ``seconds`` (to see that no further message arrives).
+
+    :param executor: spins the test's nodes.
+    :param seconds: how long.
+    """
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def start_node(domain_id: int, ros_arguments: Sequence[str]) -> subprocess.Popen:
+    """
+    Start ``virtual_gyro --ros-args ...`` in a subprocess, in its own ROS domain.
+
+    :param domain_id: the ROS_DOMAIN_ID of the test module.
+    :param ros_arguments: what follows ``--ros-args``.
+    """
+    environment = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
+    return subprocess.Popen([VIRTUAL_GYRO, '--ros-args', *ros_arguments], env=environment,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def init_context(domain_id: int) -> Context:
+    """
+    Return a fresh rclpy context in ``domain_id``, without signal handlers (pytest keeps ^C).
+
+    :param domain_id: the ROS domain of the test module.
+    """
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    return context
