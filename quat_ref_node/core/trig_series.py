@@ -291,6 +291,10 @@ class Harmonics:
         return (phasors @ coefficients).real
 
 
+#: Values per coarse factor in :func:`tick_phasors`.
+PHASOR_FINE_COUNT = 256
+
+
 def tick_phasors(frequencies: NDArray[numpy.float64], first_half_tick: int, count: int,
                  dt_ns: int) -> NDArray[numpy.complex128]:
     """
@@ -298,8 +302,10 @@ def tick_phasors(frequencies: NDArray[numpy.float64], first_half_tick: int, coun
 
     Times come from integers, never from accumulated floats. ``exp(i f t)`` is a product of a
     coarse and a fine factor, each evaluated directly from its own integer time, so the cost is
-    one complex multiplication per value plus ``2 sqrt(count)`` complex exponentials, and the
-    result carries only two more roundings than a direct evaluation.
+    one complex multiplication per value plus about ``count / PHASOR_FINE_COUNT +
+    PHASOR_FINE_COUNT`` complex exponentials, and the result carries only two more roundings
+    than a direct evaluation. The split depends only on ``h`` itself, never on ``count``, so a
+    tick's value is the same bit for bit whatever block it is computed in.
 
     :param frequencies: f, shape (T,), rad/s.
     :param first_half_tick: h of the first value (2n for tick instants, 2n - 1 for midpoints).
@@ -309,14 +315,19 @@ def tick_phasors(frequencies: NDArray[numpy.float64], first_half_tick: int, coun
     """
     if count <= 0:
         return numpy.zeros((0, len(frequencies)), dtype=complex)
-    fine_count = max(1, math.isqrt(count - 1) + 1)
-    coarse_count = -(-count // fine_count)
+    # h = parity + 2 (coarse PHASOR_FINE_COUNT + fine), coarse and fine from h alone.
+    parity = first_half_tick % 2
+    first_coarse, offset = divmod((first_half_tick - parity) // 2, PHASOR_FINE_COUNT)
+    coarse_count = -(-(offset + count) // PHASOR_FINE_COUNT)
+    fine_start = offset if coarse_count == 1 else 0
     half_dt_s = 0.5e-9
-    coarse_h = first_half_tick + 2 * fine_count * numpy.arange(coarse_count, dtype=numpy.int64)
-    fine_h = 2 * numpy.arange(fine_count, dtype=numpy.int64)
+    coarse_h = parity + 2 * PHASOR_FINE_COUNT * numpy.arange(
+        first_coarse, first_coarse + coarse_count, dtype=numpy.int64)
+    fine_h = 2 * numpy.arange(fine_start, min(PHASOR_FINE_COUNT, offset + count),
+                              dtype=numpy.int64)
     coarse = numpy.exp(1j * numpy.multiply.outer(
         (coarse_h * dt_ns).astype(float) * half_dt_s, frequencies))
     fine = numpy.exp(1j * numpy.multiply.outer(
         (fine_h * dt_ns).astype(float) * half_dt_s, frequencies))
     product = coarse[:, None, :] * fine[None, :, :]
-    return product.reshape(-1, len(frequencies))[:count]
+    return product.reshape(-1, len(frequencies))[offset - fine_start:][:count]

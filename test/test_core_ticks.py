@@ -1,0 +1,153 @@
+"""Tick arithmetic: integer-ns stamps, block contents, and independence of the block size."""
+
+import numpy
+import pytest
+from quat_ref_node.core import (compute_block, iter_blocks, make_model, ParameterError,
+                                seconds_to_ns, Timebase)
+from quat_ref_node.core.trig_series import tick_phasors
+from reference import random_parameters, resolution
+
+EPS = numpy.finfo(float).eps
+PARAMETERS = random_parameters(numpy.random.default_rng(201))
+GRAVITY = 9.80665
+
+
+def model():
+    """Return a three-frequency model with general eta, xi."""
+    return make_model('three_frequency', PARAMETERS)
+
+
+def test_stamps_are_exact_int64_nanoseconds():
+    """Stamps are t0 + n dt_ns in int64, exact even near the epoch's 1.7e18 ns."""
+    t0_ns, dt_ns, first, count = 1_700_000_000_123_456_789, 2_500_001, 10**9 + 3, 1000
+    block = compute_block(model(), Timebase(dt_ns, t0_ns), first, count)
+    assert block.stamps_ns.dtype == numpy.int64
+    assert block.stamps_ns.tolist() == [t0_ns + n * dt_ns for n in range(first, first + count)]
+    assert block.first == first and block.count == count
+
+
+def test_rates_are_increments_over_dt_and_quaternions_are_at_tick_ends():
+    """Rates are increments / dt; quaternions are Lambda(n dt) from the tick index."""
+    dt_ns, first, count = 10_000_000, 1, 1000  # t up to 10 s
+    m = model()
+    block = compute_block(m, Timebase(dt_ns), first, count, GRAVITY)
+    numpy.testing.assert_array_equal(block.rates, block.increments / (dt_ns / 1e9))
+    numpy.testing.assert_array_equal(block.increments, m.increments(first, count, dt_ns))
+    numpy.testing.assert_array_equal(block.specific_force,
+                                     m.mean_specific_force(first, count, dt_ns, GRAVITY))
+    numpy.testing.assert_array_equal(block.quaternions,
+                                     m.quaternion_at_ticks(first, count, dt_ns))
+    times = numpy.arange(first, first + count) * dt_ns / 1e9
+    bound = resolution(PARAMETERS, times[-1])  # 1.1e-14 here (measured: 1.3e-15)
+    assert numpy.max(numpy.abs(block.quaternions - m.quaternion(times))) < bound
+
+
+def test_quaternion_at_ticks_equals_quaternion_at_n_dt_at_later_times():
+    """At later times the two routes agree within float64 phase resolution."""
+    dt_ns, count = 1_000_000, 500
+    m = model()
+    for first in (10**5, 10**7, 10**9):
+        ticks = m.quaternion_at_ticks(first, count, dt_ns)
+        times = numpy.arange(first, first + count) * dt_ns / 1e9
+        bound = resolution(PARAMETERS, times[-1])
+        assert numpy.max(numpy.abs(ticks - m.quaternion(times))) < bound
+
+
+def assert_same_values(got: numpy.ndarray, expected: numpy.ndarray, name: str) -> None:
+    """
+    Assert equality up to BLAS summation order: numpy multiplies a one-row block differently.
+
+    :param got: the joined blocks' values.
+    :param expected: the single block's values.
+    :param name: the field, for the message.
+    """
+    scale = numpy.max(numpy.abs(expected))
+    numpy.testing.assert_allclose(got, expected, rtol=0, atol=8 * EPS * scale, err_msg=name)
+
+
+@pytest.mark.parametrize('first', [123_456, 10**9])
+@pytest.mark.parametrize('block_size', [1, 7, 1000, 65536])
+def test_blocks_concatenate_to_one_big_block(block_size, first):
+    """iter_blocks gives what one compute_block gives, to a few ulps, even at t = 1e6 s."""
+    m = model()
+    timebase = Timebase(1_000_000, 1_000)
+    count = 70_001 if block_size > 1 else 3_001
+    whole = compute_block(m, timebase, first, count, GRAVITY)
+    blocks = list(iter_blocks(m, timebase, first, count, GRAVITY, block_size=block_size))
+    assert [b.first for b in blocks] == list(range(first, first + count, block_size))
+    assert all(b.count == block_size for b in blocks[:-1]) and 1 <= blocks[-1].count
+    joined = {field: numpy.concatenate([getattr(b, field) for b in blocks])
+              for field in ('stamps_ns', 'increments', 'rates', 'quaternions', 'specific_force')}
+    numpy.testing.assert_array_equal(joined['stamps_ns'], whole.stamps_ns)
+    for field in ('increments', 'rates', 'quaternions', 'specific_force'):
+        assert_same_values(joined[field], getattr(whole, field), field)
+
+
+@pytest.mark.parametrize('first_half_tick', [-5, 0, 1, 2 * 10**9 - 1, 2 * 10**9 + 510])
+def test_tick_phasors_do_not_depend_on_the_block(first_half_tick):
+    """Each phasor is the same bit for bit whichever block it is computed in."""
+    frequencies = numpy.array([0.0, 0.017, 0.31, 1.9])
+    count = 1500
+    whole = tick_phasors(frequencies, first_half_tick, count, 1_000_000)
+    for size in (1, 3, 255, 256, 257, 1000):
+        parts = [tick_phasors(frequencies, first_half_tick + 2 * start,
+                              min(size, count - start), 1_000_000)
+                 for start in range(0, count, size)]
+        numpy.testing.assert_array_equal(numpy.concatenate(parts), whole)
+    times = (first_half_tick + 2 * numpy.arange(count)) * 0.5e-3
+    direct = numpy.exp(1j * numpy.multiply.outer(times, frequencies))
+    bound = 8 * EPS * (1 + frequencies.max() * numpy.abs(times).max())
+    assert numpy.max(numpy.abs(whole - direct)) < bound
+    assert tick_phasors(frequencies, first_half_tick, 0, 1_000_000).shape == (0, 4)
+
+
+def test_empty_block_has_shaped_arrays_and_zero_count_yields_nothing():
+    """A count of 0 gives arrays with no rows; iter_blocks over no ticks yields nothing."""
+    block = compute_block(model(), Timebase(1000), 1, 0, GRAVITY)
+    assert block.count == 0
+    assert block.increments.shape == (0, 3) and block.quaternions.shape == (0, 4)
+    assert block.specific_force.shape == (0, 3)
+    assert list(iter_blocks(model(), Timebase(1000), 1, 0)) == []
+
+
+def test_no_gravity_leaves_the_specific_force_out():
+    """Without gravity the block carries no specific force."""
+    assert compute_block(model(), Timebase(1000), 1, 3).specific_force is None
+
+
+@pytest.mark.parametrize('call, name', [
+    (lambda: compute_block(model(), Timebase(1000), 0, 3), 'first tick'),
+    (lambda: compute_block(model(), Timebase(1000), 1, -1), 'count'),
+    (lambda: compute_block(model(), Timebase(1000), 1, 3, -9.8), 'gravity'),
+    (lambda: compute_block(model(), Timebase(1000), 1, 3, float('nan')), 'gravity'),
+    (lambda: compute_block(model(), Timebase(1000), 1.0, 3), 'first tick'),
+    (lambda: list(iter_blocks(model(), Timebase(1000), 1, 3, block_size=0)), 'block_size'),
+    (lambda: Timebase(0), 'dt_ns'),
+    (lambda: Timebase(-5), 'dt_ns'),
+    (lambda: Timebase(1.5), 'dt_ns'),
+    (lambda: Timebase(True), 'dt_ns'),
+    (lambda: Timebase(1000, -1), 't0_ns'),
+    (lambda: seconds_to_ns('dt', 0.0), 'dt'),
+    (lambda: seconds_to_ns('dt', -0.1), 'dt'),
+    (lambda: seconds_to_ns('dt', 1e-10), 'dt'),
+    (lambda: seconds_to_ns('dt', float('inf')), 'dt'),
+    (lambda: seconds_to_ns('dt', '0.1'), 'dt'),
+])
+def test_bad_tick_arguments_raise_parameter_error(call, name):
+    """Bad tick arguments raise ParameterError naming the parameter."""
+    with pytest.raises(ParameterError) as error:
+        call()
+    assert error.value.name == name
+    assert repr(name) in str(error.value) and 'expected' in str(error.value)
+
+
+def test_seconds_to_ns_rounds_to_nearest_and_model_time_inverts_stamps():
+    """0.1 s is 100000000 ns; model time is (stamp - t0) / 1e9."""
+    assert seconds_to_ns('dt', 0.1) == 100_000_000
+    assert seconds_to_ns('dt', 1e-9) == 1
+    assert seconds_to_ns('dt', 0.0100000004) == 10_000_000
+    timebase = Timebase(2_500_000, 1_700_000_000_000_000_000)
+    stamps = timebase.stamps_ns(10**6, 4)
+    numpy.testing.assert_array_equal(timebase.model_time(stamps),
+                                     numpy.arange(10**6, 10**6 + 4) * 2_500_000 / 1e9)
+    assert timebase.dt == 0.0025
