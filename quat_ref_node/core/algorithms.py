@@ -61,6 +61,8 @@ class Algorithm:
     :param samples: ticks per update, N (the update interval is ``T = N h``).
     :param reads: :data:`INCREMENTS` or :data:`RATES`.
     :param step: the step function, see :data:`StepFunction`.
+    :param unit_steps: True when every step is a unit quaternion by construction (the norm
+        stays 1 up to rounding); False for the truncated series, Euler and RK4.
     """
 
     name: str
@@ -70,6 +72,7 @@ class Algorithm:
     samples: int
     reads: str
     step: StepFunction = field(repr=False, compare=False)
+    unit_steps: bool = True
 
 
 def _pure(vectors: Array) -> Array:
@@ -222,15 +225,15 @@ def _build_algorithms() -> Dict[str, Algorithm]:
             'truncated exponential series (Branets and Shmyglevsky, 1973)',
             f'quaternion with its norm O(h^{order}) for a fixed axis, attitude '
             f'O(h^{fixed_axis}) there (the odd terms set the angle); ' + _orders(name),
-            1, INCREMENTS, _taylor_step(order)))
+            1, INCREMENTS, _taylor_step(order), unit_steps=False))
     algorithms.append(Algorithm(
         'euler_rate', 'forward Euler on dq/dt = q o (0, omega) / 2, rate sampled at t_{n-1}',
         'textbook explicit Euler, fed with body-rate samples instead of increments',
-        _orders('euler_rate'), 1, RATES, _euler_step))
+        _orders('euler_rate'), 1, RATES, _euler_step, unit_steps=False))
     algorithms.append(Algorithm(
         'rk4_rate', 'classical Runge-Kutta, step T = 2 h, rates at t_{n-2}, t_{n-1}, t_n',
         'textbook RK4, fed with body-rate samples; the middle tick is the half step',
-        _orders('rk4_rate'), 2, RATES, _rk4_step))
+        _orders('rk4_rate'), 2, RATES, _rk4_step, unit_steps=False))
     return {algorithm.name: algorithm for algorithm in algorithms}
 
 

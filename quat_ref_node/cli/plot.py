@@ -1,0 +1,226 @@
+"""``quat_ref plot``: the source paper's figures, quasi-coordinates and trajectories."""
+
+import argparse
+from typing import Any, Callable, Optional, Tuple
+
+import numpy
+from numpy.typing import NDArray
+
+from . import CommandError
+from .common import add_config_options, atomic_output, load_config, Progress
+from ..core.models import ReferenceModel
+from ..core.ticks import iter_blocks
+from ..core.timebase import Timebase
+from ..parameters import GyroConfig
+
+#: At most this many points per curve; longer runs draw every k-th tick.
+MAX_POINTS = 200_000
+
+#: The six configuration-space trajectories of the paper: (horizontal, vertical) components.
+TRAJECTORIES = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+
+FIGURES = ('quasi', 'trajectories')
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """
+    Add the ``plot`` subcommand.
+
+    :param subparsers: the ``quat_ref`` subparsers.
+    """
+    parser = subparsers.add_parser(
+        'plot', help="draw the paper's figures (quasi-coordinates, trajectories) as PNG",
+        description="Draw the source paper's figures for a model: 'quasi' plots the exact "
+                    'increments (quasi-coordinates) theta*_n per axis against time; '
+                    "'trajectories' plots the six configuration-space trajectories "
+                    'l1(l0), l2(l0), l3(l0), l2(l1), l3(l1), l3(l2) of the attitude '
+                    'quaternion at the tick instants.',
+        epilog='Example: quat_ref plot --params config/paper_fig5_6.yaml --figure trajectories '
+               '--out fig6.png (presets: config/paper_fig1_2.yaml ... paper_fig7_8.yaml)')
+    add_config_options(parser)
+    output = parser.add_argument_group('figure')
+    output.add_argument('--figure', choices=FIGURES, required=True,
+                        help='quasi: increments per axis against time; trajectories: the six '
+                             'quaternion-component trajectories')
+    output.add_argument('--out', required=True, metavar='FILE.png',
+                        help='the PNG file, written atomically')
+    output.add_argument('--duration', type=float, metavar='S',
+                        help="time span, s (default: the params file's duration)")
+    parser.set_defaults(handler=run)
+
+
+def configured_ticks(config: GyroConfig, duration: Optional[float], command: str) -> int:
+    """
+    Return the number of ticks to cover: ``--duration`` if given, else the params file's.
+
+    :param config: the configuration, whose duration came from ``--duration`` or the file.
+    :param duration: the ``--duration`` value, or None.
+    :param command: the subcommand and an example params file, for the message.
+    :raises CommandError: when neither sets a positive duration.
+    """
+    if config.duration_ticks < 1:
+        hint = '' if duration is None else f' (got {duration!r})'
+        raise CommandError(f'give the time span with --duration S > 0{hint}, or set duration in '
+                           f'the params file, e.g. quat_ref {command}')
+    return config.duration_ticks
+
+
+def model_title(config: GyroConfig) -> str:
+    """
+    Return ``'model (p1 = v1, ...), dt = h s'`` for figure titles and reports.
+
+    :param config: the configuration.
+    """
+    parameters = ', '.join(f'{name} = {value:g}' for name, value in
+                           config.model_parameters.items())
+    return f'{config.model_name} ({parameters}), dt = {config.dt_ns * 1e-9:g} s'
+
+
+def sampled_ticks(model: ReferenceModel, timebase: Timebase, ticks: int,
+                  select: Callable[[Any], NDArray], stride: int,
+                  progress: Optional[Progress] = None) -> Tuple[NDArray, NDArray]:
+    """
+    Return ``(t, values)`` at every ``stride``-th tick of 1 ... ticks, block by block.
+
+    :param model: the model.
+    :param timebase: the tick timing (stamp origin 0).
+    :param ticks: the last tick.
+    :param select: picks the values from a :class:`quat_ref_node.core.ticks.TickBlock`.
+    :param stride: keep ticks whose index is a multiple of it.
+    :param progress: reports ticks done.
+    """
+    times, values = [], []
+    for block in iter_blocks(model, timebase, 1, ticks):
+        index = numpy.arange(block.first, block.first + block.count)
+        keep = index % stride == 0
+        times.append(block.stamps_ns[keep] * 1e-9)
+        values.append(select(block)[keep])
+        if progress is not None:
+            progress.update(block.first + block.count - 1)
+    return numpy.concatenate(times), numpy.concatenate(values)
+
+
+def quasi_data(model: ReferenceModel, timebase: Timebase, ticks: int,
+               progress: Optional[Progress] = None) -> Tuple[NDArray, NDArray]:
+    """
+    Return the tick end times (s) and the exact increments theta*_n (rad) behind 'quasi'.
+
+    :param model: the model.
+    :param timebase: the tick timing.
+    :param ticks: the number of ticks.
+    :param progress: reports ticks done.
+    """
+    stride = max(1, -(-ticks // MAX_POINTS))
+    return sampled_ticks(model, timebase, ticks, lambda block: block.increments, stride,
+                         progress)
+
+
+def trajectory_data(model: ReferenceModel, timebase: Timebase, ticks: int,
+                    progress: Optional[Progress] = None) -> Tuple[NDArray, NDArray]:
+    """
+    Return the times (s) and quaternions behind 'trajectories', tick 0 included.
+
+    :param model: the model.
+    :param timebase: the tick timing.
+    :param ticks: the number of ticks.
+    :param progress: reports ticks done.
+    """
+    stride = max(1, -(-ticks // MAX_POINTS))
+    times, quaternions = sampled_ticks(model, timebase, ticks, lambda block: block.quaternions,
+                                       stride, progress)
+    start = model.quaternion_at_ticks(0, 1, timebase.dt_ns)
+    return numpy.concatenate([[0.0], times]), numpy.concatenate([start, quaternions])
+
+
+def new_figure(width: float, height: float) -> Any:
+    """
+    Return a matplotlib Figure drawn with Agg, without pyplot's global state.
+
+    :param width: inches.
+    :param height: inches.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(width, height), layout='constrained')
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def save_png(figure: Any, path: str) -> None:
+    """
+    Write the figure as PNG, atomically.
+
+    :param figure: a figure from :func:`new_figure`.
+    :param path: the file.
+    """
+    with atomic_output(path, binary=True) as stream:
+        figure.savefig(stream, format='png', dpi=100)
+
+
+def draw_quasi(times: NDArray, increments: NDArray, title: str) -> Any:
+    """
+    Return the figure of the increments per axis against time.
+
+    :param times: tick end times, s.
+    :param increments: theta*_n, rad, (N, 3).
+    :param title: the figure title.
+    """
+    figure = new_figure(9.0, 7.0)
+    axes = figure.subplots(3, 1, sharex=True)
+    for axis, (ax, color) in enumerate(zip(axes, ('tab:blue', 'tab:orange', 'tab:green'))):
+        ax.plot(times, increments[:, axis], color=color, linewidth=0.8)
+        ax.set_ylabel(f'$\\theta^*_{axis + 1}$, rad')
+        ax.grid(True, alpha=0.4)
+    axes[-1].set_xlabel('t, s')
+    figure.suptitle('Quasi-coordinates (exact increments per tick)\n' + title)
+    return figure
+
+
+def draw_trajectories(quaternions: NDArray, title: str) -> Any:
+    """
+    Return the figure of the six configuration-space trajectories.
+
+    :param quaternions: the attitude at the tick instants, (N, 4), scalar first.
+    :param title: the figure title.
+    """
+    figure = new_figure(12.0, 8.0)
+    axes = figure.subplots(2, 3)
+    for ax, (horizontal, vertical) in zip(axes.flat, TRAJECTORIES):
+        ax.plot(quaternions[:, horizontal], quaternions[:, vertical], linewidth=0.6)
+        ax.plot(quaternions[:1, horizontal], quaternions[:1, vertical], 'o', color='tab:red',
+                markersize=4, label='t = 0')
+        ax.set_xlabel(f'$\\lambda_{horizontal}$')
+        ax.set_ylabel(f'$\\lambda_{vertical}$')
+        ax.set_title(f'$\\lambda_{vertical}(\\lambda_{horizontal})$')
+        ax.set_xlim(-1.05, 1.05)
+        ax.set_ylim(-1.05, 1.05)
+        ax.set_aspect('equal')
+        ax.grid(True, alpha=0.4)
+    axes.flat[0].legend(loc='lower left', fontsize='small')
+    figure.suptitle('Configuration-space trajectories of the attitude quaternion\n' + title)
+    return figure
+
+
+def run(args: argparse.Namespace) -> int:
+    """
+    Compute the figure's data and write the PNG; return the exit status.
+
+    :param args: the parsed arguments.
+    """
+    config = load_config(args, extra={'duration': args.duration})
+    ticks = configured_ticks(config, args.duration, 'plot --params config/paper_fig1_2.yaml')
+    model = config.description(0).build_model()
+    timebase = config.timebase(0)
+    title = f'{model_title(config)}, {ticks * config.dt_ns * 1e-9:g} s'
+    progress = Progress(ticks, f'plot {args.figure}')
+    if args.figure == 'quasi':
+        times, increments = quasi_data(model, timebase, ticks, progress)
+        figure = draw_quasi(times, increments, title)
+    else:
+        _, quaternions = trajectory_data(model, timebase, ticks, progress)
+        figure = draw_trajectories(quaternions, title)
+    progress.close()
+    save_png(figure, args.out)
+    print(f'wrote {args.out}: {args.figure}, {ticks} ticks of {title}')
+    return 0
