@@ -41,10 +41,10 @@ def add_config_options(parser: argparse.ArgumentParser, dt_required: bool = Fals
         spec = SPECS[name]
         group.add_argument(f'--{name.replace("_", "-")}', dest=name, type=float, metavar='X',
                            help=f'{spec.description} (default: {spec.default!r})')
-    hint = ' (required unless the params file sets dt)' if dt_required else ''
+    hint = (' (required unless the params file sets dt)' if dt_required
+            else f' (default: {SPECS["dt"].default!r})')
     group.add_argument('--dt', type=float, metavar='S',
-                       help=f'tick length, s, rounded to integer ns{hint} (default: '
-                            f'{SPECS["dt"].default!r})')
+                       help=f'tick length, s, rounded to integer ns{hint}')
 
 
 def load_config(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None,
@@ -73,21 +73,22 @@ def load_config(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
 class Progress:
     """A one-line progress report on stderr, shown only on a terminal and for long work."""
 
-    def __init__(self, total: int, label: str, stream: IO[str] = sys.stderr,
+    def __init__(self, total: int, label: str, stream: Optional[IO[str]] = None,
                  min_seconds: float = 1.0) -> None:
         """
         Start counting.
 
         :param total: the amount of work, in any unit.
         :param label: what is being done.
-        :param stream: where to write.
+        :param stream: where to write (default: the current ``sys.stderr``).
         :param min_seconds: show nothing for work that ends sooner.
         """
         self.total = max(total, 1)
         self.label = label
-        self.stream = stream
+        # Looked up now, not at import: tests and callers may have replaced sys.stderr.
+        self.stream = sys.stderr if stream is None else stream
         self.min_seconds = min_seconds
-        self.enabled = stream.isatty()
+        self.enabled = self.stream.isatty()
         self.start = time.monotonic()
         self.last = 0.0
         self.shown = False

@@ -52,10 +52,11 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed arguments.
     """
-    config = load_config(args, dt_required=True)
+    # Gravity is checked here with the rest, before the CSV header goes out.
+    config = load_config(args, {'gravity': args.gravity}, dt_required=True)
     count = require_int('count', args.count, 1, 10**12)
     start = require_int('start', args.start, 1, 2**62 // max(config.dt_ns, 1))
-    gravity = args.gravity
+    gravity = None if args.gravity is None else config.gravity
     model = config.description(0).build_model()
     timebase = config.timebase(0)
     blocks = iter_blocks(model, timebase, start, count, gravity)
