@@ -71,20 +71,21 @@ def offered_qos(config: GyroConfig) -> Dict[str, Qos]:
     """
     Return the QoS each publisher of the node offers, as ``ros2 bag record`` stores it.
 
-    Data topics use the configured reliability and depth, volatile; the model description is
-    reliable, transient local, depth 1, so late subscribers still get it.
+    That is what DDS discovery reports for the publisher: reliability, durability, liveliness
+    and infinite deadline, lifespan and lease; history and depth are not discoverable, so they
+    appear as ``unknown`` and 0. Data topics use the configured reliability, volatile; the model
+    description is reliable and transient local, so late subscribers still get it.
 
     :param config: the configuration.
     """
     reliability = {'reliable': QosReliability.RELIABLE,
                    'best_effort': QosReliability.BEST_EFFORT}[config.qos_reliability]
 
-    def profile(depth: int, reliable: QosReliability, durability: QosDurability) -> Qos:
-        return Qos(QosHistory.KEEP_LAST, depth, reliable, durability, INFINITE, INFINITE,
+    def profile(reliable: QosReliability, durability: QosDurability) -> Qos:
+        return Qos(QosHistory.UNKNOWN, 0, reliable, durability, INFINITE, INFINITE,
                    QosLiveliness.AUTOMATIC, INFINITE, False)
-    data = profile(config.qos_depth, reliability, QosDurability.VOLATILE)
-    qos = {key: data for key in BAG_TOPICS}
-    qos['model'] = profile(1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
+    qos = {key: profile(reliability, QosDurability.VOLATILE) for key in BAG_TOPICS}
+    qos['model'] = profile(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
     return qos
 
 

@@ -166,17 +166,18 @@ def defaults() -> Dict[str, Any]:
     return {spec.name: spec.default for spec in PARAMETERS}
 
 
-def check_value(name: str, value: Any) -> Any:
+def check_value(name: str, value: Any, specs: Mapping[str, ParameterSpec] = SPECS) -> Any:
     """
     Check one value against its row of the table and return it normalized.
 
     :param name: the parameter's name.
     :param value: the candidate value.
+    :param specs: the table by name (default: the virtual gyro's; other nodes have their own).
     :raises ParameterError: for an unknown name, a wrong type or an out-of-range value.
     """
-    spec = SPECS.get(name)
+    spec = specs.get(name)
     if spec is None:
-        raise ParameterError(name, value, 'a known parameter: ' + ', '.join(SPECS))
+        raise ParameterError(name, value, 'a known parameter: ' + ', '.join(specs))
     if spec.choices:
         if value not in spec.choices:
             raise ParameterError(name, value, spec.allowed())

@@ -5,11 +5,12 @@ Quaternion order is converted only through :func:`quat_ref_node.core.rotation.to
 :func:`quat_ref_node.core.rotation.from_xyzw`.
 """
 
+import functools
 import importlib
-from typing import Iterator, List, Sequence, Tuple
+from typing import Iterator, List, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, Quaternion, QuaternionStamped
+from geometry_msgs.msg import PoseStamped, Quaternion, QuaternionStamped, Vector3Stamped
 import numpy
 from numpy.typing import NDArray
 from rosgraph_msgs.msg import Clock
@@ -259,3 +260,56 @@ def serialized_model(description: ModelDescription) -> bytes:
     :param description: the description.
     """
     return cdr.string_message(description.to_json())
+
+
+# --- Estimates read by truth_monitor and quat_ref evaluate, and the error they publish.
+
+#: Estimate message types: key -> (ROS type, attribute path of its orientation quaternion).
+ESTIMATE_TYPES = {
+    'imu': ('sensor_msgs/msg/Imu', ('orientation',)),
+    'quaternion_stamped': ('geometry_msgs/msg/QuaternionStamped', ('quaternion',)),
+    'pose_stamped': ('geometry_msgs/msg/PoseStamped', ('pose', 'orientation')),
+    'odometry': ('nav_msgs/msg/Odometry', ('pose', 'pose', 'orientation')),
+}
+
+
+def estimate_type_of(type_name: str) -> Optional[str]:
+    """
+    Return the key of :data:`ESTIMATE_TYPES` for a ROS type name, or None if unsupported.
+
+    :param type_name: e.g. ``nav_msgs/msg/Odometry``.
+    """
+    return next((key for key, (name, _) in ESTIMATE_TYPES.items() if name == type_name), None)
+
+
+def estimate_sample(estimate_type: str,
+                    message: object) -> Optional[Tuple[int, NDArray[numpy.float64]]]:
+    """
+    Return ``(stamp ns, scalar-first quaternion)`` of an estimate message.
+
+    Works for rclpy messages and for messages deserialized by rosbags (same field names).
+
+    :param estimate_type: a key of :data:`ESTIMATE_TYPES`.
+    :param message: the message.
+    :returns: None for an Imu whose orientation is not provided (orientation_covariance[0] =
+        -1).
+    """
+    if estimate_type == 'imu' and message.orientation_covariance[0] == -1.0:
+        return None
+    orientation = functools.reduce(getattr, ESTIMATE_TYPES[estimate_type][1], message)
+    return ns_from_time(message.header.stamp), quaternion_from_message(orientation)
+
+
+def error_message(stamp_ns: int, vector: Sequence[float], frame_id: str) -> Vector3Stamped:
+    """
+    Return the geometry_msgs/Vector3Stamped of one error rotation vector.
+
+    :param stamp_ns: the estimate's stamp, ns.
+    :param vector: the body-frame error rotation vector, rad.
+    :param frame_id: the body frame.
+    """
+    message = Vector3Stamped()
+    message.header.stamp = time_from_ns(stamp_ns)
+    message.header.frame_id = frame_id
+    message.vector.x, message.vector.y, message.vector.z = (float(v) for v in vector)
+    return message

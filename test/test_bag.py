@@ -129,7 +129,7 @@ def test_bag_topics_metadata_and_qos(mcap_bag, config):
         assert reader.end_time == T0_NS + TICKS * config.dt_ns + 1
         model_qos = topics['/quat_ref/model'].ext.offered_qos_profiles
         assert [q.durability.name for q in model_qos] == ['TRANSIENT_LOCAL']
-        assert model_qos[0].depth == 1 and model_qos[0].reliability.name == 'RELIABLE'
+        assert model_qos[0].reliability.name == 'RELIABLE'
         assert topics['/imu/data_raw'].ext.offered_qos_profiles == [offered_qos(config)['imu']]
 
 

@@ -1,0 +1,290 @@
+"""
+Attitude error of an estimator against exact truth: alignment, validation, statistics.
+
+Shared by the live ``truth_monitor`` node and the offline ``quat_ref evaluate``, so both report
+the same numbers for the same samples. Conventions are those of
+:mod:`quat_ref_node.core.rotation` (scalar first, body to reference).
+
+The error of an estimate ``e`` against truth ``t`` is the rotation ``conj(t) * e``: the rotation
+from the true body frame to the estimated one, expressed in the body frame. Its rotation vector
+(rad) is the error vector; its norm the error angle.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Callable, Dict, Optional, Tuple
+
+import numpy
+from numpy.typing import ArrayLike, NDArray
+
+from .algorithms import _LinearFit, attitude_error
+from .description import ModelDescription
+from .errors import ParameterError
+from .rotation import conjugate, IDENTITY, multiply, to_rotation_vector
+from .timebase import NS_PER_S
+
+Array = NDArray[numpy.float64]
+Stamps = NDArray[numpy.int64]
+#: Truth at integer-ns stamps, shape (N, 4); rows of NaN where no truth is known.
+TruthFunction = Callable[[Stamps], Array]
+
+#: none: compare as is; initial: remove the first sample's constant offset (in the reference
+#: frame); yaw: remove only the heading (reference z) part of that offset.
+ALIGNMENTS = ('none', 'initial', 'yaw')
+
+#: Why a sample is not used, with the phrase a report prints.
+REJECTIONS = {
+    'no_orientation': 'Imu message without orientation (orientation_covariance[0] = -1)',
+    'not_finite': 'quaternion with NaN or infinite components',
+    'zero_norm': f'quaternion of norm below {1e-6!r}',
+    'before_start': "stamp before the model's t0",
+    'backwards': 'stamp earlier than an already accepted one',
+    'no_truth': 'no truth message with exactly this stamp',
+    'before_model': 'arrived before the model description (buffer full)',
+}
+
+#: Quaternions shorter than this cannot be normalized meaningfully.
+MIN_NORM = 1e-6
+
+
+def heading_part(q: ArrayLike) -> Array:
+    """
+    Return the twist of ``q`` about the reference z axis (swing-twist decomposition).
+
+    ``q = twist * swing`` with ``twist`` a rotation about z and ``swing`` about a horizontal
+    axis; for a rotation that is nearly a pure heading change, ``twist`` is that change.
+
+    :param q: a unit quaternion, shape (4,).
+    :returns: the twist, shape (4,); the identity when q turns z upside down (no heading).
+    """
+    w, _, _, z = numpy.asarray(q, dtype=float)
+    norm = math.hypot(w, z)
+    if norm < MIN_NORM:
+        return IDENTITY.copy()
+    return numpy.array([w / norm, 0.0, 0.0, z / norm])
+
+
+def alignment_offset(align: str, truth: ArrayLike, estimate: ArrayLike) -> Array:
+    """
+    Return the reference-frame offset ``R`` to remove: the aligned estimate is ``conj(R) * e``.
+
+    :param align: one of :data:`ALIGNMENTS`.
+    :param truth: the first sample's true attitude, shape (4,).
+    :param estimate: the first sample's estimate, shape (4,).
+    """
+    if align == 'none':
+        return IDENTITY.copy()
+    offset = multiply(estimate, conjugate(truth))
+    if align == 'initial':
+        return offset
+    if align == 'yaw':
+        return heading_part(offset)
+    raise ParameterError('align', align, 'one of ' + ', '.join(ALIGNMENTS))
+
+
+def truth_from_model(description: ModelDescription) -> TruthFunction:
+    """
+    Return the analytic truth of a model description, at any integer-ns stamp.
+
+    Model time is ``(stamp - t0)`` ns converted once to seconds (no interpolation).
+
+    :param description: the model, its t0 and tick length.
+    """
+    model = description.build_model()
+    timebase = description.timebase()
+
+    def truth(stamps_ns: Stamps) -> Array:
+        return model.quaternion(timebase.model_time(stamps_ns))
+    return truth
+
+
+def truth_from_samples(stamps_ns: ArrayLike, quaternions: ArrayLike) -> TruthFunction:
+    """
+    Return truth known only at given stamps (a recorded truth topic), matched exactly.
+
+    :param stamps_ns: the stamps, int64 ns, any order.
+    :param quaternions: the attitudes there, shape (N, 4), scalar first.
+    """
+    order = numpy.argsort(numpy.asarray(stamps_ns, dtype=numpy.int64), kind='stable')
+    known = numpy.asarray(stamps_ns, dtype=numpy.int64)[order]
+    values = numpy.asarray(quaternions, dtype=float).reshape(-1, 4)[order]
+
+    def truth(stamps: Stamps) -> Array:
+        stamps = numpy.asarray(stamps, dtype=numpy.int64)
+        index = numpy.clip(numpy.searchsorted(known, stamps), 0, max(len(known) - 1, 0))
+        result = numpy.full((len(stamps), 4), numpy.nan)
+        if len(known):
+            hit = known[index] == stamps
+            result[hit] = values[index[hit]]
+        return result
+    return truth
+
+
+class ErrorStatistics:
+    """
+    Running statistics of the error angle, merged batch by batch (bounded memory).
+
+    The drift rate is the least-squares slope of the angle against time, from the same
+    centred, mergeable fit the algorithm benchmarks use, so long runs lose no digits.
+    """
+
+    def __init__(self) -> None:
+        """Start with no samples."""
+        self.count = 0
+        self.sum_squares = 0.0
+        self.max_angle = 0.0
+        self.max_stamp_ns = 0
+        self.final_angle = 0.0
+        self.final_stamp_ns = 0
+        self.first_stamp_ns = 0
+        self._fit = _LinearFit(1)
+
+    def add(self, stamps_ns: Stamps, angles: Array) -> None:
+        """
+        Add samples, in stamp order.
+
+        :param stamps_ns: their stamps, int64 ns, non-decreasing.
+        :param angles: their error angles, rad.
+        """
+        if len(angles) == 0:
+            return
+        if self.count == 0:
+            self.first_stamp_ns = int(stamps_ns[0])
+            self.max_angle = -1.0
+        # Seconds since the first sample, from an exact integer difference.
+        self._fit.add((numpy.asarray(stamps_ns) - self.first_stamp_ns) / NS_PER_S,
+                      angles[:, None])
+        self.count += len(angles)
+        self.sum_squares += float(numpy.dot(angles, angles))
+        worst = int(numpy.argmax(angles))
+        if angles[worst] > self.max_angle:
+            self.max_angle, self.max_stamp_ns = float(angles[worst]), int(stamps_ns[worst])
+        self.final_angle, self.final_stamp_ns = float(angles[-1]), int(stamps_ns[-1])
+
+    def summary(self) -> Dict[str, Optional[float]]:
+        """Return count, RMS, max, final (rad, with stamps) and drift rate (rad/s, or None)."""
+        if self.count == 0:
+            return {'count': 0, 'rms_rad': None, 'max_rad': None, 'max_stamp_ns': None,
+                    'final_rad': None, 'final_stamp_ns': None, 'first_stamp_ns': None,
+                    'drift_rate_rad_per_s': None}
+        drift = float(self._fit.slopes()[0])
+        return {'count': self.count, 'rms_rad': math.sqrt(self.sum_squares / self.count),
+                'max_rad': self.max_angle, 'max_stamp_ns': self.max_stamp_ns,
+                'final_rad': self.final_angle, 'final_stamp_ns': self.final_stamp_ns,
+                'first_stamp_ns': self.first_stamp_ns,
+                'drift_rate_rad_per_s': drift if math.isfinite(drift) else None}
+
+
+@dataclass(frozen=True)
+class ErrorSamples:
+    """
+    The accepted samples of one :meth:`ErrorTracker.add` call.
+
+    :param stamps_ns: their stamps, int64 ns.
+    :param vectors: body-frame error rotation vectors, rad, (N, 3).
+    :param angles: error angles, rad, (N,).
+    """
+
+    stamps_ns: Stamps
+    vectors: Array
+    angles: Array
+
+
+class ErrorTracker:
+    """Validate estimates, align them, compute their errors against truth, keep statistics."""
+
+    def __init__(self, truth: TruthFunction, t0_ns: int, align: str = 'none') -> None:
+        """
+        Start with no samples.
+
+        :param truth: the truth at integer-ns stamps.
+        :param t0_ns: the stamp of model time 0; earlier estimates are rejected.
+        :param align: one of :data:`ALIGNMENTS`.
+        """
+        if align not in ALIGNMENTS:
+            raise ParameterError('align', align, 'one of ' + ', '.join(ALIGNMENTS))
+        self.truth = truth
+        self.t0_ns = int(t0_ns)
+        self.align = align
+        self.offset: Optional[Array] = None
+        self.statistics = ErrorStatistics()
+        self.rejected: Dict[str, int] = dict.fromkeys(REJECTIONS, 0)
+        self._last_stamp_ns: Optional[int] = None
+
+    def reject(self, reason: str, count: int = 1) -> None:
+        """
+        Count samples rejected before they reach :meth:`add`.
+
+        :param reason: a key of :data:`REJECTIONS`.
+        :param count: how many.
+        """
+        self.rejected[reason] += count
+
+    def add(self, stamps_ns: ArrayLike, quaternions: ArrayLike) -> ErrorSamples:
+        """
+        Process estimates in arrival order; return the errors of the accepted ones.
+
+        :param stamps_ns: their stamps, int64 ns.
+        :param quaternions: the estimated attitudes, (N, 4), scalar first, any nonzero norm.
+        """
+        stamps = numpy.asarray(stamps_ns, dtype=numpy.int64).reshape(-1)
+        q = numpy.asarray(quaternions, dtype=float).reshape(-1, 4)
+        finite = numpy.isfinite(q).all(axis=1)
+        norms = numpy.linalg.norm(numpy.where(finite[:, None], q, 0.0), axis=1)
+        nonzero = finite & (norms >= MIN_NORM)
+        started = nonzero & (stamps >= self.t0_ns)
+        truth = numpy.full((len(stamps), 4), numpy.nan)
+        truth[started] = self.truth(stamps[started])
+        known = started & numpy.isfinite(truth).all(axis=1)
+        # An estimate is out of order if an earlier accepted one has a later stamp.
+        candidates = stamps[known]
+        previous = numpy.maximum.accumulate(numpy.concatenate([
+            [numpy.iinfo(numpy.int64).min if self._last_stamp_ns is None
+             else self._last_stamp_ns], candidates]))[:-1]
+        in_order = numpy.zeros(len(stamps), dtype=bool)
+        in_order[known] = candidates >= previous
+        for reason, count in (('not_finite', ~finite), ('zero_norm', finite & ~nonzero),
+                              ('before_start', nonzero & ~started),
+                              ('no_truth', started & ~known), ('backwards', known & ~in_order)):
+            self.rejected[reason] += int(count.sum())
+        stamps, truth = stamps[in_order], truth[in_order]
+        estimate = q[in_order] / norms[in_order, None]
+        if len(stamps) and self.offset is None:
+            self.offset = alignment_offset(self.align, truth[0], estimate[0])
+        if len(stamps):
+            self._last_stamp_ns = int(stamps[-1])
+            estimate = multiply(conjugate(self.offset), estimate)
+        vectors = attitude_error(truth, estimate) if len(stamps) else numpy.zeros((0, 3))
+        angles = numpy.linalg.norm(vectors, axis=1)
+        self.statistics.add(stamps, angles)
+        return ErrorSamples(stamps, vectors, angles)
+
+    def summary(self) -> Dict[str, object]:
+        """Return the statistics, the rejection counts and the alignment (JSON-ready)."""
+        offset = None if self.offset is None else to_rotation_vector(self.offset).tolist()
+        return {**self.statistics.summary(), 't0_ns': self.t0_ns, 'rejected': dict(self.rejected),
+                'rejected_total': sum(self.rejected.values()), 'align': self.align,
+                'alignment_offset_rad': offset}
+
+
+def summary_lines(summary: Dict[str, object]) -> Tuple[str, ...]:
+    """
+    Return a short human-readable form of :meth:`ErrorTracker.summary`, angles in degrees.
+
+    :param summary: the summary.
+    """
+    rejected = ', '.join(f'{count} {reason}' for reason, count in summary['rejected'].items()
+                         if count)
+    lines = [f'samples: {summary["count"]} used, {summary["rejected_total"]} rejected'
+             + (f' ({rejected})' if rejected else '')]
+    if summary['count']:
+        t0 = summary['t0_ns']
+        drift = summary['drift_rate_rad_per_s']
+        lines.append(
+            f'error angle: RMS {math.degrees(summary["rms_rad"]):.6g} deg, max '
+            f'{math.degrees(summary["max_rad"]):.6g} deg at t = '
+            f'{(summary["max_stamp_ns"] - t0) / NS_PER_S:.6g} s, final '
+            f'{math.degrees(summary["final_rad"]):.6g} deg')
+        lines.append('drift rate: ' + ('n/a (one stamp)' if drift is None else
+                                       f'{math.degrees(drift) * 3600.0:.6g} deg/h'))
+    return tuple(lines)

@@ -1,0 +1,300 @@
+"""
+``truth_monitor``: the live attitude error of an estimator against the virtual gyro's truth.
+
+Subscribes to ``quat_ref/model`` (transient local: the model description, from which truth is
+regenerated analytically at any stamp) and to the estimator's orientation topic. For each
+estimate it evaluates the truth at the estimate's own stamp (integer ns, no interpolation),
+publishes the body-frame error rotation vector on ``truth_monitor/error``
+(geometry_msgs/Vector3Stamped, rad, same stamp) and its angle on ``truth_monitor/error_angle``
+(std_msgs/Float64, rad), and every ``summary_period`` seconds logs and publishes a summary
+(std_msgs/String with JSON, on ``truth_monitor/summary``). Bad estimates are skipped and counted;
+estimates that arrive before the model are held (up to :data:`PENDING_LIMIT`) and evaluated
+once it arrives. At exit (Ctrl-C, SIGTERM) it writes a JSON report.
+"""
+
+import argparse
+from collections import deque
+import json
+import os
+import sys
+import textwrap
+from typing import Any, Deque, Dict, Optional, Sequence, Tuple
+
+from geometry_msgs.msg import Vector3Stamped
+import numpy
+from numpy.typing import NDArray
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+import rclpy.logging
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from std_msgs.msg import Float64, String
+
+from . import __version__
+from . import ros_conversion
+from .cli.common import atomic_output
+from .core.description import ModelDescription
+from .core.errors import ParameterError
+from .core.metrics import ALIGNMENTS, ErrorTracker, summary_lines, truth_from_model
+from .parameters import check_value, ParameterSpec
+from .virtual_gyro import descriptor
+
+NODE_NAME = 'truth_monitor'
+#: Estimates held while no model description has arrived; older ones are counted and dropped.
+PENDING_LIMIT = 10000
+#: Published topics: key -> (relative name, ROS type).
+OUTPUTS = {
+    'error': ('truth_monitor/error', 'geometry_msgs/msg/Vector3Stamped'),
+    'error_angle': ('truth_monitor/error_angle', 'std_msgs/msg/Float64'),
+    'summary': ('truth_monitor/summary', 'std_msgs/msg/String'),
+}
+HELP_WIDTH = 90
+
+PARAMETERS: Tuple[ParameterSpec, ...] = (
+    ParameterSpec('estimate_topic', 'estimate', "The estimator's orientation topic (a relative "
+                  'name follows the namespace; remapping it works too).'),
+    ParameterSpec('estimate_type', 'quaternion_stamped', 'Message type of the estimate topic.',
+                  choices=tuple(ros_conversion.ESTIMATE_TYPES)),
+    ParameterSpec('align', 'none', "none: compare as is; initial: remove the first estimate's "
+                  'constant offset (reference frame); yaw: remove only its heading part, for '
+                  'estimators whose heading is arbitrary.', choices=ALIGNMENTS),
+    ParameterSpec('summary_period', 5.0, 'Seconds between summaries (log line and '
+                  'truth_monitor/summary), node clock; 0 = only at exit.', 0.0, 86400.0),
+    ParameterSpec('report', 'truth_monitor_report.json', 'JSON report written at exit; its '
+                  'folder must exist.'),
+    ParameterSpec('qos_reliability', 'best_effort', 'QoS reliability of the estimate '
+                  'subscription (best_effort also receives from reliable publishers).',
+                  choices=('best_effort', 'reliable')),
+    ParameterSpec('qos_depth', 1000, 'QoS history depth of the estimate subscription.', 1,
+                  100000),
+)
+SPECS: Dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
+
+
+def no_truth(stamps_ns: NDArray[numpy.int64]) -> NDArray[numpy.float64]:
+    """
+    Return NaN truth (no model yet).
+
+    :param stamps_ns: the stamps.
+    """
+    return numpy.full((len(stamps_ns), 4), numpy.nan)
+
+
+class TruthMonitor(Node):
+    """The truth monitor node; :meth:`summary` and :meth:`write_report` give its results."""
+
+    def __init__(self, **node_options: Any) -> None:
+        """
+        Declare and check the parameters, subscribe and advertise.
+
+        :param node_options: passed to :class:`rclpy.node.Node`.
+        :raises ParameterError: for an invalid parameter (the node is destroyed first).
+        """
+        super().__init__(NODE_NAME, **node_options)
+        try:
+            self.settings = self._declare_parameters()
+        except ParameterError:
+            self.destroy_node()
+            raise
+        self.estimate_type = self.settings['estimate_type']
+        self.description: Optional[ModelDescription] = None
+        self.tracker: Optional[ErrorTracker] = None
+        self.model_changes = 0
+        self.bad_models = 0
+        self._pending: Deque[Tuple[int, NDArray[numpy.float64]]] = deque()
+        # Counts rejections until the model arrives; it has no truth to compare with.
+        self._early = ErrorTracker(no_truth, 0, self.settings['align'])
+        reliability = (ReliabilityPolicy.RELIABLE if self.settings['qos_reliability'] ==
+                       'reliable' else ReliabilityPolicy.BEST_EFFORT)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, ros_conversion.TOPICS['model'][0], self._on_model,
+                                 latched)
+        estimate_class = ros_conversion.message_class(
+            ros_conversion.ESTIMATE_TYPES[self.estimate_type][0])
+        self.estimate_subscription = self.create_subscription(
+            estimate_class, self.settings['estimate_topic'], self._on_estimate,
+            QoSProfile(depth=self.settings['qos_depth'], reliability=reliability))
+        self.error_publisher = self.create_publisher(Vector3Stamped, OUTPUTS['error'][0], 100)
+        self.angle_publisher = self.create_publisher(Float64, OUTPUTS['error_angle'][0], 100)
+        self.summary_publisher = self.create_publisher(String, OUTPUTS['summary'][0], 10)
+        if self.settings['summary_period'] > 0.0:
+            self.create_timer(self.settings['summary_period'], self.publish_summary)
+
+    def _declare_parameters(self) -> Dict[str, Any]:
+        values = {}
+        for spec in PARAMETERS:
+            try:
+                value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+            except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+                raise ParameterError(spec.name, str(error), spec.allowed()) from None
+            values[spec.name] = check_value(spec.name, value, SPECS)
+        folder = os.path.dirname(os.path.abspath(values['report']))
+        if not os.path.isdir(folder):
+            raise ParameterError('report', values['report'],
+                                 f'a file in an existing folder ({folder} does not exist)')
+        return values
+
+    def _on_model(self, message: String) -> None:
+        try:
+            description = ModelDescription.from_json(message.data)
+        except ParameterError as error:
+            self.bad_models += 1
+            self.get_logger().warning(f'ignoring a bad model description: {error}')
+            return
+        if description == self.description:
+            return
+        if self.description is not None:
+            self.model_changes += 1
+            self.get_logger().warning('the model description changed (virtual_gyro restarted?):'
+                                      ' the statistics start again')
+        self.description = description
+        self.tracker = ErrorTracker(truth_from_model(description), description.t0_ns,
+                                    self.settings['align'])
+        for reason, count in self._early.rejected.items():
+            self.tracker.reject(reason, count)
+        self._early = ErrorTracker(no_truth, 0, self.settings['align'])
+        self.get_logger().info(f'model {description.model} {description.parameters}, t0 = '
+                               f'{description.t0_ns} ns; {len(self._pending)} estimate(s) '
+                               'were waiting for it')
+        if self._pending:
+            stamps, quaternions = zip(*self._pending)
+            self._pending.clear()
+            self._evaluate(numpy.array(stamps), numpy.array(quaternions))
+
+    def _on_estimate(self, message: object) -> None:
+        sample = ros_conversion.estimate_sample(self.estimate_type, message)
+        if sample is None:
+            self._reject('no_orientation')
+        elif self.tracker is None:
+            if len(self._pending) == PENDING_LIMIT:
+                self._pending.popleft()
+                self._reject('before_model')
+            self._pending.append(sample)
+        else:
+            self._evaluate(numpy.array([sample[0]]), sample[1][None, :])
+
+    def _reject(self, reason: str) -> None:
+        (self._early if self.tracker is None else self.tracker).reject(reason)
+
+    def _evaluate(self, stamps: NDArray[numpy.int64], quaternions: NDArray[numpy.float64]
+                  ) -> None:
+        samples = self.tracker.add(stamps, quaternions)
+        frame_id = self.description.frame_id
+        for stamp, vector, angle in zip(samples.stamps_ns.tolist(), samples.vectors.tolist(),
+                                        samples.angles.tolist()):
+            self.error_publisher.publish(ros_conversion.error_message(stamp, vector, frame_id))
+            self.angle_publisher.publish(Float64(data=angle))
+
+    def summary(self) -> Dict[str, Any]:
+        """Return the results so far (JSON-ready): statistics, rejections, the model."""
+        if self.tracker is not None:
+            results = self.tracker.summary()
+        else:
+            results = {**self._early.summary(), 't0_ns': None}
+        return {'node': self.get_fully_qualified_name(), 'version': __version__,
+                'estimate_topic': self.estimate_subscription.topic_name,
+                'estimate_type': self.estimate_type,
+                'model': None if self.description is None else json.loads(
+                    self.description.to_json()),
+                'waiting_for_model': len(self._pending), 'model_changes': self.model_changes,
+                'bad_model_messages': self.bad_models, **results}
+
+    def summary_text(self) -> str:
+        """Return the summary as one log line."""
+        if self.description is None:
+            return (f'no model description on {ros_conversion.TOPICS["model"][0]} yet; '
+                    f'{len(self._pending)} estimate(s) waiting (is virtual_gyro running?)')
+        return '; '.join(summary_lines(self.summary()))
+
+    def publish_summary(self) -> None:
+        """Log the summary and publish it as JSON on ``truth_monitor/summary``."""
+        self.get_logger().info(self.summary_text())
+        self.summary_publisher.publish(String(data=json.dumps(self.summary())))
+
+    def write_report(self) -> str:
+        """Write the JSON report atomically; return its path."""
+        path = self.settings['report']
+        with atomic_output(path) as stream:
+            json.dump(self.summary(), stream, indent=2)
+            stream.write('\n')
+        return path
+
+
+def help_text() -> str:
+    """Return the parameter and topic list shown by ``truth_monitor --help``."""
+    lines = ['parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE.yaml):']
+    for spec in PARAMETERS:
+        lines.append(f'  {spec.name} = {spec.default!r}  ({spec.allowed()})')
+        lines += textwrap.wrap(spec.description, HELP_WIDTH, initial_indent=' ' * 6,
+                               subsequent_indent=' ' * 6)
+    lines += ['', 'estimate types:']
+    lines += [f'  {key:<20} {kind}' for key, (kind, _) in ros_conversion.ESTIMATE_TYPES.items()]
+    lines += ['', 'topics: subscribes quat_ref/model (transient local) and estimate_topic; '
+              'publishes']
+    lines += [f'  {name:<26} {kind}' for name, kind in OUTPUTS.values()]
+    lines += ['', 'example: the error of an EKF publishing nav_msgs/Odometry on /ekf/odom:',
+              '  truth_monitor --ros-args -p estimate_type:=odometry -r estimate:=/ekf/odom \\',
+              '      -p align:=yaw -p report:=/tmp/ekf_report.json',
+              'Stop with Ctrl-C (or SIGTERM): it logs the summary and writes the report.']
+    return '\n'.join(lines)
+
+
+def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
+    """
+    Parse the non-ROS arguments (``--help``, ``--version``); exit on a bad one.
+
+    :param argv: the full command line, program name first.
+    """
+    parser = argparse.ArgumentParser(
+        prog=NODE_NAME, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=textwrap.fill(
+            "Compare an attitude estimator's orientation, message by message, with the exact "
+            "truth of the virtual gyro's model at the estimate's own stamp; publish the error "
+            'and periodic summaries, write a JSON report at exit.', HELP_WIDTH),
+        epilog=help_text())
+    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
+    return parser.parse_args(remove_ros_args(args=list(argv))[1:])
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """
+    Run the monitor until Ctrl-C or SIGTERM, then write the report; return the exit status.
+
+    :param argv: the command line, program name first (default: ``sys.argv``).
+    """
+    argv = list(sys.argv if argv is None else argv)
+    parse_arguments(argv)
+    rclpy.init(args=argv)
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    node: Optional[TruthMonitor] = None
+    status = 0
+    try:
+        node = TruthMonitor()
+        logger = rclpy.logging.get_logger(node.get_logger().name)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        logger.info(f'comparing {node.estimate_subscription.topic_name} ({node.estimate_type}, '
+                    f'align {node.settings["align"]}) with the truth of '
+                    f'{ros_conversion.TOPICS["model"][0]}')
+        executor.spin()
+    except ParameterError as error:
+        logger.error(f'{error}. See "truth_monitor --help".')
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            text = node.summary_text()
+            try:
+                text += f'; report: {node.write_report()}'
+            except OSError as error:
+                text += f'; could not write the report {node.settings["report"]}: {error}'
+                status = 1
+            node.destroy_node()
+            # Log after destroy_node: its logger would try /rosout, already gone after Ctrl-C.
+            logger.info(text)
+        rclpy.try_shutdown()
+    return status

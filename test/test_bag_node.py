@@ -1,0 +1,134 @@
+"""
+A bag from ``quat_ref bag`` holds exactly what the running virtual_gyro node sends.
+
+An in-process virtual_gyro (sim mode) publishes; a subscriber takes the raw CDR bytes off the
+wire (``raw=True``); the bag written for the same parameters must hold the same messages, in
+the same order, with the same stamps and bytes (alignment padding aside, which CDR leaves
+unspecified), and record the QoS profiles the node's publishers really offer.
+"""
+
+import os
+
+import pytest
+from quat_ref_node import cdr
+from quat_ref_node.bags import bag_topic, BAG_TOPICS, offered_qos, write_bag
+from quat_ref_node.parameters import resolve
+from quat_ref_node.ros_conversion import message_class, TOPICS
+from quat_ref_node.virtual_gyro import VirtualGyro
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.rosbag2 import Reader
+from virtual_gyro_listener import init_context, spin_until
+
+DOMAIN_ID = 61
+os.environ['ROS_DOMAIN_ID'] = str(DOMAIN_ID)
+
+TICKS = 300
+T0_NS = 1_700_000_000_000_000_007
+VALUES = {'clock_mode': 'sim', 'rate_multiplier': 20.0, 'dt': 0.01, 'duration': TICKS * 0.01,
+          'start_time_ns': T0_NS, 'k1': 0.015, 'k2': 0.025, 'k3': 0.005, 'qos_depth': 1000,
+          'frame_id': 'imu_link', 'reference_frame_id': 'map'}
+#: Layouts of the fixed-size messages, for their padding positions.
+LAYOUTS = {'clock': cdr.clock_layout(), 'imu': cdr.imu_layout(VALUES['frame_id']),
+           'orientation': cdr.quaternion_stamped_layout(VALUES['reference_frame_id']),
+           'pose': cdr.pose_stamped_layout(VALUES['reference_frame_id'])}
+
+
+class RawListener(Node):
+    """Keep the serialized bytes of every message on the node's topics, per topic."""
+
+    def __init__(self, context: rclpy.context.Context) -> None:
+        """
+        Subscribe with raw=True to every topic of the bag.
+
+        :param context: the rclpy context.
+        """
+        super().__init__('raw_listener', context=context)
+        self.received = {key: [] for key in BAG_TOPICS}
+        stream = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        for key in BAG_TOPICS:
+            name, kind = TOPICS[key]
+            self.create_subscription(message_class(kind), name, self.received[key].append,
+                                     latched if key == 'model' else stream, raw=True)
+
+
+def unpadded(data: bytes, key: str) -> bytes:
+    """Return a message's bytes with its alignment padding zeroed (as the bag writes it)."""
+    layout = LAYOUTS.get(key)
+    result = bytearray(data)
+    for position in (layout.padding if layout else ()):
+        result[position] = 0
+    return bytes(result)
+
+
+@pytest.fixture(scope='module')
+def node_run():
+    """Run the node once; return its received bytes and its publishers' offered QoS."""
+    context = init_context(DOMAIN_ID)
+    gyro = VirtualGyro(context=context, parameter_overrides=[
+        Parameter(name, value=value) for name, value in VALUES.items()])
+    listener = RawListener(context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(gyro)
+    executor.add_node(listener)
+    try:
+        assert spin_until(executor, lambda: all(
+            publisher.get_subscription_count() for publisher in gyro.topic_publishers.values()))
+        gyro.start()
+        expected = {'model': 1, 'clock': TICKS + 1, 'imu': TICKS, 'orientation': TICKS + 1,
+                    'pose': TICKS + 1}
+        assert spin_until(executor, lambda: gyro.finished.done() and all(
+            len(listener.received[key]) >= count for key, count in expected.items()))
+        offered = {key: listener.get_publishers_info_by_topic(bag_topic(key))
+                   for key in BAG_TOPICS}
+        yield listener.received, offered
+    finally:
+        gyro.stop()
+        executor.shutdown()
+        gyro.destroy_node()
+        listener.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='module')
+def bag_messages(tmp_path_factory):
+    """Write the bag for the same parameters; return its raw messages per topic key."""
+    path = str(tmp_path_factory.mktemp('node') / 'bag')
+    write_bag(resolve(VALUES), path)
+    keys = {bag_topic(key): key for key in BAG_TOPICS}
+    messages = {key: [] for key in BAG_TOPICS}
+    with Reader(path) as reader:
+        for connection, _, data in reader.messages():
+            messages[keys[connection.topic]].append(bytes(data))
+    return messages
+
+
+@pytest.mark.parametrize('key', BAG_TOPICS)
+def test_bag_bytes_equal_node_bytes(node_run, bag_messages, key):
+    """Message by message, the bag's CDR equals the node's, padding aside."""
+    received = node_run[0][key]
+    assert len(received) == len(bag_messages[key])
+    for index, (sent, stored) in enumerate(zip(received, bag_messages[key])):
+        assert unpadded(sent, key) == stored, f'{key} message {index} differs'
+
+
+def test_bag_records_the_qos_the_node_offers(node_run):
+    """Each topic's offered QoS in the bag is what discovery reports for the node's publisher."""
+    recorded = offered_qos(resolve(VALUES))
+    for key, endpoints in node_run[1].items():
+        assert len(endpoints) == 1, key
+        actual = endpoints[0].qos_profile
+        expected = recorded[key]
+        assert actual.history.name == expected.history.name, key
+        assert actual.depth == expected.depth, key
+        assert actual.reliability.name == expected.reliability.name, key
+        assert actual.durability.name == expected.durability.name, key
+        assert actual.liveliness.name == expected.liveliness.name, key
+        for field in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+            time = getattr(expected, field)
+            assert getattr(actual, field).nanoseconds == time.sec * 10**9 + time.nsec, field

@@ -1,0 +1,98 @@
+"""
+``quat_ref bag`` stopped from outside: SIGINT finalizes the bag, kill -9 leaves ``OUT.part``.
+
+Each test starts a long ``quat_ref bag`` in a subprocess, waits until it has written a few
+megabytes, then signals it.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from mcap.exceptions import EndOfFile
+from mcap.reader import make_reader
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
+import pytest
+from quat_ref_node.bags import BagError, BagReader
+import yaml
+
+DT_NS = 10_000_000
+#: Enough model time that the writer is still busy when signalled (it never gets there).
+COMMAND = ['bag', '--dt', '0.01', '--duration', '10000000']
+#: Bytes written before the signal: several MCAP chunks.
+WRITTEN = 4 << 20
+
+
+def start_writer(out: str) -> subprocess.Popen:
+    """Start ``quat_ref bag --out OUT`` and return once its staging file has WRITTEN bytes."""
+    process = subprocess.Popen([sys.executable, '-m', 'quat_ref_node.cli', *COMMAND, '--out', out],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    name = os.path.basename(out)
+    staged = os.path.join(out + '.part', name, name + '.mcap')
+    deadline = time.monotonic() + 30.0
+    while not (os.path.exists(staged) and os.path.getsize(staged) > WRITTEN):
+        if process.poll() is not None or time.monotonic() > deadline:
+            process.kill()
+            raise AssertionError(f'the writer did not start: {process.communicate()}')
+        time.sleep(0.005)
+    return process
+
+
+@pytest.mark.parametrize('number', [signal.SIGINT, signal.SIGTERM])
+def test_signal_finalizes_a_readable_bag(tmp_path, number):
+    """The bag ends at a tick boundary, with metadata, readable by rosbags and mcap."""
+    out = str(tmp_path / 'stopped')
+    process = start_writer(out)
+    process.send_signal(number)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 128 + number, stderr
+    assert f'stopped by signal {int(number)}' in stderr and 'finalized' in stderr
+    assert not os.path.exists(out + '.part')
+    with open(os.path.join(out, 'metadata.yaml'), encoding='utf-8') as stream:
+        metadata = yaml.safe_load(stream)['rosbag2_bagfile_information']
+    with BagReader(out) as reader:
+        topics = reader.topics()
+        stamps = [stamp for stamp, _ in reader.messages('/imu/data_raw')]
+    ticks = len(stamps)
+    assert ticks > 1000
+    assert stamps == [n * DT_NS for n in range(1, ticks + 1)]
+    assert {name: topic.count for name, topic in topics.items()} == {
+        '/quat_ref/model': 1, '/clock': ticks + 1, '/imu/data_raw': ticks,
+        '/truth/orientation': ticks + 1, '/truth/pose': ticks + 1}
+    assert metadata['message_count'] == 4 + 4 * ticks
+    assert f'{ticks} ticks' in stdout
+    with open(os.path.join(out, 'stopped.mcap'), 'rb') as stream:
+        summary = make_reader(stream, validate_crcs=True).get_summary()
+    assert summary.statistics.message_count == 4 + 4 * ticks
+
+
+def test_kill_leaves_only_the_staging_folder(tmp_path):
+    """After kill -9: no OUT; OUT.part holds an MCAP without summary whose chunks decode."""
+    out = str(tmp_path / 'killed')
+    process = start_writer(out)
+    process.kill()
+    process.communicate(timeout=60)
+    assert process.returncode == -signal.SIGKILL
+    assert not os.path.exists(out)
+    staged = os.path.join(out + '.part', 'killed')
+    assert os.listdir(staged) == ['killed.mcap']  # no metadata.yaml
+    with pytest.raises(BagError, match='cannot read'):
+        BagReader(staged)
+    stamps = []
+    topics = {}
+    with open(os.path.join(staged, 'killed.mcap'), 'rb') as stream:
+        with pytest.raises(EndOfFile):  # the file stops inside a chunk or before the summary
+            for record in StreamReader(stream).records:
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message) and topics[record.channel_id] == '/imu/data_raw':
+                    stamps.append(record.log_time)
+    assert len(stamps) > 1000
+    assert stamps == [n * DT_NS for n in range(1, len(stamps) + 1)]
+    again = subprocess.run([sys.executable, '-m', 'quat_ref_node.cli', *COMMAND, '--out', out],
+                           capture_output=True, text=True, timeout=60)
+    assert again.returncode == 2
+    assert '.part exists' in again.stderr and 'delete it' in again.stderr
