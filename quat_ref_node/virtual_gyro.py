@@ -193,7 +193,8 @@ class VirtualGyro(Node):
                 return
             # Publishing raced with a shutdown (Ctrl-C): that is the normal end.
         finally:
-            self._stopped_ns = self.pacer.clock()
+            if self._stopped_ns is None:
+                self._stopped_ns = self.pacer.clock()
         if not self.finished.done():
             self.finished.set_result(self.ticks)
 
@@ -218,6 +219,8 @@ class VirtualGyro(Node):
             self._publish(stamp_ns, imu, orientation, pose)
             self.ticks = tick
             pending = next(ticks, None)  # built while waiting for the next deadline
+        self._stopped_ns = self.pacer.clock()
+        # Reliable subscribers may still need a resend; the rmw confirms within a heartbeat.
         for publisher in self.topic_publishers.values():
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
 

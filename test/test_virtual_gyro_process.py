@@ -1,0 +1,252 @@
+"""
+The installed ``virtual_gyro`` executable in a subprocess, with a subscriber in this process.
+
+Each node runs in its own namespace (so the namespace moves every relative topic) and in this
+module's own ROS domain.
+"""
+
+import glob
+import os
+import re
+import signal
+import subprocess
+import time
+
+import numpy
+import pytest
+from quat_ref_node.core.description import ModelDescription
+from quat_ref_node.core.ticks import compute_block
+from quat_ref_node.parameters import load_params_file, PARAMETERS, resolve
+from rcl_interfaces.msg import Parameter as ParameterMessage, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from virtual_gyro_listener import (init_context, Listener, REPOSITORY, spin_for, spin_until,
+                                   start_node, TIMEOUT_S, VIRTUAL_GYRO)
+
+DOMAIN_ID = 42
+SUMMARY = re.compile(r'published (\d+) ticks .*; (\d+) late, lateness p50 [\d.]+ ms, '
+                     r'p99 [\d.]+ ms, max [\d.]+ ms')
+MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
+MODEL_ARGUMENTS = [word for name, value in MODEL.items() for word in ('-p', f'{name}:={value!r}')]
+
+
+@pytest.fixture(scope='module')
+def context():
+    """Yield an rclpy context of this module's own ROS domain."""
+    context = init_context(DOMAIN_ID)
+    yield context
+    context.try_shutdown()
+
+
+@pytest.fixture
+def executor(context):
+    """Yield an executor for the test's subscribers; destroy them afterwards."""
+    executor = SingleThreadedExecutor(context=context)
+    yield executor
+    for node in executor.get_nodes():
+        node.destroy_node()
+    executor.shutdown()
+
+
+def listen(executor, context, namespace: str, **options) -> Listener:
+    """
+    Return a spun listener in ``namespace``.
+
+    :param executor: spins it.
+    :param context: the rclpy context.
+    :param namespace: the node's namespace.
+    :param options: passed to :class:`Listener`.
+    """
+    listener = Listener(context, namespace=namespace, **options)
+    executor.add_node(listener)
+    return listener
+
+
+def finish(executor, process: subprocess.Popen) -> tuple:
+    """
+    Spin while ``process`` runs; return its exit status and stderr once it has ended.
+
+    :param executor: spins the listeners meanwhile.
+    :param process: the node.
+    """
+    spin_until(executor, lambda: process.poll() is not None)
+    try:
+        _, stderr = process.communicate(timeout=5.0)
+    finally:
+        process.kill()
+    return process.returncode, stderr
+
+
+def core_block(values: dict, t0_ns: int, ticks: int):
+    """
+    Return the core's ticks 1..ticks for a configuration of the node.
+
+    :param values: parameter values.
+    :param t0_ns: the stamp of tick 0.
+    :param ticks: the number of ticks.
+    """
+    config = resolve(values)
+    return compute_block(config.description(t0_ns).build_model(), config.timebase(t0_ns), 1,
+                         ticks, config.modelled_gravity)
+
+
+def set_parameter(executor, context, node_name: str, name: str, value: float):
+    """
+    Call the node's SetParameters service with one double; return the result.
+
+    :param executor: spins the client.
+    :param context: the rclpy context.
+    :param node_name: the node's full name.
+    :param name: the parameter.
+    :param value: the new value.
+    """
+    client_node = Listener(context, keys=(), name='parameter_client')
+    executor.add_node(client_node)
+    client = client_node.create_client(SetParameters, f'{node_name}/set_parameters')
+    assert client.wait_for_service(timeout_sec=TIMEOUT_S)
+    request = SetParameters.Request(parameters=[ParameterMessage(name=name, value=ParameterValue(
+        type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+    future = client.call_async(request)
+    executor.spin_until_future_complete(future, timeout_sec=TIMEOUT_S)
+    return future.result().results[0]
+
+
+def test_help_lists_every_parameter_and_examples():
+    """``virtual_gyro --help`` needs no ROS and documents the whole parameter table."""
+    result = subprocess.run([VIRTUAL_GYRO, '--help'], capture_output=True, text=True,
+                            timeout=TIMEOUT_S)
+    assert result.returncode == 0
+    for spec in PARAMETERS:
+        assert f'  {spec.name} = {spec.default!r}  ({spec.allowed()}' in result.stdout
+    assert 'examples:' in result.stdout and 'imu/data_raw' in result.stdout
+
+
+def test_wall_run_stamps_values_model_and_read_only_service(executor, context):
+    """100 Hz for 1.5 s: 150 exact ticks, late model subscriber, SetParameters refused."""
+    process = start_node(DOMAIN_ID, MODEL_ARGUMENTS + [
+        '-p', 'dt:=0.01', '-p', 'duration:=1.5', '-p', 'wait_for_subscribers:=1',
+        '-p', 'qos_depth:=1000', '-r', '__ns:=/wall'])
+    try:
+        listener = listen(executor, context, '/wall', keys=('orientation', 'pose', 'imu'))
+        assert spin_until(executor, lambda: listener.count('imu') >= 20)
+        late = listen(executor, context, '/wall', keys=('model',), name='late_listener')
+        refused = set_parameter(executor, context, '/wall/virtual_gyro', 'k1', 0.9)
+        not_sim = set_parameter(executor, context, '/wall/virtual_gyro', 'rate_multiplier', 2.0)
+        assert spin_until(executor, lambda: late.count('model') == 1)
+        status, stderr = finish(executor, process)
+    finally:
+        process.kill()
+    spin_for(executor, 0.3)
+    assert status == 0, stderr
+    assert not refused.successful and 'read-only' in refused.reason
+    assert not not_sim.successful and 'clock_mode sim' in not_sim.reason
+    description = ModelDescription.from_json(late.messages['model'][0].data)
+    t0_ns, dt_ns = description.t0_ns, description.dt_ns
+    assert abs(t0_ns - time.time_ns()) < 60 * 10**9, 'wall mode starts at the clock now'
+    assert dt_ns == 10_000_000
+    assert listener.stamps('imu') == [t0_ns + n * dt_ns for n in range(1, 151)]
+    assert listener.stamps('orientation') == [t0_ns + n * dt_ns for n in range(151)]
+    values = {**MODEL, 'dt': 0.01}
+    block = core_block(values, t0_ns, 150)
+    assert numpy.array_equal(listener.rates(), block.rates)
+    assert numpy.array_equal(listener.forces(), block.specific_force)
+    regenerated = description.build_model().quaternion_at_ticks(0, 151, dt_ns)
+    assert numpy.array_equal(listener.quaternions(), regenerated)
+    assert numpy.array_equal(listener.quaternions('pose'), regenerated)
+    [summary] = [line for line in stderr.splitlines() if 'published' in line]
+    assert SUMMARY.search(summary).group(1) == '150'
+
+
+def test_sim_run_publishes_clock_with_model_time(executor, context):
+    """Sim mode at full speed: /clock carries t0 = 0 plus n dt for every tick, tick 0 first."""
+    process = start_node(DOMAIN_ID, MODEL_ARGUMENTS + [
+        '-p', 'dt:=0.005', '-p', 'duration:=1.0', '-p', 'clock_mode:=sim',
+        '-p', 'rate_multiplier:=0.0', '-p', 'wait_for_subscribers:=1', '-p', 'qos_depth:=1000',
+        '-p', 'gravity:=0.0', '-r', '__ns:=/sim'])
+    try:
+        listener = listen(executor, context, '/sim')
+        status, stderr = finish(executor, process)
+    finally:
+        process.kill()
+    assert spin_until(executor, lambda: listener.count('imu') >= 200)
+    spin_for(executor, 0.3)
+    assert status == 0, stderr
+    stamps = [n * 5_000_000 for n in range(201)]
+    assert listener.stamps('clock') == stamps
+    assert listener.stamps('orientation') == stamps
+    assert listener.stamps('imu') == stamps[1:]
+    assert not listener.forces().any()
+    assert numpy.array_equal(listener.rates(), core_block(
+        {**MODEL, 'dt': 0.005}, 0, 200).rates)
+
+
+def test_shipped_params_files_load_and_publish(executor, context):
+    """Every config/*.yaml starts the node, which publishes that file's model."""
+    paths = sorted(glob.glob(os.path.join(REPOSITORY, 'config', '*.yaml')))
+    assert len(paths) >= 5
+    processes, listeners = [], []
+    try:
+        for index, path in enumerate(paths):
+            namespace = f'/config{index}'
+            listeners.append(listen(executor, context, namespace,
+                                    keys=('model', 'orientation', 'imu')))
+            processes.append(start_node(DOMAIN_ID, [
+                '--params-file', path, '-p', 'duration:=0.3', '-p', 'wait_for_subscribers:=1',
+                '-p', 'qos_depth:=1000', '-r', f'__ns:={namespace}']))
+        results = [finish(executor, process) for process in processes]
+    finally:
+        for process in processes:
+            process.kill()
+    for path, listener, (status, stderr) in zip(paths, listeners, results):
+        assert status == 0, (path, stderr)
+        values = load_params_file(path)
+        values['duration'] = 0.3
+        ticks = resolve(values).duration_ticks
+        assert spin_until(executor, lambda: listener.count('imu') >= ticks), path
+        description = ModelDescription.from_json(listener.messages['model'][0].data)
+        assert description.parameters == resolve(values).model_parameters, path
+        block = core_block(values, description.t0_ns, ticks)
+        assert numpy.array_equal(listener.rates(), block.rates), path
+        assert numpy.array_equal(listener.quaternions()[1:], block.quaternions), path
+
+
+@pytest.mark.parametrize('arguments, message', [
+    (['-p', 'dt:=0.0'], "parameter 'dt' = 0.0 is invalid; expected a finite real number in "
+                        '[1e-06, 10.0]'),
+    (['-p', 'clock_mode:=fast'], "parameter 'clock_mode' = 'fast' is invalid; expected one of "
+                                 'sim, wall'),
+    (['-p', 'eta:=0.5'], "parameter 'eta, xi' = (0.5, 0.0) is invalid; expected eta**2 + xi**2"),
+])
+def test_invalid_parameters_exit_non_zero_and_publish_nothing(executor, context, arguments,
+                                                              message):
+    """The error names the parameter, its value and the range; nothing reaches a subscriber."""
+    listener = listen(executor, context, '/bad')
+    process = start_node(DOMAIN_ID, arguments + ['-r', '__ns:=/bad'])
+    try:
+        status, stderr = finish(executor, process)
+    finally:
+        process.kill()
+    spin_for(executor, 0.5)
+    assert status == 2
+    assert message in stderr and 'nothing was published' in stderr
+    assert all(listener.count(key) == 0 for key in listener.messages)
+
+
+@pytest.mark.parametrize('signal_number', [signal.SIGINT, signal.SIGTERM])
+def test_signals_end_cleanly_with_a_one_line_summary(executor, context, signal_number):
+    """SIGINT and SIGTERM stop a run-forever node: exit 0 and one summary line."""
+    namespace = f'/signal{int(signal_number)}'
+    listener = listen(executor, context, namespace, keys=('imu',))
+    process = start_node(DOMAIN_ID, ['-p', 'dt:=0.005', '-p', 'wait_for_subscribers:=1',
+                                     '-r', f'__ns:={namespace}'])
+    try:
+        assert spin_until(executor, lambda: listener.count('imu') >= 10)
+        process.send_signal(signal_number)
+        status, stderr = finish(executor, process)
+    finally:
+        process.kill()
+    assert status == 0, stderr
+    summaries = [line for line in stderr.splitlines() if SUMMARY.search(line)]
+    assert len(summaries) == 1, stderr
+    assert int(SUMMARY.search(summaries[0]).group(1)) >= listener.count('imu') >= 10
+    assert 'Traceback' not in stderr and 'rosout' not in stderr
