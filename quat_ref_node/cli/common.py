@@ -117,6 +117,12 @@ class Progress:
             self.stream.flush()
 
 
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
     """
@@ -133,6 +139,7 @@ def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
     handle, temporary = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path),
                                          suffix='.part')
     try:
+        os.chmod(temporary, 0o666 & ~_current_umask())  # mkstemp's 0600 is for secrets
         with os.fdopen(handle, 'wb' if binary else 'w', encoding=None if binary else 'utf-8',
                        newline=None if binary else '') as stream:
             yield stream
