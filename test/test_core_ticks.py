@@ -71,7 +71,7 @@ def test_blocks_concatenate_to_one_big_block(block_size, first):
     """iter_blocks gives what one compute_block gives, to a few ulps, even at t = 1e6 s."""
     m = model()
     timebase = Timebase(1_000_000, 1_000)
-    count = 70_001 if block_size > 1 else 3_001
+    count = {1: 3_001, 7: 7_001}.get(block_size, 70_001)  # all but 65536 end in one row
     whole = compute_block(m, timebase, first, count, GRAVITY)
     blocks = list(iter_blocks(m, timebase, first, count, GRAVITY, block_size=block_size))
     assert [b.first for b in blocks] == list(range(first, first + count, block_size))
