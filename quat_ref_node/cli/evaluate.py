@@ -1,0 +1,202 @@
+"""``quat_ref evaluate``: an estimator's attitude error in a recorded bag, as a CI gate."""
+
+import argparse
+import json
+import math
+from typing import Any, Dict, List, Optional, Tuple
+
+import numpy
+
+from . import CommandError
+from .common import atomic_output
+from .plot import new_figure, save_png
+from ..core.metrics import ALIGNMENTS, ErrorSamples, summary_lines
+
+#: Estimates decoded before each vectorized evaluation.
+BATCH = 10000
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """
+    Add the ``evaluate`` subcommand.
+
+    :param subparsers: the ``quat_ref`` subparsers.
+    """
+    parser = subparsers.add_parser(
+        'evaluate', help="an estimator's attitude error in a bag; exit 1 above a threshold",
+        description="Compute an estimator's attitude error from a rosbag2 bag (MCAP or "
+                    'SQLite): for each estimate message, the body-frame rotation vector of '
+                    'conj(truth) * estimate at its own stamp, with truth regenerated exactly '
+                    "from the bag's quat_ref/model (or, without it, taken from the truth topic "
+                    'at exactly the same stamp). Prints count, RMS, max, final error and drift '
+                    'rate. Estimate types: sensor_msgs/Imu (with orientation), '
+                    'geometry_msgs/QuaternionStamped, geometry_msgs/PoseStamped, '
+                    'nav_msgs/Odometry, detected from the bag.',
+        epilog='Exit status: 0 when the max error is within --threshold-deg (or no threshold '
+               'is given), 1 when it exceeds it, 2 for a usage error (no such topic, '
+               'unreadable bag, no truth). Example: quat_ref evaluate run_bag --estimate '
+               '/ekf/odom --align yaw --threshold-deg 0.5 --report ekf.json --plot ekf.png')
+    parser.add_argument('bag', metavar='BAG', help='the bag folder (with metadata.yaml)')
+    parser.add_argument('--estimate', required=True, metavar='TOPIC',
+                        help="the estimator's orientation topic")
+    parser.add_argument('--align', choices=ALIGNMENTS, default='none',
+                        help="none: compare as is; initial: remove the first estimate's "
+                             'constant offset (reference frame); yaw: remove only its heading '
+                             'part (default: %(default)s)')
+    parser.add_argument('--threshold-deg', type=float, metavar='X',
+                        help='fail (exit 1) when the max error angle exceeds X degrees')
+    parser.add_argument('--report', metavar='FILE.json', help='write the results as JSON')
+    parser.add_argument('--plot', metavar='FILE.png',
+                        help='draw the error against time as PNG')
+    parser.add_argument('--model-topic', default='/quat_ref/model', metavar='TOPIC',
+                        help='the model description topic (default: %(default)s)')
+    parser.add_argument('--truth-topic', default='/truth/orientation', metavar='TOPIC',
+                        help='truth used when the bag has no model (default: %(default)s)')
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """
+    Evaluate; return 0 (pass), 1 (max error above the threshold).
+
+    :param args: the parsed arguments.
+    """
+    from .. import bags
+
+    if args.threshold_deg is not None and not args.threshold_deg >= 0.0:
+        raise CommandError(f'--threshold-deg must be a number >= 0, not {args.threshold_deg}')
+    try:
+        with bags.BagReader(args.bag) as reader:
+            topic, estimate_type = _estimate_topic(reader, args.estimate)
+            tracker, truth_source = _tracker(reader, args)
+            kept = _evaluate(reader, topic.name, estimate_type, tracker, keep=bool(args.plot))
+    except bags.BagError as error:
+        raise CommandError(str(error)) from None
+    summary = tracker.summary()
+    if not summary['count']:
+        raise CommandError(f'no usable estimate on {topic.name}: ' + summary_lines(summary)[0])
+    max_deg = math.degrees(summary['max_rad'])
+    passed = args.threshold_deg is None or max_deg <= args.threshold_deg
+    print(f'bag: {args.bag}, estimate: {topic.name} ({topic.msgtype}, {topic.count} messages)')
+    print(f'truth: {truth_source}')
+    print(f'align: {args.align}')
+    for line in summary_lines(summary):
+        print(line)
+    if args.threshold_deg is not None:
+        verdict = 'PASS' if passed else 'FAIL'
+        relation = '<=' if passed else '>'
+        print(f'threshold: {verdict}: max {max_deg:.6g} deg {relation} {args.threshold_deg:g} '
+              'deg')
+    if args.report:
+        with atomic_output(args.report) as stream:
+            json.dump({'bag': args.bag, 'estimate_topic': topic.name,
+                       'estimate_type': estimate_type, 'truth': truth_source,
+                       'threshold_deg': args.threshold_deg, 'passed': passed, **summary},
+                      stream, indent=2)
+            stream.write('\n')
+        print(f'report: {args.report}')
+    if args.plot:
+        _plot(kept, summary['t0_ns'], f'{topic.name} in {args.bag} (align {args.align})',
+              args.threshold_deg, args.plot)
+        print(f'plot: {args.plot}')
+    return 0 if passed else 1
+
+
+def _estimate_topic(reader: Any, name: str) -> Tuple[Any, str]:
+    from .. import ros_conversion
+
+    topic = reader.find_topic(name)
+    topics = reader.topics()
+    listing = ', '.join(f'{t.name} ({t.msgtype})' for t in topics.values()) or 'none'
+    if topic is None:
+        raise CommandError(f'{reader.path} has no topic {name}; its topics: {listing}')
+    estimate_type = ros_conversion.estimate_type_of(topic.msgtype)
+    if estimate_type is None:
+        supported = ', '.join(kind for kind, _ in ros_conversion.ESTIMATE_TYPES.values())
+        raise CommandError(f'{topic.name} is {topic.msgtype}, which carries no orientation '
+                           f'estimate; supported: {supported}')
+    return topic, estimate_type
+
+
+def _tracker(reader: Any, args: argparse.Namespace) -> Tuple[Any, str]:
+    from .. import ros_conversion
+    from ..core.metrics import ErrorTracker, truth_from_model, truth_from_samples
+
+    description = reader.model_description(args.model_topic)
+    if description is not None:
+        parameters = ', '.join(f'{k}={v!r}' for k, v in description.parameters.items())
+        return (ErrorTracker(truth_from_model(description), description.t0_ns, args.align),
+                f'regenerated from {args.model_topic}: {description.model}({parameters}), '
+                f't0 = {description.t0_ns} ns')
+    truth = reader.find_topic(args.truth_topic)
+    if truth is None:
+        raise CommandError(
+            f'{reader.path} has neither {args.model_topic} nor {args.truth_topic}, so there is '
+            'no truth to compare with; record /quat_ref/model (or the truth topic) together '
+            'with the estimate')
+    truth_type = ros_conversion.estimate_type_of(truth.msgtype)
+    if truth_type is None:
+        raise CommandError(f'{truth.name} is {truth.msgtype}, which carries no orientation')
+    stamps, quaternions = [], []
+    for _, message in reader.messages(truth.name):
+        stamp, q = ros_conversion.estimate_sample(truth_type, message)
+        stamps.append(stamp)
+        quaternions.append(q)
+    return (ErrorTracker(truth_from_samples(stamps, quaternions), min(stamps, default=0),
+                         args.align),
+            f'{truth.name} ({len(stamps)} messages, matched by exact stamp; no '
+            f'{args.model_topic} in the bag)')
+
+
+def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
+              keep: bool) -> List[ErrorSamples]:
+    from .. import ros_conversion
+
+    kept = []
+    stamps: List[int] = []
+    quaternions: List[Any] = []
+
+    def flush() -> None:
+        if stamps:
+            samples = tracker.add(numpy.array(stamps, dtype=numpy.int64), numpy.array(quaternions))
+            if keep:
+                kept.append(samples)
+            stamps.clear()
+            quaternions.clear()
+    for _, message in reader.messages(topic):
+        sample = ros_conversion.estimate_sample(estimate_type, message)
+        if sample is None:
+            tracker.reject('no_orientation')
+            continue
+        stamps.append(sample[0])
+        quaternions.append(sample[1])
+        if len(stamps) == BATCH:
+            flush()
+    flush()
+    return kept
+
+
+def _plot(kept: List[ErrorSamples], t0_ns: int, title: str, threshold_deg: Optional[float],
+          path: str) -> None:
+    stamps = numpy.concatenate([s.stamps_ns for s in kept])
+    times = (stamps - t0_ns) / 1e9
+    vectors = numpy.degrees(numpy.concatenate([s.vectors for s in kept]))
+    angles = numpy.degrees(numpy.concatenate([s.angles for s in kept]))
+    figure = new_figure(9.0, 6.0)
+    top, bottom = figure.subplots(2, 1, sharex=True)
+    styles: Dict[str, str] = {'x': 'tab:blue', 'y': 'tab:orange', 'z': 'tab:green'}
+    for axis, (name, color) in enumerate(styles.items()):
+        top.plot(times, vectors[:, axis], color=color, linewidth=0.8, label=f'error {name}')
+    top.set_ylabel('error rotation vector (body), deg')
+    top.legend(loc='best', fontsize='small')
+    bottom.plot(times, angles, color='black', linewidth=0.8, label='error angle')
+    if threshold_deg is not None:
+        bottom.axhline(threshold_deg, color='tab:red', linestyle='--',
+                       label=f'threshold {threshold_deg:g} deg')
+    bottom.set_ylabel('error angle, deg')
+    bottom.set_xlabel('model time t = stamp - t0, s')
+    bottom.legend(loc='best', fontsize='small')
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.4)
+    figure.suptitle(f'Attitude error against exact truth\n{title}')
+    save_png(figure, path)

@@ -1,0 +1,222 @@
+"""
+``quat_ref evaluate`` and the shared error metrics, against errors known by construction.
+
+Estimates are the bag's own truth (decoded by rosbags) composed with a chosen body-frame error
+through scipy's Rotation, written by rosbags' serializer; the expected statistics are computed
+here with numpy from that chosen error, never through quat_ref_node's metrics.
+"""
+
+import json
+import math
+
+from derived_bags import derive_bag, estimate_messages, read_truth
+import numpy
+import pytest
+from quat_ref_node.bags import write_bag
+from quat_ref_node.cli import main
+from quat_ref_node.core.metrics import ErrorStatistics, ErrorTracker, truth_from_samples
+from quat_ref_node.parameters import resolve
+from scipy.spatial.transform import Rotation
+
+TICKS = 1000
+DT_NS = 20_000_000
+AXIS = numpy.array([0.6, 0.8, 0.0])
+#: The chosen error angle grows linearly: 1 mrad + 0.1 mrad/s.
+ANGLE_0, ANGLE_RATE = 1e-3, 1e-4
+
+
+def chosen_error(stamps_ns) -> numpy.ndarray:
+    """Return the body-frame error rotation vectors put into the estimates, rad."""
+    t = (numpy.asarray(stamps_ns) - stamps_ns[0] + DT_NS) * 1e-9
+    return (ANGLE_0 + ANGLE_RATE * t)[:, None] * AXIS
+
+
+@pytest.fixture(scope='module')
+def truth_bag(tmp_path_factory):
+    """Write a quat_ref bag of TICKS ticks; return its folder."""
+    path = str(tmp_path_factory.mktemp('truth') / 'truth')
+    write_bag(resolve({'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'dt': DT_NS * 1e-9,
+                       'duration': TICKS * DT_NS * 1e-9}), path)
+    return path
+
+
+@pytest.fixture(scope='module')
+def estimate_bags(tmp_path_factory, truth_bag):
+    """Return bags with each estimate kind at the IMU stamps, error chosen_error(t)."""
+    stamps, truth = read_truth(truth_bag)
+    stamps, truth = stamps[1:], truth[1:]  # the IMU ticks 1 .. TICKS
+    estimates = truth * Rotation.from_rotvec(chosen_error(stamps))
+    folder = tmp_path_factory.mktemp('estimates')
+    paths = {}
+    for kind in ('imu', 'quaternion_stamped', 'pose_stamped', 'odometry'):
+        paths[kind] = str(folder / kind)
+        derive_bag(truth_bag, paths[kind],
+                   {'/estimate': estimate_messages(kind, stamps, estimates)})
+    paths['no_model'] = str(folder / 'no_model')
+    derive_bag(truth_bag, paths['no_model'],
+               {'/estimate': estimate_messages('pose_stamped', stamps, estimates)},
+               drop=['/quat_ref/model'])
+    paths['no_truth'] = str(folder / 'no_truth')
+    derive_bag(truth_bag, paths['no_truth'],
+               {'/estimate': estimate_messages('pose_stamped', stamps, estimates)},
+               drop=['/quat_ref/model', '/truth/orientation'])
+    heading = Rotation.from_euler('z', 1.2)
+    paths['heading'] = str(folder / 'heading')
+    derive_bag(truth_bag, paths['heading'], {
+        '/estimate': estimate_messages('quaternion_stamped', stamps, heading * estimates)})
+    return stamps, paths
+
+
+def expected(stamps) -> dict:
+    """Return the statistics of chosen_error, computed with numpy."""
+    angles = numpy.linalg.norm(chosen_error(stamps), axis=1)
+    return {'count': len(angles), 'max_rad': angles.max(), 'final_rad': angles[-1],
+            'rms_rad': math.sqrt(numpy.mean(angles ** 2)),
+            'drift_rate_rad_per_s': numpy.polyfit(stamps * 1e-9, angles, 1)[0]}
+
+
+def run_evaluate(capsys, *args):
+    """Run ``quat_ref evaluate`` in process; return (status, stdout, stderr)."""
+    status = main(['evaluate', *map(str, args)])
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+@pytest.mark.parametrize('kind', ['imu', 'quaternion_stamped', 'pose_stamped', 'odometry'])
+def test_every_estimate_type_gives_the_chosen_error(capsys, tmp_path, estimate_bags, kind):
+    """The report's count, RMS, max, final and drift equal those of the chosen error."""
+    stamps, paths = estimate_bags
+    report = tmp_path / 'report.json'
+    status, out, _ = run_evaluate(capsys, paths[kind], '--estimate', 'estimate', '--report',
+                                  report)
+    assert status == 0
+    data = json.loads(report.read_text())
+    for key, value in expected(stamps).items():
+        assert data[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+    assert data['max_stamp_ns'] == data['final_stamp_ns'] == stamps[-1]
+    assert data['rejected_total'] == 0 and data['estimate_type'] == kind
+    assert data['truth'].startswith('regenerated from /quat_ref/model')
+    assert f'{TICKS} used, 0 rejected' in out and 'drift rate' in out
+
+
+def test_threshold_gates_the_exit_status(capsys, estimate_bags):
+    """Max error 3 mrad = 0.172 deg: passes at 0.2 deg (exit 0), fails at 0.15 deg (exit 1)."""
+    path = estimate_bags[1]['quaternion_stamped']
+    status, out, _ = run_evaluate(capsys, path, '--estimate', '/estimate', '--threshold-deg',
+                                  0.2)
+    assert status == 0 and 'threshold: PASS: max 0.171887 deg <= 0.2 deg' in out
+    status, out, _ = run_evaluate(capsys, path, '--estimate', '/estimate', '--threshold-deg',
+                                  0.15)
+    assert status == 1 and 'threshold: FAIL: max 0.171887 deg > 0.15 deg' in out
+
+
+def test_truth_topic_replaces_a_missing_model(capsys, tmp_path, estimate_bags):
+    """Without quat_ref/model, truth/orientation at the same stamps gives the same error."""
+    stamps, paths = estimate_bags
+    report = tmp_path / 'report.json'
+    status, out, _ = run_evaluate(capsys, paths['no_model'], '--estimate', '/estimate',
+                                  '--report', report)
+    assert status == 0 and 'matched by exact stamp' in out
+    data = json.loads(report.read_text())
+    assert data['max_rad'] == pytest.approx(expected(stamps)['max_rad'], rel=1e-12)
+    assert data['count'] == TICKS
+
+
+def test_alignment_removes_a_heading_offset(capsys, tmp_path, estimate_bags):
+    """A 1.2 rad heading offset: none sees it, yaw and initial remove it."""
+    stamps, paths = estimate_bags
+    results = {}
+    for align in ('none', 'yaw', 'initial'):
+        report = tmp_path / f'{align}.json'
+        status, _, _ = run_evaluate(capsys, paths['heading'], '--estimate', '/estimate',
+                                    '--align', align, '--report', report)
+        assert status == 0
+        results[align] = json.loads(report.read_text())
+    assert results['none']['max_rad'] > 1.0
+    # Both remove the heading exactly; what they also remove of the first sample's own error
+    # (|c_1| = 1.002 mrad) rotates along, so the max stays within |c_1| of the chosen max.
+    first = numpy.linalg.norm(chosen_error(stamps)[0])
+    for align in ('yaw', 'initial'):
+        assert abs(results[align]['max_rad'] - expected(stamps)['max_rad']) <= first + 1e-12
+    assert results['initial']['alignment_offset_rad'] is not None
+
+
+def test_plot_is_a_png(capsys, tmp_path, estimate_bags):
+    """--plot writes a PNG image."""
+    plot = tmp_path / 'error.png'
+    status, out, _ = run_evaluate(capsys, estimate_bags[1]['odometry'], '--estimate',
+                                  '/estimate', '--plot', plot, '--threshold-deg', 1)
+    assert status == 0 and f'plot: {plot}' in out
+    assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_usage_errors_exit_2_with_a_clear_message(capsys, tmp_path, estimate_bags, truth_bag):
+    """Missing topic (topics listed), no orientation type, unreadable bag, no truth at all."""
+    paths = estimate_bags[1]
+    status, _, err = run_evaluate(capsys, paths['imu'], '--estimate', '/ekf/odom')
+    assert status == 2 and 'has no topic /ekf/odom' in err
+    assert '/estimate (sensor_msgs/msg/Imu)' in err and '/truth/pose' in err
+    status, _, err = run_evaluate(capsys, truth_bag, '--estimate', '/clock')
+    assert status == 2 and 'carries no orientation' in err
+    status, _, err = run_evaluate(capsys, tmp_path / 'nothing', '--estimate', '/estimate')
+    assert status == 2 and 'no bag at' in err
+    broken = tmp_path / 'broken'
+    broken.mkdir()
+    (broken / 'metadata.yaml').write_text('this is: [not a bag')
+    status, _, err = run_evaluate(capsys, broken, '--estimate', '/estimate')
+    assert status == 2 and 'cannot read' in err
+    status, _, err = run_evaluate(capsys, paths['no_truth'], '--estimate', '/estimate')
+    assert status == 2 and 'no truth to compare with' in err
+
+
+def test_raw_imu_has_no_orientation(capsys, truth_bag):
+    """imu/data_raw (orientation not provided) is refused: every message is rejected."""
+    status, _, err = run_evaluate(capsys, truth_bag, '--estimate', 'imu/data_raw')
+    assert status == 2 and f'{TICKS} no_orientation' in err
+
+
+# --- The shared metrics directly.
+
+def test_error_vectors_match_scipy_for_random_rotations():
+    """The error vector of conj(t) * e equals scipy's (t^-1 e).as_rotvec(), angles up to pi."""
+    rng = numpy.random.default_rng(7)
+    truth = Rotation.random(500, random_state=rng)
+    estimate = Rotation.random(500, random_state=rng)
+    stamps = numpy.arange(500, dtype=numpy.int64) * 1000
+    wxyz = numpy.roll(truth.as_quat(), 1, axis=1)
+    tracker = ErrorTracker(truth_from_samples(stamps, wxyz), 0)
+    samples = tracker.add(stamps, -numpy.roll(estimate.as_quat(), 1, axis=1))  # sign is free
+    assert numpy.allclose(samples.vectors, (truth.inv() * estimate).as_rotvec(), atol=1e-12)
+
+
+def test_statistics_merge_batches_exactly():
+    """Statistics fed in uneven batches equal numpy's over all samples at once."""
+    rng = numpy.random.default_rng(11)
+    stamps = numpy.cumsum(rng.integers(1, 10**7, 3000)).astype(numpy.int64) + 10**18
+    angles = 1e-3 + 2e-5 * (stamps - stamps[0]) * 1e-9 + rng.normal(0.0, 1e-5, 3000)
+    statistics = ErrorStatistics()
+    for part_stamps, part_angles in zip(numpy.split(stamps, [1, 7, 2000]),
+                                        numpy.split(angles, [1, 7, 2000])):
+        statistics.add(part_stamps, part_angles)
+    summary = statistics.summary()
+    assert summary['count'] == 3000
+    assert summary['rms_rad'] == pytest.approx(math.sqrt(numpy.mean(angles ** 2)), rel=1e-12)
+    assert summary['max_rad'] == angles.max()
+    assert summary['max_stamp_ns'] == stamps[numpy.argmax(angles)]
+    slope = numpy.polyfit((stamps - stamps[0]) * 1e-9, angles, 1)[0]
+    assert summary['drift_rate_rad_per_s'] == pytest.approx(slope, rel=1e-9)
+
+
+def test_rejections_in_one_batch():
+    """Bad samples are counted by reason; out-of-order ones compare with the accepted ones."""
+    good = [1.0, 0.0, 0.0, 0.0]
+    stamps = [100, 200, 150, 300, 50, 400, 400]
+    quaternions = [good, good, good, [numpy.nan, 0, 0, 1], good, [0.0, 0.0, 1e-9, 0.0], good]
+    tracker = ErrorTracker(truth_from_samples([100, 150, 200, 300, 400], [good] * 5), 60)
+    samples = tracker.add(stamps, quaternions)
+    assert samples.stamps_ns.tolist() == [100, 200, 400]
+    assert {k: v for k, v in tracker.rejected.items() if v} == {
+        'backwards': 1, 'not_finite': 1, 'before_start': 1, 'zero_norm': 1}
+    later = tracker.add([350, 300, 400], [good, good, good])  # no truth, backwards, equal
+    assert later.stamps_ns.tolist() == [400]
+    assert tracker.rejected['backwards'] == 2 and tracker.rejected['no_truth'] == 1
