@@ -1,0 +1,142 @@
+"""
+Speed and memory of ``quat_ref bag`` against a naive per-message rosbags loop, in one run.
+
+1. ``write_bag`` (what ``quat_ref bag`` runs): core blocks, vectorized CDR, block-written MCAP
+   chunks; messages per second for MCAP and SQLite (best of 3 runs), and the peak of Python + numpy allocations
+   (tracemalloc) for two durations, to show that memory does not grow with the bag.
+2. A naive loop with rosbags: for each message, build the message object from the core's
+   arrays (rosbags types), serialize it with rosbags and ``Writer.write`` it.
+
+Targets (issue 4): >= 300,000 messages/s, and >= 10x the naive loop.
+
+Run: .venv/bin/python bench/bag.py [--ticks 200000]
+"""
+
+import argparse
+import os
+import tempfile
+import time
+import tracemalloc
+
+import numpy
+from quat_ref_node.bags import bag_topic, offered_qos, write_bag
+from quat_ref_node.core.rotation import to_xyzw
+from quat_ref_node.core.ticks import iter_blocks
+from quat_ref_node.parameters import resolve
+from quat_ref_node.ros_conversion import ORIENTATION_NOT_PROVIDED, TOPICS
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+
+REPEATS = 3
+CONFIG = {'k1': 0.015, 'k2': 0.025, 'k3': 0.03, 'dt': 0.001, 'gravity': 9.80665}
+
+
+def vectorized(out: str, ticks: int, storage: str) -> float:
+    """Return the seconds ``write_bag`` takes for ``ticks`` ticks into the new bag ``out``."""
+    config = resolve({**CONFIG, 'duration': ticks * CONFIG['dt']})
+    start = time.perf_counter()
+    write_bag(config, out, storage)
+    return time.perf_counter() - start
+
+
+def peak_memory(out: str, ticks: int) -> int:
+    """Return the peak bytes allocated (Python and numpy) while writing ``ticks`` ticks."""
+    tracemalloc.start()
+    vectorized(out, ticks, 'mcap')
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak
+
+
+def naive(out: str, ticks: int) -> float:
+    """Return the seconds a per-message rosbags loop takes for ``ticks`` ticks (MCAP)."""
+    config = resolve({**CONFIG, 'duration': ticks * CONFIG['dt']})
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    types = typestore.types
+    time_type, header_type = types['builtin_interfaces/msg/Time'], types['std_msgs/msg/Header']
+    quaternion_type = types['geometry_msgs/msg/Quaternion']
+    vector_type, point_type = types['geometry_msgs/msg/Vector3'], types['geometry_msgs/msg/Point']
+    imu_type = types['sensor_msgs/msg/Imu']
+    orientation_type = types['geometry_msgs/msg/QuaternionStamped']
+    pose_type, pose_stamped_type = types['geometry_msgs/msg/Pose'], types[
+        'geometry_msgs/msg/PoseStamped']
+    clock_type = types['rosgraph_msgs/msg/Clock']
+    not_provided, unknown = numpy.array(ORIENTATION_NOT_PROVIDED), numpy.zeros(9)
+    model = config.description(0).build_model()
+    qos = offered_qos(config)
+    start = time.perf_counter()
+    with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {key: writer.add_connection(bag_topic(key), TOPICS[key][1],
+                                                  typestore=typestore,
+                                                  offered_qos_profiles=[qos[key]])
+                       for key in ('clock', 'imu', 'orientation', 'pose')}
+        for block in iter_blocks(model, config.timebase(0), 1, ticks, config.modelled_gravity):
+            for stamp, rate, force, xyzw in zip(block.stamps_ns.tolist(), block.rates.tolist(),
+                                                block.specific_force.tolist(),
+                                                to_xyzw(block.quaternions).tolist()):
+                sec, nanosec = divmod(stamp, 10**9)
+                stamp_message = time_type(sec=sec, nanosec=nanosec)
+                quaternion = quaternion_type(x=xyzw[0], y=xyzw[1], z=xyzw[2], w=xyzw[3])
+                messages = {
+                    'clock': clock_type(clock=stamp_message),
+                    'imu': imu_type(
+                        header=header_type(stamp=stamp_message, frame_id=config.frame_id),
+                        orientation=quaternion_type(x=0.0, y=0.0, z=0.0, w=1.0),
+                        orientation_covariance=not_provided,
+                        angular_velocity=vector_type(x=rate[0], y=rate[1], z=rate[2]),
+                        angular_velocity_covariance=unknown,
+                        linear_acceleration=vector_type(x=force[0], y=force[1], z=force[2]),
+                        linear_acceleration_covariance=unknown),
+                    'orientation': orientation_type(
+                        header=header_type(stamp=stamp_message,
+                                           frame_id=config.reference_frame_id),
+                        quaternion=quaternion),
+                    'pose': pose_stamped_type(
+                        header=header_type(stamp=stamp_message,
+                                           frame_id=config.reference_frame_id),
+                        pose=pose_type(position=point_type(x=0.0, y=0.0, z=0.0),
+                                       orientation=quaternion)),
+                }
+                for key, message in messages.items():
+                    writer.write(connections[key], stamp,
+                                 typestore.serialize_cdr(message, TOPICS[key][1]))
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    """Measure and print."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--ticks', type=int, default=200_000,
+                        help='ticks of the vectorized runs (4 messages each)')
+    parser.add_argument('--naive-ticks', type=int, default=20_000,
+                        help='ticks of the naive loop (it is slow)')
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix='bench_bag_') as folder:
+        # Warm up both paths (imports, typestore, first numpy calls), then take the best of
+        # REPEATS runs of each, so that one-time costs and other processes weigh least.
+        vectorized(os.path.join(folder, 'warm'), 100, 'mcap')
+        naive(os.path.join(folder, 'warm_naive'), 100)
+        mcap_s = min(vectorized(os.path.join(folder, f'mcap{run}'), args.ticks, 'mcap')
+                     for run in range(REPEATS))
+        sqlite_s = min(vectorized(os.path.join(folder, f'sqlite{run}'), args.ticks, 'sqlite3')
+                       for run in range(REPEATS))
+        naive_s = min(naive(os.path.join(folder, f'naive{run}'), args.naive_ticks)
+                      for run in range(REPEATS))
+        short_peak = peak_memory(os.path.join(folder, 'short'), args.ticks // 4)
+        long_peak = peak_memory(os.path.join(folder, 'long'), args.ticks)
+    messages = 4 * args.ticks + 4
+    mcap_rate = messages / mcap_s
+    naive_rate = 4 * args.naive_ticks / naive_s
+    print(f'quat_ref bag, MCAP:    {messages} messages in {mcap_s:.2f} s = '
+          f'{mcap_rate:,.0f} messages/s (target >= 300,000)')
+    print(f'quat_ref bag, SQLite:  {messages} messages in {sqlite_s:.2f} s = '
+          f'{messages / sqlite_s:,.0f} messages/s')
+    print(f'naive rosbags loop:    {4 * args.naive_ticks} messages in {naive_s:.2f} s = '
+          f'{naive_rate:,.0f} messages/s')
+    print(f'ratio MCAP / naive:    {mcap_rate / naive_rate:.1f} x (target >= 10 x)')
+    print(f'peak allocations:      {short_peak / 1e6:.1f} MB for {args.ticks // 4} ticks, '
+          f'{long_peak / 1e6:.1f} MB for {args.ticks} ticks (bounded: block by block)')
+
+
+if __name__ == '__main__':
+    main()
