@@ -2,10 +2,12 @@
 Speed and memory of ``quat_ref bag`` against a naive per-message rosbags loop, in one run.
 
 1. ``write_bag`` (what ``quat_ref bag`` runs): core blocks, vectorized CDR, block-written MCAP
-   chunks; messages per second for MCAP and SQLite (best of 3 runs), and the peak of Python + numpy allocations
-   (tracemalloc) for two durations, to show that memory does not grow with the bag.
+   chunks; messages per second for MCAP and SQLite, and the peak of Python + numpy
+   allocations (tracemalloc) for two durations, to show that memory does not grow with the bag.
 2. A naive loop with rosbags: for each message, build the message object from the core's
    arrays (rosbags types), serialize it with rosbags and ``Writer.write`` it.
+
+Each path is warmed up once, then timed as the best of 3 runs.
 
 Targets (issue 4): >= 300,000 messages/s, and >= 10x the naive loop.
 
