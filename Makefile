@@ -25,7 +25,8 @@ $(STAMP): requirements.txt setup.py package.xml
 	@touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/quat_ref increments --params config/quat_ref.yaml --count 10 --gravity 9.80665
+	@echo 'Starting the virtual gyro at 100 Hz (config/quat_ref.yaml); stop it with Ctrl-C.'
+	$(VENV)/bin/virtual_gyro --ros-args --params-file config/quat_ref.yaml
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest

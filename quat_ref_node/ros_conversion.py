@@ -7,7 +7,7 @@ Quaternion order is converted only through :func:`quat_ref_node.core.rotation.to
 
 import functools
 import importlib
-from typing import Iterator, List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Quaternion, QuaternionStamped, Vector3Stamped
@@ -158,25 +158,6 @@ def _truth_from_xyzw(stamp_ns: int, xyzw: Sequence[float],
     pose.header = orientation.header
     pose.pose.orientation = orientation.quaternion
     return orientation, pose
-
-
-def tick_messages(block: TickBlock, frame_id: str, reference_frame_id: str
-                  ) -> Iterator[Tuple[Imu, QuaternionStamped, PoseStamped]]:
-    """
-    Yield ``(Imu, QuaternionStamped, PoseStamped)`` for each tick of ``block``, built lazily.
-
-    The messages equal those of :func:`imu_messages` and :func:`truth_messages`; building them
-    one tick at a time lets a paced publisher spread the work between deadlines.
-
-    :param block: the ticks.
-    :param frame_id: the body frame of the IMU messages.
-    :param reference_frame_id: the reference frame of the truth messages.
-    """
-    columns = zip(block.stamps_ns.tolist(), block.rates.tolist(), _forces(block),
-                  to_xyzw(block.quaternions).tolist())
-    for stamp_ns, rate, force, xyzw in columns:
-        yield (imu_message(stamp_ns, rate, force, frame_id),
-               *_truth_from_xyzw(stamp_ns, xyzw, reference_frame_id))
 
 
 def clock_message(stamp_ns: int) -> Clock:

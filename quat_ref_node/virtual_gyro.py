@@ -14,9 +14,10 @@ import argparse
 import sys
 import textwrap
 import threading
-from typing import Any, Dict, Iterator, List, Optional, Sequence
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
-from geometry_msgs.msg import PoseStamped, QuaternionStamped
+import numpy
+from numpy.typing import NDArray
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
@@ -26,19 +27,19 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
-from sensor_msgs.msg import Imu
 
 from . import __version__
 from .core.errors import ParameterError
-from .core.ticks import compute_block
+from .core.ticks import compute_block, TickBlock
 from .core.timebase import NS_PER_S, Timebase
 from .pacing import MAX_LATE_TOLERANCE_NS, Pacer
 from .parameters import check_value, PARAMETERS, ParameterSpec, resolve
-from .ros_conversion import (clock_message, message_class, model_message, tick_messages,
-                             TOPICS, truth_messages)
+from .ros_conversion import (message_class, serialized_clock, serialized_imu, serialized_model,
+                             serialized_truth, TOPICS)
 
 NODE_NAME = 'virtual_gyro'
 #: Ticks computed per core call: amortizes numpy, and stays far below one tick's time to compute.
@@ -98,7 +99,7 @@ class VirtualGyro(Node):
                          if reliable else ReliabilityPolicy.BEST_EFFORT)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        keys = ['model'] + [key for key in TICK_TOPICS if sim or key != 'clock']
+        keys = [key for key in TICK_TOPICS if sim or key != 'clock'] + ['model']
         self.topic_publishers = {
             key: self.create_publisher(message_class(TOPICS[key][1]), TOPICS[key][0],
                                        latched if key == 'model' else qos)
@@ -203,50 +204,53 @@ class VirtualGyro(Node):
         if not self._wait_for_subscribers():
             return
         t0_ns = self._start_time_ns()
+        self._started_ns = self.pacer.start(0)  # tick n is due n dt after t0 was read
         self.t0_ns = t0_ns
-        ticks = self._tick_messages(config.timebase(t0_ns))
-        pending = next(ticks, None)  # the first block is ready before the clock starts
-        self._started_ns = self.pacer.start(0)
-        self.topic_publishers['model'].publish(model_message(config.description(t0_ns)))
-        orientation, pose = truth_messages(
-            t0_ns, self.model.quaternion_at_ticks(0, 1, config.dt_ns)[0],
-            config.reference_frame_id)
-        self._publish(t0_ns, None, orientation, pose)
-        while pending is not None:
-            tick, stamp_ns, imu, orientation, pose = pending
+        timebase = config.timebase(t0_ns)
+        self.topic_publishers['model'].publish(serialized_model(config.description(t0_ns)))
+        first = self._rows(timebase.stamps_ns(0, 1), self.model.quaternion_at_ticks(
+            0, 1, config.dt_ns), None)
+        for publisher, rows in first:
+            publisher.publish(rows[0].tobytes())
+        for tick, messages in self._ticks(timebase):
             if not self.pacer.wait_for(tick, self._stop) or not self.context.ok():
                 return
-            self._publish(stamp_ns, imu, orientation, pose)
+            for publisher, data in messages:
+                publisher.publish(data)
             self.ticks = tick
-            pending = next(ticks, None)  # built while waiting for the next deadline
         self._stopped_ns = self.pacer.clock()
         # Reliable subscribers may still need a resend; the rmw confirms within a heartbeat.
         for publisher in self.topic_publishers.values():
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
 
-    def _tick_messages(self, timebase: Timebase) -> Iterator[tuple]:
-        # (tick, stamp, Imu, QuaternionStamped, PoseStamped) of ticks 1, 2, ..., block by block.
+    def _ticks(self, timebase: Timebase) -> Iterator[Tuple[int, List[Tuple[Publisher, bytes]]]]:
+        # Ticks 1, 2, ... with their (publisher, CDR bytes) in publishing order. Blocks are
+        # computed and serialized at once; each tick's bytes are cut out only when it is next.
         config = self.config
         last = config.duration_ticks or None
         first = 1
         while last is None or first <= last:
             count = BLOCK_TICKS if last is None else min(BLOCK_TICKS, last - first + 1)
             block = compute_block(self.model, timebase, first, count, config.modelled_gravity)
-            messages = tick_messages(block, config.frame_id, config.reference_frame_id)
-            for tick, stamp_ns, (imu, orientation, pose) in zip(
-                    range(first, first + count), block.stamps_ns.tolist(), messages):
-                yield tick, stamp_ns, imu, orientation, pose
+            columns = self._rows(block.stamps_ns, block.quaternions, block)
+            for index in range(count):
+                yield first + index, [(publisher, rows[index].tobytes())
+                                      for publisher, rows in columns]
             first += count
 
-    def _publish(self, stamp_ns: int, imu: Optional[Imu], orientation: QuaternionStamped,
-                 pose: PoseStamped) -> None:
+    def _rows(self, stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
+              block: Optional[TickBlock]) -> List[Tuple[Publisher, NDArray[numpy.uint8]]]:
+        # Serialized messages of many ticks, one row per tick, per publisher in publishing
+        # order: /clock (sim mode), imu (unless block is None: tick 0), orientation, pose.
+        config = self.config
         publishers = self.topic_publishers
+        orientation, pose = serialized_truth(stamps_ns, quaternions, config.reference_frame_id)
+        columns = []
         if 'clock' in publishers:
-            publishers['clock'].publish(clock_message(stamp_ns))
-        if imu is not None:
-            publishers['imu'].publish(imu)
-        publishers['orientation'].publish(orientation)
-        publishers['pose'].publish(pose)
+            columns.append((publishers['clock'], serialized_clock(stamps_ns)))
+        if block is not None:
+            columns.append((publishers['imu'], serialized_imu(block, config.frame_id)))
+        return columns + [(publishers['orientation'], orientation), (publishers['pose'], pose)]
 
     def _wait_for_subscribers(self) -> bool:
         wanted = self.config.wait_for_subscribers

@@ -22,6 +22,7 @@ from quat_ref_node.ros_conversion import TOPICS
 from quat_ref_node.virtual_gyro import VirtualGyro
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from reference import ThreeFrequencyReference
 from virtual_gyro_listener import init_context, Listener, spin_for, spin_until, stamp_ns
 
@@ -63,9 +64,10 @@ def run_node(context, node: VirtualGyro, listener: Listener,
     """
     sent: List[Tuple[str, int]] = []
     for key, publisher in node.topic_publishers.items():
-        def record(message, key=key, publish=publisher.publish):
+        def record(data, key=key, publisher=publisher, publish=publisher.publish):
+            message = deserialize_message(data, publisher.msg_type)
             sent.append((key, -1 if key == 'model' else stamp_ns(message)))
-            publish(message)
+            publish(data)
         publisher.publish = record
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
