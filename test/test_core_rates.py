@@ -214,21 +214,17 @@ def test_initial_attitude_is_identity():
 
 @pytest.mark.parametrize('seed', SEEDS)
 def test_norm_is_one(seed):
-    """|L| = 1 to 1e-15 for t <= 10 s, and at any t within float64 phase resolution."""
+    """|L| = 1 to a few ulp at any time, however large: all terms share the base phases."""
     rng = numpy.random.default_rng(seed)
     parameters = random_parameters(rng)
     model = three_frequency(parameters)
-    early = numpy.linalg.norm(model.quaternion(rng.uniform(0.0, 10.0, 1000)), axis=1)
-    assert numpy.max(numpy.abs(early - 1.0)) < 4 * EPS
-    # Each of the series' frequencies f carries its own rounding eps f t in its phase, so |L|
-    # may depart from 1 by about that much (measured: 0.2 eps f t, 5e-11 at 1e6 s), not more.
-    for end in (1e2, 1e4, 1e6, 1e7):
+    for end in (1e1, 1e2, 1e4, 1e6, 1e7):
         times = rng.uniform(0.0, end, 200)
         norms = numpy.linalg.norm(model.quaternion(times), axis=1)
-        assert numpy.all(numpy.abs(norms - 1.0) < resolution(parameters, times))
+        assert numpy.max(numpy.abs(norms - 1.0)) < 4 * EPS
         ticks = model.quaternion_at_ticks(int(end * 1000), 200, 1_000_000)
         norms = numpy.linalg.norm(ticks, axis=1)
-        assert numpy.max(numpy.abs(norms - 1.0)) < resolution(parameters, end + 0.2)
+        assert numpy.max(numpy.abs(norms - 1.0)) < 4 * EPS
 
 
 def test_attitude_at_large_time_matches_eq4_within_phase_resolution():

@@ -46,8 +46,11 @@ class ReferenceModel(abc.ABC):
         # Accelerometer at the pivot of a body at rest in gravity: C^T (0, 0, g), per unit g.
         force = (q.conjugate() * up * q).components[1:]
         self._quaternion = Harmonics.from_series(q.components, base)
-        self._rate = Harmonics.from_series([2.0 * c for c in rate], base)
+        rate = [2.0 * c for c in rate]
+        self._rate = Harmonics.from_series(rate, base)
         self._force = Harmonics.from_series(force, base)
+        # Increments and mean force share one pass over the tick midpoints.
+        self._tick_means = Harmonics.from_series(rate + list(force), base)
 
     @abc.abstractmethod
     def base_frequencies(self) -> Tuple[float, ...]:
@@ -104,7 +107,7 @@ class ReferenceModel(abc.ABC):
         :param count: the number of ticks.
         :param dt_ns: the tick length, integer nanoseconds.
         """
-        return self._rate.interval_integrals(first, count, dt_ns)
+        return self.increments_and_mean_force(first, count, dt_ns, 0.0)[0]
 
     def mean_specific_force(self, first: int, count: int, dt_ns: int, gravity: float) -> Array:
         """
@@ -115,7 +118,25 @@ class ReferenceModel(abc.ABC):
         :param dt_ns: the tick length, integer nanoseconds.
         :param gravity: the magnitude of gravity g, m/s^2.
         """
-        return (gravity / (dt_ns * 1e-9)) * self._force.interval_integrals(first, count, dt_ns)
+        return self.increments_and_mean_force(first, count, dt_ns, gravity)[1]
+
+    def increments_and_mean_force(self, first: int, count: int, dt_ns: int,
+                                  gravity: float) -> Tuple[Array, Array]:
+        """
+        Return the increments (rad) and the mean specific force (m/s^2) over each tick.
+
+        One pass serves both; :meth:`increments` and :meth:`mean_specific_force` give the
+        same values bit for bit.
+
+        :param first: the first tick index n.
+        :param count: the number of ticks.
+        :param dt_ns: the tick length, integer nanoseconds.
+        :param gravity: the magnitude of gravity g, m/s^2.
+        :returns: ``(increments, mean_force)``, each (N, 3).
+        """
+        integrals = self._tick_means.interval_integrals(first, count, dt_ns)
+        return (numpy.ascontiguousarray(integrals[:, :3]),
+                (gravity / (dt_ns * 1e-9)) * integrals[:, 3:])
 
     def rate_harmonics(self) -> Harmonics:
         """Return the body rate's real harmonics (frequencies, cosine and sine coefficients)."""

@@ -56,11 +56,11 @@ def compute_block(model: ReferenceModel, timebase: Timebase, first: int, count: 
     first = require_int('first tick', first, 1)
     count = require_int('count', count, 0)
     dt_ns = timebase.dt_ns
-    increments = model.increments(first, count, dt_ns)
-    force = None
     if gravity is not None:
         gravity = require_real('gravity', gravity, 0.0, 1000.0, 'm/s^2')
-        force = model.mean_specific_force(first, count, dt_ns, gravity)
+    increments, force = model.increments_and_mean_force(first, count, dt_ns, gravity or 0.0)
+    if gravity is None:
+        force = None
     return TickBlock(first=first, stamps_ns=timebase.stamps_ns(first, count),
                      increments=increments, rates=increments / timebase.dt,
                      quaternions=model.quaternion_at_ticks(first, count, dt_ns),

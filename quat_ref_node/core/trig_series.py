@@ -14,7 +14,7 @@ exact interval integrals over ticks.
 """
 
 import math
-from typing import Dict, Iterable, Mapping, Sequence, Tuple, Union
+from typing import Dict, Iterable, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy
 from numpy.typing import NDArray
@@ -186,68 +186,102 @@ class QuaternionSeries:
         return cls(parts, dimension)
 
 
-def _canonical(v: FrequencyVector) -> Tuple[FrequencyVector, int]:
-    """Return ``(w, s)`` with ``v = s w`` and the first nonzero entry of ``w`` positive."""
-    for a in v:
-        if a != 0:
-            return (v, 1) if a > 0 else (tuple(-b for b in v), -1)
+def _canonical(v: FrequencyVector, base: Sequence[float]) -> Tuple[FrequencyVector, int]:
+    """
+    Return ``(w, s)`` with ``v = s w`` and ``w . b >= 0``.
+
+    Ties (``w . b = 0``) are broken by making the first nonzero entry of ``w`` positive.
+    """
+    frequency = _dot(v, base)
+    first = next((a for a in v if a != 0), 0)
+    if frequency < 0.0 or (frequency == 0.0 and first < 0):
+        return tuple(-a for a in v), -1
     return v, 1
 
 
 class Harmonics:
     """
-    The real form ``sum_k A_k cos(f_k t) + B_k sin(f_k t)`` of several functions at once.
+    The real form ``sum_k A_k cos(v_k . b t) + B_k sin(v_k . b t)`` of several functions.
 
-    Terms with equal numeric frequency are merged, so resonant parameter sets (two integer
-    vectors with the same frequency, or a frequency of exactly zero) need no special case.
+    Each term keeps its integer vector ``v_k``, and its phasor ``exp(i v_k . b t)`` is built as
+    a product of powers of the base phasors ``exp(i b_j t)``. Every term therefore sees the
+    same rounded base phases: the values are the exact functions at (imperceptibly) rounded
+    angles, so identities such as ``|q| = 1`` hold to rounding at any time, however large.
+    Resonant parameter sets (a frequency ``v . b`` of exactly zero, or two vectors with the
+    same frequency) need no special case.
     """
 
-    def __init__(self, frequencies: NDArray[numpy.float64], cos_coefficients: NDArray,
-                 sin_coefficients: NDArray) -> None:
+    def __init__(self, vectors: NDArray[numpy.int64], base: Sequence[float],
+                 cos_coefficients: NDArray, sin_coefficients: NDArray) -> None:
         """
         Hold the terms.
 
-        :param frequencies: f_k >= 0, shape (T,), rad/s.
+        :param vectors: the integer vectors v_k, shape (T, D).
+        :param base: the base frequencies b, shape (D,), rad/s.
         :param cos_coefficients: A, shape (T, C): one column per function.
         :param sin_coefficients: B, shape (T, C).
         """
-        self.frequencies = numpy.asarray(frequencies, dtype=float)
+        self.vectors = numpy.asarray(vectors, dtype=numpy.int64)
+        self.base = numpy.asarray(base, dtype=float)
         self.cos_coefficients = numpy.asarray(cos_coefficients, dtype=float)
         self.sin_coefficients = numpy.asarray(sin_coefficients, dtype=float)
+        #: f_k = v_k . b >= 0, rad/s (exactly rounded).
+        self.frequencies = numpy.array([_dot(v, self.base) for v in self.vectors.tolist()])
+        self._complex_coefficients = self.cos_coefficients - 1j * self.sin_coefficients
 
     @classmethod
     def from_series(cls, series: Iterable[TrigSeries], base: Sequence[float]) -> 'Harmonics':
         """
-        Convert complex-exponential series into merged real harmonics.
+        Convert complex-exponential series into real harmonics, one term per vector pair.
 
         :param series: the functions, one column each.
         :param base: the base frequencies, rad/s.
         """
         series = list(series)
-        by_frequency: Dict[float, Tuple[list, list]] = {}
+        dimension = len(base)
+        by_vector: Dict[FrequencyVector, Tuple[list, list]] = {}
         for column, s in enumerate(series):
             for v, c in s.terms.items():
-                w, sign = _canonical(v)
-                frequency = _dot(w, base)
-                # c exp(i s f t) = Re(c) cos(f t) - s Im(c) sin(f t) + (imaginary part that the
-                # conjugate term cancels, since the function is real)
-                a, b = c.real, -sign * c.imag
-                if frequency < 0.0:
-                    frequency, b = -frequency, -b
-                frequency = abs(frequency)  # turn -0.0 into 0.0
-                if frequency == 0.0:
-                    b = 0.0
-                cos_column, sin_column = by_frequency.setdefault(
-                    frequency, ([0.0] * len(series), [0.0] * len(series)))
-                cos_column[column] += a
-                sin_column[column] += b
-        frequencies = sorted(by_frequency)
-        if not frequencies:
-            frequencies = [0.0]
-            by_frequency[0.0] = ([0.0] * len(series), [0.0] * len(series))
-        return cls(numpy.array(frequencies),
-                   numpy.array([by_frequency[f][0] for f in frequencies]),
-                   numpy.array([by_frequency[f][1] for f in frequencies]))
+                w, sign = _canonical(v, base)
+                # c exp(i s w.b t) = Re(c) cos(w.b t) - s Im(c) sin(w.b t) + (an imaginary part
+                # that the conjugate term cancels, since the function is real)
+                cos_column, sin_column = by_vector.setdefault(
+                    w, ([0.0] * len(series), [0.0] * len(series)))
+                cos_column[column] += c.real
+                if any(w):
+                    sin_column[column] -= sign * c.imag
+        vectors = sorted(by_vector) or [(0,) * dimension]
+        empty = ([0.0] * len(series), [0.0] * len(series))
+        return cls(numpy.array(vectors, dtype=numpy.int64).reshape(-1, dimension), base,
+                   numpy.array([by_vector.get(v, empty)[0] for v in vectors]),
+                   numpy.array([by_vector.get(v, empty)[1] for v in vectors]))
+
+    def _term_phasors(self, base_phasors: NDArray[numpy.complex128]) -> NDArray:
+        """Return ``exp(i v_k . b t)`` (T, N) from the base phasors ``exp(i b_j t)`` (N, D)."""
+        vectors = [tuple(v) for v in self.vectors.tolist()]
+        dimension = self.vectors.shape[1]
+        phasors = numpy.empty((len(vectors), len(base_phasors)), dtype=complex)
+        # Products over a common prefix (v_0 .. v_j) are shared by all terms that have it;
+        # None stands for the constant 1. Rows are contiguous in time, so every step is a
+        # whole-vector multiplication.
+        prefixes: Dict[FrequencyVector, Optional[NDArray]] = {(): None}
+        for j in range(dimension):
+            powers = _powers(base_phasors[:, j], {v[j] for v in vectors})
+            last = j == dimension - 1
+            level: Dict[FrequencyVector, Optional[NDArray]] = {}
+            for prefix in dict.fromkeys(v[:j + 1] for v in vectors):
+                parent, factor = prefixes[prefix[:-1]], powers.get(prefix[-1])
+                out = phasors[vectors.index(prefix)] if last else None
+                if parent is None or factor is None:
+                    value = factor if parent is None else parent
+                    if out is not None:
+                        out[...] = 1.0 if value is None else value
+                        value = out
+                else:
+                    value = numpy.multiply(parent, factor, out=out)
+                level[prefix] = value
+            prefixes = level
+        return phasors
 
     def evaluate(self, t: NDArray[numpy.float64]) -> NDArray[numpy.float64]:
         """
@@ -256,8 +290,9 @@ class Harmonics:
         :param t: times, shape (N,), s.
         :returns: values, shape (N, C).
         """
-        phase = numpy.multiply.outer(numpy.asarray(t, dtype=float), self.frequencies)
-        return numpy.cos(phase) @ self.cos_coefficients + numpy.sin(phase) @ self.sin_coefficients
+        times = numpy.asarray(t, dtype=float)
+        base_phasors = numpy.exp(1j * numpy.multiply.outer(times, self.base))
+        return (self._complex_coefficients.T @ self._term_phasors(base_phasors)).real.T
 
     def evaluate_ticks(self, first: int, count: int, dt_ns: int) -> NDArray[numpy.float64]:
         """
@@ -268,8 +303,8 @@ class Harmonics:
         :param dt_ns: the tick length, integer nanoseconds.
         :returns: values, shape (count, C).
         """
-        phasors = tick_phasors(self.frequencies, 2 * first, count, dt_ns)
-        return (phasors @ (self.cos_coefficients - 1j * self.sin_coefficients)).real
+        base_phasors = tick_phasors(self.base, 2 * first, count, dt_ns)
+        return (self._complex_coefficients.T @ self._term_phasors(base_phasors)).real.T
 
     def interval_integrals(self, first: int, count: int, dt_ns: int) -> NDArray[numpy.float64]:
         """
@@ -286,9 +321,22 @@ class Harmonics:
         """
         dt = dt_ns * 1e-9
         weights = dt * numpy.sinc(self.frequencies * dt / (2.0 * numpy.pi))
-        phasors = tick_phasors(self.frequencies, 2 * first - 1, count, dt_ns)
-        coefficients = (self.cos_coefficients - 1j * self.sin_coefficients) * weights[:, None]
-        return (phasors @ coefficients).real
+        base_phasors = tick_phasors(self.base, 2 * first - 1, count, dt_ns)
+        coefficients = self._complex_coefficients * weights[:, None]
+        return (coefficients.T @ self._term_phasors(base_phasors)).real.T
+
+
+def _powers(z: NDArray[numpy.complex128], exponents: Iterable[int]) -> Dict[int, NDArray]:
+    """Return ``{m: z**m}`` for the nonzero exponents asked for (``z**0`` is left out)."""
+    exponents = set(exponents)
+    largest = max(map(abs, exponents), default=0)
+    powers = {1: z} if largest else {}
+    for m in range(2, largest + 1):
+        powers[m] = powers[m - 1] * z
+    for m in range(1, largest + 1):
+        if -m in exponents:
+            powers[-m] = powers[m].conj()  # z^-m = conj(z^m): |z| = 1 to rounding
+    return {m: powers[m] for m in exponents if m != 0}
 
 
 #: Values per coarse factor in :func:`tick_phasors`.
