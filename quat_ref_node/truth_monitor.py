@@ -12,12 +12,10 @@ estimates that arrive before the model are held (up to :data:`PENDING_LIMIT`) an
 once it arrives. At exit (Ctrl-C, SIGTERM) it writes a JSON report.
 """
 
-import argparse
 from collections import deque
 import json
 import os
 import sys
-import textwrap
 from typing import Any, Deque, Dict, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import Vector3Stamped
@@ -29,7 +27,6 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Float64, String
 
 from . import __version__
@@ -39,7 +36,7 @@ from .core.description import ModelDescription
 from .core.errors import ParameterError
 from .core.metrics import ALIGNMENTS, ErrorTracker, summary_lines, truth_from_model
 from .parameters import check_value, ParameterSpec
-from .virtual_gyro import descriptor
+from .virtual_gyro import descriptor, parameter_help, parse_node_arguments
 
 NODE_NAME = 'truth_monitor'
 #: Estimates held while no model description has arrived; older ones are counted and dropped.
@@ -50,7 +47,6 @@ OUTPUTS = {
     'error_angle': ('truth_monitor/error_angle', 'std_msgs/msg/Float64'),
     'summary': ('truth_monitor/summary', 'std_msgs/msg/String'),
 }
-HELP_WIDTH = 90
 
 PARAMETERS: Tuple[ParameterSpec, ...] = (
     ParameterSpec('estimate_topic', 'estimate', "The estimator's orientation topic (a relative "
@@ -225,11 +221,7 @@ class TruthMonitor(Node):
 
 def help_text() -> str:
     """Return the parameter and topic list shown by ``truth_monitor --help``."""
-    lines = ['parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE.yaml):']
-    for spec in PARAMETERS:
-        lines.append(f'  {spec.name} = {spec.default!r}  ({spec.allowed()})')
-        lines += textwrap.wrap(spec.description, HELP_WIDTH, initial_indent=' ' * 6,
-                               subsequent_indent=' ' * 6)
+    lines = parameter_help(PARAMETERS)
     lines += ['', 'estimate types:']
     lines += [f'  {key:<20} {kind}' for key, (kind, _) in ros_conversion.ESTIMATE_TYPES.items()]
     lines += ['', 'topics: subscribes quat_ref/model (transient local) and estimate_topic; '
@@ -242,23 +234,6 @@ def help_text() -> str:
     return '\n'.join(lines)
 
 
-def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
-    """
-    Parse the non-ROS arguments (``--help``, ``--version``); exit on a bad one.
-
-    :param argv: the full command line, program name first.
-    """
-    parser = argparse.ArgumentParser(
-        prog=NODE_NAME, formatter_class=argparse.RawDescriptionHelpFormatter,
-        description=textwrap.fill(
-            "Compare an attitude estimator's orientation, message by message, with the exact "
-            "truth of the virtual gyro's model at the estimate's own stamp; publish the error "
-            'and periodic summaries, write a JSON report at exit.', HELP_WIDTH),
-        epilog=help_text())
-    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
-    return parser.parse_args(remove_ros_args(args=list(argv))[1:])
-
-
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """
     Run the monitor until Ctrl-C or SIGTERM, then write the report; return the exit status.
@@ -266,7 +241,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     :param argv: the command line, program name first (default: ``sys.argv``).
     """
     argv = list(sys.argv if argv is None else argv)
-    parse_arguments(argv)
+    parse_node_arguments(
+        argv, NODE_NAME, "Compare an attitude estimator's orientation, message by message, "
+        "with the exact truth of the virtual gyro's model at the estimate's own stamp; publish "
+        'the error and periodic summaries, write a JSON report at exit.', help_text())
     rclpy.init(args=argv)
     logger = rclpy.logging.get_logger(NODE_NAME)
     node: Optional[TruthMonitor] = None
@@ -285,6 +263,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A signal can shut the context down while the executor builds its wait set (an rclpy
+        # race, see ros2/ros2cli#854): an RCLError then means the same as the two above.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             text = node.summary_text()

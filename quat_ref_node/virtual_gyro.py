@@ -270,15 +270,25 @@ class VirtualGyro(Node):
         return self.get_clock().now().nanoseconds
 
 
-def help_text() -> str:
-    """Return the parameter list and examples shown by ``virtual_gyro --help``."""
+def parameter_help(specs: Sequence[ParameterSpec]) -> List[str]:
+    """
+    Return the ``--help`` lines of a node's parameter table: name, default, range, meaning.
+
+    :param specs: the table.
+    """
     lines = ['parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE.yaml; all',
              'read-only unless marked "writable"):']
-    for spec in PARAMETERS:
+    for spec in specs:
         access = 'writable' if not spec.read_only else 'read-only'
         lines.append(f'  {spec.name} = {spec.default!r}  ({spec.allowed()}; {access})')
         lines += textwrap.wrap(spec.description, HELP_WIDTH, initial_indent=' ' * 6,
                                subsequent_indent=' ' * 6)
+    return lines
+
+
+def help_text() -> str:
+    """Return the parameter list and examples shown by ``virtual_gyro --help``."""
+    lines = parameter_help(PARAMETERS)
     lines += ['', 'topics (relative names: a namespace or -r OLD:=NEW remapping moves them):']
     lines += [f'  {name:<20} {kind}' for name, kind in TOPICS.values()]
     lines += [
@@ -296,21 +306,34 @@ def help_text() -> str:
     return '\n'.join(lines)
 
 
+def parse_node_arguments(argv: Sequence[str], prog: str, description: str,
+                         epilog: str) -> argparse.Namespace:
+    """
+    Parse a node's non-ROS arguments (``--help``, ``--version``); exit on a bad one.
+
+    :param argv: the full command line, program name first.
+    :param prog: the executable's name.
+    :param description: what the node does, one paragraph.
+    :param epilog: parameters, topics and examples, preformatted.
+    """
+    parser = argparse.ArgumentParser(
+        prog=prog, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=textwrap.fill(description, HELP_WIDTH), epilog=epilog)
+    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
+    return parser.parse_args(remove_ros_args(args=list(argv))[1:])
+
+
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     """
     Parse the non-ROS arguments (``--help``, ``--version``); exit on a bad one.
 
     :param argv: the full command line, program name first.
     """
-    parser = argparse.ArgumentParser(
-        prog=NODE_NAME, formatter_class=argparse.RawDescriptionHelpFormatter,
-        description=textwrap.fill(
-            'Publish an exact analytic virtual IMU at 1 / dt: per tick the exact mean body rate '
-            'and specific force (sensor_msgs/Imu) and the true attitude of a continuous '
-            'reference model of rotation.', HELP_WIDTH),
-        epilog=help_text())
-    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
-    return parser.parse_args(remove_ros_args(args=list(argv))[1:])
+    return parse_node_arguments(
+        argv, NODE_NAME,
+        'Publish an exact analytic virtual IMU at 1 / dt: per tick the exact mean body rate '
+        'and specific force (sensor_msgs/Imu) and the true attitude of a continuous '
+        'reference model of rotation.', help_text())
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -113,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     with bags.BagReader(result.path) as reader:
         counts = ', '.join(f'{topic.name} ({topic.count})' for topic in reader.topics().values())
     print(f'topics: {counts}')
-    print(f'next: quat_ref evaluate {args.out} --estimate TOPIC   (offline error of an '
-          'estimator recorded with it), or replay it with ros2 bag play')
+    print(f'next: ros2 bag play {args.out} into the estimator under test, record its output '
+          'with /quat_ref/model, then: quat_ref evaluate RUN_BAG --estimate TOPIC '
+          '--threshold-deg X')
     return 128 + stop.signal if result.interrupted else 0
