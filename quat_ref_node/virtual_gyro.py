@@ -363,6 +363,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A signal can shut the context down while the executor builds its wait set (an rclpy
+        # race, see ros2/ros2cli#854): the RCLError then means the same as the two above.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.stop()
