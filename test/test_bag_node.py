@@ -7,8 +7,6 @@ the same order, with the same stamps and bytes (alignment padding aside, which C
 unspecified), and record the QoS profiles the node's publishers really offer.
 """
 
-import os
-
 import pytest
 from quat_ref_node import cdr
 from quat_ref_node.bags import bag_topic, BAG_TOPICS, offered_qos, write_bag
@@ -24,7 +22,6 @@ from rosbags.rosbag2 import Reader
 from virtual_gyro_listener import init_context, spin_until
 
 DOMAIN_ID = 61
-os.environ['ROS_DOMAIN_ID'] = str(DOMAIN_ID)
 
 TICKS = 300
 T0_NS = 1_700_000_000_000_000_007

@@ -38,7 +38,6 @@ from std_msgs.msg import Float64, String
 from virtual_gyro_listener import init_context, spin_for, spin_until
 
 DOMAIN_ID = 62
-os.environ['ROS_DOMAIN_ID'] = str(DOMAIN_ID)
 TICKS = 300
 GYRO = {'clock_mode': 'sim', 'rate_multiplier': 5.0, 'dt': 0.01, 'duration': TICKS * 0.01,
         'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'qos_depth': 1000, 'start_time_ns': 0}
