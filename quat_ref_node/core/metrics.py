@@ -32,19 +32,19 @@ TruthFunction = Callable[[Stamps], Array]
 #: frame); yaw: remove only the heading (reference z) part of that offset.
 ALIGNMENTS = ('none', 'initial', 'yaw')
 
-#: Why a sample is not used, with the phrase a report prints.
+#: Quaternions shorter than this cannot be normalized meaningfully.
+MIN_NORM = 1e-6
+
+#: Why a sample is not used: the keys of the rejection counts, and what each means.
 REJECTIONS = {
     'no_orientation': 'Imu message without orientation (orientation_covariance[0] = -1)',
     'not_finite': 'quaternion with NaN or infinite components',
-    'zero_norm': f'quaternion of norm below {1e-6!r}',
+    'zero_norm': f'quaternion of norm below {MIN_NORM!r}',
     'before_start': "stamp before the model's t0",
     'backwards': 'stamp earlier than an already accepted one',
     'no_truth': 'no truth message with exactly this stamp',
     'before_model': 'arrived before the model description (buffer full)',
 }
-
-#: Quaternions shorter than this cannot be normalized meaningfully.
-MIN_NORM = 1e-6
 
 
 def heading_part(q: ArrayLike) -> Array:
