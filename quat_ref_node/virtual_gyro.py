@@ -11,6 +11,7 @@ parameter services.
 """
 
 import argparse
+import contextlib
 import sys
 import textwrap
 import threading
@@ -336,6 +337,20 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
         'reference model of rotation.', help_text())
 
 
+@contextlib.contextmanager
+def shutdown_ends_spinning() -> Iterator[None]:
+    """Let Ctrl-C, SIGTERM or another shutdown of the context end the spinning inside quietly."""
+    try:
+        yield
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        # A signal can shut the context down while the executor builds its wait set (an rclpy
+        # race, see ros2/ros2cli#854): the RCLError then means the same as the two above.
+        if rclpy.ok():
+            raise
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """
     Run the node until its duration ends, Ctrl-C or SIGTERM; return the exit status.
@@ -355,19 +370,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         node.start()
-        executor.spin_until_future_complete(node.finished)
+        with shutdown_ends_spinning():
+            executor.spin_until_future_complete(node.finished)
         if node.finished.done() and node.finished.exception() is not None:
             raise node.finished.exception()
     except ParameterError as error:
         logger.error(f'{error}; nothing was published. See "virtual_gyro --help".')
         status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A signal can shut the context down while the executor builds its wait set (an rclpy
-        # race, see ros2/ros2cli#854): the RCLError then means the same as the two above.
-        if rclpy.ok():
-            raise
     finally:
         if node is not None:
             node.stop()
