@@ -15,7 +15,6 @@ import pytest
 from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.models import make_model
-from quat_ref_node.core.ticks import compute_block
 from quat_ref_node.core.timebase import Timebase
 from quat_ref_node.parameters import PARAMETERS
 from quat_ref_node.ros_conversion import TOPICS
@@ -24,12 +23,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from reference import ThreeFrequencyReference
-from virtual_gyro_listener import init_context, Listener, spin_for, spin_until, stamp_ns
+from virtual_gyro_listener import (init_context, Listener, node_ticks, REGENERATION_ATOL,
+                                   spin_for, spin_until, stamp_ns)
 
 DOMAIN_ID = 41
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
 DT_NS = 10_000_000
-TICKS = 200
+TICKS = 300  # more than one of the node's blocks
 T0_NS = 1_700_000_000_123_456_789
 GRAVITY = 9.80665
 
@@ -151,13 +151,13 @@ def test_values_equal_independent_quadrature(sim_run, tick):
 
 
 def test_every_value_equals_the_core_block(sim_run):
-    """All ticks carry exactly the core's values (no rounding on the way)."""
+    """All ticks carry exactly the core's values, block for block (no rounding on the way)."""
     _, listener, _, _ = sim_run
-    block = compute_block(make_model('three_frequency', MODEL), Timebase(DT_NS, T0_NS), 1,
-                          TICKS, GRAVITY)
-    assert numpy.array_equal(listener.rates(), block.rates)
-    assert numpy.array_equal(listener.forces(), block.specific_force)
-    assert numpy.array_equal(listener.quaternions()[1:], block.quaternions)
+    core = node_ticks(make_model('three_frequency', MODEL), Timebase(DT_NS, T0_NS), TICKS,
+                      GRAVITY)
+    assert numpy.array_equal(listener.rates(), core['rates'])
+    assert numpy.array_equal(listener.forces(), core['specific_force'])
+    assert numpy.array_equal(listener.quaternions()[1:], core['quaternions'])
 
 
 def test_model_description_regenerates_the_truth(sim_run):
@@ -171,7 +171,8 @@ def test_model_description_regenerates_the_truth(sim_run):
              for stamp in listener.stamps('orientation')]
     assert ticks == list(range(TICKS + 1))
     regenerated = description.build_model().quaternion_at_ticks(0, TICKS + 1, description.dt_ns)
-    assert numpy.array_equal(regenerated, listener.quaternions())
+    numpy.testing.assert_allclose(listener.quaternions(), regenerated, rtol=0.0,
+                                  atol=REGENERATION_ATOL)
 
 
 def test_read_only_parameters_reject_runtime_changes(sim_run):

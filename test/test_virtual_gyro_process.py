@@ -15,13 +15,13 @@ import time
 import numpy
 import pytest
 from quat_ref_node.core.description import ModelDescription
-from quat_ref_node.core.ticks import compute_block
 from quat_ref_node.parameters import load_params_file, PARAMETERS, resolve
 from rcl_interfaces.msg import Parameter as ParameterMessage, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
-from virtual_gyro_listener import (init_context, Listener, REPOSITORY, spin_for, spin_until,
-                                   start_node, TIMEOUT_S, VIRTUAL_GYRO)
+from virtual_gyro_listener import (init_context, Listener, node_ticks, REGENERATION_ATOL,
+                                   REPOSITORY, spin_for, spin_until, start_node, TIMEOUT_S,
+                                   VIRTUAL_GYRO)
 
 DOMAIN_ID = 42
 SUMMARY = re.compile(r'published (\d+) ticks .*; (\d+) late, lateness p50 [\d.]+ ms, '
@@ -77,17 +77,17 @@ def finish(executor, process: subprocess.Popen) -> tuple:
     return process.returncode, stderr
 
 
-def core_block(values: dict, t0_ns: int, ticks: int):
+def core_ticks(values: dict, t0_ns: int, ticks: int) -> dict:
     """
-    Return the core's ticks 1..ticks for a configuration of the node.
+    Return the core's ticks 1..ticks for a configuration of the node, in the node's blocks.
 
     :param values: parameter values.
     :param t0_ns: the stamp of tick 0.
     :param ticks: the number of ticks.
     """
     config = resolve(values)
-    return compute_block(config.description(t0_ns).build_model(), config.timebase(t0_ns), 1,
-                         ticks, config.modelled_gravity)
+    return node_ticks(config.description(t0_ns).build_model(), config.timebase(t0_ns), ticks,
+                      config.modelled_gravity)
 
 
 def set_parameter(executor, context, node_name: str, name: str, value: float):
@@ -147,12 +147,14 @@ def test_wall_run_stamps_values_model_and_read_only_service(executor, context):
     assert listener.stamps('imu') == [t0_ns + n * dt_ns for n in range(1, 151)]
     assert listener.stamps('orientation') == [t0_ns + n * dt_ns for n in range(151)]
     values = {**MODEL, 'dt': 0.01}
-    block = core_block(values, t0_ns, 150)
-    assert numpy.array_equal(listener.rates(), block.rates)
-    assert numpy.array_equal(listener.forces(), block.specific_force)
+    core = core_ticks(values, t0_ns, 150)
+    assert numpy.array_equal(listener.rates(), core['rates'])
+    assert numpy.array_equal(listener.forces(), core['specific_force'])
+    assert numpy.array_equal(listener.quaternions()[1:], core['quaternions'])
+    assert numpy.array_equal(listener.quaternions('pose'), listener.quaternions())
     regenerated = description.build_model().quaternion_at_ticks(0, 151, dt_ns)
-    assert numpy.array_equal(listener.quaternions(), regenerated)
-    assert numpy.array_equal(listener.quaternions('pose'), regenerated)
+    numpy.testing.assert_allclose(listener.quaternions(), regenerated, rtol=0.0,
+                                  atol=REGENERATION_ATOL)
     [summary] = [line for line in stderr.splitlines() if 'published' in line]
     assert SUMMARY.search(summary).group(1) == '150'
 
@@ -176,8 +178,7 @@ def test_sim_run_publishes_clock_with_model_time(executor, context):
     assert listener.stamps('orientation') == stamps
     assert listener.stamps('imu') == stamps[1:]
     assert not listener.forces().any()
-    assert numpy.array_equal(listener.rates(), core_block(
-        {**MODEL, 'dt': 0.005}, 0, 200).rates)
+    assert numpy.array_equal(listener.rates(), core_ticks({**MODEL, 'dt': 0.005}, 0, 200)['rates'])
 
 
 def test_shipped_params_files_load_and_publish(executor, context):
@@ -205,9 +206,9 @@ def test_shipped_params_files_load_and_publish(executor, context):
         assert spin_until(executor, lambda: listener.count('imu') >= ticks), path
         description = ModelDescription.from_json(listener.messages['model'][0].data)
         assert description.parameters == resolve(values).model_parameters, path
-        block = core_block(values, description.t0_ns, ticks)
-        assert numpy.array_equal(listener.rates(), block.rates), path
-        assert numpy.array_equal(listener.quaternions()[1:], block.quaternions), path
+        core = core_ticks(values, description.t0_ns, ticks)
+        assert numpy.array_equal(listener.rates(), core['rates']), path
+        assert numpy.array_equal(listener.quaternions()[1:], core['quaternions']), path
 
 
 @pytest.mark.parametrize('arguments, message', [

@@ -11,8 +11,12 @@ import time
 from typing import Callable, Dict, List, Sequence
 
 import numpy
+from quat_ref_node.core.models import ReferenceModel
+from quat_ref_node.core.ticks import iter_blocks
+from quat_ref_node.core.timebase import Timebase
 from quat_ref_node.ros_conversion import (message_class, ns_from_time, quaternion_from_message,
                                           TOPICS)
+from quat_ref_node.virtual_gyro import BLOCK_TICKS
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import Executor
@@ -26,6 +30,25 @@ VIRTUAL_GYRO = os.path.join(os.path.dirname(sys.executable), 'virtual_gyro')
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Upper bound for any wait: only reached when something is broken.
 TIMEOUT_S = 30.0
+#: The core promises equal values across block sizes only up to BLAS summation order
+#: (test_core_ticks.py): a consumer regenerating the truth in other blocks agrees to 8 ulp.
+REGENERATION_ATOL = 8 * numpy.finfo(float).eps
+
+
+def node_ticks(model: ReferenceModel, timebase: Timebase, ticks: int,
+               gravity) -> Dict[str, numpy.ndarray]:
+    """
+    Return the core's values of ticks 1..ticks in the node's own blocks, joined.
+
+    :param model: the model.
+    :param timebase: the node's timing.
+    :param ticks: the number of ticks.
+    :param gravity: g, or None.
+    :returns: ``rates``, ``specific_force``, ``quaternions`` arrays.
+    """
+    blocks = list(iter_blocks(model, timebase, 1, ticks, gravity, block_size=BLOCK_TICKS))
+    return {field: numpy.concatenate([getattr(block, field) for block in blocks])
+            for field in ('rates', 'specific_force', 'quaternions')}
 
 
 def stamp_ns(message) -> int:
