@@ -53,22 +53,10 @@ def test_quaternion_at_ticks_equals_quaternion_at_n_dt_at_later_times():
         assert numpy.max(numpy.abs(ticks - m.quaternion(times))) < bound
 
 
-def assert_same_values(got: numpy.ndarray, expected: numpy.ndarray, name: str) -> None:
-    """
-    Assert equality up to BLAS summation order: numpy multiplies a one-row block differently.
-
-    :param got: the joined blocks' values.
-    :param expected: the single block's values.
-    :param name: the field, for the message.
-    """
-    scale = numpy.max(numpy.abs(expected))
-    numpy.testing.assert_allclose(got, expected, rtol=0, atol=8 * EPS * scale, err_msg=name)
-
-
 @pytest.mark.parametrize('first', [123_456, 10**9])
 @pytest.mark.parametrize('block_size', [1, 7, 1000, 65536])
 def test_blocks_concatenate_to_one_big_block(block_size, first):
-    """iter_blocks gives what one compute_block gives, to a few ulps, even at t = 1e6 s."""
+    """iter_blocks gives what one compute_block gives, bit for bit, even at t = 1e6 s."""
     m = model()
     timebase = Timebase(1_000_000, 1_000)
     count = {1: 3_001, 7: 7_001}.get(block_size, 70_001)  # all but 65536 end in one row
@@ -80,7 +68,24 @@ def test_blocks_concatenate_to_one_big_block(block_size, first):
               for field in ('stamps_ns', 'increments', 'rates', 'quaternions', 'specific_force')}
     numpy.testing.assert_array_equal(joined['stamps_ns'], whole.stamps_ns)
     for field in ('increments', 'rates', 'quaternions', 'specific_force'):
-        assert_same_values(joined[field], getattr(whole, field), field)
+        numpy.testing.assert_array_equal(joined[field], getattr(whole, field), err_msg=field)
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_any_partition_into_blocks_gives_the_same_bits(seed):
+    """Random block boundaries change no bit of any field (bags and nodes stay reproducible)."""
+    rng = numpy.random.default_rng(seed)
+    m = model()
+    timebase = Timebase(1_000_000, 0)
+    first, count = int(rng.integers(1, 10**9)), 2_000
+    whole = compute_block(m, timebase, first, count, GRAVITY)
+    cuts = sorted(rng.choice(numpy.arange(1, count), size=25, replace=False).tolist())
+    edges = [0] + cuts + [count]
+    parts = [compute_block(m, timebase, first + a, b - a, GRAVITY)
+             for a, b in zip(edges[:-1], edges[1:])]
+    for field in ('increments', 'rates', 'quaternions', 'specific_force'):
+        joined = numpy.concatenate([getattr(p, field) for p in parts])
+        numpy.testing.assert_array_equal(joined, getattr(whole, field), err_msg=field)
 
 
 @pytest.mark.parametrize('first_half_tick', [-5, 0, 1, 2 * 10**9 - 1, 2 * 10**9 + 510])

@@ -292,7 +292,7 @@ class Harmonics:
         """
         times = numpy.asarray(t, dtype=float)
         base_phasors = numpy.exp(1j * numpy.multiply.outer(times, self.base))
-        return (self._complex_coefficients.T @ self._term_phasors(base_phasors)).real.T
+        return _contract(self._complex_coefficients, self._term_phasors(base_phasors))
 
     def evaluate_ticks(self, first: int, count: int, dt_ns: int) -> NDArray[numpy.float64]:
         """
@@ -304,7 +304,7 @@ class Harmonics:
         :returns: values, shape (count, C).
         """
         base_phasors = tick_phasors(self.base, 2 * first, count, dt_ns)
-        return (self._complex_coefficients.T @ self._term_phasors(base_phasors)).real.T
+        return _contract(self._complex_coefficients, self._term_phasors(base_phasors))
 
     def interval_integrals(self, first: int, count: int, dt_ns: int) -> NDArray[numpy.float64]:
         """
@@ -323,7 +323,24 @@ class Harmonics:
         weights = dt * numpy.sinc(self.frequencies * dt / (2.0 * numpy.pi))
         base_phasors = tick_phasors(self.base, 2 * first - 1, count, dt_ns)
         coefficients = self._complex_coefficients * weights[:, None]
-        return (coefficients.T @ self._term_phasors(base_phasors)).real.T
+        return _contract(coefficients, self._term_phasors(base_phasors))
+
+
+#: Columns are padded to a multiple of this before the BLAS product: BLAS computes edge
+#: columns with other kernels (other rounding), which would make a tick's value depend on the
+#: block it is computed in.
+_CONTRACT_WIDTH = 8
+
+
+def _contract(coefficients: NDArray[numpy.complex128],
+              phasors: NDArray[numpy.complex128]) -> NDArray[numpy.float64]:
+    """Return ``Re(sum_k coefficients[k, c] phasors[k, n])`` as (N, C), bit-stable across N."""
+    count = phasors.shape[1]
+    padded = -(-count // _CONTRACT_WIDTH) * _CONTRACT_WIDTH
+    if padded != count:
+        phasors = numpy.concatenate(
+            [phasors, numpy.zeros((phasors.shape[0], padded - count), dtype=complex)], axis=1)
+    return (coefficients.T @ phasors).real.T[:count]
 
 
 def _powers(z: NDArray[numpy.complex128], exponents: Iterable[int]) -> Dict[int, NDArray]:
