@@ -23,8 +23,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from reference import ThreeFrequencyReference
-from virtual_gyro_listener import (init_context, Listener, node_ticks, REGENERATION_ATOL,
-                                   spin_for, spin_until, stamp_ns)
+from virtual_gyro_listener import (init_context, Listener, node_ticks, spin_for, spin_until,
+                                   stamp_ns)
 
 DOMAIN_ID = 41
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
@@ -171,8 +171,7 @@ def test_model_description_regenerates_the_truth(sim_run):
              for stamp in listener.stamps('orientation')]
     assert ticks == list(range(TICKS + 1))
     regenerated = description.build_model().quaternion_at_ticks(0, TICKS + 1, description.dt_ns)
-    numpy.testing.assert_allclose(listener.quaternions(), regenerated, rtol=0.0,
-                                  atol=REGENERATION_ATOL)
+    assert numpy.array_equal(listener.quaternions(), regenerated)
 
 
 def test_read_only_parameters_reject_runtime_changes(sim_run):

@@ -19,8 +19,8 @@ from quat_ref_node.parameters import load_params_file, PARAMETERS, resolve
 from rcl_interfaces.msg import Parameter as ParameterMessage, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
-from virtual_gyro_listener import (init_context, Listener, node_ticks, REGENERATION_ATOL,
-                                   REPOSITORY, spin_for, spin_until, start_node, TIMEOUT_S,
+from virtual_gyro_listener import (init_context, Listener, node_ticks, REPOSITORY,
+                                   spin_for, spin_until, start_node, TIMEOUT_S,
                                    VIRTUAL_GYRO)
 
 DOMAIN_ID = 42
@@ -153,8 +153,7 @@ def test_wall_run_stamps_values_model_and_read_only_service(executor, context):
     assert numpy.array_equal(listener.quaternions()[1:], core['quaternions'])
     assert numpy.array_equal(listener.quaternions('pose'), listener.quaternions())
     regenerated = description.build_model().quaternion_at_ticks(0, 151, dt_ns)
-    numpy.testing.assert_allclose(listener.quaternions(), regenerated, rtol=0.0,
-                                  atol=REGENERATION_ATOL)
+    assert numpy.array_equal(listener.quaternions(), regenerated)
     [summary] = [line for line in stderr.splitlines() if 'published' in line]
     assert SUMMARY.search(summary).group(1) == '150'
 

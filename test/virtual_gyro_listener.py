@@ -30,9 +30,6 @@ VIRTUAL_GYRO = os.path.join(os.path.dirname(sys.executable), 'virtual_gyro')
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Upper bound for any wait: only reached when something is broken.
 TIMEOUT_S = 30.0
-#: The core promises equal values across block sizes only up to BLAS summation order
-#: (test_core_ticks.py): a consumer regenerating the truth in other blocks agrees to 8 ulp.
-REGENERATION_ATOL = 8 * numpy.finfo(float).eps
 
 
 def node_ticks(model: ReferenceModel, timebase: Timebase, ticks: int,
