@@ -22,11 +22,10 @@ from geometry_msgs.msg import Vector3Stamped
 import numpy
 from numpy.typing import NDArray
 import rclpy
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, String
 
 from . import __version__
@@ -35,8 +34,9 @@ from .cli.common import atomic_output
 from .core.description import ModelDescription
 from .core.errors import ParameterError
 from .core.metrics import ALIGNMENTS, ErrorTracker, summary_lines, truth_from_model
+from .node_support import (declare_table, LATCHED, parameter_help, parse_node_arguments,
+                           shutdown_ends_spinning)
 from .parameters import check_value, ParameterSpec
-from .virtual_gyro import descriptor, parameter_help, parse_node_arguments
 
 NODE_NAME = 'truth_monitor'
 #: Estimates held while no model description has arrived; older ones are counted and dropped.
@@ -104,10 +104,8 @@ class TruthMonitor(Node):
         self._early = ErrorTracker(no_truth, 0, self.settings['align'])
         reliability = (ReliabilityPolicy.RELIABLE if self.settings['qos_reliability'] ==
                        'reliable' else ReliabilityPolicy.BEST_EFFORT)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(String, ros_conversion.TOPICS['model'][0], self._on_model,
-                                 latched)
+                                 LATCHED)
         estimate_class = ros_conversion.message_class(
             ros_conversion.ESTIMATE_TYPES[self.estimate_type][0])
         self.estimate_subscription = self.create_subscription(
@@ -120,13 +118,8 @@ class TruthMonitor(Node):
             self.create_timer(self.settings['summary_period'], self.publish_summary)
 
     def _declare_parameters(self) -> Dict[str, Any]:
-        values = {}
-        for spec in PARAMETERS:
-            try:
-                value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
-            except (InvalidParameterTypeException, InvalidParameterValueException) as error:
-                raise ParameterError(spec.name, str(error), spec.allowed()) from None
-            values[spec.name] = check_value(spec.name, value, SPECS)
+        values = {name: check_value(name, value, SPECS)
+                  for name, value in declare_table(self, PARAMETERS).items()}
         folder = os.path.dirname(os.path.abspath(values['report']))
         if not os.path.isdir(folder):
             raise ParameterError('report', values['report'],
@@ -250,24 +243,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     node: Optional[TruthMonitor] = None
     status = 0
     try:
-        node = TruthMonitor()
-        logger = rclpy.logging.get_logger(node.get_logger().name)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        logger.info(f'comparing {node.estimate_subscription.topic_name} ({node.estimate_type}, '
-                    f'align {node.settings["align"]}) with the truth of '
-                    f'{ros_conversion.TOPICS["model"][0]}')
-        executor.spin()
+        with shutdown_ends_spinning():
+            node = TruthMonitor()
+            logger = rclpy.logging.get_logger(node.get_logger().name)
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            logger.info(f'comparing {node.estimate_subscription.topic_name} '
+                        f'({node.estimate_type}, align {node.settings["align"]}) with the truth '
+                        f'of {ros_conversion.TOPICS["model"][0]}')
+            executor.spin()
     except ParameterError as error:
         logger.error(f'{error}. See "truth_monitor --help".')
         status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A signal can shut the context down while the executor builds its wait set (an rclpy
-        # race, see ros2/ros2cli#854): an RCLError then means the same as the two above.
-        if rclpy.ok():
-            raise
     finally:
         if node is not None:
             text = node.summary_text()

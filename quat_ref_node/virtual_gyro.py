@@ -11,34 +11,30 @@ parameter services.
 """
 
 import argparse
-import contextlib
 import sys
-import textwrap
 import threading
-from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Any, Iterator, List, Optional, Sequence, Tuple
 
 import numpy
 from numpy.typing import NDArray
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
-from rclpy.utilities import remove_ros_args
 
-from . import __version__
 from .core.errors import ParameterError
 from .core.ticks import compute_block, TickBlock
 from .core.timebase import NS_PER_S, Timebase
+from .node_support import (declare_table, LATCHED, parameter_help, parse_node_arguments,
+                           shutdown_ends_spinning)
 from .pacing import MAX_LATE_TOLERANCE_NS, Pacer
-from .parameters import check_value, PARAMETERS, ParameterSpec, resolve
+from .parameters import check_value, PARAMETERS, resolve
 from .ros_conversion import (message_class, serialized_clock, serialized_imu, serialized_model,
                              serialized_truth, TOPICS)
 
@@ -50,28 +46,6 @@ ACK_TIMEOUT_S = 5.0
 #: Per-tick topics, in publishing order (the clock first, in sim mode only).
 TICK_TOPICS = ('clock', 'imu', 'orientation', 'pose')
 HELP_WIDTH = 90
-
-
-def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
-    """
-    Return the ROS parameter descriptor of one row of the parameter table.
-
-    Float rows are dynamically typed so that ``k3: 0`` in YAML (an integer) is accepted; the
-    table's own check then converts it.
-
-    :param spec: the row.
-    """
-    result = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
-                                 additional_constraints=spec.allowed())
-    if isinstance(spec.default, float):
-        result.dynamic_typing = True
-        if spec.minimum is not None and spec.maximum is not None:
-            result.floating_point_range = [FloatingPointRange(
-                from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
-    elif isinstance(spec.default, int) and spec.minimum is not None and spec.maximum is not None:
-        result.integer_range = [IntegerRange(from_value=int(spec.minimum),
-                                             to_value=int(spec.maximum), step=1)]
-    return result
 
 
 class VirtualGyro(Node):
@@ -87,7 +61,7 @@ class VirtualGyro(Node):
         """
         super().__init__(NODE_NAME, **node_options)
         try:
-            self.config = resolve(self._declare_parameters())
+            self.config = resolve(declare_table(self, PARAMETERS))
         except ParameterError:
             self.destroy_node()
             raise
@@ -98,12 +72,10 @@ class VirtualGyro(Node):
         reliable = config.qos_reliability == 'reliable'
         qos = QoSProfile(depth=config.qos_depth, reliability=ReliabilityPolicy.RELIABLE
                          if reliable else ReliabilityPolicy.BEST_EFFORT)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         keys = [key for key in TICK_TOPICS if sim or key != 'clock'] + ['model']
         self.topic_publishers = {
             key: self.create_publisher(message_class(TOPICS[key][1]), TOPICS[key][0],
-                                       latched if key == 'model' else qos)
+                                       LATCHED if key == 'model' else qos)
             for key in keys}
         #: The last tick published (0 = only the truth at t0), and the stamp of tick 0.
         self.ticks = 0
@@ -116,17 +88,6 @@ class VirtualGyro(Node):
         self._thread = threading.Thread(target=self._run, name='virtual_gyro ticks', daemon=True)
         self.add_on_set_parameters_callback(self._check_change)
         self.add_post_set_parameters_callback(self._apply_change)
-
-    def _declare_parameters(self) -> Dict[str, Any]:
-        for spec in PARAMETERS:
-            try:
-                self.declare_parameter(spec.name, spec.default, descriptor(spec))
-            except (InvalidParameterTypeException, InvalidParameterValueException):
-                # rclpy refused the given value: take it as it is, so that resolve() reports
-                # it with the parameter's allowed range.
-                self.declare_parameter(spec.name, spec.default, ParameterDescriptor(
-                    description=spec.description, read_only=True, dynamic_typing=True))
-        return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
 
     def _check_change(self, parameters: List[Parameter]) -> SetParametersResult:
         # rclpy has already refused read-only parameters; check the writable ones here.
@@ -271,22 +232,6 @@ class VirtualGyro(Node):
         return self.get_clock().now().nanoseconds
 
 
-def parameter_help(specs: Sequence[ParameterSpec]) -> List[str]:
-    """
-    Return the ``--help`` lines of a node's parameter table: name, default, range, meaning.
-
-    :param specs: the table.
-    """
-    lines = ['parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE.yaml; all',
-             'read-only unless marked "writable"):']
-    for spec in specs:
-        access = 'writable' if not spec.read_only else 'read-only'
-        lines.append(f'  {spec.name} = {spec.default!r}  ({spec.allowed()}; {access})')
-        lines += textwrap.wrap(spec.description, HELP_WIDTH, initial_indent=' ' * 6,
-                               subsequent_indent=' ' * 6)
-    return lines
-
-
 def help_text() -> str:
     """Return the parameter list and examples shown by ``virtual_gyro --help``."""
     lines = parameter_help(PARAMETERS)
@@ -307,23 +252,6 @@ def help_text() -> str:
     return '\n'.join(lines)
 
 
-def parse_node_arguments(argv: Sequence[str], prog: str, description: str,
-                         epilog: str) -> argparse.Namespace:
-    """
-    Parse a node's non-ROS arguments (``--help``, ``--version``); exit on a bad one.
-
-    :param argv: the full command line, program name first.
-    :param prog: the executable's name.
-    :param description: what the node does, one paragraph.
-    :param epilog: parameters, topics and examples, preformatted.
-    """
-    parser = argparse.ArgumentParser(
-        prog=prog, formatter_class=argparse.RawDescriptionHelpFormatter,
-        description=textwrap.fill(description, HELP_WIDTH), epilog=epilog)
-    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
-    return parser.parse_args(remove_ros_args(args=list(argv))[1:])
-
-
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     """
     Parse the non-ROS arguments (``--help``, ``--version``); exit on a bad one.
@@ -335,20 +263,6 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
         'Publish an exact analytic virtual IMU at 1 / dt: per tick the exact mean body rate '
         'and specific force (sensor_msgs/Imu) and the true attitude of a continuous '
         'reference model of rotation.', help_text())
-
-
-@contextlib.contextmanager
-def shutdown_ends_spinning() -> Iterator[None]:
-    """Let Ctrl-C, SIGTERM or another shutdown of the context end the spinning inside quietly."""
-    try:
-        yield
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A signal can shut the context down while the executor builds its wait set (an rclpy
-        # race, see ros2/ros2cli#854): the RCLError then means the same as the two above.
-        if rclpy.ok():
-            raise
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -364,16 +278,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     node: Optional[VirtualGyro] = None
     status = 0
     try:
-        node = VirtualGyro()
-        logger = rclpy.logging.get_logger(node.get_logger().name)
-        logger.info(node.describe_start())
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.start()
         with shutdown_ends_spinning():
+            node = VirtualGyro()
+            logger = rclpy.logging.get_logger(node.get_logger().name)
+            logger.info(node.describe_start())
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            node.start()
             executor.spin_until_future_complete(node.finished)
-        if node.finished.done() and node.finished.exception() is not None:
-            raise node.finished.exception()
+            if node.finished.done() and node.finished.exception() is not None:
+                raise node.finished.exception()
     except ParameterError as error:
         logger.error(f'{error}; nothing was published. See "virtual_gyro --help".')
         status = 2

@@ -1,0 +1,121 @@
+"""
+Plumbing shared by the package's rclpy nodes: parameter tables, ``--help``, shutdown.
+
+Each node declares its parameters from a table of :class:`~quat_ref_node.parameters.ParameterSpec`
+rows; this module turns rows into descriptors, prints them in ``--help`` and treats Ctrl-C,
+SIGTERM and an external shutdown as the normal end of spinning.
+"""
+
+import argparse
+import contextlib
+import textwrap
+from typing import Any, Dict, Iterator, List, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+
+from . import __version__
+from .parameters import ParameterSpec
+
+HELP_WIDTH = 90
+#: The profile of ``quat_ref/model``: published once, kept for late subscribers.
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """
+    Return the ROS parameter descriptor of one row of the parameter table.
+
+    Float rows are dynamically typed so that ``k3: 0`` in YAML (an integer) is accepted; the
+    table's own check then converts it.
+
+    :param spec: the row.
+    """
+    result = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
+                                 additional_constraints=spec.allowed())
+    if isinstance(spec.default, float):
+        result.dynamic_typing = True
+        if spec.minimum is not None and spec.maximum is not None:
+            result.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
+    elif isinstance(spec.default, int) and spec.minimum is not None and spec.maximum is not None:
+        result.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                             to_value=int(spec.maximum), step=1)]
+    return result
+
+
+def declare_table(node: Node, specs: Sequence[ParameterSpec]) -> Dict[str, Any]:
+    """
+    Declare every row of ``specs`` on ``node`` and return the given values, unchecked.
+
+    A value rclpy itself refuses (wrong type, outside the descriptor's range) is taken as it
+    is, so that the caller's check reports it with the parameter's allowed range.
+
+    :param node: the node.
+    :param specs: the parameter table.
+    """
+    for spec in specs:
+        try:
+            node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        except (InvalidParameterTypeException, InvalidParameterValueException):
+            node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
+                description=spec.description, read_only=True, dynamic_typing=True))
+    return {spec.name: node.get_parameter(spec.name).value for spec in specs}
+
+
+def parameter_help(specs: Sequence[ParameterSpec]) -> List[str]:
+    """
+    Return the ``--help`` lines of a node's parameter table: name, default, range, meaning.
+
+    :param specs: the table.
+    """
+    lines = ['parameters (set with --ros-args -p NAME:=VALUE or --params-file FILE.yaml; all',
+             'read-only unless marked "writable"):']
+    for spec in specs:
+        access = 'writable' if not spec.read_only else 'read-only'
+        lines.append(f'  {spec.name} = {spec.default!r}  ({spec.allowed()}; {access})')
+        lines += textwrap.wrap(spec.description, HELP_WIDTH, initial_indent=' ' * 6,
+                               subsequent_indent=' ' * 6)
+    return lines
+
+
+def parse_node_arguments(argv: Sequence[str], prog: str, description: str,
+                         epilog: str) -> argparse.Namespace:
+    """
+    Parse a node's non-ROS arguments (``--help``, ``--version``); exit on a bad one.
+
+    :param argv: the full command line, program name first.
+    :param prog: the executable's name.
+    :param description: what the node does, one paragraph.
+    :param epilog: parameters, topics and examples, preformatted.
+    """
+    parser = argparse.ArgumentParser(
+        prog=prog, formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=textwrap.fill(description, HELP_WIDTH), epilog=epilog)
+    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
+    return parser.parse_args(remove_ros_args(args=list(argv))[1:])
+
+
+@contextlib.contextmanager
+def shutdown_ends_spinning() -> Iterator[None]:
+    """
+    Let Ctrl-C, SIGTERM or another shutdown of the context end the block inside quietly.
+
+    Wrap everything from the node's creation to the end of spinning: a signal can arrive at
+    any point in between.
+    """
+    try:
+        yield
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        # A signal can shut the context down while the executor builds its wait set (an rclpy
+        # race, see ros2/ros2cli#854): the RCLError then means the same as the two above.
+        if rclpy.ok():
+            raise
