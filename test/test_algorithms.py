@@ -13,10 +13,11 @@ import math
 
 import numpy
 import pytest
-from quat_ref_node.core.algorithms import (ALGORITHMS, attitude_error, CONING_DRIFT,
-                                           cumulative_product, evaluate, GENERAL_ORDER,
-                                           Propagator, RATES, select_algorithms)
+from quat_ref_node.core.algorithms import (ALGORITHMS, CONING_DRIFT, cumulative_product,
+                                           evaluate, GENERAL_ORDER, Propagator, RATES,
+                                           select_algorithms)
 from quat_ref_node.core.errors import ParameterError
+from quat_ref_node.core.metrics import attitude_error
 from quat_ref_node.core.models import ConingModel, make_model, PrecessionModel
 from quat_ref_node.core.timebase import Timebase
 from reference import hamilton

@@ -30,9 +30,9 @@ import numpy
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError, require_int
+from .metrics import attitude_error, LinearFit
 from .models import ReferenceModel
-from .rotation import (conjugate, from_rotation_vector, IDENTITY, multiply, normalize,
-                       to_rotation_vector)
+from .rotation import from_rotation_vector, IDENTITY, multiply, normalize
 from .ticks import DEFAULT_BLOCK, iter_blocks
 from .timebase import Timebase
 
@@ -298,17 +298,6 @@ def cumulative_product(quaternions: ArrayLike) -> Array:
     return joined.transpose(1, 0, 2).reshape(-1, 4)[:count]
 
 
-def attitude_error(truth: ArrayLike, estimate: ArrayLike) -> Array:
-    """
-    Return the body-frame error rotation vector of ``conj(truth) o estimate``, rad.
-
-    :param truth: true attitudes, (..., 4), unit.
-    :param estimate: estimated attitudes, (..., 4), any nonzero norm (the norm is ignored).
-    :returns: error rotation vectors, (..., 3); their norms are the error angles.
-    """
-    return to_rotation_vector(multiply(conjugate(truth), normalize(estimate)))
-
-
 @dataclass(frozen=True)
 class Updates:
     """
@@ -386,37 +375,6 @@ class Propagator:
         return Updates(ticks, attitudes, numpy.exp(log_norms))
 
 
-class _LinearFit:
-    """Least-squares slopes of several series against time, merged block by block (Chan)."""
-
-    def __init__(self, columns: int) -> None:
-        self.count = 0
-        self.mean_t = 0.0
-        self.mean_y = numpy.zeros(columns)
-        self.spread_t = 0.0
-        self.spread_ty = numpy.zeros(columns)
-
-    def add(self, t: Array, y: Array) -> None:
-        if len(t) == 0:
-            return
-        mean_t, mean_y = float(numpy.mean(t)), numpy.mean(y, axis=0)
-        spread_t = float(numpy.sum((t - mean_t) ** 2))
-        spread_ty = (t - mean_t) @ (y - mean_y)
-        total = self.count + len(t)
-        weight = self.count * len(t) / total
-        delta_t, delta_y = mean_t - self.mean_t, mean_y - self.mean_y
-        self.spread_t += spread_t + delta_t * delta_t * weight
-        self.spread_ty = self.spread_ty + spread_ty + delta_t * delta_y * weight
-        self.mean_t += delta_t * len(t) / total
-        self.mean_y = self.mean_y + delta_y * len(t) / total
-        self.count = total
-
-    def slopes(self) -> Array:
-        if self.count < 2 or self.spread_t == 0.0:
-            return numpy.full(len(self.mean_y), numpy.nan)
-        return self.spread_ty / self.spread_t
-
-
 class _Envelope:
     """The largest error angle in each of about ``points`` consecutive windows, for plots."""
 
@@ -484,7 +442,7 @@ class _Tracker:
                  points: int) -> None:
         self.algorithm = algorithm
         self.dt_ns = dt_ns
-        self.fit = _LinearFit(4)
+        self.fit = LinearFit(4)
         self.envelope = _Envelope(total_updates, points)
         self.max_error = numpy.zeros(3)
         self.max_angle = 0.0

@@ -17,10 +17,9 @@ from typing import Callable, Dict, Optional, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .algorithms import _LinearFit, attitude_error
 from .description import ModelDescription
 from .errors import ParameterError
-from .rotation import conjugate, IDENTITY, multiply, to_rotation_vector
+from .rotation import conjugate, IDENTITY, multiply, normalize, to_rotation_vector
 from .timebase import NS_PER_S
 
 Array = NDArray[numpy.float64]
@@ -45,6 +44,60 @@ REJECTIONS = {
     'no_truth': 'no truth message with exactly this stamp',
     'before_model': 'arrived before the model description (buffer full)',
 }
+
+
+def attitude_error(truth: ArrayLike, estimate: ArrayLike) -> Array:
+    """
+    Return the body-frame error rotation vector of ``conj(truth) o estimate``, rad.
+
+    :param truth: true attitudes, (..., 4), unit.
+    :param estimate: estimated attitudes, (..., 4), any nonzero norm (the norm is ignored).
+    :returns: error rotation vectors, (..., 3); their norms are the error angles.
+    """
+    return to_rotation_vector(multiply(conjugate(truth), normalize(estimate)))
+
+
+class LinearFit:
+    """Least-squares slopes of several series against time, merged block by block (Chan)."""
+
+    def __init__(self, columns: int) -> None:
+        """
+        Start with no samples.
+
+        :param columns: the number of series fitted at once.
+        """
+        self.count = 0
+        self.mean_t = 0.0
+        self.mean_y = numpy.zeros(columns)
+        self.spread_t = 0.0
+        self.spread_ty = numpy.zeros(columns)
+
+    def add(self, t: Array, y: Array) -> None:
+        """
+        Add samples.
+
+        :param t: times, (N,).
+        :param y: values, (N, columns).
+        """
+        if len(t) == 0:
+            return
+        mean_t, mean_y = float(numpy.mean(t)), numpy.mean(y, axis=0)
+        spread_t = float(numpy.sum((t - mean_t) ** 2))
+        spread_ty = (t - mean_t) @ (y - mean_y)
+        total = self.count + len(t)
+        weight = self.count * len(t) / total
+        delta_t, delta_y = mean_t - self.mean_t, mean_y - self.mean_y
+        self.spread_t += spread_t + delta_t * delta_t * weight
+        self.spread_ty = self.spread_ty + spread_ty + delta_t * delta_y * weight
+        self.mean_t += delta_t * len(t) / total
+        self.mean_y = self.mean_y + delta_y * len(t) / total
+        self.count = total
+
+    def slopes(self) -> Array:
+        """Return the slope of each series (NaN with fewer than two distinct times)."""
+        if self.count < 2 or self.spread_t == 0.0:
+            return numpy.full(len(self.mean_y), numpy.nan)
+        return self.spread_ty / self.spread_t
 
 
 def heading_part(q: ArrayLike) -> Array:
@@ -137,7 +190,7 @@ class ErrorStatistics:
         self.final_angle = 0.0
         self.final_stamp_ns = 0
         self.first_stamp_ns = 0
-        self._fit = _LinearFit(1)
+        self._fit = LinearFit(1)
 
     def add(self, stamps_ns: Stamps, angles: Array) -> None:
         """

@@ -56,9 +56,7 @@ class TrigSeries:
         :param index: which base frequency.
         :param dimension: the number of base frequencies.
         """
-        up = tuple(int(j == index) for j in range(dimension))
-        down = tuple(-u for u in up)
-        return cls({up: 0.5, down: 0.5}, dimension)
+        return cls._conjugate_pair(index, dimension, 0.5)
 
     @classmethod
     def sin(cls, index: int, dimension: int) -> 'TrigSeries':
@@ -68,9 +66,14 @@ class TrigSeries:
         :param index: which base frequency.
         :param dimension: the number of base frequencies.
         """
+        return cls._conjugate_pair(index, dimension, -0.5j)
+
+    @classmethod
+    def _conjugate_pair(cls, index: int, dimension: int, coefficient: complex) -> 'TrigSeries':
+        """Return ``c exp(i b_index t) + conj(c) exp(-i b_index t)``: cos for c = 1/2, sin -i/2."""
         up = tuple(int(j == index) for j in range(dimension))
         down = tuple(-u for u in up)
-        return cls({up: -0.5j, down: 0.5j}, dimension)
+        return cls({up: coefficient, down: complex(coefficient).conjugate()}, dimension)
 
     def _coerce(self, other: Union['TrigSeries', Scalar]) -> 'TrigSeries':
         if isinstance(other, TrigSeries):
