@@ -30,6 +30,24 @@ class ParameterError(ValueError):
         super().__init__(f'parameter {name!r} = {value!r} is invalid; expected {allowed}')
 
 
+def _require_number(name: str, value: object, kind: str, types: tuple, convert: type,
+                    minimum: Optional[float], maximum: Optional[float], unit: str):
+    low = '-inf' if minimum is None else repr(minimum)
+    high = 'inf' if maximum is None else repr(maximum)
+    allowed = f'{kind} in [{low}, {high}]' + (f' {unit}' if unit else '')
+    if isinstance(value, bool) or not isinstance(value, types):
+        raise ParameterError(name, value, allowed)
+    try:
+        number = convert(value)
+    except OverflowError:  # an int too large for a float
+        raise ParameterError(name, value, allowed) from None
+    if isinstance(number, float) and not math.isfinite(number):
+        raise ParameterError(name, value, allowed)
+    if (minimum is not None and number < minimum) or (maximum is not None and number > maximum):
+        raise ParameterError(name, value, allowed)
+    return number
+
+
 def require_real(name: str, value: object, minimum: Optional[float] = None,
                  maximum: Optional[float] = None, unit: str = '') -> float:
     """
@@ -42,17 +60,8 @@ def require_real(name: str, value: object, minimum: Optional[float] = None,
     :param unit: the unit, quoted in the message.
     :returns: the value as a float.
     """
-    low = '-inf' if minimum is None else repr(minimum)
-    high = 'inf' if maximum is None else repr(maximum)
-    allowed = f'a finite real number in [{low}, {high}]' + (f' {unit}' if unit else '')
-    if isinstance(value, bool) or not isinstance(value, REAL_TYPES):
-        raise ParameterError(name, value, allowed)
-    number = float(value)
-    if not math.isfinite(number):
-        raise ParameterError(name, value, allowed)
-    if (minimum is not None and number < minimum) or (maximum is not None and number > maximum):
-        raise ParameterError(name, value, allowed)
-    return number
+    return _require_number(name, value, 'a finite real number', REAL_TYPES, float, minimum,
+                           maximum, unit)
 
 
 def require_int(name: str, value: object, minimum: Optional[int] = None,
@@ -67,12 +76,5 @@ def require_int(name: str, value: object, minimum: Optional[int] = None,
     :param unit: the unit, quoted in the message.
     :returns: the value as an int.
     """
-    low = '-inf' if minimum is None else str(minimum)
-    high = 'inf' if maximum is None else str(maximum)
-    allowed = f'an integer in [{low}, {high}]' + (f' {unit}' if unit else '')
-    if isinstance(value, bool) or not isinstance(value, INTEGER_TYPES):
-        raise ParameterError(name, value, allowed)
-    number = int(value)
-    if (minimum is not None and number < minimum) or (maximum is not None and number > maximum):
-        raise ParameterError(name, value, allowed)
-    return number
+    return _require_number(name, value, 'an integer', INTEGER_TYPES, int, minimum, maximum,
+                           unit)
