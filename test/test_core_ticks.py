@@ -156,3 +156,25 @@ def test_seconds_to_ns_rounds_to_nearest_and_model_time_inverts_stamps():
     numpy.testing.assert_array_equal(timebase.model_time(stamps),
                                      numpy.arange(10**6, 10**6 + 4) * 2_500_000 / 1e9)
     assert timebase.dt == 0.0025
+
+
+@pytest.mark.parametrize('first', [1, 999_000, 10**9 + 3])
+def test_quaternion_at_stamps_on_the_grid_is_the_tick_value_bit_for_bit(first):
+    """Truth regenerated at published stamps (any order) equals the published truth exactly."""
+    m = model()
+    dt_ns, t0_ns = 1_000_000, 1_700_000_000_123_456_789
+    published = m.quaternion_at_ticks(first, 3_000, dt_ns)
+    stamps = t0_ns + dt_ns * numpy.arange(first, first + 3_000, dtype=numpy.int64)
+    order = numpy.random.default_rng(first).permutation(len(stamps))
+    numpy.testing.assert_array_equal(m.quaternion_at_stamps(stamps[order], t0_ns, dt_ns),
+                                     published[order])
+
+
+def test_quaternion_at_stamps_between_ticks_uses_their_own_time():
+    """Off-grid stamps are evaluated at (stamp - t0) ns, not snapped or interpolated."""
+    m = model()
+    dt_ns, t0_ns = 10_000_000, 5_000
+    stamps = numpy.array([t0_ns + 1, t0_ns + 12_345_678, t0_ns + 10**12 + 7], dtype=numpy.int64)
+    got = m.quaternion_at_stamps(stamps, t0_ns, dt_ns)
+    numpy.testing.assert_array_equal(got, m.quaternion((stamps - t0_ns) / 1e9))
+    assert not numpy.array_equal(got[0], m.quaternion_at_ticks(0, 1, dt_ns)[0])

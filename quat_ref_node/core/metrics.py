@@ -139,15 +139,15 @@ def truth_from_model(description: ModelDescription) -> TruthFunction:
     """
     Return the analytic truth of a model description, at any integer-ns stamp.
 
-    Model time is ``(stamp - t0)`` ns converted once to seconds (no interpolation).
+    Stamps on the tick grid give the published truth bit for bit; others are evaluated at
+    their own time (no interpolation): :meth:`ReferenceModel.quaternion_at_stamps`.
 
     :param description: the model, its t0 and tick length.
     """
     model = description.build_model()
-    timebase = description.timebase()
 
     def truth(stamps_ns: Stamps) -> Array:
-        return model.quaternion(timebase.model_time(stamps_ns))
+        return model.quaternion_at_stamps(stamps_ns, description.t0_ns, description.dt_ns)
     return truth
 
 

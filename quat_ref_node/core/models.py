@@ -99,6 +99,26 @@ class ReferenceModel(abc.ABC):
         """
         return self._quaternion.evaluate_ticks(first, count, dt_ns)
 
+    def quaternion_at_stamps(self, stamps_ns: ArrayLike, t0_ns: int, dt_ns: int) -> Array:
+        """
+        Return the quaternion at integer-ns stamps, model time ``stamps - t0``, shape (N, 4).
+
+        Stamps on the tick grid ``t0 + n dt`` give exactly (bit for bit) what
+        :meth:`quaternion_at_ticks` gives; stamps between ticks are evaluated from their own
+        time, converted once from integer ns. No interpolation either way.
+
+        :param stamps_ns: the stamps, int64 ns.
+        :param t0_ns: the stamp of model time 0, ns.
+        :param dt_ns: the tick length, integer nanoseconds.
+        """
+        offsets = numpy.asarray(stamps_ns, dtype=numpy.int64).reshape(-1) - t0_ns
+        ticks, remainders = numpy.divmod(offsets, dt_ns)
+        on_grid = remainders == 0
+        result = numpy.empty((len(offsets), 4))
+        result[on_grid] = self._quaternion.evaluate_half_ticks(2 * ticks[on_grid], dt_ns)
+        result[~on_grid] = self.quaternion(offsets[~on_grid] / 1e9)
+        return result
+
     def increments(self, first: int, count: int, dt_ns: int) -> Array:
         """
         Return the exact angular increments over ``[(n-1) dt, n dt]``, (N, 3), rad.

@@ -309,6 +309,20 @@ class Harmonics:
         base_phasors = tick_phasors(self.base, 2 * first, count, dt_ns)
         return _contract(self._complex_coefficients, self._term_phasors(base_phasors))
 
+    def evaluate_half_ticks(self, half_ticks: NDArray[numpy.int64],
+                            dt_ns: int) -> NDArray[numpy.float64]:
+        """
+        Return the values at ``t = h dt / 2`` for any integer array ``h``.
+
+        At ``h = 2 n`` the values equal :meth:`evaluate_ticks` bit for bit.
+
+        :param half_ticks: h, int64, shape (N,).
+        :param dt_ns: the tick length, integer nanoseconds.
+        :returns: values, shape (N, C).
+        """
+        base_phasors = half_tick_phasors(self.base, half_ticks, dt_ns)
+        return _contract(self._complex_coefficients, self._term_phasors(base_phasors))
+
     def interval_integrals(self, first: int, count: int, dt_ns: int) -> NDArray[numpy.float64]:
         """
         Return the exact integrals over ``[(n-1) dt, n dt]`` for each tick n.
@@ -388,14 +402,42 @@ def tick_phasors(frequencies: NDArray[numpy.float64], first_half_tick: int, coun
     first_coarse, offset = divmod((first_half_tick - parity) // 2, PHASOR_FINE_COUNT)
     coarse_count = -(-(offset + count) // PHASOR_FINE_COUNT)
     fine_start = offset if coarse_count == 1 else 0
-    half_dt_s = 0.5e-9
     coarse_h = parity + 2 * PHASOR_FINE_COUNT * numpy.arange(
         first_coarse, first_coarse + coarse_count, dtype=numpy.int64)
     fine_h = 2 * numpy.arange(fine_start, min(PHASOR_FINE_COUNT, offset + count),
                               dtype=numpy.int64)
-    coarse = numpy.exp(1j * numpy.multiply.outer(
-        (coarse_h * dt_ns).astype(float) * half_dt_s, frequencies))
-    fine = numpy.exp(1j * numpy.multiply.outer(
-        (fine_h * dt_ns).astype(float) * half_dt_s, frequencies))
+    coarse = _half_tick_exp(frequencies, coarse_h, dt_ns)
+    fine = _half_tick_exp(frequencies, fine_h, dt_ns)
     product = coarse[:, None, :] * fine[None, :, :]
     return product.reshape(-1, len(frequencies))[offset - fine_start:][:count]
+
+
+def half_tick_phasors(frequencies: NDArray[numpy.float64], half_ticks: NDArray[numpy.int64],
+                      dt_ns: int) -> NDArray[numpy.complex128]:
+    """
+    Return ``exp(i f t)`` at ``t = h dt / 2`` for any integer array ``h``.
+
+    The same coarse and fine factors as :func:`tick_phasors`, so the values are the same bit
+    for bit wherever both are asked for.
+
+    :param frequencies: f, shape (T,), rad/s.
+    :param half_ticks: h, int64, shape (N,).
+    :param dt_ns: the tick length, integer nanoseconds.
+    :returns: phasors, shape (N, T).
+    """
+    half_ticks = numpy.asarray(half_ticks, dtype=numpy.int64)
+    parity = half_ticks % 2
+    coarse_index, fine_index = numpy.divmod((half_ticks - parity) // 2, PHASOR_FINE_COUNT)
+    coarse_h, coarse_of = numpy.unique(parity + 2 * PHASOR_FINE_COUNT * coarse_index,
+                                       return_inverse=True)
+    fine_h, fine_of = numpy.unique(2 * fine_index, return_inverse=True)
+    coarse = _half_tick_exp(frequencies, coarse_h, dt_ns)
+    fine = _half_tick_exp(frequencies, fine_h, dt_ns)
+    return coarse[coarse_of.reshape(-1)] * fine[fine_of.reshape(-1)]
+
+
+def _half_tick_exp(frequencies: NDArray[numpy.float64], half_ticks: NDArray[numpy.int64],
+                   dt_ns: int) -> NDArray[numpy.complex128]:
+    """Return ``exp(i f h dt / 2)`` directly, the time from the exact integer ``h dt_ns``."""
+    times = (half_ticks * dt_ns).astype(float) * 0.5e-9
+    return numpy.exp(1j * numpy.multiply.outer(times, frequencies))
