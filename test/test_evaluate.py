@@ -99,6 +99,18 @@ def test_every_estimate_type_gives_the_chosen_error(capsys, tmp_path, estimate_b
     assert f'{TICKS} used, 0 rejected' in out and 'drift rate' in out
 
 
+@pytest.mark.parametrize('topic', ['/truth/pose', '/truth/orientation'])
+def test_the_recorded_truth_has_exactly_zero_error(capsys, tmp_path, truth_bag, topic):
+    """Truth regenerated at the recorded stamps is the recorded truth, bit for bit."""
+    report = tmp_path / 'report.json'
+    status, out, _ = run_evaluate(capsys, truth_bag, '--estimate', topic, '--threshold-deg', 0,
+                                  '--report', report)
+    assert status == 0 and 'PASS' in out
+    data = json.loads(report.read_text())
+    assert data['count'] == TICKS + 1
+    assert data['max_rad'] == 0.0 and data['rms_rad'] == 0.0 and data['final_rad'] == 0.0
+
+
 def test_threshold_gates_the_exit_status(capsys, estimate_bags):
     """Max error 3 mrad = 0.172 deg: passes at 0.2 deg (exit 0), fails at 0.15 deg (exit 1)."""
     path = estimate_bags[1]['quaternion_stamped']

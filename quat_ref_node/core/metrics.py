@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .description import ModelDescription
 from .errors import ParameterError
-from .rotation import conjugate, IDENTITY, multiply, normalize, to_rotation_vector
+from .rotation import conjugate, IDENTITY, multiply, to_rotation_vector
 from .timebase import NS_PER_S
 
 Array = NDArray[numpy.float64]
@@ -54,7 +54,9 @@ def attitude_error(truth: ArrayLike, estimate: ArrayLike) -> Array:
     :param estimate: estimated attitudes, (..., 4), any nonzero norm (the norm is ignored).
     :returns: error rotation vectors, (..., 3); their norms are the error angles.
     """
-    return to_rotation_vector(multiply(conjugate(truth), normalize(estimate)))
+    # No normalization: the rotation vector is a ratio of components, so the norm drops out
+    # anyway, and an estimate equal to the truth gives exactly zero.
+    return to_rotation_vector(multiply(conjugate(truth), estimate))
 
 
 class LinearFit:
@@ -301,9 +303,12 @@ class ErrorTracker:
                               ('no_truth', started & ~known), ('backwards', known & ~in_order)):
             self.rejected[reason] += int(count.sum())
         stamps, truth = stamps[in_order], truth[in_order]
-        estimate = q[in_order] / norms[in_order, None]
+        # The error does not depend on the estimate's norm (attitude_error), so the estimate is
+        # left as it came: an estimate equal to the truth gives exactly zero error.
+        estimate = q[in_order]
         if len(stamps) and self.offset is None:
-            self.offset = alignment_offset(self.align, truth[0], estimate[0])
+            self.offset = alignment_offset(self.align, truth[0],
+                                           estimate[0] / norms[in_order][0])
         if len(stamps):
             self._last_stamp_ns = int(stamps[-1])
             estimate = multiply(conjugate(self.offset), estimate)

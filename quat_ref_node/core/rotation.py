@@ -32,11 +32,12 @@ def multiply(a: ArrayLike, b: ArrayLike) -> Array:
     b = numpy.asarray(b, dtype=float)
     a0, a1, a2, a3 = numpy.moveaxis(a, -1, 0)
     b0, b1, b2, b3 = numpy.moveaxis(b, -1, 0)
+    # Grouped as a0 b + b0 a + a x b, so that conj(q) * q has an exactly zero vector part.
     return numpy.stack([
-        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+        a0 * b0 - (a1 * b1 + a2 * b2 + a3 * b3),
+        (a0 * b1 + a1 * b0) + (a2 * b3 - a3 * b2),
+        (a0 * b2 + a2 * b0) + (a3 * b1 - a1 * b3),
+        (a0 * b3 + a3 * b0) + (a1 * b2 - a2 * b1),
     ], axis=-1)
 
 
@@ -117,9 +118,10 @@ def to_rotation_vector(q: ArrayLike) -> Array:
     """
     Return the rotation vector of ``q`` (inverse of :func:`from_rotation_vector`).
 
-    ``q`` and ``-q`` give the same vector, with angle in [0, pi].
+    ``q`` and ``-q`` give the same vector, with angle in [0, pi]. The result does not depend on
+    the norm of ``q``: both branches are ratios of its components.
 
-    :param q: unit quaternions, shape (..., 4).
+    :param q: nonzero quaternions, shape (..., 4), usually unit.
     :returns: rotation vectors, shape (..., 3), rad.
     """
     q = numpy.asarray(q, dtype=float)
