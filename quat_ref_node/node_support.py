@@ -99,7 +99,11 @@ def parse_node_arguments(argv: Sequence[str], prog: str, description: str,
         prog=prog, formatter_class=argparse.RawDescriptionHelpFormatter,
         description=textwrap.fill(description, HELP_WIDTH), epilog=epilog)
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
-    return parser.parse_args(remove_ros_args(args=list(argv))[1:])
+    try:
+        arguments = remove_ros_args(args=list(argv))[1:]
+    except RuntimeError as error:  # rclpy's RCLInvalidROSArgsError: e.g. a bad --params-file
+        parser.error(f'{error}; fix the --ros-args (see "{prog} --help" for examples)')
+    return parser.parse_args(arguments)
 
 
 @contextlib.contextmanager

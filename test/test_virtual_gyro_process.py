@@ -121,6 +121,18 @@ def test_help_lists_every_parameter_and_examples():
     assert 'examples:' in result.stdout and 'imu/data_raw' in result.stdout
 
 
+def test_an_unreadable_params_file_is_a_usage_error_not_a_traceback(tmp_path):
+    """A malformed or missing --params-file: exit status 2, the file named, no traceback."""
+    malformed = tmp_path / 'malformed.yaml'
+    malformed.write_text('virtual_gyro:\n  ros__parameters:\n    dt: [1\n')
+    for path in (malformed, tmp_path / 'missing.yaml'):
+        result = subprocess.run([VIRTUAL_GYRO, '--ros-args', '--params-file', str(path)],
+                                capture_output=True, text=True, timeout=TIMEOUT_S)
+        assert result.returncode == 2, result.stderr
+        assert f"Couldn't parse params file: '--params-file {path}'" in result.stderr
+        assert 'virtual_gyro --help' in result.stderr and 'Traceback' not in result.stderr
+
+
 def test_wall_run_stamps_values_model_and_read_only_service(executor, context):
     """100 Hz for 1.5 s: 150 exact ticks, late model subscriber, SetParameters refused."""
     process = start_node(DOMAIN_ID, MODEL_ARGUMENTS + [
