@@ -9,7 +9,7 @@ here with numpy from that chosen error, never through quat_ref_node's metrics.
 import json
 import math
 
-from derived_bags import derive_bag, estimate_messages, read_truth
+from derived_bags import derive_bag, estimate_messages, read_truth, TYPESTORE
 import numpy
 import pytest
 from quat_ref_node.bags import write_bag
@@ -179,6 +179,14 @@ def test_usage_errors_exit_2_with_a_clear_message(capsys, tmp_path, estimate_bag
     assert status == 2 and 'cannot read' in err
     status, _, err = run_evaluate(capsys, paths['no_truth'], '--estimate', '/estimate')
     assert status == 2 and 'no truth to compare with' in err
+    no_parameters = json.dumps({'format': 'quat_ref_node/model', 'format_version': 1,
+                                'model': 'three_frequency', 'parameters': {}, 'dt_ns': DT_NS,
+                                't0_ns': 0})
+    derive_bag(truth_bag, str(tmp_path / 'bad_model'), {'/quat_ref/model': (
+        'std_msgs/msg/String', [(0, TYPESTORE.types['std_msgs/msg/String'](data=no_parameters))])},
+        drop=['/quat_ref/model'])
+    status, _, err = run_evaluate(capsys, tmp_path / 'bad_model', '--estimate', '/truth/pose')
+    assert status == 2 and 'does not hold a quat_ref_node model description' in err
 
 
 def test_raw_imu_has_no_orientation(capsys, truth_bag):

@@ -218,6 +218,10 @@ def test_malformed_estimates_are_counted_and_skipped(context, tmp_path):
         assert monitor.summary()['waiting_for_model'] == 2
         models.publish(String(data='{"not": "a model"}'))
         spin_for(executor, 0.2)
+        fields = json.loads(description.to_json())
+        for broken in ({**fields, 'parameters': None}, {**fields, 'frame_id': 5}):
+            models.publish(String(data=json.dumps(broken)))  # must not kill the node
+            spin_for(executor, 0.2)
         models.publish(String(data=description.to_json()))
         assert spin_until(executor, lambda: monitor.tracker is not None)
         bad = [quaternion_stamped(t0_ns + 30_000_000, (math.nan, 0.0, 0.0, 1.0)),
@@ -235,7 +239,7 @@ def test_malformed_estimates_are_counted_and_skipped(context, tmp_path):
         executor.shutdown()
         feeder.destroy_node()
         monitor.destroy_node()
-    assert summary['bad_model_messages'] == 1 and summary['waiting_for_model'] == 0
+    assert summary['bad_model_messages'] == 3 and summary['waiting_for_model'] == 0
     assert {k: v for k, v in summary['rejected'].items() if v} == {
         'not_finite': 1, 'zero_norm': 1, 'before_start': 1, 'backwards': 1}
     assert summary['count'] == 4

@@ -70,8 +70,11 @@ class ModelDescription:
         fields = {k: data[k] for k in cls.__dataclass_fields__ if k in data}
         try:
             description = cls(**fields)
-        except TypeError as error:
+            description.build_model()  # validates the model parameters
+        except TypeError as error:  # a field missing, parameters not a mapping, ...
             raise ParameterError('model description', text[:80], f'all fields ({error})') from None
-        description.build_model()  # validates the model parameters
+        for name in ('frame_id', 'reference_frame_id'):
+            if not isinstance(getattr(description, name), str):
+                raise ParameterError(name, getattr(description, name), 'a string')
         description.timebase()
         return description
