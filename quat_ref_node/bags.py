@@ -437,7 +437,11 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     timebase = config.timebase(t0_ns)
     typestore = get_typestore(Stores.ROS2_JAZZY)
     qos = offered_qos(config)
-    os.mkdir(staging)
+    try:
+        os.mkdir(staging)
+    except OSError as error:
+        raise BagError(f'cannot create {staging}: {error.strerror}; choose a writable --out '
+                       'folder') from None
     writer = BagWriter(os.path.join(staging, os.path.basename(final)), version=9,
                        storage_plugin=STORAGES[storage])
     writer.set_custom_data('quat_ref_node.model', description.to_json())

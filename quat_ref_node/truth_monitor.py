@@ -30,6 +30,7 @@ from std_msgs.msg import Float64, String
 
 from . import __version__
 from . import ros_conversion
+from .cli import CommandError
 from .cli.common import atomic_output
 from .core.description import ModelDescription
 from .core.errors import ParameterError
@@ -124,6 +125,8 @@ class TruthMonitor(Node):
         if not os.path.isdir(folder):
             raise ParameterError('report', values['report'],
                                  f'a file in an existing folder ({folder} does not exist)')
+        if os.path.isdir(values['report']):
+            raise ParameterError('report', values['report'], 'a file name, not a folder')
         return values
 
     def _on_model(self, message: String) -> None:
@@ -260,7 +263,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             text = node.summary_text()
             try:
                 text += f'; report: {node.write_report()}'
-            except OSError as error:
+            except (CommandError, OSError) as error:  # e.g. its folder was removed meanwhile
                 text += f'; could not write the report {node.settings["report"]}: {error}'
                 status = 1
             node.destroy_node()

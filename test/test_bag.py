@@ -232,3 +232,17 @@ def test_cli_writes_bag_and_refuses_to_overwrite(tmp_path):
     no_duration = quat_ref('bag', '--out', str(tmp_path / 'other'))
     assert no_duration.returncode == 2 and '--duration' in no_duration.stderr
     assert not os.path.exists(str(tmp_path / 'other'))
+
+
+def test_an_unwritable_out_folder_is_a_clear_error(tmp_path, monkeypatch, capsys):
+    """A folder that cannot be created (no permission): exit status 2 and what to do."""
+    from quat_ref_node import bags
+    from quat_ref_node.cli import main
+
+    def refuse(path, *args, **kwargs):
+        raise PermissionError(13, 'Permission denied', path)
+    monkeypatch.setattr(bags.os, 'mkdir', refuse)  # root ignores a read-only folder's mode
+    status = main(['bag', '--duration', '0.05', '--out', str(tmp_path / 'regress')])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert 'cannot create' in err and 'Permission denied' in err and 'writable --out' in err

@@ -187,6 +187,9 @@ def test_usage_errors_exit_2_with_a_clear_message(capsys, tmp_path, estimate_bag
         drop=['/quat_ref/model'])
     status, _, err = run_evaluate(capsys, tmp_path / 'bad_model', '--estimate', '/truth/pose')
     assert status == 2 and 'does not hold a quat_ref_node model description' in err
+    status, _, err = run_evaluate(capsys, truth_bag, '--estimate', '/truth/pose', '--report',
+                                  tmp_path)
+    assert status == 2 and 'it is a folder' in err
 
 
 def test_raw_imu_has_no_orientation(capsys, truth_bag):

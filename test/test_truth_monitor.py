@@ -22,6 +22,7 @@ from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 import numpy
 import pytest
 from quat_ref_node.core.description import ModelDescription
+from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.ticks import compute_block
 from quat_ref_node.parameters import resolve
 from quat_ref_node.ros_conversion import ns_from_time, time_from_ns
@@ -281,3 +282,11 @@ def test_help_and_bad_parameter(tmp_path):
                              capture_output=True, text=True, timeout=30, env=environment)
     assert refused.returncode == 2
     assert 'align' in refused.stderr and 'none, initial, yaw' in refused.stderr
+
+
+def test_a_report_path_that_is_a_folder_is_refused_at_start(context, tmp_path):
+    """report:=FOLDER would fail only at exit, after the whole run: refuse it at once."""
+    with pytest.raises(ParameterError) as raised:
+        TruthMonitor(context=context, parameter_overrides=[
+            Parameter('report', value=str(tmp_path))])
+    assert "'report'" in str(raised.value) and 'not a folder' in str(raised.value)

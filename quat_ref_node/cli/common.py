@@ -136,8 +136,13 @@ def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise CommandError(f'cannot write {path!r}: folder {directory!r} does not exist')
-    handle, temporary = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path),
-                                         suffix='.part')
+    if os.path.isdir(path):
+        raise CommandError(f'cannot write {path!r}: it is a folder; give a file name')
+    try:
+        handle, temporary = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path),
+                                             suffix='.part')
+    except OSError as error:
+        raise CommandError(f'cannot write {path!r}: {error.strerror} in {directory!r}') from None
     try:
         os.chmod(temporary, 0o666 & ~_current_umask())  # mkstemp's 0600 is for secrets
         with os.fdopen(handle, 'wb' if binary else 'w', encoding=None if binary else 'utf-8',
