@@ -30,6 +30,8 @@ def test_colcon_build_installs_a_runnable_virtual_gyro(tmp_path):
     prefix = tmp_path / 'install' / 'quat_ref_node'
     executable = prefix / 'lib' / 'quat_ref_node' / 'virtual_gyro'
     assert os.access(executable, os.X_OK)
+    for other in ('truth_monitor', 'quat_ref'):  # ros2 run finds them there too
+        assert os.access(prefix / 'lib' / 'quat_ref_node' / other, os.X_OK), other
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
             / 'quat_ref_node').is_file()
     shipped = sorted(os.path.basename(p) for p in glob.glob(os.path.join(REPOSITORY, 'config',
