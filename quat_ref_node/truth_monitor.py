@@ -22,10 +22,12 @@ from geometry_msgs.msg import Vector3Stamped
 import numpy
 from numpy.typing import NDArray
 import rclpy
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.executors import SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import Float64, String
 
 from . import __version__
@@ -127,6 +129,12 @@ class TruthMonitor(Node):
                                  f'a file in an existing folder ({folder} does not exist)')
         if os.path.isdir(values['report']):
             raise ParameterError('report', values['report'], 'a file name, not a folder')
+        try:
+            validate_topic_name(values['estimate_topic'])
+        except InvalidTopicNameException as error:
+            raise ParameterError('estimate_topic', values['estimate_topic'],
+                                 'a valid ROS topic name (' + str(error).splitlines()[0].rstrip(
+                                     ':') + ')') from None
         return values
 
     def _on_model(self, message: String) -> None:

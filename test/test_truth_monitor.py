@@ -284,9 +284,14 @@ def test_help_and_bad_parameter(tmp_path):
     assert 'align' in refused.stderr and 'none, initial, yaw' in refused.stderr
 
 
-def test_a_report_path_that_is_a_folder_is_refused_at_start(context, tmp_path):
-    """report:=FOLDER would fail only at exit, after the whole run: refuse it at once."""
+def test_a_report_folder_or_a_bad_topic_name_is_refused_at_start(context, tmp_path):
+    """report:=FOLDER would fail only at exit; a bad topic name in rclpy: refuse both at once."""
     with pytest.raises(ParameterError) as raised:
         TruthMonitor(context=context, parameter_overrides=[
             Parameter('report', value=str(tmp_path))])
     assert "'report'" in str(raised.value) and 'not a folder' in str(raised.value)
+    with pytest.raises(ParameterError) as raised:
+        TruthMonitor(context=context, parameter_overrides=monitor_parameters(
+            tmp_path, estimate_topic='ekf odom'))
+    assert "'estimate_topic' = 'ekf odom'" in str(raised.value)
+    assert 'a valid ROS topic name' in str(raised.value)
