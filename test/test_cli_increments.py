@@ -161,6 +161,7 @@ def test_failure_while_writing_leaves_no_file(capsys, tmp_path, monkeypatch, fil
     (['--dt', 'nan', '--count', '3'], "'dt' = nan"),
     (['--dt', '0.1', '--count', '0'], "'count' = 0"),
     (['--dt', '0.1', '--count', '3', '--start', '0'], "'start' = 0"),
+    (['--dt', '10', '--count', '1000', '--start', '461168000'], "'last tick' = 461168999"),
     (['--dt', '0.1', '--count', '3', '--gravity', '-1'], "'gravity' = -1.0"),
     (['--dt', '0.1', '--count', '3', '--eta', '0.5'], "'eta, xi' = (0.5, 0.0)"),
     (['--dt', '0.1', '--count', '3', '--k1', 'inf'], "'k1' = inf"),

@@ -10,6 +10,8 @@ from reference import random_parameters, resolution
 EPS = numpy.finfo(float).eps
 PARAMETERS = random_parameters(numpy.random.default_rng(201))
 GRAVITY = 9.80665
+#: The last tick of 10 s that ends before 2**62 ns of model time.
+LAST_TICK_AT_10_S = (2**62 - 1) // 10**10
 
 
 def model():
@@ -127,6 +129,9 @@ def test_no_gravity_leaves_the_specific_force_out():
     (lambda: compute_block(model(), Timebase(1000), 1, 3, float('nan')), 'gravity'),
     (lambda: compute_block(model(), Timebase(1000), 1.0, 3), 'first tick'),
     (lambda: list(iter_blocks(model(), Timebase(1000), 1, 3, block_size=0)), 'block_size'),
+    (lambda: compute_block(model(), Timebase(10**10), LAST_TICK_AT_10_S, 2), 'last tick'),
+    (lambda: next(iter_blocks(model(), Timebase(10**10), 1, LAST_TICK_AT_10_S + 1)),
+     'last tick'),
     (lambda: Timebase(0), 'dt_ns'),
     (lambda: Timebase(-5), 'dt_ns'),
     (lambda: Timebase(1.5), 'dt_ns'),
@@ -144,6 +149,32 @@ def test_bad_tick_arguments_raise_parameter_error(call, name):
         call()
     assert error.value.name == name
     assert repr(name) in str(error.value) and 'expected' in str(error.value)
+
+
+def test_last_tick_before_the_model_time_limit_is_still_exact():
+    """At the largest allowed tick (t = 4.6e9 s) the values are right, not int64 garbage."""
+    m = model()
+    dt_ns = 10**10
+    assert (LAST_TICK_AT_10_S + 1) * dt_ns >= 2**62 > LAST_TICK_AT_10_S * dt_ns
+    block = compute_block(m, Timebase(dt_ns), LAST_TICK_AT_10_S - 99, 100, GRAVITY)
+    times = numpy.arange(LAST_TICK_AT_10_S - 99, LAST_TICK_AT_10_S + 1) * 10.0
+    bound = resolution(PARAMETERS, times[-1])
+    assert numpy.max(numpy.abs(block.quaternions - m.quaternion(times))) < bound
+    increments = numpy.array([quad_increment(m, t - 10.0, t) for t in times[-3:]])
+    assert numpy.max(numpy.abs(block.increments[-3:] - increments)) < 10.0 * bound
+
+
+def quad_increment(m, start: float, end: float) -> numpy.ndarray:
+    """
+    Return the integral of the model's rate over [start, end] by 16-point Gauss-Legendre.
+
+    :param m: the model.
+    :param start: the start time, s.
+    :param end: the end time, s.
+    """
+    nodes, weights = numpy.polynomial.legendre.leggauss(16)
+    times = 0.5 * (end - start) * nodes + 0.5 * (start + end)
+    return 0.5 * (end - start) * weights @ m.angular_velocity(times)
 
 
 def test_seconds_to_ns_rounds_to_nearest_and_model_time_inverts_stamps():

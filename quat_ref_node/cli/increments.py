@@ -9,7 +9,7 @@ import numpy
 from . import CommandError
 from .common import add_config_options, atomic_output, load_config, Progress
 from ..core.errors import require_int
-from ..core.ticks import iter_blocks, TickBlock
+from ..core.ticks import check_ticks, iter_blocks, MODEL_TIME_LIMIT_NS, TickBlock
 
 COLUMNS = ['n', 't', 'dtheta_x', 'dtheta_y', 'dtheta_z', 'qw', 'qx', 'qy', 'qz']
 FORCE_COLUMNS = ['f_x', 'f_y', 'f_z']
@@ -55,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
     # Gravity is checked here with the rest, before the CSV header goes out.
     config = load_config(args, {'gravity': args.gravity}, dt_required=True)
     count = require_int('count', args.count, 1, 10**12)
-    start = require_int('start', args.start, 1, 2**62 // max(config.dt_ns, 1))
+    start = require_int('start', args.start, 1, (MODEL_TIME_LIMIT_NS - 1) // config.dt_ns)
+    check_ticks(start, count, config.dt_ns)  # the last tick too, before any output
     gravity = None if args.gravity is None else config.gravity
     model = config.description(0).build_model()
     timebase = config.timebase(0)

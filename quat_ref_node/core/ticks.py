@@ -1,17 +1,21 @@
 """What a virtual gyro emits per tick, computed block by block with bounded memory."""
 
 from dataclasses import dataclass
-from typing import Iterator, Optional
+from typing import Iterator, Optional, Tuple
 
 import numpy
 from numpy.typing import NDArray
 
-from .errors import require_int, require_real
+from .errors import ParameterError, require_int, require_real
 from .models import ReferenceModel
 from .timebase import Timebase
 
 #: Ticks per block: large enough to amortize numpy overhead, small enough to bound memory.
 DEFAULT_BLOCK = 65536
+
+#: Model time n dt_ns of every tick end stays below this (146 years): the half-tick times
+#: 2 n dt_ns of the exact evaluation must fit in int64.
+MODEL_TIME_LIMIT_NS = 2**62
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,27 @@ class TickBlock:
         return len(self.stamps_ns)
 
 
+def check_ticks(first: int, count: int, dt_ns: int) -> Tuple[int, int]:
+    """
+    Return ``(first, count)`` validated, the last tick ending before the model-time limit.
+
+    ``first >= 1``, ``count >= 0`` and ``(first + count - 1) dt_ns < MODEL_TIME_LIMIT_NS``.
+
+    :param first: the first tick index.
+    :param count: the number of ticks.
+    :param dt_ns: the tick length, ns.
+    :raises ParameterError: naming the first bad value.
+    """
+    first = require_int('first tick', first, 1)
+    count = require_int('count', count, 0)
+    last_allowed = (MODEL_TIME_LIMIT_NS - 1) // dt_ns
+    if first + count - 1 > last_allowed:
+        raise ParameterError('last tick', first + count - 1,
+                             f'at most {last_allowed}: a tick ending before 2**62 ns (146 '
+                             f'years) of model time at dt = {dt_ns} ns')
+    return first, count
+
+
 def compute_block(model: ReferenceModel, timebase: Timebase, first: int, count: int,
                   gravity: Optional[float] = None) -> TickBlock:
     """
@@ -53,8 +78,7 @@ def compute_block(model: ReferenceModel, timebase: Timebase, first: int, count: 
     :param count: the number of ticks (>= 0).
     :param gravity: g in m/s^2 for the specific force, or None to leave it out.
     """
-    first = require_int('first tick', first, 1)
-    count = require_int('count', count, 0)
+    first, count = check_ticks(first, count, timebase.dt_ns)
     dt_ns = timebase.dt_ns
     if gravity is not None:
         gravity = require_real('gravity', gravity, 0.0, 1000.0, 'm/s^2')
@@ -81,6 +105,7 @@ def iter_blocks(model: ReferenceModel, timebase: Timebase, first: int, count: in
     :param block_size: the largest block, ticks.
     """
     block_size = require_int('block_size', block_size, 1)
-    end = first + require_int('count', count, 0)
+    first, count = check_ticks(first, count, timebase.dt_ns)
+    end = first + count
     for start in range(first, end, block_size):
         yield compute_block(model, timebase, start, min(block_size, end - start), gravity)
