@@ -107,6 +107,21 @@ def test_params_file_and_command_line_overrides(capsys):
                                      expected_values({**fig5_6, 'k1': 0.05}, 1, 4, 20_000_000))
 
 
+def test_params_file_entries_the_node_ignores_are_ignored_with_a_note(capsys, tmp_path):
+    """A params file the node accepts (use_sim_time, qos_overrides) is read, not refused."""
+    path = tmp_path / 'stack.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    use_sim_time: true\n    dt: 0.1\n'
+                    '    qos_overrides:\n      /clock:\n        subscription:\n'
+                    '          depth: 1\n'
+                    'virtual_gyro:\n  ros__parameters:\n    k1: 0.05\n', encoding='utf-8')
+    status, out, err = run(capsys, '--params', str(path), '--count', '2')
+    assert status == 0
+    defaults = {'k1': 0.05, 'k2': 0.025, 'k3': 0.03, 'eta': 1.0, 'xi': 0.0}
+    numpy.testing.assert_array_equal(parse_csv(out)[2],
+                                     expected_values(defaults, 1, 2, 100_000_000))
+    assert 'ignoring' in err and 'qos_overrides, use_sim_time' in err
+
+
 def test_npy_has_the_same_fields_and_values(capsys, tmp_path):
     """--format npy writes a structured array with the CSV's fields and the same values."""
     path = str(tmp_path / 'ticks.npy')

@@ -58,7 +58,14 @@ def load_config(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
     """
     values: Dict[str, Any] = {}
     if args.params:
-        values.update(load_params_file(args.params, args.node_name))
+        # As the node does: names it does not declare (use_sim_time, other nodes' entries
+        # under /**) are ignored; the note catches typos.
+        from_file = load_params_file(args.params, args.node_name)
+        ignored = sorted(str(name) for name in from_file if name not in SPECS)
+        if ignored:
+            print(f'quat_ref: note: {args.params}: ignoring parameters virtual_gyro does not '
+                  f'declare: {", ".join(ignored)}', file=sys.stderr)
+        values.update({k: v for k, v in from_file.items() if k in SPECS})
     for name in ['model', 'dt'] + model_option_names():
         if getattr(args, name, None) is not None:
             values[name] = getattr(args, name)
