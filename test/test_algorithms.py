@@ -168,14 +168,14 @@ def test_feeding_in_chunks_equals_one_feed(name):
                                   rtol=1e-13)
 
 
-@pytest.mark.parametrize('name, x, updates', [
-    ('rotvec1', 0.2, 2000),
-    ('rotvec2', 0.3, 4000),
-    ('rotvec3', 0.5, 10000),
-    ('rotvec4', 0.5, 20000),
-    ('rotvec_prev', 0.2, 4000),
+@pytest.mark.parametrize('name, x, updates, k, p', [
+    ('rotvec1', 0.2, 2000, 1 / 12, 2),          # MODEL.md section 9
+    ('rotvec2', 0.3, 4000, 1 / 960, 4),
+    ('rotvec3', 0.5, 10000, 1 / 204120, 6),
+    ('rotvec4', 0.5, 20000, 1 / 82575360, 8),
+    ('rotvec_prev', 0.2, 4000, 1 / 60, 4),      # the same expansion for phi_n-1 x phi_n / 12
 ])
-def test_coning_drift_matches_the_textbook(name, x, updates):
+def test_coning_drift_matches_the_textbook(name, x, updates, k, p):
     """
     Under pure coning the x-axis error drifts at ``k alpha^2 Omega (Omega T)^p`` within 2 %.
 
@@ -189,7 +189,7 @@ def test_coning_drift_matches_the_textbook(name, x, updates):
     omega = x / (samples * dt_ns * 1e-9)
     model = ConingModel(alpha, omega)
     result, = evaluate(model, Timebase(dt_ns), updates * samples, [ALGORITHMS[name]])
-    k, p = CONING_DRIFT[name]
+    assert CONING_DRIFT[name] == pytest.approx((k, p), rel=1e-15)  # what the bench documents
     expected = k * alpha ** 2 * omega * x ** p
     assert result.drift[0] < 0.0
     assert -result.drift[0] == pytest.approx(expected, rel=0.02)

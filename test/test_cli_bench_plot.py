@@ -17,7 +17,7 @@ import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.cli.bench import FIELDS
 from quat_ref_node.cli.plot import quasi_data, trajectory_data
-from quat_ref_node.core.algorithms import ALGORITHMS, CONING_DRIFT
+from quat_ref_node.core.algorithms import ALGORITHMS
 from quat_ref_node.parameters import load_params_file, resolve
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
@@ -97,8 +97,7 @@ def test_bench_reproduces_the_textbook_two_sample_drift(capsys):
                    'rotvec1,rotvec2', '--format', 'json'])
     assert status == 0
     records = {r['algorithm']: r for r in json.loads(capsys.readouterr().out)['results']}
-    for name, samples in (('rotvec1', 1), ('rotvec2', 2)):
-        k, p = CONING_DRIFT[name]
+    for name, samples, k, p in (('rotvec1', 1, 1 / 12, 2), ('rotvec2', 2, 1 / 960, 4)):
         expected = k * alpha ** 2 * omega * (omega * samples * dt) ** p
         assert -records[name]['drift_x'] == pytest.approx(expected, rel=0.02)
 
