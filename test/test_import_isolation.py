@@ -20,3 +20,18 @@ def test_core_does_not_import_ros():
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             check=True)
     assert result.stdout.strip() == '', 'core imported ROS modules: ' + result.stdout
+
+
+def test_quat_ref_parser_does_not_import_heavy_modules():
+    """Building the quat_ref parser (every subcommand module) loads no ROS, bags or plots."""
+    code = (
+        'import sys\n'
+        'from quat_ref_node.cli import build_parser\n'
+        'build_parser()\n'
+        'bad = sorted(m for m in sys.modules if m.split(".")[0] in {\n'
+        '    "rclpy", "rosbags", "matplotlib", "scipy", "mcap", "sympy", "mpmath"})\n'
+        'print(",".join(bad))\n'
+    )
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            check=True)
+    assert result.stdout.strip() == '', 'quat_ref imported heavy modules: ' + result.stdout
