@@ -148,3 +148,17 @@ def test_bad_description_raises_parameter_error(text, name):
     with pytest.raises(ParameterError) as error:
         ModelDescription.from_json(text)
     assert error.value.name == name
+
+
+def test_eta_xi_near_the_unit_circle_give_a_unit_quaternion():
+    """Inputs accepted within 1e-9 of the circle are used scaled onto it: |q| = 1 to rounding."""
+    rounded = 0.7071067812  # 1/sqrt(2) to 10 digits: eta^2 + xi^2 - 1 = 2.4e-10
+    model = make_model('three_frequency', {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': rounded,
+                                           'xi': rounded})
+    exact = make_model('three_frequency', {'k1': 0.3, 'k2': -0.2, 'k3': 0.5,
+                                           'eta': math.sqrt(0.5), 'xi': math.sqrt(0.5)})
+    times = numpy.linspace(0.0, 1000.0, 501)
+    norms = numpy.linalg.norm(model.quaternion(times), axis=1)
+    assert numpy.max(numpy.abs(norms - 1.0)) < 4 * numpy.finfo(float).eps
+    numpy.testing.assert_allclose(model.quaternion(times), exact.quaternion(times), atol=1e-15)
+    assert model.parameters()['eta'] == rounded  # the description keeps what was given

@@ -194,7 +194,9 @@ class ThreeFrequencyModel(ReferenceModel):
         :param k1: rate of phi, rad/s, any sign, zero allowed.
         :param k2: rate of psi, rad/s.
         :param k3: rate of chi, rad/s.
-        :param eta: mixing coefficient, with ``eta^2 + xi^2 = 1`` within 1e-9.
+        :param eta: mixing coefficient, with ``eta^2 + xi^2 = 1`` within 1e-9; the model uses
+            ``(eta, xi)`` scaled onto the unit circle, so its quaternion is a unit quaternion to
+            rounding even for inputs like 0.7071067812 (:meth:`parameters` keeps the inputs).
         :param xi: mixing coefficient.
         """
         self.k1, self.k2, self.k3 = (
@@ -217,10 +219,12 @@ class ThreeFrequencyModel(ReferenceModel):
         cos, sin = _trig(3)
         c1, c2, c3 = cos(0), cos(1), cos(2)
         s1, s2, s3 = sin(0), sin(1), sin(2)
+        radius = math.hypot(self.eta, self.xi)
+        eta, xi = self.eta / radius, self.xi / radius
         return QuaternionSeries([
             c1 * c2 * c3 + s1 * s2 * s3,
-            self.eta * c2 * s3 - self.xi * s2 * c3,
-            self.eta * s2 * c3 + self.xi * c2 * s3,
+            eta * c2 * s3 - xi * s2 * c3,
+            eta * s2 * c3 + xi * c2 * s3,
             s1 * c2 * c3 - c1 * s2 * s3,
         ], 3)
 
