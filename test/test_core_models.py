@@ -142,6 +142,12 @@ def test_description_round_trips_exactly_and_rebuilds_the_model():
     (json.dumps({'format': 'quat_ref_node/model', 'format_version': 1,
                  'model': 'three_frequency', 'parameters': {'k1': 1, 'k2': 0, 'k3': 0},
                  'dt_ns': 0, 't0_ns': 0}), 'dt_ns'),
+    (json.dumps({'format': 'quat_ref_node/model', 'format_version': 1,
+                 'model': 'three_frequency', 'parameters': {'k1': 1, 'k2': 0, 'k3': 0},
+                 'dt_ns': 1, 't0_ns': 0, 'gravity': 'heavy'}), 'gravity'),
+    (json.dumps({'format': 'quat_ref_node/model', 'format_version': 1,
+                 'model': 'three_frequency', 'parameters': {'k1': 1, 'k2': 0, 'k3': 0},
+                 'dt_ns': 1, 't0_ns': 0, 'package_version': 3}), 'package_version'),
 ])
 def test_bad_description_raises_parameter_error(text, name):
     """A malformed description raises ParameterError naming what is wrong."""

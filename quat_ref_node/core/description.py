@@ -4,7 +4,7 @@ from dataclasses import asdict, dataclass, field
 import json
 from typing import Any, Dict
 
-from .errors import ParameterError
+from .errors import ParameterError, require_real
 from .models import make_model, ReferenceModel
 from .timebase import Timebase
 
@@ -73,8 +73,9 @@ class ModelDescription:
             description.build_model()  # validates the model parameters
         except TypeError as error:  # a field missing, parameters not a mapping, ...
             raise ParameterError('model description', text[:80], f'all fields ({error})') from None
-        for name in ('frame_id', 'reference_frame_id'):
+        for name in ('frame_id', 'reference_frame_id', 'package_version'):
             if not isinstance(getattr(description, name), str):
                 raise ParameterError(name, getattr(description, name), 'a string')
+        require_real('gravity', description.gravity, 0.0, 1000.0, 'm/s^2')
         description.timebase()
         return description
