@@ -421,6 +421,8 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     if ticks < 1:
         raise BagError('a bag needs a duration: give --duration S (or set duration in the '
                        'params file)')
+    if not out:
+        raise BagError('give the bag folder to create with --out DIR')
     final = os.path.abspath(out)
     staging = staging_path(out)
     if os.path.lexists(final):

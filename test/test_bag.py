@@ -232,6 +232,8 @@ def test_cli_writes_bag_and_refuses_to_overwrite(tmp_path):
     no_duration = quat_ref('bag', '--out', str(tmp_path / 'other'))
     assert no_duration.returncode == 2 and '--duration' in no_duration.stderr
     assert not os.path.exists(str(tmp_path / 'other'))
+    empty = quat_ref('bag', '--duration', '1', '--out', '')
+    assert empty.returncode == 2 and '--out DIR' in empty.stderr
 
 
 def test_an_unwritable_out_folder_is_a_clear_error(tmp_path, monkeypatch, capsys):
