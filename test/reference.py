@@ -239,9 +239,10 @@ def closed_form_angle(terms: Sequence[Term], t: float) -> float:
 
 def resolution(parameters: dict, t) -> numpy.ndarray:
     """
-    Return the float64 resolution of values at time ``t``: 4 eps (1 + f_max t).
+    Return the float64 resolution of values at a float time ``t``: 4 eps (1 + f_max t).
 
-    A phase f t carries a rounding of eps f t, so no float64 evaluation can do better.
+    A float t carries a rounding of eps t, so values at it are uncertain by eps f t (values at
+    integer tick or ns times have no such limit: their phases are reduced exactly).
 
     :param parameters: three-frequency parameters.
     :param t: the time or times, s.

@@ -12,9 +12,12 @@ import numpy
 import pytest
 from quat_ref_node.core import compute_block, make_model, Timebase
 from reference import (closed_form_angle, conj, hamilton, random_parameters, rate_terms,
-                       resolution, ThreeFrequencyReference, tick_time)
+                       ThreeFrequencyReference, tick_time)
 
 EPS = numpy.finfo(float).eps
+#: Phases are reduced exactly (core/phase.py), so values keep float64's full precision at any
+#: time: a few ulp, measured at most 5.5e-16 relative up to 1e7 s.
+FULL_PRECISION = 16 * EPS
 
 #: MODEL.md section 7: the paper's four cases, eta = 1, xi = 0, dt = 0.1 s, 2000 s.
 PAPER_CASES = {
@@ -50,7 +53,7 @@ def relative_error(got: numpy.ndarray, expected) -> float:
 @pytest.mark.parametrize('seed', [71, 72, 73])
 @pytest.mark.parametrize('dt_ns', [7, 1_000_000, 10_000_000, 1_000_000_000])
 def test_increments_equal_quadrature_of_independent_rate(seed, dt_ns):
-    """Random parameters, ticks 1, 2 and one up to 100 s: relative error within resolution."""
+    """Random parameters, ticks 1, 2 and one up to 100 s: relative error a few ulp."""
     rng = numpy.random.default_rng(seed)
     parameters = random_parameters(rng)
     model = make_model('three_frequency', parameters)
@@ -58,7 +61,7 @@ def test_increments_equal_quadrature_of_independent_rate(seed, dt_ns):
     for n in (1, 2, int(rng.integers(3, 100 * 10**9 // dt_ns))):
         got = model.increments(n, 1, dt_ns)[0]
         error = relative_error(got, reference.increment(n, dt_ns))
-        assert error < resolution(parameters, n * dt_ns * 1e-9)
+        assert error < FULL_PRECISION
 
 
 @pytest.mark.parametrize('case', sorted(PAPER_CASES))
@@ -72,11 +75,10 @@ def test_paper_case_is_finite_and_equals_quadrature(case):
     reference = ThreeFrequencyReference(**parameters)
     rng = numpy.random.default_rng(81)
     for n in (1, 2, PAPER_TICKS, *rng.integers(3, PAPER_TICKS, 3)):
-        bound = resolution(parameters, n * PAPER_DT_NS * 1e-9)
         assert relative_error(block.increments[n - 1], reference.increment(n, PAPER_DT_NS)) \
-            < bound
+            < FULL_PRECISION
         expected_q = [float(x) for x in reference.quaternion(tick_time(n, PAPER_DT_NS))]
-        assert numpy.max(numpy.abs(block.quaternions[n - 1] - expected_q)) < bound
+        assert numpy.max(numpy.abs(block.quaternions[n - 1] - expected_q)) < FULL_PRECISION
 
 
 @pytest.mark.parametrize('case', ['fig5_6', 'fig7_8'])
@@ -144,7 +146,8 @@ def test_increments_near_1e6_s_match_mpmath_and_beat_the_naive_difference(parame
                                                                             (n - 1) * 1e-3)
                  for component in terms]
         naive_errors.append(relative_error(numpy.array(naive), expected))
-    assert max(exact_errors) <= 1e-9
+    assert max(exact_errors) <= 1e-9             # the issue's target ...
+    assert max(exact_errors) <= FULL_PRECISION   # ... met with float64's full precision
     assert max(naive_errors) > 1e-9              # the naive route misses the target ...
     assert max(naive_errors) > 100 * max(exact_errors)  # ... by two orders of magnitude
 

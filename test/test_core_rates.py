@@ -13,7 +13,7 @@ import numpy
 import pytest
 from quat_ref_node.core import make_model
 from reference import (conj, evaluate_terms, hamilton, highest_frequency, random_parameters,
-                       rate_terms, resolution, ThreeFrequencyReference, tick_time)
+                       rate_terms, ThreeFrequencyReference, tick_time)
 from scipy.integrate import solve_ivp
 import sympy
 
@@ -227,8 +227,8 @@ def test_norm_is_one(seed):
         assert numpy.max(numpy.abs(norms - 1.0)) < 4 * EPS
 
 
-def test_attitude_at_large_time_matches_eq4_within_phase_resolution():
-    """At t up to 1e7 s the quaternion equals eq. 4 at 30 digits within float64 resolution."""
+def test_attitude_at_large_time_matches_eq4_to_full_precision():
+    """At t up to 1e7 s the quaternion equals eq. 4 at 30 digits to a few ulp."""
     rng = numpy.random.default_rng(61)
     for _ in range(3):
         parameters = random_parameters(rng)
@@ -237,4 +237,4 @@ def test_attitude_at_large_time_matches_eq4_within_phase_resolution():
         for n in (10**5, 10**8, 10**10):
             got = model.quaternion_at_ticks(n, 1, 1_000_000)[0]
             expected = [float(x) for x in reference.quaternion(tick_time(n, 1_000_000))]
-            assert numpy.max(numpy.abs(got - expected)) < resolution(parameters, n / 1000)
+            assert numpy.max(numpy.abs(got - expected)) < 8 * EPS

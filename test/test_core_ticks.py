@@ -5,7 +5,7 @@ import pytest
 from quat_ref_node.core import (compute_block, iter_blocks, make_model, ParameterError,
                                 seconds_to_ns, Timebase)
 from quat_ref_node.core.trig_series import tick_phasors
-from reference import random_parameters, resolution
+from reference import random_parameters, resolution, ThreeFrequencyReference, tick_time
 
 EPS = numpy.finfo(float).eps
 PARAMETERS = random_parameters(numpy.random.default_rng(201))
@@ -202,10 +202,13 @@ def test_quaternion_at_stamps_on_the_grid_is_the_tick_value_bit_for_bit(first):
 
 
 def test_quaternion_at_stamps_between_ticks_uses_their_own_time():
-    """Off-grid stamps are evaluated at (stamp - t0) ns, not snapped or interpolated."""
+    """Off-grid stamps are evaluated at (stamp - t0) ns, not snapped: 30-digit eq. 4 agrees."""
     m = model()
+    reference = ThreeFrequencyReference(**PARAMETERS)
     dt_ns, t0_ns = 10_000_000, 5_000
-    stamps = numpy.array([t0_ns + 1, t0_ns + 12_345_678, t0_ns + 10**12 + 7], dtype=numpy.int64)
-    got = m.quaternion_at_stamps(stamps, t0_ns, dt_ns)
-    numpy.testing.assert_array_equal(got, m.quaternion((stamps - t0_ns) / 1e9))
+    offsets = [1, 12_345_678, 10**15 + 7]  # up to 11.6 days
+    got = m.quaternion_at_stamps(numpy.array(offsets, dtype=numpy.int64) + t0_ns, t0_ns, dt_ns)
+    for row, offset in zip(got, offsets):
+        expected = [float(x) for x in reference.quaternion(tick_time(offset, 1))]
+        numpy.testing.assert_allclose(row, expected, rtol=0, atol=4 * EPS)
     assert not numpy.array_equal(got[0], m.quaternion_at_ticks(0, 1, dt_ns)[0])

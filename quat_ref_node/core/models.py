@@ -104,8 +104,8 @@ class ReferenceModel(abc.ABC):
         Return the quaternion at integer-ns stamps, model time ``stamps - t0``, shape (N, 4).
 
         Stamps on the tick grid ``t0 + n dt`` give exactly (bit for bit) what
-        :meth:`quaternion_at_ticks` gives; stamps between ticks are evaluated from their own
-        time, converted once from integer ns. No interpolation either way.
+        :meth:`quaternion_at_ticks` gives; stamps between ticks are evaluated at their own
+        integer-ns time. No interpolation either way.
 
         :param stamps_ns: the stamps, int64 ns.
         :param t0_ns: the stamp of model time 0, ns.
@@ -116,7 +116,7 @@ class ReferenceModel(abc.ABC):
         on_grid = remainders == 0
         result = numpy.empty((len(offsets), 4))
         result[on_grid] = self._quaternion.evaluate_half_ticks(2 * ticks[on_grid], dt_ns)
-        result[~on_grid] = self.quaternion(offsets[~on_grid] / 1e9)
+        result[~on_grid] = self._quaternion.evaluate_ns(offsets[~on_grid])
         return result
 
     def increments(self, first: int, count: int, dt_ns: int) -> Array:

@@ -19,6 +19,9 @@ from typing import Dict, Iterable, Mapping, Optional, Sequence, Tuple, Union
 import numpy
 from numpy.typing import NDArray
 
+from .phase import phases_of_ratio, phases_of_time
+from .timebase import NS_PER_S
+
 FrequencyVector = Tuple[int, ...]
 Scalar = Union[int, float, complex]
 
@@ -293,8 +296,7 @@ class Harmonics:
         :param t: times, shape (N,), s.
         :returns: values, shape (N, C).
         """
-        times = numpy.asarray(t, dtype=float)
-        base_phasors = numpy.exp(1j * numpy.multiply.outer(times, self.base))
+        base_phasors = numpy.exp(1j * phases_of_time(self.base, t))
         return _contract(self._complex_coefficients, self._term_phasors(base_phasors))
 
     def evaluate_ticks(self, first: int, count: int, dt_ns: int) -> NDArray[numpy.float64]:
@@ -307,6 +309,16 @@ class Harmonics:
         :returns: values, shape (count, C).
         """
         base_phasors = tick_phasors(self.base, 2 * first, count, dt_ns)
+        return _contract(self._complex_coefficients, self._term_phasors(base_phasors))
+
+    def evaluate_ns(self, times_ns: NDArray[numpy.int64]) -> NDArray[numpy.float64]:
+        """
+        Return the values at integer-nanosecond times, phases exact from the integers.
+
+        :param times_ns: t, int64 ns, shape (N,).
+        :returns: values, shape (N, C).
+        """
+        base_phasors = numpy.exp(1j * phases_of_ratio(self.base, times_ns, NS_PER_S))
         return _contract(self._complex_coefficients, self._term_phasors(base_phasors))
 
     def evaluate_half_ticks(self, half_ticks: NDArray[numpy.int64],
@@ -438,6 +450,5 @@ def half_tick_phasors(frequencies: NDArray[numpy.float64], half_ticks: NDArray[n
 
 def _half_tick_exp(frequencies: NDArray[numpy.float64], half_ticks: NDArray[numpy.int64],
                    dt_ns: int) -> NDArray[numpy.complex128]:
-    """Return ``exp(i f h dt / 2)`` directly, the time from the exact integer ``h dt_ns``."""
-    times = (half_ticks * dt_ns).astype(float) * 0.5e-9
-    return numpy.exp(1j * numpy.multiply.outer(times, frequencies))
+    """Return ``exp(i f h dt / 2)`` directly, the phase exact from the integer ``h dt_ns``."""
+    return numpy.exp(1j * phases_of_ratio(frequencies, half_ticks * dt_ns, 2 * NS_PER_S))
