@@ -35,7 +35,7 @@ from rosbags.typesys import get_typestore, Stores
 from . import __version__
 from . import ros_conversion
 from .core.description import ModelDescription
-from .core.ticks import iter_blocks
+from .core.ticks import iter_blocks, TickBlock
 from .parameters import GyroConfig
 
 #: Storage formats: name -> rosbags plugin. MCAP is the default of ROS 2 Jazzy.
@@ -455,23 +455,23 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
         connections = {key: writer.add_connection(
             bag_topic(key), ros_conversion.TOPICS[key][1], typestore=typestore,
             offered_qos_profiles=[qos[key]]) for key in BAG_TOPICS}
-        tick_connections = [connections[key] for key in ('clock', 'imu', 'orientation', 'pose')]
         writer.write(connections['model'], t0_ns, ros_conversion.serialized_model(description))
+
+        def write_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
+                        block: Optional[TickBlock]) -> None:
+            keys, rows = zip(*ros_conversion.serialized_ticks(
+                stamps_ns, quaternions, block, config.frame_id, config.reference_frame_id,
+                clock=True))
+            writer.write_rows([connections[key] for key in keys], stamps_ns, list(rows))
+
         stamp0 = timebase.stamps_ns(0, 1)
-        truth0 = ros_conversion.serialized_truth(
-            stamp0, model.quaternion_at_ticks(0, 1, config.dt_ns), config.reference_frame_id)
-        writer.write_rows([connections['clock'], connections['orientation'], connections['pose']],
-                          stamp0, [ros_conversion.serialized_clock(stamp0), *truth0])
+        write_ticks(stamp0, model.quaternion_at_ticks(0, 1, config.dt_ns), None)
         for block in iter_blocks(model, timebase, 1, ticks, config.modelled_gravity,
                                  block_ticks):
             if should_stop():
                 interrupted = True
                 break
-            orientation, pose = ros_conversion.serialized_truth(
-                block.stamps_ns, block.quaternions, config.reference_frame_id)
-            writer.write_rows(tick_connections, block.stamps_ns, [
-                ros_conversion.serialized_clock(block.stamps_ns),
-                ros_conversion.serialized_imu(block, config.frame_id), orientation, pose])
+            write_ticks(block.stamps_ns, block.quaternions, block)
             written += block.count
             progress(written)
         writer.close()

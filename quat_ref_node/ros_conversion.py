@@ -33,6 +33,9 @@ TOPICS = {
     'clock': ('/clock', 'rosgraph_msgs/msg/Clock'),
 }
 
+#: The per-tick topics, in the order the virtual gyro publishes them (/clock in sim mode only).
+TICK_TOPICS = ('clock', 'imu', 'orientation', 'pose')
+
 #: orientation_covariance of a raw gyro stream: element 0 = -1 means "not provided".
 ORIENTATION_NOT_PROVIDED = (-1.0,) + (0.0,) * 8
 #: All zeros means "covariance unknown": the values are exact, there is no noise model.
@@ -74,11 +77,7 @@ def quaternion_message(q: NDArray[numpy.float64]) -> Quaternion:
 
     :param q: shape (4,), scalar first.
     """
-    return _quaternion_from_xyzw(to_xyzw(q).tolist())
-
-
-def _quaternion_from_xyzw(xyzw: Sequence[float]) -> Quaternion:
-    x, y, z, w = xyzw
+    x, y, z, w = to_xyzw(q).tolist()
     return Quaternion(x=x, y=y, z=z, w=w)
 
 
@@ -145,15 +144,10 @@ def truth_messages(stamp_ns: int, q: NDArray[numpy.float64],
     :param q: the true attitude, scalar first, body to reference.
     :param reference_frame_id: the reference frame.
     """
-    return _truth_from_xyzw(stamp_ns, to_xyzw(q).tolist(), reference_frame_id)
-
-
-def _truth_from_xyzw(stamp_ns: int, xyzw: Sequence[float],
-                     reference_frame_id: str) -> Tuple[QuaternionStamped, PoseStamped]:
     orientation = QuaternionStamped()
     orientation.header.stamp = time_from_ns(stamp_ns)
     orientation.header.frame_id = reference_frame_id
-    orientation.quaternion = _quaternion_from_xyzw(xyzw)
+    orientation.quaternion = quaternion_message(q)
     pose = PoseStamped()
     pose.header = orientation.header
     pose.pose.orientation = orientation.quaternion
@@ -232,6 +226,30 @@ def serialized_clock(stamps_ns: NDArray[numpy.int64]) -> NDArray[numpy.uint8]:
     """
     sec, nanosec = cdr.split_stamps(stamps_ns)
     return cdr.clock_layout().encode(len(sec), {'clock_sec': sec, 'clock_nanosec': nanosec})
+
+
+def serialized_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
+                     block: Optional[TickBlock], frame_id: str, reference_frame_id: str,
+                     clock: bool) -> List[Tuple[str, NDArray[numpy.uint8]]]:
+    """
+    Return what the virtual gyro sends per tick, in :data:`TICK_TOPICS` order, many ticks at once.
+
+    The node publishes these rows and ``quat_ref bag`` writes them, so both carry the same
+    messages in the same order.
+
+    :param stamps_ns: the ticks' stamps, ns.
+    :param quaternions: the true attitudes there, (N, 4), scalar first.
+    :param block: the ticks' increments and forces, or None for tick 0 (truth only, no IMU).
+    :param frame_id: the body frame of the IMU messages.
+    :param reference_frame_id: the reference frame of the truth messages.
+    :param clock: include ``/clock`` (sim mode).
+    :returns: ``(topic key, CDR rows)`` pairs, one row per tick.
+    """
+    orientation, pose = serialized_truth(stamps_ns, quaternions, reference_frame_id)
+    rows = {'clock': serialized_clock(stamps_ns) if clock else None,
+            'imu': None if block is None else serialized_imu(block, frame_id),
+            'orientation': orientation, 'pose': pose}
+    return [(key, rows[key]) for key in TICK_TOPICS if rows[key] is not None]
 
 
 def serialized_model(description: ModelDescription) -> bytes:

@@ -35,16 +35,14 @@ from .node_support import (declare_table, LATCHED, parameter_help, parse_node_ar
                            shutdown_ends_spinning)
 from .pacing import MAX_LATE_TOLERANCE_NS, Pacer
 from .parameters import check_value, PARAMETERS, resolve
-from .ros_conversion import (message_class, serialized_clock, serialized_imu, serialized_model,
-                             serialized_truth, TOPICS)
+from .ros_conversion import (message_class, serialized_model, serialized_ticks, TICK_TOPICS,
+                             TOPICS)
 
 NODE_NAME = 'virtual_gyro'
 #: Ticks computed per core call: amortizes numpy, and stays far below one tick's time to compute.
 BLOCK_TICKS = 256
 #: How long a finished run waits for reliable subscribers to acknowledge the last ticks, s.
 ACK_TIMEOUT_S = 5.0
-#: Per-tick topics, in publishing order (the clock first, in sim mode only).
-TICK_TOPICS = ('clock', 'imu', 'orientation', 'pose')
 HELP_WIDTH = 90
 
 
@@ -203,16 +201,11 @@ class VirtualGyro(Node):
     def _rows(self, stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
               block: Optional[TickBlock]) -> List[Tuple[Publisher, NDArray[numpy.uint8]]]:
         # Serialized messages of many ticks, one row per tick, per publisher in publishing
-        # order: /clock (sim mode), imu (unless block is None: tick 0), orientation, pose.
+        # order; block is None for tick 0 (truth only).
         config = self.config
-        publishers = self.topic_publishers
-        orientation, pose = serialized_truth(stamps_ns, quaternions, config.reference_frame_id)
-        columns = []
-        if 'clock' in publishers:
-            columns.append((publishers['clock'], serialized_clock(stamps_ns)))
-        if block is not None:
-            columns.append((publishers['imu'], serialized_imu(block, config.frame_id)))
-        return columns + [(publishers['orientation'], orientation), (publishers['pose'], pose)]
+        return [(self.topic_publishers[key], rows) for key, rows in serialized_ticks(
+            stamps_ns, quaternions, block, config.frame_id, config.reference_frame_id,
+            'clock' in self.topic_publishers)]
 
     def _wait_for_subscribers(self) -> bool:
         wanted = self.config.wait_for_subscribers
