@@ -28,7 +28,8 @@ from typing import Dict, List, Optional
 
 import numpy
 
-DOMAIN_ID = 48
+#: The bench's ROS domain: ROS_DOMAIN_ID when set, else 48; discovery stays on this machine.
+DOMAIN_ID = int(os.environ.get('ROS_DOMAIN_ID') or 48)
 VIRTUAL_GYRO = os.path.join(os.path.dirname(sys.executable), 'virtual_gyro')
 LATE_NS = 500_000  # the node's late tolerance at 1 kHz: min(dt / 2, 1 ms)
 SUMMARY = re.compile(r'published (\d+) ticks .* in ([\d.]+) s \((\d+) ticks/s\)'
@@ -124,7 +125,8 @@ def follow(context, process: subprocess.Popen, receiver: Receiver) -> Dict[str, 
 
 def environment() -> Dict[str, str]:
     """Return the environment of the child processes: this bench's own ROS domain."""
-    return dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), PYTHONUNBUFFERED='1')
+    return dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), PYTHONUNBUFFERED='1',
+                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
 
 
 def run_node(context, rate: float, seconds: float) -> Dict[str, object]:
@@ -271,6 +273,7 @@ def main() -> int:
     import rclpy
     from rclpy.context import Context
 
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     burner = start_burner() if args.busy else None

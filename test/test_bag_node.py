@@ -18,10 +18,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_test_domain import domain_id
 from rosbags.rosbag2 import Reader
 from virtual_gyro_listener import init_context, spin_until
 
-DOMAIN_ID = 61
+DOMAIN_ID = domain_id()
 
 TICKS = 300
 T0_NS = 1_700_000_000_000_000_007

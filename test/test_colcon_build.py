@@ -5,7 +5,9 @@ import os
 import subprocess
 import sys
 
-DOMAIN_ID = 43
+from ros_test_domain import domain_id
+
+DOMAIN_ID = domain_id()
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.dirname(sys.executable)
 TIMEOUT_S = 300

@@ -33,12 +33,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from reference import hamilton
+from ros_test_domain import domain_id
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, String
 from virtual_gyro_listener import init_context, spin_for, spin_until
 
-DOMAIN_ID = 62
+DOMAIN_ID = domain_id()
 TICKS = 300
 GYRO = {'clock_mode': 'sim', 'rate_multiplier': 5.0, 'dt': 0.01, 'duration': TICKS * 0.01,
         'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'qos_depth': 1000, 'start_time_ns': 0}

@@ -23,10 +23,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from reference import ThreeFrequencyReference
+from ros_test_domain import domain_id
 from virtual_gyro_listener import (init_context, Listener, node_ticks, spin_for, spin_until,
                                    stamp_ns)
 
-DOMAIN_ID = 41
+DOMAIN_ID = domain_id()
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
 DT_NS = 10_000_000
 TICKS = 300  # more than one of the node's blocks

@@ -19,11 +19,12 @@ from quat_ref_node.parameters import load_params_file, PARAMETERS, resolve
 from rcl_interfaces.msg import Parameter as ParameterMessage, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
+from ros_test_domain import domain_id
 from virtual_gyro_listener import (init_context, Listener, node_ticks, REPOSITORY,
                                    spin_for, spin_until, start_node, TIMEOUT_S,
                                    VIRTUAL_GYRO)
 
-DOMAIN_ID = 42
+DOMAIN_ID = domain_id()
 SUMMARY = re.compile(r'published (\d+) ticks .*; (\d+) late, lateness p50 [\d.]+ ms, '
                      r'p99 [\d.]+ ms, max [\d.]+ ms')
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
