@@ -4,6 +4,7 @@ import argparse
 import importlib
 import pkgutil
 import sys
+import traceback
 from typing import List, Optional
 
 from .. import __version__
@@ -31,13 +32,22 @@ class CommandError(Exception):
     """A subcommand cannot do what was asked; the message says why and what to do."""
 
 
+#: The exit statuses every subcommand shares, for the ends of the --help texts.
+EXIT_STATUS = ('2 for a usage or input error (the message says what to change), 3 for an '
+               'internal error (a bug in quat_ref_node: please report it with the traceback), '
+               '130 or 143 when stopped by SIGINT (Ctrl-C) or SIGTERM (files not finished are '
+               'removed)')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the parser of ``quat_ref`` and all its subcommands."""
     parser = argparse.ArgumentParser(
         prog='quat_ref',
         description='Exact analytic reference models of rigid-body rotation: increments, '
                     'bags, evaluation and algorithm benchmarks.',
-        epilog='Run "quat_ref COMMAND --help" for the options of one command.')
+        epilog='Run "quat_ref COMMAND --help" for the options of one command. Exit status: 0 '
+               f'on success, {EXIT_STATUS}; quat_ref evaluate exits 1 only when the error '
+               'exceeds its threshold.')
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
     subparsers = parser.add_subparsers(title='commands', dest='command', metavar='COMMAND')
     subparsers.required = True
@@ -48,21 +58,35 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """
-    Run ``quat_ref``; return the exit status.
+    Run ``quat_ref``; return the exit status (see :data:`EXIT_STATUS`).
 
     :param argv: the arguments after the program name (default: ``sys.argv[1:]``).
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    from .common import Stopped, StopSignals
+
+    name = 'quat_ref'
     try:
-        return int(args.handler(args) or 0)
+        args = build_parser().parse_args(argv)  # a usage error exits 2 from here
+        name = f'quat_ref {args.command}'
+        with StopSignals():
+            return int(args.handler(args) or 0)
     except (ParameterError, CommandError) as error:
-        print(f'quat_ref {args.command}: error: {error}', file=sys.stderr)
+        print(f'{name}: error: {error}', file=sys.stderr)
         return 2
     except BrokenPipeError:
         # e.g. "quat_ref increments ... | head": the reader left, which is not an error.
         sys.stderr.close()
         return 0
-    except KeyboardInterrupt:
-        print(f'quat_ref {args.command}: interrupted', file=sys.stderr)
+    except Stopped as stop:
+        print(f'{name}: {stop}; files not finished were removed', file=sys.stderr)
+        return stop.exit_status
+    except KeyboardInterrupt:  # Ctrl-C before the handlers were installed
+        print(f'{name}: interrupted', file=sys.stderr)
         return 130
+    except Exception:
+        # Not 1, Python's status for an uncaught exception: that means "threshold exceeded"
+        # to a CI gate running quat_ref evaluate.
+        traceback.print_exc()
+        print(f'{name}: internal error: this is a bug in quat_ref_node {__version__}, please '
+              'report it with the command line and the traceback above', file=sys.stderr)
+        return 3

@@ -2,14 +2,11 @@
 
 import argparse
 import os
-import signal
 import sys
 import time
-from types import FrameType
-from typing import Dict, Optional
 
-from . import CommandError
-from .common import add_config_options, load_config, Progress
+from . import CommandError, EXIT_STATUS
+from .common import add_config_options, load_config, Progress, StopSignals
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,8 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                'boundary and still finalizes it (exit status 130 or 143). A process killed '
                'with kill -9 leaves only OUT.part/: an MCAP file without summary and no '
                'metadata.yaml (SQLite: no committed messages); delete it and run again. '
-               'Example: quat_ref bag --params config/quat_ref.yaml --duration 60 --out '
-               'regress_bag')
+               f'Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref bag --params '
+               'config/quat_ref.yaml --duration 60 --out regress_bag')
     add_config_options(parser)
     output = parser.add_argument_group('bag')
     output.add_argument('--duration', type=float, metavar='S',
@@ -48,35 +45,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     output.add_argument('--start-time-ns', type=int, metavar='NS',
                         help='stamp of model time 0, ns (default: the params file, else 0)')
     parser.set_defaults(handler=run)
-
-
-class StopRequest:
-    """Turn SIGINT and SIGTERM into a flag polled between blocks, while installed."""
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self) -> None:
-        """Install nothing yet."""
-        self.signal: Optional[int] = None
-        self._previous: Dict[int, object] = {}
-
-    def __enter__(self) -> 'StopRequest':
-        """Install the handlers."""
-        for number in self.SIGNALS:
-            self._previous[number] = signal.signal(number, self._handle)
-        return self
-
-    def __exit__(self, *exc_info: object) -> None:
-        """Restore the previous handlers."""
-        for number, handler in self._previous.items():
-            signal.signal(number, handler)
-
-    def _handle(self, number: int, frame: Optional[FrameType]) -> None:
-        self.signal = number
-
-    def __call__(self) -> bool:
-        """Return True once a signal arrived."""
-        return self.signal is not None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     progress = Progress(config.duration_ticks, f'bag {args.out}')
     start = time.monotonic()
     try:
-        with StopRequest() as stop:
+        with StopSignals.current().polled() as stop:
             result = bags.write_bag(config, args.out, args.storage, should_stop=stop,
                                     progress=progress.update)
     except bags.BagError as error:
@@ -105,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     seconds = time.monotonic() - start
     size = sum(entry.stat().st_size for entry in os.scandir(result.path))
     if result.interrupted:
-        print(f'quat_ref bag: stopped by signal {stop.signal}: the bag ends at tick '
+        print(f'quat_ref bag: stopped by signal {stop.number}: the bag ends at tick '
               f'{result.ticks} of {config.duration_ticks} and is finalized', file=sys.stderr)
     print(f'wrote {args.out} ({args.storage}): {result.ticks} ticks of {config.dt_ns * 1e-9:g} '
           f's ({result.ticks * config.dt_ns * 1e-9:g} s of model time), {result.messages} '
@@ -116,4 +84,4 @@ def run(args: argparse.Namespace) -> int:
     print(f'next: ros2 bag play {args.out} into the estimator under test, record its output '
           'with /quat_ref/model, then: quat_ref evaluate RUN_BAG --estimate TOPIC '
           '--threshold-deg X')
-    return 128 + stop.signal if result.interrupted else 0
+    return 128 + stop.number if result.interrupted else 0

@@ -9,7 +9,7 @@ from typing import Any, Dict, IO, List
 
 import numpy
 
-from . import CommandError
+from . import CommandError, EXIT_STATUS
 from .common import add_config_options, load_config, Progress
 from .plot import configured_ticks, model_title, new_figure, save_png
 from ..core.algorithms import AlgorithmResult, ALGORITHMS, evaluate, select_algorithms
@@ -38,9 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'the largest and the final attitude error (body-frame rotation vector of '
                     'conj(truth) o estimate, rad, per axis and its angle) and the drift (the '
                     'least-squares slope of the error against time, rad/s).',
-        epilog='Example: quat_ref bench --params config/coning.yaml --algorithms '
-               'rotvec1,rotvec2,rotvec3 --duration 10 --plot errors.png. Algorithms: '
-               + names + '.')
+        epilog=f'Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref bench --params '
+               'config/coning.yaml --algorithms rotvec1,rotvec2,rotvec3 --duration 10 --plot '
+               'errors.png. Algorithms: ' + names + '.')
     add_config_options(parser)
     options = parser.add_argument_group('benchmark')
     options.add_argument('--algorithms', default='all', metavar='LIST',

@@ -1,12 +1,15 @@
-"""Pieces shared by the subcommands: model options, configuration, progress, safe output."""
+"""Shared by the subcommands: options, configuration, progress, stop signals, safe output."""
 
 import argparse
 import contextlib
 import os
+import signal
 import sys
 import tempfile
+import threading
 import time
-from typing import Any, Dict, IO, Iterator, Optional
+from types import FrameType
+from typing import Any, ClassVar, Dict, IO, Iterator, Optional
 
 from . import CommandError
 from ..core.models import model_parameter_names, MODELS
@@ -124,6 +127,99 @@ class Progress:
             self.stream.flush()
 
 
+class Stopped(BaseException):
+    """
+    SIGINT or SIGTERM ended the command; raised where it runs, so that every cleanup runs.
+
+    A BaseException, as KeyboardInterrupt is, so that ``except Exception`` does not swallow it.
+    """
+
+    def __init__(self, number: int) -> None:
+        """
+        Record the signal.
+
+        :param number: the signal number.
+        """
+        super().__init__(number)
+        self.number = number
+
+    @property
+    def exit_status(self) -> int:
+        """Return 128 + the signal number, as a shell reports a process it ended."""
+        return 128 + self.number
+
+    def __str__(self) -> str:
+        """Return e.g. ``stopped by signal 15 (SIGTERM)``."""
+        return f'stopped by signal {self.number} ({signal.Signals(self.number).name})'
+
+
+class StopSignals:
+    """
+    The one handler of SIGINT and SIGTERM while a ``quat_ref`` command runs.
+
+    The first signal raises :class:`Stopped` wherever the command is, so ``with`` blocks and
+    ``finally`` clauses run: :func:`atomic_output` removes its temporary file, the bag writer
+    its staging folder. Inside :meth:`polled` the signal only sets :attr:`number`, for work
+    that stops itself at a safe point (``quat_ref bag`` finalizes a shorter bag). Later signals
+    are ignored, so that no cleanup is cut short.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    #: The installed instance, if a command runs.
+    active: ClassVar[Optional['StopSignals']] = None
+
+    def __init__(self) -> None:
+        """Install nothing yet."""
+        self.number: Optional[int] = None
+        self._polling = 0
+        self._previous: Dict[int, Any] = {}
+        self._outer: Optional[StopSignals] = None
+
+    @classmethod
+    def current(cls) -> 'StopSignals':
+        """Return the installed instance, or an idle one that never sees a signal."""
+        return cls.active or cls()
+
+    def __enter__(self) -> 'StopSignals':
+        """Install the handlers (only the main thread receives signals)."""
+        if threading.current_thread() is threading.main_thread():
+            for number in self.SIGNALS:
+                self._previous[number] = signal.signal(number, self._handle)
+        self._outer, StopSignals.active = StopSignals.active, self
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        """Restore the previous handlers."""
+        StopSignals.active = self._outer
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+    def _handle(self, number: int, frame: Optional[FrameType]) -> None:
+        if self.number is not None:
+            return
+        self.number = number
+        if not self._polling:
+            raise Stopped(number)
+
+    @contextlib.contextmanager
+    def polled(self) -> Iterator['StopSignals']:
+        """Within the block a stop signal only sets :attr:`number`; the caller polls it."""
+        self._polling += 1
+        try:
+            yield self
+        finally:
+            self._polling -= 1
+
+    def __call__(self) -> bool:
+        """Return True once a stop signal arrived."""
+        return self.number is not None
+
+    def raise_if_stopped(self) -> None:
+        """Raise :class:`Stopped` for a signal that arrived while polled."""
+        if self.number is not None:
+            raise Stopped(self.number)
+
+
 def _current_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -135,28 +231,41 @@ def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
     """
     Write to a temporary file beside ``path`` and rename it into place only on success.
 
-    An interrupted or failed write leaves nothing behind, and never a half-written ``path``.
+    A failed write, an exception or a stop signal (SIGINT, SIGTERM under ``quat_ref``) leaves
+    nothing behind, and never a half-written ``path``.
 
     :param path: the final file.
     :param binary: open in binary mode.
+    :raises CommandError: if the file cannot be created.
     """
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise CommandError(f'cannot write {path!r}: folder {directory!r} does not exist')
     if os.path.isdir(path):
         raise CommandError(f'cannot write {path!r}: it is a folder; give a file name')
+    signals = StopSignals.current()
+    temporary = None
     try:
-        handle, temporary = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path),
-                                             suffix='.part')
-    except OSError as error:
-        raise CommandError(f'cannot write {path!r}: {error.strerror} in {directory!r}') from None
-    try:
-        os.chmod(temporary, 0o666 & ~_current_umask())  # mkstemp's 0600 is for secrets
+        # A signal must not fall between creating the file and knowing its name.
+        with signals.polled():
+            try:
+                handle, temporary = tempfile.mkstemp(
+                    dir=directory, prefix='.' + os.path.basename(path), suffix='.part')
+            except OSError as error:
+                raise CommandError(f'cannot write {path!r}: {error.strerror} in '
+                                   f'{directory!r}') from None
         with os.fdopen(handle, 'wb' if binary else 'w', encoding=None if binary else 'utf-8',
                        newline=None if binary else '') as stream:
+            signals.raise_if_stopped()
+            os.fchmod(handle, 0o666 & ~_current_umask())  # mkstemp's 0600 is for secrets
             yield stream
         os.replace(temporary, path)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temporary)
+        _remove(temporary)
         raise
+
+
+def _remove(path: Optional[str]) -> None:
+    if path is not None:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)

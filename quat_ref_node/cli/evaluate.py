@@ -7,7 +7,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy
 
-from . import CommandError
+from . import CommandError, EXIT_STATUS
 from .common import atomic_output
 from .plot import new_figure, save_png
 from ..core.metrics import ALIGNMENTS, ErrorSamples, summary_lines
@@ -33,9 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'geometry_msgs/QuaternionStamped, geometry_msgs/PoseStamped, '
                     'nav_msgs/Odometry, detected from the bag.',
         epilog='Exit status: 0 when the max error is within --threshold-deg (or no threshold '
-               'is given), 1 when it exceeds it, 2 for a usage error (no such topic, '
-               'unreadable bag, no truth). Example: quat_ref evaluate run_bag --estimate '
-               '/ekf/odom --align yaw --threshold-deg 0.5 --report ekf.json --plot ekf.png')
+               'is given), 1 when it exceeds it and for nothing else, '
+               f'{EXIT_STATUS}; input errors include no such topic, a damaged bag, no truth. '
+               'Example: quat_ref evaluate run_bag --estimate /ekf/odom --align yaw '
+               '--threshold-deg 0.5 --report ekf.json --plot ekf.png')
     parser.add_argument('bag', metavar='BAG', help='the bag folder (with metadata.yaml)')
     parser.add_argument('--estimate', required=True, metavar='TOPIC',
                         help="the estimator's orientation topic")

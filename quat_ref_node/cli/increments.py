@@ -6,7 +6,7 @@ from typing import IO, Iterable, List
 
 import numpy
 
-from . import CommandError
+from . import CommandError, EXIT_STATUS
 from .common import add_config_options, atomic_output, load_config, Progress
 from ..core.errors import require_int
 from ..core.ticks import check_ticks, iter_blocks, MODEL_TIME_LIMIT_NS, TickBlock
@@ -27,8 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'dtheta (rad) over [(n-1) dt, n dt], the attitude q = Lambda(n dt) '
                     '(scalar first, body to reference) and, with --gravity, the exact mean '
                     'specific force (m/s^2) over the tick. t = n dt is in seconds.',
-        epilog='Example: quat_ref increments --k1 0.048 --k2 0.012 --k3 0.012 --dt 0.1 '
-               '--count 5')
+        epilog=f'Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref increments '
+               '--k1 0.048 --k2 0.012 --k3 0.012 --dt 0.1 --count 5')
     add_config_options(parser, dt_required=True)
     output = parser.add_argument_group('ticks and output')
     output.add_argument('--count', type=int, required=True, metavar='M',

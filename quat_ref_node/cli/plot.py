@@ -6,7 +6,7 @@ from typing import Any, Callable, Optional, Tuple
 import numpy
 from numpy.typing import NDArray
 
-from . import CommandError
+from . import CommandError, EXIT_STATUS
 from .common import add_config_options, atomic_output, load_config, Progress
 from ..core.models import ReferenceModel
 from ..core.ticks import iter_blocks
@@ -35,8 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "'trajectories' plots the six configuration-space trajectories "
                     'l1(l0), l2(l0), l3(l0), l2(l1), l3(l1), l3(l2) of the attitude '
                     'quaternion at the tick instants.',
-        epilog='Example: quat_ref plot --params config/paper_fig5_6.yaml --figure trajectories '
-               '--out fig6.png (presets: config/paper_fig1_2.yaml ... paper_fig7_8.yaml)')
+        epilog=f'Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref plot --params '
+               'config/paper_fig5_6.yaml --figure trajectories --out fig6.png (presets: '
+               'config/paper_fig1_2.yaml ... paper_fig7_8.yaml)')
     add_config_options(parser)
     output = parser.add_argument_group('figure')
     output.add_argument('--figure', choices=FIGURES, required=True,
