@@ -10,13 +10,17 @@ SQLite back-end inserts with one ``executemany`` per block.
 
 A bag is written into ``OUT.part/NAME`` and renamed to ``OUT`` only once complete: ``OUT``
 always holds a finished, readable bag. A stop request (SIGINT, SIGTERM) ends the bag at a tick
-boundary and finalizes it; a process killed outright leaves ``OUT.part``.
+boundary and finalizes it; a process killed outright leaves ``OUT.part``. A failure to write
+(a full disk, an I/O error) removes ``OUT.part`` and is a :class:`BagError` that says why.
 """
 
+import contextlib
 from dataclasses import dataclass
+import errno
 import os
 from pathlib import Path
 import shutil
+import sqlite3
 import struct
 from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 import zlib
@@ -34,6 +38,7 @@ from rosbags.typesys import get_typestore, Stores
 
 from . import __version__
 from . import ros_conversion
+from .cli.common import write_failure
 from .core.description import ModelDescription
 from .core.ticks import iter_blocks, TickBlock
 from .parameters import GyroConfig
@@ -385,6 +390,20 @@ class BagResult:
     interrupted: bool
 
 
+#: SQLite primary result codes of storage failures, as the errno they stand for.
+SQLITE_FAILURES = {13: errno.ENOSPC, 10: errno.EIO}  # SQLITE_FULL, SQLITE_IOERR
+
+
+def _storage_failure(error: BaseException) -> Optional[Tuple[Optional[int], str]]:
+    """Return ``(errno, reason)`` of a failure of the storage, None for any other error."""
+    if isinstance(error, OSError):
+        return error.errno, error.strerror or str(error)
+    if isinstance(error, sqlite3.Error):
+        code = getattr(error, 'sqlite_errorcode', 0) & 0xFF  # the primary of an extended code
+        return SQLITE_FAILURES.get(code), str(error)
+    return None
+
+
 def staging_path(out: str) -> str:
     """
     Return the folder a bag is written into before it is renamed to ``out``.
@@ -413,7 +432,8 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     :param should_stop: polled between blocks; True ends and finalizes the bag early.
     :param progress: called with the number of ticks written so far.
     :param block_ticks: ticks computed and written at once.
-    :raises BagError: if ``out`` or its staging folder exists, or the storage is unknown.
+    :raises BagError: if ``out`` or its staging folder exists, the storage is unknown, or
+        writing fails (no space left, I/O error ...), which leaves nothing behind.
     """
     if storage not in STORAGES:
         raise BagError(f'unknown storage {storage!r}; expected one of {", ".join(STORAGES)}')
@@ -475,11 +495,17 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
             written += block.count
             progress(written)
         writer.close()
-    except BaseException:
-        writer.abort()
+        os.rename(writer.path, final)
+    except BaseException as error:
+        with contextlib.suppress(Exception):  # on a full disk closing fails too
+            writer.abort()
         shutil.rmtree(staging, ignore_errors=True)
-        raise
-    os.rename(writer.path, final)
+        failure = _storage_failure(error)
+        if failure is None:
+            raise
+        kept = f'delete {staging}' if os.path.lexists(staging) else 'nothing was kept'
+        raise BagError(f'cannot write the bag {out} ({kept}): '
+                       + write_failure(staging, *failure)) from None
     os.rmdir(staging)
     return BagResult(final, written, 4 + 4 * written, interrupted)
 

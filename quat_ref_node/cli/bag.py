@@ -28,8 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                'boundary and still finalizes it (exit status 130 or 143). A process killed '
                'with kill -9 leaves only OUT.part/: an MCAP file without summary and no '
                'metadata.yaml (SQLite: no committed messages); delete it and run again. '
-               f'Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref bag --params '
-               'config/quat_ref.yaml --duration 60 --out regress_bag')
+               'A full or failing disk is an error (exit status 2) that leaves neither OUT nor '
+               f'OUT.part/. Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref bag '
+               '--params config/quat_ref.yaml --duration 60 --out regress_bag')
     add_config_options(parser)
     output = parser.add_argument_group('bag')
     output.add_argument('--duration', type=float, metavar='S',

@@ -2,6 +2,7 @@
 
 import argparse
 import contextlib
+import errno
 import os
 import signal
 import sys
@@ -220,6 +221,40 @@ class StopSignals:
             raise Stopped(self.number)
 
 
+def mount_point(path: str) -> str:
+    """
+    Return the mount point of the file system that holds (or would hold) ``path``.
+
+    :param path: a file or folder, which need not exist.
+    """
+    folder = os.path.abspath(path)
+    while not os.path.exists(folder):
+        folder = os.path.dirname(folder)
+    while not os.path.ismount(folder):
+        folder = os.path.dirname(folder)
+    return folder
+
+
+def write_failure(path: str, code: Optional[int], reason: str) -> str:
+    """
+    Return why writing ``path`` failed and what to do, for an error message.
+
+    :param path: the file or folder being written.
+    :param code: the ``errno`` of the failure, or None.
+    :param reason: the system's description of it.
+    """
+    where = mount_point(path)
+    explained = {
+        errno.ENOSPC: f'no space left on {where}; free some space there or write elsewhere',
+        errno.EDQUOT: f'disk quota exceeded on {where}; free some space there or write '
+                      'elsewhere',
+        errno.EROFS: f'{where} is mounted read-only; write elsewhere',
+        errno.EIO: f'input/output error on {where} (a failing disk or a lost network '
+                   'mount?); check the device, or write elsewhere',
+    }
+    return explained.get(code, f'{reason}; check the path, or write elsewhere')
+
+
 def _current_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -236,7 +271,7 @@ def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
 
     :param path: the final file.
     :param binary: open in binary mode.
-    :raises CommandError: if the file cannot be created.
+    :raises CommandError: if the file cannot be created or written (no space, read-only ...).
     """
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
@@ -260,6 +295,10 @@ def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
             os.fchmod(handle, 0o666 & ~_current_umask())  # mkstemp's 0600 is for secrets
             yield stream
         os.replace(temporary, path)
+    except OSError as error:
+        _remove(temporary)
+        raise CommandError(f'cannot write {path!r}: '
+                           + write_failure(path, error.errno, error.strerror)) from None
     except BaseException:
         _remove(temporary)
         raise

@@ -72,7 +72,14 @@ def run(args: argparse.Namespace) -> int:
         with atomic_output(args.out) as stream:
             _write_csv(stream, blocks, columns, progress)
     else:
-        _write_csv(sys.stdout, blocks, columns, progress)
+        try:
+            _write_csv(sys.stdout, blocks, columns, progress)
+            sys.stdout.flush()  # now, so that a failure is reported here
+        except BrokenPipeError:
+            raise
+        except OSError as error:  # e.g. redirected to a file on a full disk
+            raise CommandError(f'cannot write the standard output: {error.strerror}; '
+                               'redirect it elsewhere, or give --out PATH') from None
     progress.close()
     return 0
 
