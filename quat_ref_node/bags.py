@@ -27,12 +27,11 @@ import zlib
 
 import numpy
 from numpy.typing import NDArray
-from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.highlevel import AnyReader
 from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
                                 QosReliability, QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
-from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores
 
@@ -527,8 +526,30 @@ class Topic:
     count: int
 
 
+#: The type of the model description topic.
+MODEL_TYPE = ros_conversion.TOPICS['model'][1]
+
+#: At most this many characters of a reader's error are quoted (it may quote the data).
+QUOTED = 200
+
+#: What to do about a bag that cannot be read.
+DAMAGED = ('the bag is damaged (truncated or corrupted, e.g. by a full disk or a recorder that '
+           'was killed): record it again')
+
+
+def _quote(error: BaseException) -> str:
+    text = f'{type(error).__name__}: {error}'
+    return text if len(text) <= QUOTED else text[:QUOTED] + '...'
+
+
 class BagReader:
-    """A rosbag2 bag opened for reading (MCAP or SQLite), with clear errors."""
+    """
+    A rosbag2 bag opened for reading (MCAP or SQLite), with clear errors.
+
+    Any failure of the rosbags reader, at opening or later while iterating, is a
+    :class:`BagError` naming the bag: a damaged file makes rosbags raise anything from
+    ``struct.error`` to ``TypeError`` or ``sqlite3.DatabaseError``.
+    """
 
     def __init__(self, path: str) -> None:
         """
@@ -543,15 +564,16 @@ class BagReader:
             self._reader = AnyReader([Path(path)],
                                      default_typestore=get_typestore(Stores.ROS2_JAZZY))
             self._reader.open()
-        except (AnyReaderError, ReaderError, OSError, ValueError, KeyError) as error:
-            raise BagError(f'cannot read {path} as a rosbag2 bag ({error}); a bag is a folder '
-                           'with metadata.yaml, as ros2 bag record and quat_ref bag write it'
-                           ) from None
+        except Exception as error:
+            raise BagError(f'cannot read {path} as a rosbag2 bag ({_quote(error)}); a bag is a '
+                           'folder with metadata.yaml, as ros2 bag record and quat_ref bag '
+                           f'write it; if it is one, {DAMAGED}') from None
         self.path = path
 
     def close(self) -> None:
-        """Close the bag."""
-        self._reader.close()
+        """Close the bag (a damaged file may fail to close: there is nothing to save)."""
+        with contextlib.suppress(Exception):
+            self._reader.close()
 
     def __enter__(self) -> 'BagReader':
         """Return the open reader."""
@@ -580,29 +602,45 @@ class BagReader:
         Yield ``(log time ns, deserialized message)`` of one topic, in log-time order.
 
         :param topic: the exact topic name.
-        :raises BagError: if a message cannot be decoded.
+        :raises BagError: if the bag cannot be read or a message cannot be decoded.
         """
         connections = [c for c in self._reader.connections if c.topic == topic]
-        try:
-            for connection, timestamp, data in self._reader.messages(connections):
-                yield timestamp, self._reader.deserialize(data, connection.msgtype)
-        except (AnyReaderError, ReaderError) as error:
-            raise BagError(f'cannot decode {topic} in {self.path}: {error}') from None
+        records = iter(self._reader.messages(connections))
+        while True:
+            try:
+                connection, timestamp, data = next(records)
+            except StopIteration:
+                return
+            except Exception as error:
+                raise BagError(f'cannot read {topic} in {self.path} ({_quote(error)}); '
+                               + DAMAGED) from None
+            try:
+                message = self._reader.deserialize(data, connection.msgtype)
+            except Exception as error:
+                raise BagError(f'cannot decode the {connection.msgtype} message of {topic} '
+                               f'logged at {timestamp} ns in {self.path} ({_quote(error)}); '
+                               + DAMAGED) from None
+            yield timestamp, message
 
     def model_description(self, topic: str) -> Optional[ModelDescription]:
         """
         Return the first model description on ``topic``, or None if the topic is absent.
 
         :param topic: the model topic.
-        :raises BagError: if its message is not a quat_ref_node model description.
+        :raises BagError: if the topic is not a std_msgs/msg/String or its first message is not
+            a quat_ref_node model description.
         """
         found = self.find_topic(topic)
         if found is None:
             return None
+        if found.msgtype != MODEL_TYPE:
+            raise BagError(f'{found.name} is {found.msgtype}, not {MODEL_TYPE}: it cannot hold '
+                           'a quat_ref_node model description, which virtual_gyro and quat_ref '
+                           'bag publish on /quat_ref/model')
         for _, message in self.messages(found.name):
             try:
                 return ModelDescription.from_json(message.data)
-            except ValueError as error:
+            except Exception as error:  # whatever the text, even nested too deep to parse
                 raise BagError(f'{found.name} in {self.path} does not hold a quat_ref_node '
-                               f'model description: {error}') from None
+                               f'model description ({_quote(error)})') from None
         return None

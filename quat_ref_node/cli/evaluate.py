@@ -140,10 +140,19 @@ def _tracker(reader: Any, args: argparse.Namespace) -> Tuple[Any, str]:
         raise CommandError(f'{truth.name} is {truth.msgtype}, which carries no orientation')
     stamps, quaternions = [], []
     for _, message in reader.messages(truth.name):
-        stamp, q = ros_conversion.estimate_sample(truth_type, message)
-        stamps.append(stamp)
-        quaternions.append(q)
-    return (ErrorTracker(truth_from_samples(stamps, quaternions), min(stamps, default=0),
+        sample = ros_conversion.estimate_sample(truth_type, message)
+        if sample is not None:  # an Imu without orientation has no truth to give
+            stamps.append(sample[0])
+            quaternions.append(sample[1])
+    if not stamps:
+        what = ('carries no orientation: its sensor_msgs/Imu messages say "orientation not '
+                'provided" (orientation_covariance[0] = -1), as a raw IMU topic does'
+                if truth.count else 'has no messages')
+        raise CommandError(f'{truth.name} {what}, so there is no truth to compare with; give a '
+                           'topic with the true orientation with --truth-topic (default '
+                           f'/truth/orientation), or record {args.model_topic} with the '
+                           'estimate')
+    return (ErrorTracker(truth_from_samples(stamps, quaternions), min(stamps),
                          args.align),
             f'{truth.name} ({len(stamps)} messages, matched by exact stamp; no '
             f'{args.model_topic} in the bag)')
