@@ -597,12 +597,18 @@ class BagReader:
         topics = self.topics()
         return topics.get(name if name.startswith('/') else '/' + name) or topics.get(name)
 
-    def messages(self, topic: str) -> Iterator[Tuple[int, object]]:
+    def messages(self, topic: str,
+                 undecodable: Optional[Callable[[int, str], None]] = None
+                 ) -> Iterator[Tuple[int, object]]:
         """
         Yield ``(log time ns, deserialized message)`` of one topic, in log-time order.
 
         :param topic: the exact topic name.
-        :raises BagError: if the bag cannot be read or a message cannot be decoded.
+        :param undecodable: called with the log time and the reason for each message whose
+            bytes cannot be deserialized, which is then skipped; without it such a message is
+            an error.
+        :raises BagError: if the bag cannot be read, or a message cannot be decoded and
+            ``undecodable`` is None.
         """
         connections = [c for c in self._reader.connections if c.topic == topic]
         records = iter(self._reader.messages(connections))
@@ -617,9 +623,12 @@ class BagReader:
             try:
                 message = self._reader.deserialize(data, connection.msgtype)
             except Exception as error:
-                raise BagError(f'cannot decode the {connection.msgtype} message of {topic} '
-                               f'logged at {timestamp} ns in {self.path} ({_quote(error)}); '
-                               + DAMAGED) from None
+                if undecodable is None:
+                    raise BagError(f'cannot decode the {connection.msgtype} message of {topic} '
+                                   f'logged at {timestamp} ns in {self.path} ({_quote(error)}); '
+                                   + DAMAGED) from None
+                undecodable(timestamp, _quote(error))
+                continue
             yield timestamp, message
 
     def model_description(self, topic: str) -> Optional[ModelDescription]:

@@ -3,20 +3,25 @@
 
 A truncated or corrupted file, a model topic of another type, a truth topic without
 orientation, a hostile model message: each is an error naming it.
+Every message of the estimate topic is used or rejected with a reason, so the counts add up.
 """
 
 import json
 import os
 import shutil
+import sqlite3
 
 from derived_bags import derive_bag, TYPESTORE
 import pytest
 from quat_ref_node.bags import BagError, BagReader, write_bag
 from quat_ref_node.cli import main
 from quat_ref_node.parameters import resolve
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
 TICKS = 500
 CONFIG = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'dt': 0.01, 'duration': TICKS * 0.01}
+#: A PoseStamped message's CDR with its frame_id length made huge, as one flipped bit does.
+LENGTH_BYTE = 12
 
 
 @pytest.fixture(scope='module')
@@ -146,3 +151,78 @@ def test_a_hostile_model_message_is_not_a_model_description(capsys, tmp_path, ba
     assert status == 2, err
     assert 'does not hold a quat_ref_node model description' in err
     assert 'Traceback' not in err and len(err) < 2000
+
+
+def replace_message(source: str, destination: str, topic: str, index: int, data: bytes) -> None:
+    """Copy an MCAP bag with the bytes of message ``index`` of ``topic`` replaced."""
+    with Reader(source) as reader, Writer(destination, version=9,
+                                          storage_plugin=StoragePlugin.MCAP) as writer:
+        copied = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=TYPESTORE)
+                  for c in reader.connections}
+        seen = 0
+        for connection, timestamp, raw in reader.messages():
+            if connection.topic == topic:
+                raw, seen = (data if seen == index else raw), seen + 1
+            writer.write(copied[connection.id], timestamp, raw)
+
+
+def damage_row(folder: str, topic: str, index: int, change) -> None:
+    """Apply ``change(cursor, row id, data)`` to message ``index`` of ``topic`` in SQLite."""
+    database = sqlite3.connect(storage_file(folder))
+    row, data = database.execute(
+        'SELECT messages.id, data FROM messages JOIN topics ON topics.id = topic_id '
+        'WHERE name = ? ORDER BY timestamp LIMIT 1 OFFSET ?', (topic, index)).fetchone()
+    change(database, row, data)
+    database.commit()
+    database.close()
+
+
+def flip_length(database, row, data) -> None:
+    """Set the top bit of the frame_id length: the message no longer decodes."""
+    data = bytearray(data)
+    data[LENGTH_BYTE + 3] ^= 0x80
+    database.execute('UPDATE messages SET data = ? WHERE id = ?', (bytes(data), row))
+
+
+def move_to_no_topic(database, row, data) -> None:
+    """Give the message a topic id that does not exist: it is lost to its topic."""
+    database.execute('UPDATE messages SET topic_id = 999 WHERE id = ?', (row,))
+
+
+def assert_counts_add_up(out: str, report: dict, reason: str) -> None:
+    """One message of TICKS + 1 is rejected for ``reason``: used + rejected = all of them."""
+    assert report['count'] == TICKS and report['rejected_total'] == 1
+    assert report['rejected'][reason] == 1
+    assert f'/truth/pose (geometry_msgs/msg/PoseStamped, {TICKS + 1} messages)' in out
+    assert f'samples: {TICKS} used, 1 rejected (1 {reason})' in out
+    assert f'{reason}: 1 message(s) of /truth/pose' in out
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_an_undecodable_message_is_counted_with_its_reason(capsys, tmp_path, bag_of, storage):
+    """One message whose CDR is damaged: rejected as 'undecodable', the reason printed."""
+    source = bag_of(storage)
+    damaged = str(tmp_path / 'damaged')
+    if storage == 'mcap':
+        replace_message(source, damaged, '/truth/pose', 200, b'\x00\x01\x00\x00garbage')
+    else:
+        shutil.copytree(source, damaged)
+        damage_row(damaged, '/truth/pose', 200, flip_length)
+    report = tmp_path / 'report.json'
+    status, out, err = evaluate(capsys, damaged, '--estimate', '/truth/pose', '--report',
+                                report)
+    assert status == 0, err
+    assert_counts_add_up(out, json.loads(report.read_text()), 'undecodable')
+    assert 'the first, logged at 2000000000 ns:' in out
+
+
+def test_a_message_missing_from_the_storage_is_counted(capsys, tmp_path, bag_of):
+    """A message the metadata lists but the storage lost: rejected as 'missing'."""
+    damaged = str(tmp_path / 'damaged')
+    shutil.copytree(bag_of('sqlite3'), damaged)
+    damage_row(damaged, '/truth/pose', 200, move_to_no_topic)
+    report = tmp_path / 'report.json'
+    status, out, err = evaluate(capsys, damaged, '--estimate', '/truth/pose', '--report',
+                                report)
+    assert status == 0, err
+    assert_counts_add_up(out, json.loads(report.read_text()), 'missing')

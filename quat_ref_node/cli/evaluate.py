@@ -1,6 +1,7 @@
 """``quat_ref evaluate``: an estimator's attitude error in a recorded bag, as a CI gate."""
 
 import argparse
+from dataclasses import dataclass, field
 import json
 import math
 from typing import Any, Dict, List, Optional, Tuple
@@ -14,6 +15,40 @@ from ..core.metrics import ALIGNMENTS, ErrorSamples, summary_lines
 
 #: Estimates decoded before each vectorized evaluation.
 BATCH = 10000
+
+#: Why an estimate message never reached the metrics, beside the tracker's rejections.
+UNREAD = {
+    'undecodable': 'its bytes cannot be deserialized (a damaged bag)',
+    'missing': "listed in the bag's metadata but not in its storage (a damaged bag)",
+}
+
+
+@dataclass
+class EstimateMessages:
+    """
+    What became of the estimate topic's messages besides the tracker's samples.
+
+    :param decoded: messages deserialized and given to the tracker.
+    :param undecodable: messages whose bytes cannot be deserialized.
+    :param first_undecodable: the log time and reason of the first of those.
+    :param kept: the error samples, if kept for the plot.
+    """
+
+    decoded: int = 0
+    undecodable: int = 0
+    first_undecodable: Optional[Tuple[int, str]] = None
+    kept: List[ErrorSamples] = field(default_factory=list)
+
+    def skip(self, timestamp: int, reason: str) -> None:
+        """
+        Count a message that cannot be deserialized.
+
+        :param timestamp: its log time, ns.
+        :param reason: why.
+        """
+        self.undecodable += 1
+        if self.first_undecodable is None:
+            self.first_undecodable = (timestamp, reason)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,7 +66,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'at exactly the same stamp). Prints count, RMS, max, final error and drift '
                     'rate. Estimate types: sensor_msgs/Imu (with orientation), '
                     'geometry_msgs/QuaternionStamped, geometry_msgs/PoseStamped, '
-                    'nav_msgs/Odometry, detected from the bag.',
+                    'nav_msgs/Odometry, detected from the bag. Every message of the topic is '
+                    'used or rejected with a reason, so the counts add up: besides bad '
+                    "estimates, 'undecodable' (damaged bytes) and 'missing' (listed in the "
+                    'metadata, absent from the storage).',
         epilog='Exit status: 0 when the max error is within --threshold-deg (or no threshold '
                'is given), 1 when it exceeds it and for nothing else, '
                f'{EXIT_STATUS}; input errors include no such topic, a damaged bag, no truth. '
@@ -70,18 +108,25 @@ def run(args: argparse.Namespace) -> int:
         with bags.BagReader(args.bag) as reader:
             topic, estimate_type = _estimate_topic(reader, args.estimate)
             tracker, truth_source = _tracker(reader, args)
-            kept = _evaluate(reader, topic.name, estimate_type, tracker, keep=bool(args.plot))
+            messages = _evaluate(reader, topic.name, estimate_type, tracker,
+                                 keep=bool(args.plot))
     except bags.BagError as error:
         raise CommandError(str(error)) from None
-    summary = tracker.summary()
+    # Every message of the topic is used or rejected with a reason: the counts add up.
+    found = messages.decoded + messages.undecodable
+    summary = _with_unread(tracker.summary(), messages.undecodable, topic.count - found)
+    notes = _unread_notes(topic.name, messages, topic.count - found)
     if not summary['count']:
-        raise CommandError(f'no usable estimate on {topic.name}: ' + summary_lines(summary)[0])
+        raise CommandError(f'no usable estimate on {topic.name}: '
+                           + '; '.join([summary_lines(summary)[0], *notes]))
     max_deg = math.degrees(summary['max_rad'])
     passed = args.threshold_deg is None or max_deg <= args.threshold_deg
-    print(f'bag: {args.bag}, estimate: {topic.name} ({topic.msgtype}, {topic.count} messages)')
+    count = (f'{topic.count} messages' if found <= topic.count else
+             f'{found} messages, {topic.count} listed in its metadata')
+    print(f'bag: {args.bag}, estimate: {topic.name} ({topic.msgtype}, {count})')
     print(f'truth: {truth_source}')
     print(f'align: {args.align}')
-    for line in summary_lines(summary):
+    for line in [*summary_lines(summary), *notes]:
         print(line)
     if args.threshold_deg is not None:
         verdict = 'PASS' if passed else 'FAIL'
@@ -97,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
             stream.write('\n')
         print(f'report: {args.report}')
     if args.plot:
-        _plot(kept, summary['t0_ns'], f'{topic.name} in {args.bag} (align {args.align})',
+        _plot(messages.kept, summary['t0_ns'], f'{topic.name} in {args.bag} (align {args.align})',
               args.threshold_deg, args.plot)
         print(f'plot: {args.plot}')
     return 0 if passed else 1
@@ -159,10 +204,10 @@ def _tracker(reader: Any, args: argparse.Namespace) -> Tuple[Any, str]:
 
 
 def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
-              keep: bool) -> List[ErrorSamples]:
+              keep: bool) -> EstimateMessages:
     from .. import ros_conversion
 
-    kept = []
+    messages = EstimateMessages()
     stamps: List[int] = []
     quaternions: List[Any] = []
 
@@ -170,10 +215,11 @@ def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
         if stamps:
             samples = tracker.add(numpy.array(stamps, dtype=numpy.int64), numpy.array(quaternions))
             if keep:
-                kept.append(samples)
+                messages.kept.append(samples)
             stamps.clear()
             quaternions.clear()
-    for _, message in reader.messages(topic):
+    for _, message in reader.messages(topic, undecodable=messages.skip):
+        messages.decoded += 1
         sample = ros_conversion.estimate_sample(estimate_type, message)
         if sample is None:
             tracker.reject('no_orientation')
@@ -183,7 +229,27 @@ def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
         if len(stamps) == BATCH:
             flush()
     flush()
-    return kept
+    return messages
+
+
+def _with_unread(summary: Dict[str, Any], undecodable: int, missing: int) -> Dict[str, Any]:
+    """Return the tracker's summary with the messages it never saw among the rejections."""
+    rejected = dict(summary['rejected'])
+    for reason, count in (('undecodable', undecodable), ('missing', max(missing, 0))):
+        rejected[reason] = rejected.get(reason, 0) + count
+    return {**summary, 'rejected': rejected, 'rejected_total': sum(rejected.values())}
+
+
+def _unread_notes(topic: str, messages: EstimateMessages, missing: int) -> List[str]:
+    """Return a line on each kind of message that never reached the tracker, and why."""
+    notes = []
+    if messages.first_undecodable is not None:
+        stamp, reason = messages.first_undecodable
+        notes.append(f'undecodable: {messages.undecodable} message(s) of {topic}: '
+                     f'{UNREAD["undecodable"]}; the first, logged at {stamp} ns: {reason}')
+    if missing > 0:
+        notes.append(f'missing: {missing} message(s) of {topic}: {UNREAD["missing"]}')
+    return notes
 
 
 def _plot(kept: List[ErrorSamples], t0_ns: int, title: str, threshold_deg: Optional[float],
