@@ -202,3 +202,30 @@ def test_plot_without_duration_says_what_to_do(capsys, tmp_path):
     assert status == 2
     assert 'give the time span with --duration S > 0' in capsys.readouterr().err
     assert not os.listdir(tmp_path)
+
+
+def test_plot_refuses_more_ticks_than_a_figure_can_show(capsys, tmp_path):
+    """A hundred million ticks: refused, naming the duration, dt, the limit and what to do."""
+    path = str(tmp_path / 'x.png')
+    status = main(['plot', '--dt', '0.001', '--duration', '1e5', '--figure', 'quasi', '--out',
+                   path])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err == ('quat_ref plot: error: duration 100000 s at dt = 0.001 s is 100,000,000 '
+                   'ticks; quat_ref plot computes at most 10,000,000 (its curves show 200,000 '
+                   'of them): shorten --duration to at most 10000 s, or raise --dt to about '
+                   '0.01 s\n')
+    assert not os.listdir(tmp_path)
+
+
+def test_plot_tick_limit_is_inclusive(capsys, tmp_path, monkeypatch):
+    """Exactly the limit is drawn; one tick more is refused."""
+    from quat_ref_node.cli import plot
+    monkeypatch.setattr(plot, 'MAX_TICKS', 1000)
+    path = str(tmp_path / 'x.png')
+    assert main(['plot', '--dt', '0.01', '--duration', '10', '--figure', 'quasi', '--out',
+                 path]) == 0
+    assert main(['plot', '--dt', '0.01', '--duration', '10.01', '--figure', 'trajectories',
+                 '--out', str(tmp_path / 'y.png')]) == 2
+    assert 'is 1,001 ticks' in capsys.readouterr().err
+    assert os.listdir(tmp_path) == ['x.png']

@@ -15,6 +15,9 @@ from ..parameters import GyroConfig
 
 #: At most this many points per curve; longer runs draw every k-th tick.
 MAX_POINTS = 200_000
+#: At most this many ticks are computed for a figure (a few seconds); more are refused, as no
+#: figure can show them.
+MAX_TICKS = 10_000_000
 
 #: The six configuration-space trajectories of the paper: (horizontal, vertical) components.
 TRAJECTORIES = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
@@ -46,7 +49,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     output.add_argument('--out', required=True, metavar='FILE.png',
                         help='the PNG file, written atomically')
     output.add_argument('--duration', type=float, metavar='S',
-                        help="time span, s (default: the params file's duration)")
+                        help="time span, s (default: the params file's duration); at most "
+                             f'{MAX_TICKS:,} ticks (duration / dt), of which the curves show '
+                             f'{MAX_POINTS:,} evenly spaced ones')
     parser.set_defaults(handler=run)
 
 
@@ -64,6 +69,23 @@ def configured_ticks(config: GyroConfig, duration: Optional[float], command: str
         raise CommandError(f'give the time span with --duration S > 0{hint}, or set duration in '
                            f'the params file, e.g. quat_ref {command}')
     return config.duration_ticks
+
+
+def check_plotted_ticks(ticks: int, dt_ns: int) -> None:
+    """
+    Refuse more than :data:`MAX_TICKS` ticks, saying how to stay within the limit.
+
+    :param ticks: the ticks the figure would cover.
+    :param dt_ns: the tick length, ns.
+    :raises CommandError: above the limit.
+    """
+    if ticks > MAX_TICKS:
+        dt = dt_ns * 1e-9
+        raise CommandError(
+            f'duration {ticks * dt:g} s at dt = {dt:g} s is {ticks:,} ticks; quat_ref plot '
+            f'computes at most {MAX_TICKS:,} (its curves show {MAX_POINTS:,} of them): '
+            f'shorten --duration to at most {MAX_TICKS * dt:g} s, or raise --dt to about '
+            f'{ticks * dt / MAX_TICKS:.3g} s')
 
 
 def model_title(config: GyroConfig) -> str:
@@ -211,6 +233,7 @@ def run(args: argparse.Namespace) -> int:
     """
     config = load_config(args, extra={'duration': args.duration})
     ticks = configured_ticks(config, args.duration, 'plot --params config/paper_fig1_2.yaml')
+    check_plotted_ticks(ticks, config.dt_ns)
     model = config.description(0).build_model()
     timebase = config.timebase(0)
     title = f'{model_title(config)}, {ticks * config.dt_ns * 1e-9:g} s'
