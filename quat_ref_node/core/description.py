@@ -1,15 +1,76 @@
 """The machine-readable description from which any consumer regenerates truth."""
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, MISSING
 import json
+import math
+import re
 from typing import Any, Dict
 
-from .errors import ParameterError, require_real
-from .models import make_model, ReferenceModel
+from .errors import ParameterError, require_real, require_text
+from .models import make_model, model_parameter_names, ReferenceModel
 from .timebase import Timebase
 
 FORMAT = 'quat_ref_node/model'
 FORMAT_VERSION = 1
+#: Longest description accepted, UTF-8 bytes. A real one is under 1 kB; longer text is refused
+#: before parsing, so no consumer parses, keeps or re-publishes a huge string.
+MAX_DESCRIPTION_BYTES = 64 * 1024
+#: Deepest nesting of JSON arrays and objects accepted: a description is an object holding the
+#: parameters object. json.loads recurses once per level, so deeper text is refused before it.
+MAX_DESCRIPTION_DEPTH = 2
+#: Longest model, frame or version name accepted, characters (the frame is in every message).
+MAX_NAME_LENGTH = 256
+#: Characters of a refused text quoted in the error message.
+QUOTED_PREFIX = 80
+
+# The characters that open or close a JSON string, array or object, or escape in a string.
+_STRUCTURE = re.compile(r'[][{}"\\]')
+
+
+def nesting_depth(text: str, limit: int) -> int:
+    """
+    Return how deep JSON ``text`` nests arrays and objects, or ``limit + 1`` if deeper.
+
+    One pass without recursion over its brackets; those inside strings do not count. For
+    invalid JSON the result still bounds the depth a parser reaches before it fails.
+
+    :param text: the JSON text.
+    :param limit: the depth beyond which scanning stops.
+    """
+    depth = deepest = 0
+    in_string = False
+    escaped_at = -1  # the position of the character after a backslash in a string
+    for match in _STRUCTURE.finditer(text):
+        character = match.group()
+        if in_string:
+            if match.start() == escaped_at:
+                continue
+            if character == '\\':
+                escaped_at = match.end()
+            elif character == '"':
+                in_string = False
+        elif character == '"':
+            in_string = True
+        elif character in '[{':
+            depth += 1
+            deepest = max(deepest, depth)
+            if deepest > limit:
+                break
+        elif character in ']}':
+            depth -= 1
+    return deepest
+
+
+def _finite_float(token: str) -> float:
+    value = float(token)
+    if not math.isfinite(value):  # e.g. 1e999, which float() rounds to inf
+        raise ParameterError('model description', token, 'finite numbers')
+    return value
+
+
+def _no_constant(token: str) -> float:
+    raise ParameterError('model description', token,
+                         'finite numbers (NaN and Infinity are not JSON)')
 
 
 @dataclass(frozen=True)
@@ -52,30 +113,71 @@ class ModelDescription:
     @classmethod
     def from_json(cls, text: str) -> 'ModelDescription':
         """
-        Parse a description written by :meth:`to_json`.
+        Parse a description written by :meth:`to_json`; refuse anything else, whatever it is.
+
+        The text may come from any node on the ROS domain or from any bag: it is bounded in
+        size (:data:`MAX_DESCRIPTION_BYTES`) and nesting (:data:`MAX_DESCRIPTION_DEPTH`) before
+        it is parsed, and every field is checked for type and range.
 
         :param text: the JSON text.
-        :raises ParameterError: if it is not a quat_ref_node model description.
+        :raises ParameterError: if it is not a valid quat_ref_node model description.
         """
+        data = _parse(text)
+        missing = [f.name for f in fields(cls) if f.default is MISSING and f.name not in data]
+        if missing:
+            raise ParameterError('model description', text[:QUOTED_PREFIX],
+                                 'all fields (missing: ' + ', '.join(missing) + ')')
+        model = require_text('model', data['model'], MAX_NAME_LENGTH)
+        parameters = data['parameters']
+        if not isinstance(parameters, dict):
+            raise ParameterError('parameters', parameters, 'a JSON object of numbers')
+        allowed = model_parameter_names(model)  # refuses an unknown model
+        for name, value in parameters.items():
+            if name not in allowed:
+                raise ParameterError('parameters', name, f'a parameter of {model}: '
+                                     + ', '.join(allowed))
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(name, value, 'a number')
+        text_fields = {name: require_text(name, data[name], MAX_NAME_LENGTH)
+                       for name in ('frame_id', 'reference_frame_id', 'package_version')
+                       if name in data}
+        description = cls(model=model, parameters=parameters, dt_ns=data['dt_ns'],
+                          t0_ns=data['t0_ns'], gravity=data.get('gravity', 0.0), **text_fields)
         try:
-            data: Dict[str, Any] = json.loads(text)
-        except (TypeError, ValueError) as error:
-            raise ParameterError('model description', text[:80], f'valid JSON ({error})') from None
-        if not isinstance(data, dict) or data.get('format') != FORMAT:
-            raise ParameterError('model description', text[:80],
-                                 f'a JSON object with "format": "{FORMAT}"')
-        if data.get('format_version') != FORMAT_VERSION:
-            raise ParameterError('format_version', data.get('format_version'),
-                                 f'{FORMAT_VERSION} (written by a different quat_ref_node)')
-        fields = {k: data[k] for k in cls.__dataclass_fields__ if k in data}
-        try:
-            description = cls(**fields)
-            description.build_model()  # validates the model parameters
-        except TypeError as error:  # a field missing, parameters not a mapping, ...
-            raise ParameterError('model description', text[:80], f'all fields ({error})') from None
-        for name in ('frame_id', 'reference_frame_id', 'package_version'):
-            if not isinstance(getattr(description, name), str):
-                raise ParameterError(name, getattr(description, name), 'a string')
+            description.build_model()  # the model's own ranges, e.g. eta^2 + xi^2 = 1
+        except TypeError:  # the types are checked above: a parameter is missing
+            raise ParameterError('parameters', parameters, f'the required parameters of '
+                                 f'{model} (it takes ' + ', '.join(allowed) + ')') from None
         require_real('gravity', description.gravity, 0.0, 1000.0, 'm/s^2')
-        description.timebase()
+        description.timebase()  # dt_ns and t0_ns: integers in range
         return description
+
+
+def _parse(text: object) -> Dict[str, Any]:
+    """Return the JSON object of a description's text, checked for size, depth and format."""
+    if not isinstance(text, str):
+        raise ParameterError('model description', type(text).__name__,
+                             'JSON text (a str)')
+    quoted = text[:QUOTED_PREFIX]
+    if (len(text) > MAX_DESCRIPTION_BYTES
+            or len(text.encode('utf-8', 'surrogatepass')) > MAX_DESCRIPTION_BYTES):
+        raise ParameterError('model description', quoted,
+                             f'at most {MAX_DESCRIPTION_BYTES} bytes of JSON')
+    if nesting_depth(text, MAX_DESCRIPTION_DEPTH) > MAX_DESCRIPTION_DEPTH:
+        raise ParameterError('model description', quoted,
+                             f'JSON nested at most {MAX_DESCRIPTION_DEPTH} deep (an object '
+                             'and its parameters)')
+    try:
+        data = json.loads(text, parse_float=_finite_float, parse_constant=_no_constant)
+    except ParameterError:
+        raise
+    except ValueError as error:
+        raise ParameterError('model description', quoted, f'valid JSON ({error})') from None
+    if not isinstance(data, dict) or data.get('format') != FORMAT:
+        raise ParameterError('model description', quoted,
+                             f'a JSON object with "format": "{FORMAT}"')
+    version = data.get('format_version')
+    if isinstance(version, bool) or version != FORMAT_VERSION:  # True == 1 in Python
+        raise ParameterError('format_version', version,
+                             f'{FORMAT_VERSION} (written by a different quat_ref_node)')
+    return data

@@ -78,3 +78,18 @@ def require_int(name: str, value: object, minimum: Optional[int] = None,
     """
     return _require_number(name, value, 'an integer', INTEGER_TYPES, int, minimum, maximum,
                            unit)
+
+
+def require_text(name: str, value: object, max_length: int) -> str:
+    """
+    Return ``value`` if it is a str of at most ``max_length`` characters, else raise.
+
+    :param name: the parameter's name, used in the message.
+    :param value: the candidate value.
+    :param max_length: the longest allowed string.
+    :returns: the string.
+    """
+    if isinstance(value, str) and len(value) <= max_length:
+        return value
+    shown = value[:80] + '...' if isinstance(value, str) and len(value) > 80 else value
+    raise ParameterError(name, shown, f'a string of at most {max_length} characters')
