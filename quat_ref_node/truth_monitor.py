@@ -10,13 +10,17 @@ publishes the body-frame error rotation vector on ``truth_monitor/error``
 (std_msgs/String with JSON, on ``truth_monitor/summary``). Bad estimates are skipped and counted;
 estimates that arrive before the model are held (up to :data:`PENDING_LIMIT`) and evaluated
 once it arrives. At exit (Ctrl-C, SIGTERM) it writes a JSON report.
+
+Any node on the ROS domain can publish on its topics: every bad model description is counted
+and warned about (at most once per kind every :data:`WARNING_PERIOD_S`).
 """
 
-from collections import deque
+from collections import Counter, deque
 import json
 import os
 import sys
-from typing import Any, Deque, Dict, Optional, Sequence, Tuple
+import time
+from typing import Any, Callable, Deque, Dict, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import Vector3Stamped
 import numpy
@@ -44,6 +48,8 @@ from .parameters import check_value, ParameterSpec
 NODE_NAME = 'truth_monitor'
 #: Estimates held while no model description has arrived; older ones are counted and dropped.
 PENDING_LIMIT = 10000
+#: Seconds between two warnings of the same kind; the ones in between are counted in the next.
+WARNING_PERIOD_S = 10.0
 #: Published topics: key -> (relative name, ROS type).
 OUTPUTS = {
     'error': ('truth_monitor/error', 'geometry_msgs/msg/Vector3Stamped'),
@@ -81,6 +87,45 @@ def no_truth(stamps_ns: NDArray[numpy.int64]) -> NDArray[numpy.float64]:
     return numpy.full((len(stamps_ns), 4), numpy.nan)
 
 
+class ThrottledWarnings:
+    """Log the first warning of each kind, then at most one per period, saying how many."""
+
+    def __init__(self, warn: Callable[[str], Any], period_s: float,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """
+        Start with nothing logged.
+
+        :param warn: logs one warning, e.g. a node logger's ``warning``.
+        :param period_s: the shortest time between two warnings of one kind, s.
+        :param clock: the time, s (a steady clock).
+        """
+        self._warn = warn
+        self.period_s = period_s
+        self._clock = clock
+        #: Per kind: when it was last logged and how many were held back since.
+        self._kinds: Dict[str, Tuple[float, int]] = {}
+        #: Per kind: how many warnings were logged.
+        self.logged: Counter[str] = Counter()
+
+    def warn(self, kind: str, text: str) -> None:
+        """
+        Log ``text`` unless a warning of ``kind`` was logged less than a period ago.
+
+        :param kind: what went wrong, e.g. the name of a refused field.
+        :param text: the warning.
+        """
+        now = self._clock()
+        last, held = self._kinds.get(kind, (None, 0))
+        if last is not None and now - last < self.period_s:
+            self._kinds[kind] = (last, held + 1)
+            return
+        if held:
+            text += f' ({held} more like it in the last {now - last:.0f} s)'
+        self._warn(text)
+        self._kinds[kind] = (now, 0)
+        self.logged[kind] += 1
+
+
 class TruthMonitor(Node):
     """The truth monitor node; :meth:`summary` and :meth:`write_report` give its results."""
 
@@ -102,6 +147,7 @@ class TruthMonitor(Node):
         self.tracker: Optional[ErrorTracker] = None
         self.model_changes = 0
         self.bad_models = 0
+        self.warnings = ThrottledWarnings(self.get_logger().warning, WARNING_PERIOD_S)
         self._pending: Deque[Tuple[int, NDArray[numpy.float64]]] = deque()
         # Counts rejections until the model arrives; it has no truth to compare with.
         self._early = ErrorTracker(no_truth, 0, self.settings['align'])
@@ -142,7 +188,8 @@ class TruthMonitor(Node):
             description = ModelDescription.from_json(message.data)
         except ParameterError as error:
             self.bad_models += 1
-            self.get_logger().warning(f'ignoring a bad model description: {error}')
+            self.warnings.warn(f'bad model ({error.name})', f'ignoring a bad model description on '
+                               f'{ros_conversion.TOPICS["model"][0]}: {error}')
             return
         if description == self.description:
             return

@@ -26,7 +26,7 @@ from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.ticks import compute_block
 from quat_ref_node.parameters import resolve
 from quat_ref_node.ros_conversion import ns_from_time, time_from_ns
-from quat_ref_node.truth_monitor import TruthMonitor
+from quat_ref_node.truth_monitor import ThrottledWarnings, TruthMonitor
 from quat_ref_node.virtual_gyro import VirtualGyro
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -37,7 +37,7 @@ from ros_test_domain import domain_id
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, String
-from virtual_gyro_listener import init_context, spin_for, spin_until
+from virtual_gyro_listener import init_context, spin_until
 
 DOMAIN_ID = domain_id()
 TICKS = 300
@@ -187,67 +187,151 @@ def quaternion_stamped(stamp_ns, q_wxyz):
     return message
 
 
+T0_NS = 5_000_000_000
+DESCRIPTION = ModelDescription(model='three_frequency',
+                               parameters={'k1': 0.3, 'k2': -0.2, 'k3': 0.5},
+                               dt_ns=10_000_000, t0_ns=T0_NS)
+#: A constant body-frame error of the hand-made estimates, rad.
+OFFSET = numpy.array([0.01, -0.02, 0.005])
+
+
+def offset_estimates(stamps_ns):
+    """Return truth o exp(OFFSET) at ``stamps_ns``, scalar first, (N, 4), by scipy."""
+    truth = DESCRIPTION.build_model().quaternion((numpy.asarray(stamps_ns) - T0_NS) * 1e-9)
+    estimates = Rotation.from_quat(truth[:, [1, 2, 3, 0]]) * Rotation.from_rotvec(OFFSET)
+    return estimates.as_quat()[:, [3, 0, 1, 2]]
+
+
+def offset_estimate(stamp_ns):
+    """Return truth o exp(OFFSET) at ``stamp_ns``, scalar first."""
+    return offset_estimates([stamp_ns])[0].tolist()
+
+
+def estimate(stamp_ns):
+    """Return a QuaternionStamped estimate with the error OFFSET."""
+    return quaternion_stamped(stamp_ns, offset_estimate(stamp_ns))
+
+
+class Rig:
+    """A feeder node publishing estimates and model descriptions to a TruthMonitor."""
+
+    def __init__(self, context, tmp_path, estimate_class=QuaternionStamped, **parameters):
+        """Create the feeder (no estimate publisher for class None), the monitor, an executor."""
+        self.feeder = Node('feeder', context=context)
+        self.estimates = (None if estimate_class is None else
+                          self.feeder.create_publisher(estimate_class, 'estimate', RELIABLE))
+        self.models = self.feeder.create_publisher(String, 'quat_ref/model', LATCHED)
+        self.monitor = TruthMonitor(context=context, parameter_overrides=monitor_parameters(
+            tmp_path, **{'summary_period': 0.0, **parameters}))
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.feeder)
+        self.executor.add_node(self.monitor)
+
+    def __enter__(self):
+        """Wait until the monitor subscribes to the model (and the estimates, same type)."""
+        assert spin_until(self.executor, lambda: self.models.get_subscription_count())
+        return self
+
+    def __exit__(self, *exception):
+        """Destroy the nodes."""
+        self.executor.shutdown()
+        self.feeder.destroy_node()
+        self.monitor.destroy_node()
+
+    def wait_for_estimates(self):
+        """Wait until the monitor subscribes to the estimates."""
+        assert spin_until(self.executor, lambda: self.estimates.get_subscription_count())
+
+    def handled(self):
+        """Return how many estimates the monitor has used, rejected or holds."""
+        summary = self.monitor.summary()
+        return summary['count'] + summary['rejected_total'] + summary['waiting_for_model']
+
+    def send_model(self, text):
+        """Publish a model description and wait until the monitor has taken or refused it."""
+        bad, before = self.monitor.bad_models, self.monitor.description
+        self.models.publish(String(data=text))
+        assert spin_until(self.executor, lambda: self.monitor.bad_models > bad
+                          or self.monitor.description != before)
+
+    def send_estimates(self, messages):
+        """Publish estimates and wait until the monitor has handled them all."""
+        expected = self.handled() + len(messages)
+        for message in messages:
+            self.estimates.publish(message)
+        assert spin_until(self.executor, lambda: self.handled() >= expected)
+        assert self.handled() == expected
+
+
 def test_malformed_estimates_are_counted_and_skipped(context, tmp_path):
     """NaN, zero norm, early and backwards stamps, a bad model: counted, the node lives on."""
-    t0_ns = 5_000_000_000
-    description = ModelDescription(model='three_frequency',
-                                   parameters={'k1': 0.3, 'k2': -0.2, 'k3': 0.5},
-                                   dt_ns=10_000_000, t0_ns=t0_ns)
-    model = description.build_model()
-    offset = numpy.array([0.01, -0.02, 0.005])  # a constant body-frame error, rad
-    error = Rotation.from_rotvec(offset)
-
-    def estimate(stamp_ns):
-        truth = model.quaternion([(stamp_ns - t0_ns) * 1e-9])[0]
-        x, y, z, w = (rotation(truth) * error).as_quat()
-        return quaternion_stamped(stamp_ns, (w, x, y, z))
-
-    feeder = Node('feeder', context=context)
-    estimates = feeder.create_publisher(QuaternionStamped, 'estimate', RELIABLE)
-    models = feeder.create_publisher(String, 'quat_ref/model', LATCHED)
-    monitor = TruthMonitor(context=context, parameter_overrides=monitor_parameters(
-        tmp_path, summary_period=0.0))
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(feeder)
-    executor.add_node(monitor)
-    try:
-        assert spin_until(executor, lambda: estimates.get_subscription_count()
-                          and models.get_subscription_count())
-        early = [estimate(t0_ns + n * 10_000_000) for n in (1, 2)]  # before the model
-        for message in early:
-            estimates.publish(message)
-        spin_for(executor, 0.2)
-        assert monitor.summary()['waiting_for_model'] == 2
-        models.publish(String(data='{"not": "a model"}'))
-        spin_for(executor, 0.2)
-        fields = json.loads(description.to_json())
+    with Rig(context, tmp_path) as rig:
+        rig.wait_for_estimates()
+        rig.send_estimates([estimate(T0_NS + n * 10_000_000) for n in (1, 2)])  # before model
+        assert rig.monitor.summary()['waiting_for_model'] == 2
+        rig.send_model('{"not": "a model"}')
+        fields = json.loads(DESCRIPTION.to_json())
         for broken in ({**fields, 'parameters': None}, {**fields, 'frame_id': 5}):
-            models.publish(String(data=json.dumps(broken)))  # must not kill the node
-            spin_for(executor, 0.2)
-        models.publish(String(data=description.to_json()))
-        assert spin_until(executor, lambda: monitor.tracker is not None)
-        bad = [quaternion_stamped(t0_ns + 30_000_000, (math.nan, 0.0, 0.0, 1.0)),
-               quaternion_stamped(t0_ns + 30_000_000, (0.0, 0.0, 0.0, 0.0)),
-               estimate(t0_ns - 1),  # before t0
-               estimate(t0_ns + 40_000_000),
-               estimate(t0_ns + 35_000_000),  # backwards
-               estimate(t0_ns + 50_000_000)]
-        for message in bad:
-            estimates.publish(message)
-        assert spin_until(executor, lambda: sum(monitor.tracker.rejected.values()) == 4
-                          and monitor.tracker.statistics.count == 4)
-        summary = monitor.summary()
-    finally:
-        executor.shutdown()
-        feeder.destroy_node()
-        monitor.destroy_node()
+            rig.send_model(json.dumps(broken))  # must not kill the node
+        rig.send_model(DESCRIPTION.to_json())
+        assert rig.monitor.tracker is not None
+        rig.send_estimates([
+            quaternion_stamped(T0_NS + 30_000_000, (math.nan, 0.0, 0.0, 1.0)),
+            quaternion_stamped(T0_NS + 30_000_000, (0.0, 0.0, 0.0, 0.0)),
+            estimate(T0_NS - 1),  # before t0
+            estimate(T0_NS + 40_000_000),
+            estimate(T0_NS + 35_000_000),  # backwards
+            estimate(T0_NS + 50_000_000)])
+        summary = rig.monitor.summary()
     assert summary['bad_model_messages'] == 3 and summary['waiting_for_model'] == 0
     assert {k: v for k, v in summary['rejected'].items() if v} == {
         'not_finite': 1, 'zero_norm': 1, 'before_start': 1, 'backwards': 1}
     assert summary['count'] == 4
-    assert summary['max_rad'] == pytest.approx(numpy.linalg.norm(offset), rel=1e-9)
-    assert summary['final_stamp_ns'] == t0_ns + 50_000_000
+    assert summary['max_rad'] == pytest.approx(numpy.linalg.norm(OFFSET), rel=1e-9)
+    assert summary['final_stamp_ns'] == T0_NS + 50_000_000
     assert summary['drift_rate_rad_per_s'] == pytest.approx(0.0, abs=1e-9)
+
+
+def bad_model_texts():
+    """Return model descriptions any node could publish that must not stop the monitor."""
+    fields = json.loads(DESCRIPTION.to_json())
+
+    def changed(**changes):
+        return json.dumps({**fields, **changes})
+    nan = changed(parameters={'k1': 123.5, 'k2': 0.0, 'k3': 0.0}).replace('123.5', 'NaN')
+    return [
+        '[' * 100000 + ']' * 100000,  # json.loads: RecursionError
+        '[' * 1000 + ']' * 1000,
+        changed(frame_id='x' * 2_000_000),  # a valid description of 2 MB
+        nan, changed(gravity=1.0).replace('1.0', 'Infinity'), 'NaN', 'not json', 'null',
+        '{"not": "a model"}', changed(parameters=[0.3, -0.2, 0.5]),
+        changed(parameters={'k1': True, 'k2': 0.0, 'k3': 0.0}), changed(dt_ns=True),
+        changed(dt_ns=0), changed(t0_ns=10**30), changed(t0_ns=-1), changed(model=None),
+        changed(model='gyroscope'), changed(format_version=True), changed(frame_id=[1]),
+    ]
+
+
+def test_malformed_models_are_counted_and_the_monitor_lives_on(context, tmp_path):
+    """Deep, huge, NaN, mistyped or out-of-range descriptions: counted, warned, not fatal."""
+    texts = bad_model_texts()
+    with Rig(context, tmp_path) as rig:
+        rig.wait_for_estimates()
+        start = time.monotonic()
+        for text in texts:
+            rig.send_model(text)
+        elapsed = time.monotonic() - start
+        rig.send_model(DESCRIPTION.to_json())
+        rig.send_estimates([estimate(T0_NS + n * 10_000_000) for n in range(1, 4)])
+        summary = rig.monitor.summary()
+        logged = rig.monitor.warnings.logged
+        period = rig.monitor.warnings.period_s
+    assert summary['bad_model_messages'] == len(texts) and summary['count'] == 3
+    assert summary['model'] == json.loads(DESCRIPTION.to_json())
+    assert len(json.dumps(summary)) < 4000  # no huge string copied into the summary
+    # Warnings are per kind of fault, each at most once per period.
+    model_warnings = {kind: n for kind, n in logged.items() if kind.startswith('bad model')}
+    assert 8 <= len(model_warnings) < len(texts)
+    assert max(model_warnings.values()) <= 1 + elapsed // period
 
 
 @pytest.mark.parametrize('number', [signal.SIGINT, signal.SIGTERM])
@@ -296,3 +380,18 @@ def test_a_report_folder_or_a_bad_topic_name_is_refused_at_start(context, tmp_pa
             tmp_path, estimate_topic='ekf odom'))
     assert "'estimate_topic' = 'ekf odom'" in str(raised.value)
     assert 'a valid ROS topic name' in str(raised.value)
+
+
+def test_throttled_warnings_log_each_kind_once_per_period():
+    """The first of each kind is logged; then one per period, with how many were held back."""
+    logged, now = [], [0.0]
+    warnings = ThrottledWarnings(logged.append, 10.0, clock=lambda: now[0])
+    for second in range(25):
+        now[0] = float(second)
+        warnings.warn('a', 'bad a')
+        warnings.warn('b', 'bad b')
+    assert logged == ['bad a', 'bad b', 'bad a (9 more like it in the last 10 s)',
+                      'bad b (9 more like it in the last 10 s)',
+                      'bad a (9 more like it in the last 10 s)',
+                      'bad b (9 more like it in the last 10 s)']
+    assert warnings.logged == {'a': 3, 'b': 3}
