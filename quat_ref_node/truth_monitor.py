@@ -40,7 +40,9 @@ from .cli import CommandError
 from .cli.common import atomic_output
 from .core.description import ModelDescription
 from .core.errors import ParameterError
-from .core.metrics import ALIGNMENTS, ErrorTracker, summary_lines, truth_from_model
+from .core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorTracker, JUMP_CONFIRMATIONS,
+                           summary_lines, truth_from_model)
+from .core.timebase import NS_PER_S, seconds_to_ns
 from .node_support import (declare_table, LATCHED, parameter_help, parse_node_arguments,
                            shutdown_ends_spinning)
 from .parameters import check_value, ParameterSpec
@@ -74,6 +76,12 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   choices=('best_effort', 'reliable')),
     ParameterSpec('qos_depth', 1000, 'QoS history depth of the estimate subscription.', 1,
                   100000),
+    ParameterSpec('horizon', DEFAULT_HORIZON_NS / NS_PER_S, 'Largest step forward, s, from '
+                  'the last accepted stamp (the first estimate: from t0) taken at once; a '
+                  f'longer step is taken when {JUMP_CONFIRMATIONS} estimates in a row continue '
+                  'it (the ones before the last are rejected as beyond_horizon), so that one '
+                  'bad stamp far ahead cannot make every later estimate "backwards".', 1.0e-6,
+                  1.0e6),
 )
 SPECS: Dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
 
@@ -143,6 +151,7 @@ class TruthMonitor(Node):
             self.destroy_node()
             raise
         self.estimate_type = self.settings['estimate_type']
+        self.horizon_ns = seconds_to_ns('horizon', self.settings['horizon'])
         self.description: Optional[ModelDescription] = None
         self.tracker: Optional[ErrorTracker] = None
         self.model_changes = 0
@@ -150,7 +159,7 @@ class TruthMonitor(Node):
         self.warnings = ThrottledWarnings(self.get_logger().warning, WARNING_PERIOD_S)
         self._pending: Deque[Tuple[int, NDArray[numpy.float64]]] = deque()
         # Counts rejections until the model arrives; it has no truth to compare with.
-        self._early = ErrorTracker(no_truth, 0, self.settings['align'])
+        self._early = self._new_tracker(no_truth, 0)
         reliability = (ReliabilityPolicy.RELIABLE if self.settings['qos_reliability'] ==
                        'reliable' else ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(String, ros_conversion.TOPICS['model'][0], self._on_model,
@@ -183,6 +192,10 @@ class TruthMonitor(Node):
                                      ':') + ')') from None
         return values
 
+    def _new_tracker(self, truth: Callable[[NDArray[numpy.int64]], NDArray[numpy.float64]],
+                     t0_ns: int) -> ErrorTracker:
+        return ErrorTracker(truth, t0_ns, self.settings['align'], horizon_ns=self.horizon_ns)
+
     def _on_model(self, message: String) -> None:
         try:
             description = ModelDescription.from_json(message.data)
@@ -198,11 +211,10 @@ class TruthMonitor(Node):
             self.get_logger().warning('the model description changed (virtual_gyro restarted?):'
                                       ' the statistics start again')
         self.description = description
-        self.tracker = ErrorTracker(truth_from_model(description), description.t0_ns,
-                                    self.settings['align'])
+        self.tracker = self._new_tracker(truth_from_model(description), description.t0_ns)
         for reason, count in self._early.rejected.items():
             self.tracker.reject(reason, count)
-        self._early = ErrorTracker(no_truth, 0, self.settings['align'])
+        self._early = self._new_tracker(no_truth, 0)
         self.get_logger().info(f'model {description.model} {description.parameters}, t0 = '
                                f'{description.t0_ns} ns; {len(self._pending)} estimate(s) '
                                'were waiting for it')

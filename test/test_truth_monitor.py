@@ -292,6 +292,22 @@ def test_malformed_estimates_are_counted_and_skipped(context, tmp_path):
     assert summary['drift_rate_rad_per_s'] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_a_stamp_far_in_the_future_does_not_stop_the_evaluation(context, tmp_path):
+    """One estimate at sec = 2**31 - 1 is rejected by reason; every later one is still used."""
+    good = [T0_NS + n * 10_000_000 for n in range(1, 21)]
+    far = estimate(T0_NS)
+    far.header.stamp.sec = 2**31 - 1
+    with Rig(context, tmp_path, horizon=30.0) as rig:
+        rig.wait_for_estimates()
+        rig.send_model(DESCRIPTION.to_json())
+        rig.send_estimates([estimate(stamp) for stamp in good[:10]] + [far]
+                           + [estimate(stamp) for stamp in good[10:]])
+        summary = rig.monitor.summary()
+    assert {k: v for k, v in summary['rejected'].items() if v} == {'beyond_horizon': 1}
+    assert summary['count'] == 20 and summary['final_stamp_ns'] == good[-1]
+    assert summary['horizon_ns'] == 30 * 10**9
+
+
 def bad_model_texts():
     """Return model descriptions any node could publish that must not stop the monitor."""
     fields = json.loads(DESCRIPTION.to_json())
@@ -380,6 +396,10 @@ def test_a_report_folder_or_a_bad_topic_name_is_refused_at_start(context, tmp_pa
             tmp_path, estimate_topic='ekf odom'))
     assert "'estimate_topic' = 'ekf odom'" in str(raised.value)
     assert 'a valid ROS topic name' in str(raised.value)
+    with pytest.raises(ParameterError) as raised:
+        TruthMonitor(context=context, parameter_overrides=monitor_parameters(
+            tmp_path, horizon=0.0))
+    assert "'horizon' = 0.0" in str(raised.value) and '[1e-06, 1000000.0]' in str(raised.value)
 
 
 def test_throttled_warnings_log_each_kind_once_per_period():

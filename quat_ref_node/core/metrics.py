@@ -18,8 +18,9 @@ import numpy
 from numpy.typing import ArrayLike, NDArray
 
 from .description import ModelDescription
-from .errors import ParameterError
+from .errors import ParameterError, require_int
 from .rotation import conjugate, IDENTITY, multiply, to_rotation_vector
+from .ticks import MODEL_TIME_LIMIT_NS
 from .timebase import NS_PER_S
 
 Array = NDArray[numpy.float64]
@@ -34,14 +35,25 @@ ALIGNMENTS = ('none', 'initial', 'yaw')
 #: Quaternions shorter than this cannot be normalized meaningfully.
 MIN_NORM = 1e-6
 
+#: Default largest step forward between accepted stamps (the first: from t0), ns. Estimators
+#: publish at 1 Hz or more; a longer step is an outage, a restart or a bad stamp.
+DEFAULT_HORIZON_NS = 60 * NS_PER_S
+#: Estimates in a row, each within the horizon of the one before, that confirm a step beyond
+#: the horizon: a single bad stamp never moves the stream; a real jump costs the ones before.
+JUMP_CONFIRMATIONS = 3
+
 #: Why a sample is not used: the keys of the rejection counts, and what each means.
 REJECTIONS = {
     'no_orientation': 'Imu message without orientation (orientation_covariance[0] = -1)',
     'not_finite': 'quaternion with NaN or infinite components',
     'zero_norm': f'quaternion of norm below {MIN_NORM!r}',
     'before_start': "stamp before the model's t0",
-    'backwards': 'stamp earlier than an already accepted one',
-    'no_truth': 'no truth message with exactly this stamp',
+    'backwards': 'stamp earlier than the last accepted one',
+    'beyond_horizon': 'stamp more than the horizon after the last accepted one (the first: '
+                      f'after t0); such a step is taken when {JUMP_CONFIRMATIONS} estimates in a '
+                      'row continue it, at the last of them',
+    'no_truth': 'no truth at this stamp (no truth message with exactly this stamp, or beyond '
+                'the model-time limit)',
     'before_model': 'arrived before the model description (buffer full)',
 }
 
@@ -142,14 +154,23 @@ def truth_from_model(description: ModelDescription) -> TruthFunction:
     Return the analytic truth of a model description, at any integer-ns stamp.
 
     Stamps on the tick grid give the published truth bit for bit; others are evaluated at
-    their own time (no interpolation): :meth:`ReferenceModel.quaternion_at_stamps`.
+    their own time (no interpolation): :meth:`ReferenceModel.quaternion_at_stamps`. Stamps
+    before t0 or at least :data:`~quat_ref_node.core.ticks.MODEL_TIME_LIMIT_NS` after it have
+    no truth (NaN rows): the exact evaluation is defined below that limit.
 
     :param description: the model, its t0 and tick length.
     """
     model = description.build_model()
 
     def truth(stamps_ns: Stamps) -> Array:
-        return model.quaternion_at_stamps(stamps_ns, description.t0_ns, description.dt_ns)
+        stamps = numpy.asarray(stamps_ns, dtype=numpy.int64).reshape(-1)
+        known = stamps >= description.t0_ns
+        # Subtracted only where both are >= 0, so that the difference cannot overflow int64.
+        known[known] = stamps[known] - description.t0_ns < MODEL_TIME_LIMIT_NS
+        result = numpy.full((len(stamps), 4), numpy.nan)
+        result[known] = model.quaternion_at_stamps(stamps[known], description.t0_ns,
+                                                   description.dt_ns)
+        return result
     return truth
 
 
@@ -246,25 +267,44 @@ class ErrorSamples:
 
 
 class ErrorTracker:
-    """Validate estimates, align them, compute their errors against truth, keep statistics."""
+    """
+    Validate estimates, align them, compute their errors against truth, keep statistics.
 
-    def __init__(self, truth: TruthFunction, t0_ns: int, align: str = 'none') -> None:
+    Accepted stamps never decrease: an estimate before the last accepted stamp is rejected
+    (``backwards``). A step forward of more than the horizon (the first estimate: from t0) is
+    rejected (``beyond_horizon``) unless it is the :data:`JUMP_CONFIRMATIONS`-th estimate in a
+    row continuing the step, each within the horizon of the one before. So one bad stamp far
+    ahead cannot make every later estimate "backwards", while a stream that really jumped (a
+    monitor started late, an estimator restarted) is followed after a few estimates; a bad
+    stamp within the horizon, accepted, makes the estimates after it "backwards" for at most
+    the horizon.
+    """
+
+    def __init__(self, truth: TruthFunction, t0_ns: int, align: str = 'none',
+                 horizon_ns: int = DEFAULT_HORIZON_NS) -> None:
         """
         Start with no samples.
 
         :param truth: the truth at integer-ns stamps.
         :param t0_ns: the stamp of model time 0; earlier estimates are rejected.
         :param align: one of :data:`ALIGNMENTS`.
+        :param horizon_ns: the largest step forward between accepted stamps taken at once, ns.
+        :raises ParameterError: for an unknown ``align`` or a horizon outside
+            [1, :data:`~quat_ref_node.core.ticks.MODEL_TIME_LIMIT_NS`].
         """
         if align not in ALIGNMENTS:
             raise ParameterError('align', align, 'one of ' + ', '.join(ALIGNMENTS))
         self.truth = truth
         self.t0_ns = int(t0_ns)
         self.align = align
+        self.horizon_ns = require_int('horizon_ns', horizon_ns, 1, MODEL_TIME_LIMIT_NS, 'ns')
         self.offset: Optional[Array] = None
         self.statistics = ErrorStatistics()
         self.rejected: Dict[str, int] = dict.fromkeys(REJECTIONS, 0)
         self._last_stamp_ns: Optional[int] = None
+        # The estimates in a row beyond the horizon: the last one's stamp and how many.
+        self._jump_stamp_ns: Optional[int] = None
+        self._jump_length = 0
 
     def reject(self, reason: str, count: int = 1) -> None:
         """
@@ -291,16 +331,16 @@ class ErrorTracker:
         truth = numpy.full((len(stamps), 4), numpy.nan)
         truth[started] = self.truth(stamps[started])
         known = started & numpy.isfinite(truth).all(axis=1)
-        # An estimate is out of order if an earlier accepted one has a later stamp.
-        candidates = stamps[known]
-        previous = numpy.maximum.accumulate(numpy.concatenate([
-            [numpy.iinfo(numpy.int64).min if self._last_stamp_ns is None
-             else self._last_stamp_ns], candidates]))[:-1]
         in_order = numpy.zeros(len(stamps), dtype=bool)
-        in_order[known] = candidates >= previous
+        for index, stamp in zip(numpy.flatnonzero(known).tolist(), stamps[known].tolist()):
+            reason = self._follow(stamp)
+            if reason is None:
+                in_order[index] = True
+            else:
+                self.rejected[reason] += 1
         for reason, count in (('not_finite', ~finite), ('zero_norm', finite & ~nonzero),
                               ('before_start', nonzero & ~started),
-                              ('no_truth', started & ~known), ('backwards', known & ~in_order)):
+                              ('no_truth', started & ~known)):
             self.rejected[reason] += int(count.sum())
         stamps, truth = stamps[in_order], truth[in_order]
         # The error does not depend on the estimate's norm (attitude_error), so the estimate is
@@ -310,19 +350,34 @@ class ErrorTracker:
             self.offset = alignment_offset(self.align, truth[0],
                                            estimate[0] / norms[in_order][0])
         if len(stamps):
-            self._last_stamp_ns = int(stamps[-1])
             estimate = multiply(conjugate(self.offset), estimate)
         vectors = attitude_error(truth, estimate) if len(stamps) else numpy.zeros((0, 3))
         angles = numpy.linalg.norm(vectors, axis=1)
         self.statistics.add(stamps, angles)
         return ErrorSamples(stamps, vectors, angles)
 
+    def _follow(self, stamp_ns: int) -> Optional[str]:
+        """Return why ``stamp_ns`` cannot follow the accepted stamps, or None: it is accepted."""
+        last = self._last_stamp_ns
+        if last is not None and stamp_ns < last:
+            return 'backwards'
+        if stamp_ns - (self.t0_ns if last is None else last) > self.horizon_ns:
+            continues = (self._jump_stamp_ns is not None
+                         and 0 < stamp_ns - self._jump_stamp_ns <= self.horizon_ns)
+            self._jump_length = self._jump_length + 1 if continues else 1
+            self._jump_stamp_ns = stamp_ns
+            if self._jump_length < JUMP_CONFIRMATIONS:
+                return 'beyond_horizon'
+        self._last_stamp_ns = stamp_ns
+        self._jump_stamp_ns, self._jump_length = None, 0
+        return None
+
     def summary(self) -> Dict[str, object]:
         """Return the statistics, the rejection counts and the alignment (JSON-ready)."""
         offset = None if self.offset is None else to_rotation_vector(self.offset).tolist()
         return {**self.statistics.summary(), 't0_ns': self.t0_ns, 'rejected': dict(self.rejected),
                 'rejected_total': sum(self.rejected.values()), 'align': self.align,
-                'alignment_offset_rad': offset}
+                'alignment_offset_rad': offset, 'horizon_ns': self.horizon_ns}
 
 
 def summary_lines(summary: Dict[str, object]) -> Tuple[str, ...]:
