@@ -11,7 +11,7 @@ import pytest
 from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.metrics import (DEFAULT_HORIZON_NS, ErrorTracker, JUMP_CONFIRMATIONS,
-                                        truth_from_model)
+                                        REJECTIONS, truth_from_model)
 from quat_ref_node.core.ticks import MODEL_TIME_LIMIT_NS
 from reference import ThreeFrequencyReference, tick_time
 
@@ -38,6 +38,19 @@ def feed(tracker, stamps, one_by_one=True):
 def nonzero(tracker):
     """Return the nonzero rejection counts."""
     return {reason: count for reason, count in tracker.rejected.items() if count}
+
+
+@pytest.mark.parametrize('one_by_one', [True, False])
+def test_a_duplicate_stamp_is_rejected_not_counted_twice(one_by_one):
+    """An estimate with the stamp of the last accepted one is 'duplicate'; the count is right."""
+    tracker = ErrorTracker(identity_truth, T0)
+    stamps = [T0 + 10 * MS, T0 + 20 * MS, T0 + 20 * MS, T0 + 30 * MS, T0 + 30 * MS,
+              T0 + 30 * MS, T0 + 20 * MS]
+    accepted = feed(tracker, stamps, one_by_one)
+    assert accepted == [T0 + 10 * MS, T0 + 20 * MS, T0 + 30 * MS]
+    assert nonzero(tracker) == {'duplicate': 3, 'backwards': 1}
+    assert tracker.statistics.count == 3
+    assert 'duplicate' in REJECTIONS and 'beyond_horizon' in REJECTIONS
 
 
 @pytest.mark.parametrize('one_by_one', [True, False])

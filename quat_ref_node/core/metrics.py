@@ -49,6 +49,7 @@ REJECTIONS = {
     'zero_norm': f'quaternion of norm below {MIN_NORM!r}',
     'before_start': "stamp before the model's t0",
     'backwards': 'stamp earlier than the last accepted one',
+    'duplicate': 'the same stamp as the last accepted one (already counted)',
     'beyond_horizon': 'stamp more than the horizon after the last accepted one (the first: '
                       f'after t0); such a step is taken when {JUMP_CONFIRMATIONS} estimates in a '
                       'row continue it, at the last of them',
@@ -270,14 +271,14 @@ class ErrorTracker:
     """
     Validate estimates, align them, compute their errors against truth, keep statistics.
 
-    Accepted stamps never decrease: an estimate before the last accepted stamp is rejected
-    (``backwards``). A step forward of more than the horizon (the first estimate: from t0) is
-    rejected (``beyond_horizon``) unless it is the :data:`JUMP_CONFIRMATIONS`-th estimate in a
-    row continuing the step, each within the horizon of the one before. So one bad stamp far
-    ahead cannot make every later estimate "backwards", while a stream that really jumped (a
-    monitor started late, an estimator restarted) is followed after a few estimates; a bad
-    stamp within the horizon, accepted, makes the estimates after it "backwards" for at most
-    the horizon.
+    Accepted stamps strictly increase, so no stamp is counted twice: an estimate at or before
+    the last accepted stamp is rejected (``duplicate``, ``backwards``). A step forward of more
+    than the horizon (the first estimate: from t0) is rejected (``beyond_horizon``) unless it
+    is the :data:`JUMP_CONFIRMATIONS`-th estimate in a row continuing the step, each within
+    the horizon of the one before. So one bad stamp far ahead cannot make every later estimate
+    "backwards", while a stream that really jumped (a monitor started late, an estimator
+    restarted) is followed after a few estimates; a bad stamp within the horizon, accepted,
+    makes the estimates after it "backwards" for at most the horizon.
     """
 
     def __init__(self, truth: TruthFunction, t0_ns: int, align: str = 'none',
@@ -359,8 +360,8 @@ class ErrorTracker:
     def _follow(self, stamp_ns: int) -> Optional[str]:
         """Return why ``stamp_ns`` cannot follow the accepted stamps, or None: it is accepted."""
         last = self._last_stamp_ns
-        if last is not None and stamp_ns < last:
-            return 'backwards'
+        if last is not None and stamp_ns <= last:
+            return 'duplicate' if stamp_ns == last else 'backwards'
         if stamp_ns - (self.t0_ns if last is None else last) > self.horizon_ns:
             continues = (self._jump_stamp_ns is not None
                          and 0 < stamp_ns - self._jump_stamp_ns <= self.horizon_ns)
