@@ -12,7 +12,8 @@ estimates that arrive before the model are held (up to :data:`PENDING_LIMIT`) an
 once it arrives. At exit (Ctrl-C, SIGTERM) it writes a JSON report.
 
 Any node on the ROS domain can publish on its topics: every bad model description is counted
-and warned about (at most once per kind every :data:`WARNING_PERIOD_S`).
+and warned about (at most once per kind every :data:`WARNING_PERIOD_S`). It also counts the
+estimates that never reached it (sequence-number gaps).
 """
 
 from collections import Counter, deque
@@ -134,6 +135,47 @@ class ThrottledWarnings:
         self.logged[kind] += 1
 
 
+class PublicationGaps:
+    """
+    Count the messages a subscription never received, from their publication sequence numbers.
+
+    A publisher numbers its messages 1, 2, 3, ...; a gap between two that arrive is messages
+    lost on the way: in the publisher's history, the network or the subscription's own queue
+    (in a flood). Counting starts at the first message that arrives. rclpy (Jazzy) gives a
+    message's number but not its publisher, so gaps are counted only while a single publisher
+    is matched; a number not above the last one then means a restarted publisher. Messages
+    that arrive while several publishers are matched are not counted (:attr:`exact` becomes
+    False), and counting starts again once one is left.
+    """
+
+    def __init__(self) -> None:
+        """Start with nothing received."""
+        #: Messages that never arrived; None if the middleware gives no sequence numbers.
+        self.lost: Optional[int] = 0
+        #: False once messages arrived while several publishers were matched.
+        self.exact = True
+        #: The sequence number of the last message received.
+        self.last: Optional[int] = None
+        self._single = True  # whether a single publisher was matched at the last message
+
+    def add(self, sequence_number: Optional[int], publishers: int) -> None:
+        """
+        Account for one received message.
+
+        :param sequence_number: its publication sequence number (None if unknown).
+        :param publishers: the number of publishers the subscription matches now.
+        """
+        if sequence_number is None or self.lost is None:
+            self.lost = None
+            return
+        single = publishers <= 1
+        if single and self._single and self.last is not None and sequence_number > self.last:
+            self.lost += sequence_number - self.last - 1
+        self.exact = self.exact and single
+        self._single = single
+        self.last = sequence_number
+
+
 class TruthMonitor(Node):
     """The truth monitor node; :meth:`summary` and :meth:`write_report` give its results."""
 
@@ -157,6 +199,7 @@ class TruthMonitor(Node):
         self.model_changes = 0
         self.bad_models = 0
         self.warnings = ThrottledWarnings(self.get_logger().warning, WARNING_PERIOD_S)
+        self.gaps = PublicationGaps()
         self._pending: Deque[Tuple[int, NDArray[numpy.float64]]] = deque()
         # Counts rejections until the model arrives; it has no truth to compare with.
         self._early = self._new_tracker(no_truth, 0)
@@ -223,7 +266,9 @@ class TruthMonitor(Node):
             self._pending.clear()
             self._evaluate(numpy.array(stamps), numpy.array(quaternions))
 
-    def _on_estimate(self, message: object) -> None:
+    def _on_estimate(self, message: object, info: Dict[str, Any]) -> None:
+        self.gaps.add(info.get('publication_sequence_number'),
+                      self.estimate_subscription.get_publisher_count())
         sample = ros_conversion.estimate_sample(self.estimate_type, message)
         if sample is None:
             self._reject('no_orientation')
@@ -248,7 +293,7 @@ class TruthMonitor(Node):
             self.angle_publisher.publish(Float64(data=angle))
 
     def summary(self) -> Dict[str, Any]:
-        """Return the results so far (JSON-ready): statistics, rejections, the model."""
+        """Return the results so far (JSON-ready): statistics, rejections, losses, the model."""
         if self.tracker is not None:
             results = self.tracker.summary()
         else:
@@ -259,7 +304,8 @@ class TruthMonitor(Node):
                 'model': None if self.description is None else json.loads(
                     self.description.to_json()),
                 'waiting_for_model': len(self._pending), 'model_changes': self.model_changes,
-                'bad_model_messages': self.bad_models, **results}
+                'bad_model_messages': self.bad_models, 'lost': self.gaps.lost,
+                'lost_exact': self.gaps.exact, **results}
 
     def summary_text(self) -> str:
         """Return the summary as one log line."""

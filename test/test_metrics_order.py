@@ -11,7 +11,7 @@ import pytest
 from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.metrics import (DEFAULT_HORIZON_NS, ErrorTracker, JUMP_CONFIRMATIONS,
-                                        REJECTIONS, truth_from_model)
+                                        REJECTIONS, summary_lines, truth_from_model)
 from quat_ref_node.core.ticks import MODEL_TIME_LIMIT_NS
 from reference import ThreeFrequencyReference, tick_time
 
@@ -139,3 +139,14 @@ def test_an_estimate_equal_to_the_truth_still_gives_exactly_zero():
     stamps = numpy.array([T0 + n * 10 * MS for n in range(1, 501)], dtype=numpy.int64)
     tracker = ErrorTracker(truth, T0)
     assert tracker.add(stamps, truth(stamps)).angles.max() == 0.0
+
+
+def test_summary_reports_the_horizon_and_losses_when_known():
+    """The summary carries horizon_ns; the text line names losses only when there are some."""
+    tracker = ErrorTracker(identity_truth, T0, horizon_ns=7 * S)
+    feed(tracker, [T0 + MS, T0 + MS])
+    summary = tracker.summary()
+    assert summary['horizon_ns'] == 7 * S
+    assert summary_lines(summary)[0] == 'samples: 1 used, 1 rejected (1 duplicate)'
+    assert summary_lines({**summary, 'lost': 12})[0].endswith(', 12 lost')
+    assert summary_lines({**summary, 'lost': 0})[0].endswith('(1 duplicate)')

@@ -26,7 +26,7 @@ from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.ticks import compute_block
 from quat_ref_node.parameters import resolve
 from quat_ref_node.ros_conversion import ns_from_time, time_from_ns
-from quat_ref_node.truth_monitor import ThrottledWarnings, TruthMonitor
+from quat_ref_node.truth_monitor import PublicationGaps, ThrottledWarnings, TruthMonitor
 from quat_ref_node.virtual_gyro import VirtualGyro
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -286,7 +286,7 @@ def test_malformed_estimates_are_counted_and_skipped(context, tmp_path):
     assert summary['bad_model_messages'] == 3 and summary['waiting_for_model'] == 0
     assert {k: v for k, v in summary['rejected'].items() if v} == {
         'not_finite': 1, 'zero_norm': 1, 'before_start': 1, 'backwards': 1}
-    assert summary['count'] == 4
+    assert summary['count'] == 4 and summary['lost'] == 0
     assert summary['max_rad'] == pytest.approx(numpy.linalg.norm(OFFSET), rel=1e-9)
     assert summary['final_stamp_ns'] == T0_NS + 50_000_000
     assert summary['drift_rate_rad_per_s'] == pytest.approx(0.0, abs=1e-9)
@@ -350,6 +350,34 @@ def test_malformed_models_are_counted_and_the_monitor_lives_on(context, tmp_path
     assert max(model_warnings.values()) <= 1 + elapsed // period
 
 
+def test_a_flood_is_counted_exactly_as_used_rejected_or_lost(context, tmp_path):
+    """With a queue of 5, most of a flood never reaches the monitor: it says how many."""
+    sent = 20000
+    with Rig(context, tmp_path, qos_depth=5) as rig:
+        rig.wait_for_estimates()
+        rig.send_model(DESCRIPTION.to_json())
+        rig.send_estimates([estimate(T0_NS + 10_000_000)])  # counting starts at the first
+        stamps = T0_NS + 10_000_000 * numpy.arange(2, sent + 1)
+        quaternions = offset_estimates(stamps)
+        quaternions[::100, 0] = math.nan  # a few rejected
+        flood = [quaternion_stamped(stamp, q) for stamp, q in zip(stamps.tolist(), quaternions)]
+        start = time.monotonic()
+        for index, message in enumerate(flood):
+            rig.estimates.publish(message)
+            if index % 20 == 0:
+                rig.executor.spin_once(timeout_sec=0.0)
+        publishing_s = time.monotonic() - start
+        assert spin_until(rig.executor, lambda: rig.monitor.gaps.last == sent)
+        summary = rig.monitor.summary()
+    used, rejected, lost = summary['count'], summary['rejected_total'], summary['lost']
+    print(f'flood: {sent} sent in {publishing_s:.2f} s ({sent / publishing_s:.0f}/s): '
+          f'{used} used, {rejected} rejected, {lost} lost')
+    assert used + rejected + lost == sent and summary['lost_exact']
+    assert lost > sent // 2 and used > 1
+    assert {k for k, v in summary['rejected'].items() if v} <= {'not_finite'}
+    assert summary['waiting_for_model'] == 0
+
+
 @pytest.mark.parametrize('number', [signal.SIGINT, signal.SIGTERM])
 def test_signal_writes_the_report(tmp_path, number):
     """As a process, Ctrl-C or SIGTERM ends it cleanly and the report is written."""
@@ -400,6 +428,25 @@ def test_a_report_folder_or_a_bad_topic_name_is_refused_at_start(context, tmp_pa
         TruthMonitor(context=context, parameter_overrides=monitor_parameters(
             tmp_path, horizon=0.0))
     assert "'horizon' = 0.0" in str(raised.value) and '[1e-06, 1000000.0]' in str(raised.value)
+
+
+def test_publication_gaps_count_what_one_publisher_sent_and_never_arrived():
+    """Gaps of one publisher are lost messages; a restart or several publishers are not."""
+    gaps = PublicationGaps()
+    for number in (7, 8, 11, 12, 20):  # counting starts at the first received
+        gaps.add(number, publishers=1)
+    assert gaps.lost == 2 + 7 and gaps.exact
+    for number in (1, 2, 4):  # the publisher restarted: numbers start again
+        gaps.add(number, publishers=1)
+    assert gaps.lost == 9 + 1 and gaps.exact
+    for number in (5, 100, 6, 101):  # two publishers interleaved: no gap can be told
+        gaps.add(number, publishers=2)
+    assert gaps.lost == 10 and not gaps.exact
+    for number in (102, 104):  # one left: counting starts again from its next message
+        gaps.add(number, publishers=1)
+    assert gaps.lost == 11
+    gaps.add(None, publishers=1)  # a middleware without sequence numbers
+    assert gaps.lost is None
 
 
 def test_throttled_warnings_log_each_kind_once_per_period():

@@ -385,12 +385,13 @@ def summary_lines(summary: Dict[str, object]) -> Tuple[str, ...]:
     """
     Return a short human-readable form of :meth:`ErrorTracker.summary`, angles in degrees.
 
-    :param summary: the summary.
+    :param summary: the summary, with ``lost`` (messages that never arrived) if known.
     """
     rejected = ', '.join(f'{count} {reason}' for reason, count in summary['rejected'].items()
                          if count)
+    lost = summary.get('lost')  # only a live monitor knows what never reached it
     lines = [f'samples: {summary["count"]} used, {summary["rejected_total"]} rejected'
-             + (f' ({rejected})' if rejected else '')]
+             + (f' ({rejected})' if rejected else '') + (f', {lost} lost' if lost else '')]
     if summary['count']:
         t0 = summary['t0_ns']
         drift = summary['drift_rate_rad_per_s']
