@@ -13,7 +13,8 @@ once it arrives. At exit (Ctrl-C, SIGTERM) it writes a JSON report.
 
 Any node on the ROS domain can publish on its topics: every bad model description is counted
 and warned about (at most once per kind every :data:`WARNING_PERIOD_S`). It also counts the
-estimates that never reached it (sequence-number gaps).
+estimates that never reached it (sequence-number gaps) and warns when the estimate topic is
+published with another type than ``estimate_type``.
 """
 
 from collections import Counter, deque
@@ -53,6 +54,8 @@ NODE_NAME = 'truth_monitor'
 PENDING_LIMIT = 10000
 #: Seconds between two warnings of the same kind; the ones in between are counted in the next.
 WARNING_PERIOD_S = 10.0
+#: Seconds between two looks at the types the estimate topic is published with.
+GRAPH_CHECK_PERIOD_S = 1.0
 #: Published topics: key -> (relative name, ROS type).
 OUTPUTS = {
     'error': ('truth_monitor/error', 'geometry_msgs/msg/Vector3Stamped'),
@@ -200,6 +203,8 @@ class TruthMonitor(Node):
         self.bad_models = 0
         self.warnings = ThrottledWarnings(self.get_logger().warning, WARNING_PERIOD_S)
         self.gaps = PublicationGaps()
+        self.publisher_types: Dict[str, int] = {}
+        self.type_mismatch: Optional[str] = None
         self._pending: Deque[Tuple[int, NDArray[numpy.float64]]] = deque()
         # Counts rejections until the model arrives; it has no truth to compare with.
         self._early = self._new_tracker(no_truth, 0)
@@ -217,6 +222,8 @@ class TruthMonitor(Node):
         self.summary_publisher = self.create_publisher(String, OUTPUTS['summary'][0], 10)
         if self.settings['summary_period'] > 0.0:
             self.create_timer(self.settings['summary_period'], self.publish_summary)
+        self.check_publishers()
+        self.create_timer(GRAPH_CHECK_PERIOD_S, self.check_publishers)
 
     def _declare_parameters(self) -> Dict[str, Any]:
         values = {name: check_value(name, value, SPECS)
@@ -292,6 +299,30 @@ class TruthMonitor(Node):
             self.error_publisher.publish(ros_conversion.error_message(stamp, vector, frame_id))
             self.angle_publisher.publish(Float64(data=angle))
 
+    def check_publishers(self) -> None:
+        """Compare the types the estimate topic is published with and warn of another one."""
+        topic = self.estimate_subscription.topic_name
+        types = Counter(info.topic_type for info in self.get_publishers_info_by_topic(topic))
+        self.publisher_types = dict(sorted(types.items()))
+        expected = ros_conversion.ESTIMATE_TYPES[self.estimate_type][0]
+        mismatches = []
+        for kind, count in self.publisher_types.items():
+            if kind != expected:
+                mismatches.append(self._type_mismatch(topic, kind, count))
+                if not self.warnings.logged[f'estimate type {kind}']:  # once per type
+                    self.warnings.warn(f'estimate type {kind}', mismatches[-1])
+        self.type_mismatch = '; '.join(mismatches) or None
+
+    def _type_mismatch(self, topic: str, kind: str, count: int) -> str:
+        expected = ros_conversion.ESTIMATE_TYPES[self.estimate_type][0]
+        text = (f'estimate_topic {topic} is published as {kind} by {count} publisher(s), but '
+                f'estimate_type is {self.estimate_type} ({expected}): ')
+        key = ros_conversion.estimate_type_of(kind)
+        if key is not None:
+            return text + f'set -p estimate_type:={key}'
+        return text + f'{kind} carries no orientation estimate; supported: ' + ', '.join(
+            f'{key} ({name})' for key, (name, _) in ros_conversion.ESTIMATE_TYPES.items())
+
     def summary(self) -> Dict[str, Any]:
         """Return the results so far (JSON-ready): statistics, rejections, losses, the model."""
         if self.tracker is not None:
@@ -301,6 +332,7 @@ class TruthMonitor(Node):
         return {'node': self.get_fully_qualified_name(), 'version': __version__,
                 'estimate_topic': self.estimate_subscription.topic_name,
                 'estimate_type': self.estimate_type,
+                'estimate_publishers': self.publisher_types, 'type_mismatch': self.type_mismatch,
                 'model': None if self.description is None else json.loads(
                     self.description.to_json()),
                 'waiting_for_model': len(self._pending), 'model_changes': self.model_changes,
@@ -310,12 +342,15 @@ class TruthMonitor(Node):
     def summary_text(self) -> str:
         """Return the summary as one log line."""
         if self.description is None:
-            return (f'no model description on {ros_conversion.TOPICS["model"][0]} yet; '
-                    f'{len(self._pending)} estimate(s) waiting (is virtual_gyro running?)')
-        return '; '.join(summary_lines(self.summary()))
+            lines = [f'no model description on {ros_conversion.TOPICS["model"][0]} yet; '
+                     f'{len(self._pending)} estimate(s) waiting (is virtual_gyro running?)']
+        else:
+            lines = list(summary_lines(self.summary()))
+        return '; '.join(lines + ([self.type_mismatch] if self.type_mismatch else []))
 
     def publish_summary(self) -> None:
         """Log the summary and publish it as JSON on ``truth_monitor/summary``."""
+        self.check_publishers()
         self.get_logger().info(self.summary_text())
         self.summary_publisher.publish(String(data=json.dumps(self.summary())))
 

@@ -378,6 +378,55 @@ def test_a_flood_is_counted_exactly_as_used_rejected_or_lost(context, tmp_path):
     assert summary['waiting_for_model'] == 0
 
 
+@pytest.fixture
+def other_context():
+    """Yield a second context: a process's participant refuses one topic with two types."""
+    context = init_context(DOMAIN_ID)
+    yield context
+    context.try_shutdown()
+
+
+def test_an_estimate_topic_of_another_type_is_reported(context, other_context, tmp_path):
+    """imu/data_raw read as quaternion_stamped: a warning once, and in the summary."""
+    raw_gyro = Node('raw_gyro', context=other_context)
+    raw_gyro.create_publisher(Imu, 'estimate', RELIABLE)
+    try:
+        with Rig(context, tmp_path, estimate_class=None) as rig:
+            assert spin_until(rig.executor, lambda: rig.monitor.type_mismatch is not None)
+            for _ in range(3):
+                rig.monitor.check_publishers()
+            summary = rig.monitor.summary()
+            text = rig.monitor.summary_text()
+            logged = dict(rig.monitor.warnings.logged)
+    finally:
+        raw_gyro.destroy_node()
+    expected = ('estimate_topic /estimate is published as sensor_msgs/msg/Imu by 1 '
+                'publisher(s), but estimate_type is quaternion_stamped '
+                '(geometry_msgs/msg/QuaternionStamped): set -p estimate_type:=imu')
+    assert summary['type_mismatch'] == expected and expected in text
+    assert summary['estimate_publishers'] == {'sensor_msgs/msg/Imu': 1}
+    assert logged == {'estimate type sensor_msgs/msg/Imu': 1}
+
+
+def test_an_estimate_topic_of_an_unsupported_type_lists_the_supported(context, other_context,
+                                                                      tmp_path):
+    """A type that carries no orientation: the warning lists what is supported."""
+    chatter = Node('chatter', context=other_context)
+    chatter.create_publisher(String, 'estimate', RELIABLE)
+    try:
+        with Rig(context, tmp_path, estimate_class=None, estimate_type='odometry') as rig:
+            assert spin_until(rig.executor, lambda: rig.monitor.type_mismatch is not None)
+            mismatch = rig.monitor.summary()['type_mismatch']
+    finally:
+        chatter.destroy_node()
+    assert mismatch == (
+        'estimate_topic /estimate is published as std_msgs/msg/String by 1 publisher(s), but '
+        'estimate_type is odometry (nav_msgs/msg/Odometry): std_msgs/msg/String carries no '
+        'orientation estimate; supported: imu (sensor_msgs/msg/Imu), quaternion_stamped '
+        '(geometry_msgs/msg/QuaternionStamped), pose_stamped (geometry_msgs/msg/PoseStamped), '
+        'odometry (nav_msgs/msg/Odometry)')
+
+
 @pytest.mark.parametrize('number', [signal.SIGINT, signal.SIGTERM])
 def test_signal_writes_the_report(tmp_path, number):
     """As a process, Ctrl-C or SIGTERM ends it cleanly and the report is written."""
