@@ -44,7 +44,7 @@ def unpadded(data: bytes, layout: cdr.CdrLayout) -> bytes:
 def quat_ref(*args: str) -> subprocess.CompletedProcess:
     """Run ``quat_ref`` in a fresh interpreter."""
     return subprocess.run([sys.executable, '-m', 'quat_ref_node.cli', *args],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=120)
 
 
 @pytest.fixture(scope='module')

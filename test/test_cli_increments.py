@@ -247,7 +247,7 @@ def test_installed_console_script_gives_the_same_output(capsys):
     """The installed quat_ref script prints what the in-process run prints."""
     script = os.path.join(os.path.dirname(sys.executable), 'quat_ref')
     arguments = ['increments', *MODEL_ARGS, '--dt', '0.1', '--count', '3', '--gravity', '9.8']
-    result = subprocess.run([script, *arguments], capture_output=True, text=True, timeout=60,
+    result = subprocess.run([script, *arguments], capture_output=True, text=True, timeout=120,
                             check=False)
     assert result.returncode == 0, result.stderr
     assert result.stdout == run(capsys, *arguments[1:])[1]

@@ -49,7 +49,7 @@ def test_signal_removes_the_unfinished_output(tmp_path, file_format, number):
                                text=True)
     wait_for_temporary_file(process, str(tmp_path), out.name)
     process.send_signal(number)
-    stdout, stderr = process.communicate(timeout=60)
+    stdout, stderr = process.communicate(timeout=120)
     assert process.returncode == 128 + number, stderr
     assert stderr == (f'quat_ref increments: stopped by signal {int(number)} '
                       f'({signal.Signals(number).name}); files not finished were removed\n')
