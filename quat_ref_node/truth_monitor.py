@@ -11,10 +11,10 @@ publishes the body-frame error rotation vector on ``truth_monitor/error``
 estimates that arrive before the model are held (up to :data:`PENDING_LIMIT`) and evaluated
 once it arrives. At exit (Ctrl-C, SIGTERM) it writes a JSON report.
 
-Any node on the ROS domain can publish on its topics: every bad model description is counted
-and warned about (at most once per kind every :data:`WARNING_PERIOD_S`). It also counts the
-estimates that never reached it (sequence-number gaps) and warns when the estimate topic is
-published with another type than ``estimate_type``.
+Any node on the ROS domain can publish on its topics, so no message may stop it: every bad one
+is counted and warned about (at most once per kind every :data:`WARNING_PERIOD_S`). It also
+counts the estimates that never reached it (sequence-number gaps) and warns when the estimate
+topic is published with another type than ``estimate_type``.
 """
 
 from collections import Counter, deque
@@ -201,6 +201,8 @@ class TruthMonitor(Node):
         self.tracker: Optional[ErrorTracker] = None
         self.model_changes = 0
         self.bad_models = 0
+        #: Messages whose handling failed unexpectedly (counted, logged, never fatal).
+        self.callback_errors = 0
         self.warnings = ThrottledWarnings(self.get_logger().warning, WARNING_PERIOD_S)
         self.gaps = PublicationGaps()
         self.publisher_types: Dict[str, int] = {}
@@ -248,7 +250,13 @@ class TruthMonitor(Node):
 
     def _on_model(self, message: String) -> None:
         try:
-            description = ModelDescription.from_json(message.data)
+            self._use_model(message.data)
+        except Exception as error:  # a monitor outlives any message: count, warn, go on
+            self._callback_failed('model', error)
+
+    def _use_model(self, text: str) -> None:
+        try:
+            description = ModelDescription.from_json(text)
         except ParameterError as error:
             self.bad_models += 1
             self.warnings.warn(f'bad model ({error.name})', f'ignoring a bad model description on '
@@ -274,8 +282,14 @@ class TruthMonitor(Node):
             self._evaluate(numpy.array(stamps), numpy.array(quaternions))
 
     def _on_estimate(self, message: object, info: Dict[str, Any]) -> None:
-        self.gaps.add(info.get('publication_sequence_number'),
-                      self.estimate_subscription.get_publisher_count())
+        try:
+            self.gaps.add(info.get('publication_sequence_number'),
+                          self.estimate_subscription.get_publisher_count())
+            self._use_estimate(message)
+        except Exception as error:  # a monitor outlives any message: count, warn, go on
+            self._callback_failed('estimate', error)
+
+    def _use_estimate(self, message: object) -> None:
         sample = ros_conversion.estimate_sample(self.estimate_type, message)
         if sample is None:
             self._reject('no_orientation')
@@ -286,6 +300,11 @@ class TruthMonitor(Node):
             self._pending.append(sample)
         else:
             self._evaluate(numpy.array([sample[0]]), sample[1][None, :])
+
+    def _callback_failed(self, what: str, error: Exception) -> None:
+        self.callback_errors += 1
+        self.warnings.warn(f'failed {what} ({type(error).__name__})', f'could not handle a {what} '
+                           f'message, skipped: {type(error).__name__}: {error}')
 
     def _reject(self, reason: str) -> None:
         (self._early if self.tracker is None else self.tracker).reject(reason)
@@ -336,8 +355,8 @@ class TruthMonitor(Node):
                 'model': None if self.description is None else json.loads(
                     self.description.to_json()),
                 'waiting_for_model': len(self._pending), 'model_changes': self.model_changes,
-                'bad_model_messages': self.bad_models, 'lost': self.gaps.lost,
-                'lost_exact': self.gaps.exact, **results}
+                'bad_model_messages': self.bad_models, 'callback_errors': self.callback_errors,
+                'lost': self.gaps.lost, 'lost_exact': self.gaps.exact, **results}
 
     def summary_text(self) -> str:
         """Return the summary as one log line."""

@@ -14,6 +14,7 @@ from quat_ref_node.core.metrics import (DEFAULT_HORIZON_NS, ErrorTracker, JUMP_C
                                         REJECTIONS, summary_lines, truth_from_model)
 from quat_ref_node.core.ticks import MODEL_TIME_LIMIT_NS
 from reference import ThreeFrequencyReference, tick_time
+from scipy.spatial.transform import Rotation
 
 S = 1_000_000_000  # ns
 MS = 1_000_000
@@ -129,6 +130,26 @@ def test_stamps_beyond_the_model_time_limit_have_no_truth():
     accepted = tracker.add(stamps, truth[[0, 0, 0, 0]])
     assert accepted.stamps_ns.tolist() == [last] and accepted.angles.tolist() == [0.0]
     assert nonzero(tracker) == {'no_truth': 3}
+
+
+def test_huge_quaternions_give_the_right_error():
+    """Components near 1e300 (their squares overflow) give scipy's error, not 0 or NaN."""
+    rng = numpy.random.default_rng(5)
+    truth = Rotation.random(6, random_state=rng)
+    estimate = Rotation.random(6, random_state=rng)
+    truth_wxyz = numpy.roll(truth.as_quat(), 1, axis=1)
+    scales = numpy.array([1.0, 1e160, 1e300, 1.7e308, 3e-300, 1e-9])[:, None]
+
+    def truth_function(stamps_ns):
+        return truth_wxyz[(numpy.asarray(stamps_ns) - T0) // MS - 1]
+    tracker = ErrorTracker(truth_function, T0)
+    stamps = [T0 + n * MS for n in range(1, 7)]
+    samples = tracker.add(stamps, numpy.roll(estimate.as_quat(), 1, axis=1) * scales)
+    expected = (truth.inv() * estimate).as_rotvec()
+    # 3e-300 and 1e-9 are below the norm accepted (1e-6); the others are exact.
+    assert samples.stamps_ns.tolist() == stamps[:4]
+    numpy.testing.assert_allclose(samples.vectors, expected[:4], rtol=0, atol=1e-14)
+    assert nonzero(tracker) == {'zero_norm': 2}
 
 
 def test_an_estimate_equal_to_the_truth_still_gives_exactly_zero():

@@ -5,8 +5,11 @@ The truth_monitor node against estimators with known errors, bad input, and sign
   The expected error is computed here on an independent path: the test integrates the core's
   increments itself and compares with the truth through scipy's Rotation (scalar last, its own
   composition and rotation vectors), not through quat_ref_node's metrics.
-* In process: hand-made estimates (NaN, zero quaternion, early and backwards stamps, a bad
-  model message, estimates before the model) are counted and do not stop the node.
+* In process: hand-made estimates (NaN, zero quaternion, early, backwards, duplicate and
+  far-future stamps, huge components, estimates before the model) and model descriptions
+  (deep, huge, NaN, mistyped) are counted by reason and never stop the node.
+* In process: a flood into a queue of 5 is accounted for exactly (used + rejected + lost =
+  sent); an estimate topic of another type is reported.
 * As a process: Ctrl-C and SIGTERM end it with the JSON report written.
 """
 
@@ -243,9 +246,10 @@ class Rig:
         assert spin_until(self.executor, lambda: self.estimates.get_subscription_count())
 
     def handled(self):
-        """Return how many estimates the monitor has used, rejected or holds."""
+        """Return how many estimates the monitor has used, rejected or failed on."""
         summary = self.monitor.summary()
-        return summary['count'] + summary['rejected_total'] + summary['waiting_for_model']
+        return (summary['count'] + summary['rejected_total'] + summary['waiting_for_model']
+                + summary['callback_errors'])
 
     def send_model(self, text):
         """Publish a model description and wait until the monitor has taken or refused it."""
@@ -286,7 +290,7 @@ def test_malformed_estimates_are_counted_and_skipped(context, tmp_path):
     assert summary['bad_model_messages'] == 3 and summary['waiting_for_model'] == 0
     assert {k: v for k, v in summary['rejected'].items() if v} == {
         'not_finite': 1, 'zero_norm': 1, 'before_start': 1, 'backwards': 1}
-    assert summary['count'] == 4 and summary['lost'] == 0
+    assert summary['count'] == 4 and summary['lost'] == 0 and summary['callback_errors'] == 0
     assert summary['max_rad'] == pytest.approx(numpy.linalg.norm(OFFSET), rel=1e-9)
     assert summary['final_stamp_ns'] == T0_NS + 50_000_000
     assert summary['drift_rate_rad_per_s'] == pytest.approx(0.0, abs=1e-9)
@@ -350,6 +354,76 @@ def test_malformed_models_are_counted_and_the_monitor_lives_on(context, tmp_path
     assert max(model_warnings.values()) <= 1 + elapsed // period
 
 
+def imu(stamp_ns, q_wxyz, covariance_first=0.0, frame_id='imu_link'):
+    """Return an Imu estimate (orientation given unless covariance_first is -1)."""
+    message = Imu()
+    message.header.stamp = time_from_ns(stamp_ns)
+    message.header.frame_id = frame_id
+    w, x, y, z = q_wxyz
+    message.orientation.x, message.orientation.y = float(x), float(y)
+    message.orientation.z, message.orientation.w = float(z), float(w)
+    message.orientation_covariance[0] = covariance_first
+    return message
+
+
+def test_a_table_of_malformed_imu_messages_never_stops_the_monitor(context, tmp_path,
+                                                                   monkeypatch):
+    """Every bad Imu is counted by reason; a far-future stamp poisons nothing; never fatal."""
+    from quat_ref_node import ros_conversion
+
+    handle = ros_conversion.estimate_sample
+
+    def fragile_sample(estimate_type, message):
+        if message.header.frame_id == 'explode':  # an unforeseen failure
+            raise ZeroDivisionError('simulated')
+        return handle(estimate_type, message)
+    monkeypatch.setattr(ros_conversion, 'estimate_sample', fragile_sample)
+    ms = 1_000_000
+    good = offset_estimate
+    nan_covariance = imu(T0_NS + 20 * ms, good(T0_NS + 20 * ms))
+    nan_covariance.orientation_covariance = [math.nan] * 9
+    non_normal_ns = 5 * 10**9 + 2**32 - 1  # sec 5, nanosec 2**32 - 1
+    non_normal = imu(non_normal_ns, good(non_normal_ns))
+    non_normal.header.stamp.sec, non_normal.header.stamp.nanosec = 5, 2**32 - 1
+    negative = imu(0, good(T0_NS))
+    negative.header.stamp.sec = -5
+    far = imu(0, good(T0_NS))
+    far.header.stamp.sec = 2**31 - 1
+    table = [
+        (imu(T0_NS + 10 * ms, good(T0_NS + 10 * ms)), 'used'),
+        (imu(T0_NS + 15 * ms, (math.nan, 0.0, 0.0, 1.0)), 'not_finite'),
+        (imu(T0_NS + 15 * ms, (math.inf, 0.0, 0.0, 1.0)), 'not_finite'),
+        (nan_covariance, 'used'),
+        (imu(T0_NS + 25 * ms, good(T0_NS + 25 * ms), covariance_first=-1.0), 'no_orientation'),
+        (imu(T0_NS + 25 * ms, (0.0, 0.0, 0.0, 0.0)), 'zero_norm'),
+        (imu(T0_NS + 30 * ms, [1e300 * c for c in good(T0_NS + 30 * ms)]), 'used'),
+        (negative, 'before_start'),
+        (far, 'beyond_horizon'),
+        (imu(T0_NS + 30 * ms, good(T0_NS + 30 * ms)), 'duplicate'),
+        (imu(T0_NS + 28 * ms, good(T0_NS + 28 * ms)), 'backwards'),
+        (imu(T0_NS + 40 * ms, good(T0_NS + 40 * ms), frame_id='explode'), 'callback_error'),
+        (non_normal, 'used'),  # nanosec beyond 1e9: sec + nanosec, as rclpy.time reads it
+        (imu(T0_NS + 10 * 10**9, good(T0_NS + 10 * 10**9)), 'used'),
+    ]
+    with Rig(context, tmp_path, estimate_class=Imu, estimate_type='imu', horizon=20.0) as rig:
+        rig.wait_for_estimates()
+        rig.send_model(DESCRIPTION.to_json())
+        rig.send_estimates([message for message, _ in table])
+        summary = rig.monitor.summary()
+        logged = dict(rig.monitor.warnings.logged)
+    expected = {reason: sum(1 for _, outcome in table if outcome == reason)
+                for reason in {outcome for _, outcome in table} - {'used', 'callback_error'}}
+    assert {k: v for k, v in summary['rejected'].items() if v} == expected
+    assert summary['count'] == 5 and summary['callback_errors'] == 1
+    assert logged == {'failed estimate (ZeroDivisionError)': 1}
+    assert summary['horizon_ns'] == 20 * 10**9
+    # Every used estimate has the error OFFSET, the one scaled by 1e300 too.
+    assert summary['max_rad'] == pytest.approx(numpy.linalg.norm(OFFSET), rel=1e-9)
+    assert summary['rms_rad'] == pytest.approx(numpy.linalg.norm(OFFSET), rel=1e-9)
+    assert summary['final_stamp_ns'] == T0_NS + 10 * 10**9
+    assert summary['drift_rate_rad_per_s'] == pytest.approx(0.0, abs=1e-9)
+
+
 def test_a_flood_is_counted_exactly_as_used_rejected_or_lost(context, tmp_path):
     """With a queue of 5, most of a flood never reaches the monitor: it says how many."""
     sent = 20000
@@ -375,7 +449,7 @@ def test_a_flood_is_counted_exactly_as_used_rejected_or_lost(context, tmp_path):
     assert used + rejected + lost == sent and summary['lost_exact']
     assert lost > sent // 2 and used > 1
     assert {k for k, v in summary['rejected'].items() if v} <= {'not_finite'}
-    assert summary['waiting_for_model'] == 0
+    assert summary['callback_errors'] == 0 and summary['waiting_for_model'] == 0
 
 
 @pytest.fixture

@@ -34,6 +34,9 @@ ALIGNMENTS = ('none', 'initial', 'yaw')
 
 #: Quaternions shorter than this cannot be normalized meaningfully.
 MIN_NORM = 1e-6
+#: Quaternions with a component this large are scaled down (exactly) first: the sum of squares
+#: of components above about 1e154 overflows.
+LARGE_COMPONENT = 2.0 ** 500
 
 #: Default largest step forward between accepted stamps (the first: from t0), ns. Estimators
 #: publish at 1 Hz or more; a longer step is an outage, a restart or a bad stamp.
@@ -326,7 +329,8 @@ class ErrorTracker:
         stamps = numpy.asarray(stamps_ns, dtype=numpy.int64).reshape(-1)
         q = numpy.asarray(quaternions, dtype=float).reshape(-1, 4)
         finite = numpy.isfinite(q).all(axis=1)
-        norms = numpy.linalg.norm(numpy.where(finite[:, None], q, 0.0), axis=1)
+        q = _without_overflow(numpy.where(finite[:, None], q, 0.0))
+        norms = numpy.linalg.norm(q, axis=1)
         nonzero = finite & (norms >= MIN_NORM)
         started = nonzero & (stamps >= self.t0_ns)
         truth = numpy.full((len(stamps), 4), numpy.nan)
@@ -379,6 +383,23 @@ class ErrorTracker:
         return {**self.statistics.summary(), 't0_ns': self.t0_ns, 'rejected': dict(self.rejected),
                 'rejected_total': sum(self.rejected.values()), 'align': self.align,
                 'alignment_offset_rad': offset, 'horizon_ns': self.horizon_ns}
+
+
+def _without_overflow(q: Array) -> Array:
+    """
+    Return finite quaternions with any row whose norm could overflow scaled by a power of two.
+
+    The scaling is exact and the error does not depend on the norm; other rows are untouched.
+
+    :param q: finite quaternions, (N, 4).
+    """
+    largest = numpy.max(numpy.abs(q), axis=1)
+    large = largest >= LARGE_COMPONENT
+    if not large.any():
+        return q
+    scaled = q.copy()
+    scaled[large] = numpy.ldexp(q[large], -numpy.frexp(largest[large])[1][:, None])
+    return scaled
 
 
 def summary_lines(summary: Dict[str, object]) -> Tuple[str, ...]:
