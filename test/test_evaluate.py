@@ -241,5 +241,6 @@ def test_rejections_in_one_batch():
     assert {k: v for k, v in tracker.rejected.items() if v} == {
         'backwards': 1, 'not_finite': 1, 'before_start': 1, 'zero_norm': 1}
     later = tracker.add([350, 300, 400], [good, good, good])  # no truth, backwards, equal
-    assert later.stamps_ns.tolist() == [400]
+    assert later.stamps_ns.tolist() == []
     assert tracker.rejected['backwards'] == 2 and tracker.rejected['no_truth'] == 1
+    assert tracker.rejected['duplicate'] == 1  # counted once already
