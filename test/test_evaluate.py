@@ -14,7 +14,8 @@ import numpy
 import pytest
 from quat_ref_node.bags import write_bag
 from quat_ref_node.cli import main
-from quat_ref_node.core.metrics import ErrorStatistics, ErrorTracker, truth_from_samples
+from quat_ref_node.core.metrics import (ErrorStatistics, ErrorTracker, REJECTIONS,
+                                        truth_from_samples)
 from quat_ref_node.parameters import resolve
 from scipy.spatial.transform import Rotation
 
@@ -196,6 +197,98 @@ def test_raw_imu_has_no_orientation(capsys, truth_bag):
     """imu/data_raw (orientation not provided) is refused: every message is rejected."""
     status, _, err = run_evaluate(capsys, truth_bag, '--estimate', 'imu/data_raw')
     assert status == 2 and f'{TICKS} no_orientation' in err
+
+
+# --- --horizon-s: one bad stamp among good ones.
+
+#: The good estimate after which the bad one was logged.
+MIDDLE = TICKS // 2
+
+
+@pytest.fixture(scope='module')
+def bad_stamp_bags(tmp_path_factory, truth_bag):
+    """
+    Return the good stamps and bags of chosen_error estimates with one bad stamp among them.
+
+    far: stamped sec = 2**31 - 1 (2038, the largest a ROS 2 stamp holds); near: 30 s after
+    the good one before it, past the end of the 20 s run. The bad one is logged between two
+    good ones, as a recorder receives it.
+    """
+    stamps, truth = read_truth(truth_bag)
+    stamps, truth = stamps[1:], truth[1:]
+    estimates = truth * Rotation.from_rotvec(chosen_error(stamps))
+    msgtype, good = estimate_messages('quaternion_stamped', stamps, estimates)
+    folder = tmp_path_factory.mktemp('bad_stamp')
+    paths = {}
+    for name, stamp in (('far', (2**31 - 1) * 10**9), ('near', int(stamps[MIDDLE]) + 30 * 10**9)):
+        _, [(_, bad)] = estimate_messages('quaternion_stamped', [stamp], Rotation.identity(1))
+        messages = good[:MIDDLE + 1] + [(int(stamps[MIDDLE]) + 1, bad)] + good[MIDDLE + 1:]
+        paths[name] = str(folder / name)
+        derive_bag(truth_bag, paths[name], {'/estimate': (msgtype, messages)})
+    return stamps, paths
+
+
+def evaluate_report(capsys, tmp_path, path, *options):
+    """Run evaluate on /estimate with a report; return (status, stdout, report, nonzero)."""
+    report = tmp_path / 'report.json'
+    status, out, err = run_evaluate(capsys, path, '--estimate', '/estimate', '--report', report,
+                                    *options)
+    assert status == 0, err
+    data = json.loads(report.read_text())
+    assert set(data['rejected']) == set(REJECTIONS)
+    assert data['count'] + data['rejected_total'] == TICKS + 1  # every message is accounted for
+    return out, data, {reason: count for reason, count in data['rejected'].items() if count}
+
+
+@pytest.mark.parametrize('horizon_s', [None, 1e6, 0.02])
+def test_one_stamp_far_ahead_is_rejected_the_rest_used(capsys, tmp_path, bad_stamp_bags,
+                                                       horizon_s):
+    """A stamp at sec = 2**31 - 1 is beyond any horizon; 0.02 s = dt still takes every step."""
+    stamps, paths = bad_stamp_bags
+    options = [] if horizon_s is None else ['--horizon-s', horizon_s]
+    out, data, rejected = evaluate_report(capsys, tmp_path, paths['far'], *options)
+    assert rejected == {'beyond_horizon': 1}
+    for key, value in expected(stamps).items():
+        assert data[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+    horizon_s = 60.0 if horizon_s is None else horizon_s
+    assert data['horizon_ns'] == round(horizon_s * 1e9)
+    assert f'samples: {TICKS} used, 1 rejected (1 beyond_horizon)' in out
+    assert (f'beyond_horizon: 1 estimate(s) stamped more than {horizon_s:g} s after the last '
+            'accepted one') in out and '--horizon-s sets it' in out
+
+
+def test_a_horizon_shorter_than_a_step_rejects_every_estimate(capsys, bad_stamp_bags):
+    """At 0.019 s no 20 ms step is taken, nor continues the one before: no usable estimate."""
+    status, out, err = run_evaluate(capsys, bad_stamp_bags[1]['far'], '--estimate', '/estimate',
+                                    '--horizon-s', 0.019)
+    assert status == 2 and out == ''
+    assert (f'no usable estimate on /estimate: samples: 0 used, {TICKS + 1} rejected '
+            f'({TICKS + 1} beyond_horizon)') in err
+    assert 'more than 0.019 s after the last accepted one' in err
+
+
+def test_a_shorter_horizon_rejects_a_bad_stamp_the_default_takes(capsys, tmp_path,
+                                                                 bad_stamp_bags):
+    """30 s ahead is within 60 s: taken, every later good one is 'backwards'; 10 s rejects it."""
+    stamps, paths = bad_stamp_bags
+    out, data, rejected = evaluate_report(capsys, tmp_path, paths['near'])
+    later = TICKS - MIDDLE - 1
+    assert rejected == {'backwards': later} and data['count'] == MIDDLE + 2
+    assert data['final_stamp_ns'] == stamps[MIDDLE] + 30 * 10**9
+    out, data, rejected = evaluate_report(capsys, tmp_path, paths['near'], '--horizon-s', 10)
+    assert rejected == {'beyond_horizon': 1} and data['horizon_ns'] == 10 * 10**9
+    for key, value in expected(stamps).items():
+        assert data[key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+
+
+@pytest.mark.parametrize('value', ['0', '-1', 'nan', 'inf', '1e-10', '2e6'])
+def test_a_bad_horizon_is_exit_2_naming_the_option(capsys, truth_bag, value):
+    """A horizon outside [1 ns, 1e6 s] is refused before the bag is read."""
+    status, out, err = run_evaluate(capsys, truth_bag, '--estimate', '/truth/pose',
+                                    '--horizon-s', value)
+    assert status == 2 and out == ''
+    assert err.startswith("quat_ref evaluate: error: parameter '--horizon-s' = ")
+    assert 'Traceback' not in err
 
 
 # --- The shared metrics directly.

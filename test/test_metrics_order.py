@@ -171,3 +171,18 @@ def test_summary_reports_the_horizon_and_losses_when_known():
     assert summary_lines(summary)[0] == 'samples: 1 used, 1 rejected (1 duplicate)'
     assert summary_lines({**summary, 'lost': 12})[0].endswith(', 12 lost')
     assert summary_lines({**summary, 'lost': 0})[0].endswith('(1 duplicate)')
+
+
+def test_messages_never_decoded_are_counted_like_every_rejection():
+    """The damaged bag's undecodable and missing are REJECTIONS keys, counted by reject()."""
+    tracker = ErrorTracker(identity_truth, T0)
+    feed(tracker, [T0 + MS])
+    tracker.reject('undecodable')
+    tracker.reject('missing', 2)
+    summary = tracker.summary()
+    assert list(summary['rejected']) == list(REJECTIONS)
+    assert summary['rejected_total'] == 3 and summary['count'] == 1
+    assert summary_lines(summary)[0] == 'samples: 1 used, 3 rejected (1 undecodable, 2 missing)'
+    with pytest.raises(KeyError):  # a misspelt reason is an error, never a new key
+        tracker.reject('undecoded')
+    assert list(tracker.rejected) == list(REJECTIONS)

@@ -11,44 +11,27 @@ import numpy
 from . import CommandError, EXIT_STATUS
 from .common import atomic_output
 from .plot import new_figure, save_png
-from ..core.metrics import ALIGNMENTS, ErrorSamples, summary_lines
+from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, JUMP_CONFIRMATIONS,
+                            REJECTIONS, summary_lines)
+from ..core.timebase import NS_PER_S, seconds_to_ns
 
 #: Estimates decoded before each vectorized evaluation.
 BATCH = 10000
-
-#: Why an estimate message never reached the metrics, beside the tracker's rejections.
-UNREAD = {
-    'undecodable': 'its bytes cannot be deserialized (a damaged bag)',
-    'missing': "listed in the bag's metadata but not in its storage (a damaged bag)",
-}
 
 
 @dataclass
 class EstimateMessages:
     """
-    What became of the estimate topic's messages besides the tracker's samples.
+    What was read of the estimate topic, beside the tracker's counts.
 
-    :param decoded: messages deserialized and given to the tracker.
-    :param undecodable: messages whose bytes cannot be deserialized.
-    :param first_undecodable: the log time and reason of the first of those.
+    :param read: messages read from the storage, decodable or not.
+    :param first_undecodable: the log time and reason of the first undecodable one.
     :param kept: the error samples, if kept for the plot.
     """
 
-    decoded: int = 0
-    undecodable: int = 0
+    read: int = 0
     first_undecodable: Optional[Tuple[int, str]] = None
     kept: List[ErrorSamples] = field(default_factory=list)
-
-    def skip(self, timestamp: int, reason: str) -> None:
-        """
-        Count a message that cannot be deserialized.
-
-        :param timestamp: its log time, ns.
-        :param reason: why.
-        """
-        self.undecodable += 1
-        if self.first_undecodable is None:
-            self.first_undecodable = (timestamp, reason)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -91,6 +74,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help='the model description topic (default: %(default)s)')
     parser.add_argument('--truth-topic', default='/truth/orientation', metavar='TOPIC',
                         help='truth used when the bag has no model (default: %(default)s)')
+    parser.add_argument('--horizon-s', type=float, default=DEFAULT_HORIZON_NS / NS_PER_S,
+                        metavar='S',
+                        help='the largest step forward, s, from the last accepted estimate '
+                             'stamp (the first: from t0) taken at once; a longer '
+                             f'step is rejected as beyond_horizon until {JUMP_CONFIRMATIONS} '
+                             'estimates in a row continue it, so that one bad stamp far ahead '
+                             'cannot make every later estimate "backwards"; at most 1e6 '
+                             '(default: %(default)s)')
     parser.set_defaults(handler=run)
 
 
@@ -104,18 +95,21 @@ def run(args: argparse.Namespace) -> int:
 
     if args.threshold_deg is not None and not args.threshold_deg >= 0.0:
         raise CommandError(f'--threshold-deg must be a number >= 0, not {args.threshold_deg}')
+    horizon_ns = seconds_to_ns('--horizon-s', args.horizon_s)
     try:
         with bags.BagReader(args.bag) as reader:
             topic, estimate_type = _estimate_topic(reader, args.estimate)
-            tracker, truth_source = _tracker(reader, args)
+            tracker, truth_source = _tracker(reader, args, horizon_ns)
             messages = _evaluate(reader, topic.name, estimate_type, tracker,
                                  keep=bool(args.plot))
     except bags.BagError as error:
         raise CommandError(str(error)) from None
     # Every message of the topic is used or rejected with a reason: the counts add up.
-    found = messages.decoded + messages.undecodable
-    summary = _with_unread(tracker.summary(), messages.undecodable, topic.count - found)
-    notes = _unread_notes(topic.name, messages, topic.count - found)
+    found = messages.read
+    if found < topic.count:
+        tracker.reject('missing', topic.count - found)
+    summary = tracker.summary()
+    notes = _notes(topic.name, messages, summary)
     if not summary['count']:
         raise CommandError(f'no usable estimate on {topic.name}: '
                            + '; '.join([summary_lines(summary)[0], *notes]))
@@ -164,14 +158,15 @@ def _estimate_topic(reader: Any, name: str) -> Tuple[Any, str]:
     return topic, estimate_type
 
 
-def _tracker(reader: Any, args: argparse.Namespace) -> Tuple[Any, str]:
+def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int) -> Tuple[Any, str]:
     from .. import ros_conversion
     from ..core.metrics import ErrorTracker, truth_from_model, truth_from_samples
 
     description = reader.model_description(args.model_topic)
     if description is not None:
         parameters = ', '.join(f'{k}={v!r}' for k, v in description.parameters.items())
-        return (ErrorTracker(truth_from_model(description), description.t0_ns, args.align),
+        return (ErrorTracker(truth_from_model(description), description.t0_ns, args.align,
+                             horizon_ns=horizon_ns),
                 f'regenerated from {args.model_topic}: {description.model}({parameters}), '
                 f't0 = {description.t0_ns} ns')
     truth = reader.find_topic(args.truth_topic)
@@ -197,8 +192,8 @@ def _tracker(reader: Any, args: argparse.Namespace) -> Tuple[Any, str]:
                            'topic with the true orientation with --truth-topic (default '
                            f'/truth/orientation), or record {args.model_topic} with the '
                            'estimate')
-    return (ErrorTracker(truth_from_samples(stamps, quaternions), min(stamps),
-                         args.align),
+    return (ErrorTracker(truth_from_samples(stamps, quaternions), min(stamps), args.align,
+                         horizon_ns=horizon_ns),
             f'{truth.name} ({len(stamps)} messages, matched by exact stamp; no '
             f'{args.model_topic} in the bag)')
 
@@ -211,6 +206,12 @@ def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
     stamps: List[int] = []
     quaternions: List[Any] = []
 
+    def skip(timestamp: int, reason: str) -> None:
+        messages.read += 1
+        tracker.reject('undecodable')
+        if messages.first_undecodable is None:
+            messages.first_undecodable = (timestamp, reason)
+
     def flush() -> None:
         if stamps:
             samples = tracker.add(numpy.array(stamps, dtype=numpy.int64), numpy.array(quaternions))
@@ -218,8 +219,8 @@ def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
                 messages.kept.append(samples)
             stamps.clear()
             quaternions.clear()
-    for _, message in reader.messages(topic, undecodable=messages.skip):
-        messages.decoded += 1
+    for _, message in reader.messages(topic, undecodable=skip):
+        messages.read += 1
         sample = ros_conversion.estimate_sample(estimate_type, message)
         if sample is None:
             tracker.reject('no_orientation')
@@ -232,23 +233,21 @@ def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
     return messages
 
 
-def _with_unread(summary: Dict[str, Any], undecodable: int, missing: int) -> Dict[str, Any]:
-    """Return the tracker's summary with the messages it never saw among the rejections."""
-    rejected = dict(summary['rejected'])
-    for reason, count in (('undecodable', undecodable), ('missing', max(missing, 0))):
-        rejected[reason] = rejected.get(reason, 0) + count
-    return {**summary, 'rejected': rejected, 'rejected_total': sum(rejected.values())}
-
-
-def _unread_notes(topic: str, messages: EstimateMessages, missing: int) -> List[str]:
-    """Return a line on each kind of message that never reached the tracker, and why."""
+def _notes(topic: str, messages: EstimateMessages, summary: Dict[str, Any]) -> List[str]:
+    """Return a line on each rejection that a damaged bag or the horizon explains."""
+    rejected = summary['rejected']
     notes = []
     if messages.first_undecodable is not None:
         stamp, reason = messages.first_undecodable
-        notes.append(f'undecodable: {messages.undecodable} message(s) of {topic}: '
-                     f'{UNREAD["undecodable"]}; the first, logged at {stamp} ns: {reason}')
-    if missing > 0:
-        notes.append(f'missing: {missing} message(s) of {topic}: {UNREAD["missing"]}')
+        notes.append(f'undecodable: {rejected["undecodable"]} message(s) of {topic}: '
+                     f'{REJECTIONS["undecodable"]}; the first, logged at {stamp} ns: {reason}')
+    if rejected['missing']:
+        notes.append(f'missing: {rejected["missing"]} message(s) of {topic}: '
+                     f'{REJECTIONS["missing"]}')
+    if rejected['beyond_horizon']:
+        notes.append(f'beyond_horizon: {rejected["beyond_horizon"]} estimate(s) stamped more '
+                     f'than {summary["horizon_ns"] / NS_PER_S:g} s after the last accepted one '
+                     '(the first: after t0); --horizon-s sets it')
     return notes
 
 

@@ -45,7 +45,10 @@ DEFAULT_HORIZON_NS = 60 * NS_PER_S
 #: the horizon: a single bad stamp never moves the stream; a real jump costs the ones before.
 JUMP_CONFIRMATIONS = 3
 
-#: Why a sample is not used: the keys of the rejection counts, and what each means.
+#: Why a sample is not used: the keys of the rejection counts, and what each means. Those
+#: found before there is a quaternion are counted with :meth:`ErrorTracker.reject`: by both
+#: evaluators no_orientation, by truth_monitor before_model, by quat_ref evaluate (reading a
+#: bag) undecodable and missing; the others by :meth:`ErrorTracker.add`.
 REJECTIONS = {
     'no_orientation': 'Imu message without orientation (orientation_covariance[0] = -1)',
     'not_finite': 'quaternion with NaN or infinite components',
@@ -59,6 +62,8 @@ REJECTIONS = {
     'no_truth': 'no truth at this stamp (no truth message with exactly this stamp, or beyond '
                 'the model-time limit)',
     'before_model': 'arrived before the model description (buffer full)',
+    'undecodable': 'bytes that cannot be deserialized (a damaged bag)',
+    'missing': "listed in the bag's metadata but absent from its storage (a damaged bag)",
 }
 
 
