@@ -18,6 +18,8 @@ from typing import List, Mapping, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
+from .core.timebase import MAX_STAMP_NS, NS_PER_S
+
 #: Encapsulation header of little-endian plain CDR (``CDR_LE``), as rmw_fastrtps writes it.
 ENCAPSULATION = b'\x00\x01\x00\x00'
 
@@ -147,9 +149,15 @@ def split_stamps(stamps_ns: ArrayLike) -> Tuple[NDArray[numpy.int64], NDArray[nu
     """
     Return ``(sec, nanosec)`` of integer-ns stamps, as builtin_interfaces/Time splits them.
 
-    :param stamps_ns: stamps, ns since the epoch, >= 0.
+    :param stamps_ns: stamps, ns since the epoch, in [0, MAX_STAMP_NS].
+    :raises ValueError: for a stamp the message cannot hold (its seconds are int32): refused
+        here rather than silently wrapped.
     """
-    return numpy.divmod(numpy.asarray(stamps_ns, dtype=numpy.int64), 1_000_000_000)
+    stamps = numpy.asarray(stamps_ns, dtype=numpy.int64)
+    if stamps.size and (stamps.min() < 0 or stamps.max() > MAX_STAMP_NS):
+        raise ValueError(f'stamps must lie in [0, {MAX_STAMP_NS}] ns (int32 seconds); got '
+                         f'[{stamps.min()}, {stamps.max()}]')
+    return numpy.divmod(stamps, NS_PER_S)
 
 
 def header(layout: CdrLayout, frame_id: str) -> CdrLayout:

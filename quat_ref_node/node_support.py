@@ -1,15 +1,19 @@
 """
-Plumbing shared by the package's rclpy nodes: parameter tables, ``--help``, shutdown.
+Plumbing shared by the package's rclpy nodes: parameter tables, ``--help``, stopping.
 
 Each node declares its parameters from a table of :class:`~quat_ref_node.parameters.ParameterSpec`
-rows; this module turns rows into descriptors, prints them in ``--help`` and treats Ctrl-C,
-SIGTERM and an external shutdown as the normal end of spinning.
+rows; this module turns rows into descriptors and prints them in ``--help``. Ctrl-C and SIGTERM
+are a request to stop (:class:`StopSignals`), handled by the node itself rather than by
+rclpy's handler, which would shut the context down under a tick being published: the node
+ends at a tick boundary, delivers and reports; a second signal only shortens the wait.
 """
 
 import argparse
 import contextlib
+import signal
 import textwrap
-from typing import Any, Dict, Iterator, List, Sequence
+from types import FrameType
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
@@ -104,6 +108,64 @@ def parse_node_arguments(argv: Sequence[str], prog: str, description: str,
     except RuntimeError as error:  # rclpy's RCLInvalidROSArgsError: e.g. a bad --params-file
         parser.error(f'{error}; fix the --ros-args (see "{prog} --help" for examples)')
     return parser.parse_args(arguments)
+
+
+def params_file_arguments(argv: Sequence[str]) -> List[str]:
+    """
+    Return the paths given with ``--params-file`` in the ROS arguments of ``argv``.
+
+    :param argv: the full command line.
+    """
+    paths: List[str] = []
+    in_ros_arguments = False
+    words = list(argv)
+    for index, word in enumerate(words):
+        if word == '--ros-args':
+            in_ros_arguments = True
+        elif word == '--':
+            in_ros_arguments = False
+        elif in_ros_arguments and word == '--params-file' and index + 1 < len(words):
+            paths.append(words[index + 1])
+    return paths
+
+
+class StopSignals:
+    """
+    SIGINT and SIGTERM as requests to stop, for a node that stops by itself.
+
+    The first signal calls ``on_first``, every later one ``on_again``; neither raises, so a
+    signal during clean-up cannot interrupt it. Install before ``rclpy.init`` (which must be
+    called with ``signal_handler_options=SignalHandlerOptions.NO``).
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        """Install nothing yet; nothing to call yet."""
+        self.received: Optional[int] = None
+        self.count = 0
+        self.on_first: Callable[[], None] = lambda: None
+        self.on_again: Callable[[], None] = lambda: None
+        self._previous: Dict[int, Any] = {}
+
+    def __enter__(self) -> 'StopSignals':
+        """Install the handlers."""
+        for number in self.SIGNALS:
+            self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        """Restore the previous handlers."""
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+    def _handle(self, number: int, frame: Optional[FrameType]) -> None:
+        self.count += 1
+        if self.received is None:
+            self.received = number
+            self.on_first()
+        else:
+            self.on_again()
 
 
 @contextlib.contextmanager

@@ -1,15 +1,16 @@
 """
 Tick pacing on a steady clock, and lateness statistics (no ROS imports: testable alone).
 
-Tick ``n`` is due at an absolute deadline ``origin + n dt / multiplier`` on
-:func:`time.monotonic_ns`, never at "last tick + period", so waiting errors do not accumulate:
-a late tick is emitted late, the next one is due on time again, and no tick is ever skipped or
-repeated.
+Tick ``n`` is due when model time reaches ``n dt``; model time runs at ``multiplier`` times the
+steady clock (:func:`time.monotonic_ns`) from an anchor. Deadlines are absolute, never "last
+tick + period", so waiting errors do not accumulate: a late tick is emitted late, the next one
+is due on time again, and no tick is ever skipped or repeated. A change of the multiplier
+takes effect at once, from the model time reached at that instant, and wakes a waiting tick.
 """
 
 import threading
 import time
-from typing import Callable, Optional, Tuple
+from typing import Callable, Optional, Protocol, Tuple
 
 import numpy
 
@@ -18,6 +19,10 @@ MAX_LATE_TOLERANCE_NS = 1_000_000
 #: Lateness histogram resolution and range; later ticks fall into the last bin.
 HISTOGRAM_BIN_NS = 1_000
 HISTOGRAM_BINS = 100_000
+#: The longest single sleep: a wait for a far deadline wakes this often to look again.
+MAX_SLEEP_S = 1.0
+#: A deadline this far away (about 146 years) or farther is "never" (a tiny multiplier).
+NEVER_NS = 2**62
 
 
 def late_tolerance_ns(period_ns: float) -> int:
@@ -71,28 +76,47 @@ class LatenessStats:
                 f'p99 {self.percentile_ns(99) / 1e6:.3f} ms, max {self.max_ns / 1e6:.3f} ms')
 
 
+class Waker(Protocol):
+    """What the pacer sleeps on: :class:`threading.Event`, or a fake clock's in tests."""
+
+    def wait(self, timeout: float) -> bool:
+        """Sleep up to ``timeout`` s, or until :meth:`set`."""
+
+    def set(self) -> None:  # noqa: A003 (the name threading.Event gives it)
+        """Wake the sleeper."""
+
+    def clear(self) -> None:
+        """Forget an earlier :meth:`set`."""
+
+
 class Pacer:
     """
     Deadlines of consecutive ticks at ``multiplier`` times real time (0 = no waiting).
 
-    Thread-safe: another thread may call :meth:`set_multiplier` while one waits.
+    Thread-safe: another thread may call :meth:`set_multiplier` or :meth:`stop` while one
+    waits in :meth:`wait_for`; both wake it at once.
     """
 
     def __init__(self, dt_ns: int, multiplier: float,
-                 clock: Callable[[], int] = time.monotonic_ns) -> None:
+                 clock: Callable[[], int] = time.monotonic_ns,
+                 waker: Optional[Waker] = None) -> None:
         """
         Prepare the pacing; :meth:`start` fixes the origin.
 
         :param dt_ns: the model time between ticks, ns.
         :param multiplier: the speed relative to real time; 0 = as fast as possible.
         :param clock: the steady clock, ns.
+        :param waker: what waits sleep on (default: a new :class:`threading.Event`).
         """
         self.dt_ns = dt_ns
         self.clock = clock
         self.stats = LatenessStats()
+        self._waker = threading.Event() if waker is None else waker
         self._lock = threading.Lock()
         self._multiplier = multiplier
-        self._anchor_tick = 0
+        self._stopped = False
+        # Model time anchor_model_ns was reached at anchor_ns on the steady clock.
+        self._anchor_model_ns = 0
         self._anchor_ns = 0
         self._last_tick = 0
 
@@ -103,7 +127,8 @@ class Pacer:
         :param tick: the tick that is due at once.
         """
         with self._lock:
-            self._anchor_tick = self._last_tick = tick
+            self._last_tick = tick
+            self._anchor_model_ns = tick * self.dt_ns
             self._anchor_ns = self.clock()
             return self._anchor_ns
 
@@ -112,16 +137,28 @@ class Pacer:
         """Return the current speed relative to real time (0 = as fast as possible)."""
         return self._multiplier
 
+    @property
+    def stopped(self) -> bool:
+        """Return True once :meth:`stop` was called."""
+        return self._stopped
+
     def set_multiplier(self, multiplier: float) -> None:
         """
-        Change the speed; the tick after the last emitted one is due one new period from now.
+        Change the speed from now on, keeping the model time reached now; wake a waiting tick.
 
         :param multiplier: the new speed relative to real time; 0 = as fast as possible.
         """
         with self._lock:
+            now = self.clock()
+            self._anchor_model_ns = self._model_time_ns(now)
+            self._anchor_ns = now
             self._multiplier = multiplier
-            self._anchor_tick = self._last_tick
-            self._anchor_ns = self.clock()
+        self._waker.set()
+
+    def stop(self) -> None:
+        """End every wait, now and later: :meth:`wait_for` returns False."""
+        self._stopped = True
+        self._waker.set()
 
     def deadline_ns(self, tick: int) -> Optional[int]:
         """
@@ -129,35 +166,49 @@ class Pacer:
 
         :param tick: the tick index.
         """
-        return self._due(tick)[0]
+        with self._lock:
+            return self._due(tick)[0]
 
-    def wait_for(self, tick: int, stop: threading.Event) -> bool:
+    def wait_for(self, tick: int) -> bool:
         """
-        Sleep until ``tick`` is due and record its lateness; return False if ``stop`` was set.
+        Sleep until ``tick`` is due and record its lateness; return False once stopped.
 
         :param tick: the tick about to be emitted.
-        :param stop: ends the wait early when set.
         """
         while True:
-            deadline, period_ns = self._due(tick)
+            self._waker.clear()  # before reading the state: a later change wakes the wait
+            if self._stopped:
+                return False
+            with self._lock:
+                deadline, period_ns = self._due(tick)
             now = self.clock()
             if deadline is None or now >= deadline:
                 break
-            if stop.wait((deadline - now) / 1e9):
-                return False
+            self._waker.wait(min((deadline - now) / 1e9, MAX_SLEEP_S))
         with self._lock:
             self._last_tick = tick
         if deadline is not None:
             self.stats.record(now - deadline, late_tolerance_ns(period_ns))
-        return not stop.is_set()
+        return not self._stopped
+
+    def _model_time_ns(self, now: int) -> int:
+        # Between the last emitted tick and the next: a late tick is due at once, whatever
+        # the speed, and unpaced running (multiplier 0) has reached the last emitted tick.
+        last = self._last_tick * self.dt_ns
+        if self._multiplier == 0.0:
+            return last
+        reached = self._anchor_model_ns + round((now - self._anchor_ns) * self._multiplier)
+        return min(max(reached, last), last + self.dt_ns)
 
     def _due(self, tick: int) -> Tuple[Optional[int], float]:
-        with self._lock:
-            if self._multiplier == 0.0:
-                return None, 0.0
-            steps = tick - self._anchor_tick
-            if self._multiplier == 1.0:
-                # Real time: exact integer arithmetic, no rounding ever.
-                return self._anchor_ns + steps * self.dt_ns, float(self.dt_ns)
-            period_ns = self.dt_ns / self._multiplier
-            return self._anchor_ns + round(steps * period_ns), period_ns
+        if self._multiplier == 0.0:
+            return None, 0.0
+        ahead_ns = tick * self.dt_ns - self._anchor_model_ns
+        if self._multiplier == 1.0:
+            # Real time: exact integer arithmetic, no rounding ever.
+            return self._anchor_ns + ahead_ns, float(self.dt_ns)
+        period_ns = self.dt_ns / self._multiplier
+        wall_ns = ahead_ns / self._multiplier
+        if wall_ns >= NEVER_NS:
+            return self._anchor_ns + NEVER_NS, period_ns
+        return self._anchor_ns + round(wall_ns), period_ns

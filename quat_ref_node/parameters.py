@@ -2,19 +2,44 @@
 The one declarative table of parameters, shared by the node, the CLI and the bag writer.
 
 No ROS imports: the node turns each row into a ``ParameterDescriptor``; the CLI and the bag
-writer read the same ROS 2 params files with :func:`load_params_file`.
+writer read the same ROS 2 params files with :func:`read_params_file`.
 """
 
 from dataclasses import dataclass
-from typing import Any, Dict, Mapping, Optional, Tuple
+import difflib
+import os
+from typing import Any, Callable, Collection, Dict, Iterable, List, Mapping, Optional, Tuple
 
 import yaml
 
 from . import __version__
 from .core.description import ModelDescription
 from .core.errors import ParameterError, require_int, require_real
-from .core.models import make_model, MODELS
-from .core.timebase import seconds_to_ns, Timebase
+from .core.models import make_model, model_parameter_names, MODELS
+from .core.timebase import MAX_STAMP_NS, NS_PER_S, seconds_to_ns, Timebase
+
+#: A params file larger than this is refused before it is parsed (a real one is < 10 kB).
+MAX_PARAMS_FILE_BYTES = 1 << 20
+#: Parameters every rclpy node declares itself; they change nothing the package computes.
+ROS_NODE_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+#: Prefix of rclpy's standard QoS override parameters.
+QOS_OVERRIDES_PREFIX = 'qos_overrides.'
+
+
+def require_frame_id(name: str, value: Any) -> str:
+    """
+    Return ``value`` if tf2 accepts it as a frame id, or raise :class:`ParameterError`.
+
+    tf2 refuses a leading ``/`` and names with white space; an empty name is no frame.
+
+    :param name: the parameter's name.
+    :param value: the candidate frame id.
+    """
+    if (not isinstance(value, str) or not value or value.startswith('/')
+            or any(character.isspace() or not character.isprintable() for character in value)):
+        raise ParameterError(name, value, 'a tf2 frame id: non-empty, no leading "/", no white '
+                             'space (e.g. imu_link)')
+    return value
 
 
 @dataclass(frozen=True)
@@ -29,6 +54,9 @@ class ParameterSpec:
     :param maximum: the largest allowed number, or None.
     :param choices: the allowed strings, or empty.
     :param read_only: True for structural parameters that cannot change after start-up.
+    :param check: for a string row, a stricter check ``check(name, value) -> value`` than
+        "non-empty", with its phrase in ``rule``.
+    :param rule: the phrase of ``check``.
     """
 
     name: str
@@ -38,13 +66,17 @@ class ParameterSpec:
     maximum: Optional[float] = None
     choices: Tuple[str, ...] = ()
     read_only: bool = True
+    check: Optional[Callable[[str, Any], Any]] = None
+    rule: str = ''
 
     def allowed(self) -> str:
         """Return the allowed range as a phrase."""
         if self.choices:
             return 'one of ' + ', '.join(self.choices)
+        if isinstance(self.default, bool):
+            return 'true or false'
         if isinstance(self.default, str):
-            return 'a non-empty string'
+            return self.rule or 'a non-empty string'
         low = '-inf' if self.minimum is None else repr(self.minimum)
         high = 'inf' if self.maximum is None else repr(self.maximum)
         kind = 'an integer' if isinstance(self.default, int) else 'a finite number'
@@ -67,11 +99,15 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
     ParameterSpec('dt', 0.01, 'Tick length (1 / IMU rate), s; rounded to integer ns.',
                   1.0e-6, 10.0),
     ParameterSpec('start_time_ns', -1, 'Stamp of model time 0, ns since the epoch; -1: the '
-                  'clock now in wall mode, 0 in sim mode and in bags.', -1, 2**62),
+                  'clock now in wall mode, 0 in sim mode and in bags. Every stamp of the run '
+                  'must fit a ROS message (int32 seconds, until 2038-01-19).', -1,
+                  MAX_STAMP_NS),
     ParameterSpec('gravity', 9.80665, 'Gravity for the specific force at the pivot, m/s^2; '
                   '0 publishes zero linear acceleration.', 0.0, 1000.0),
-    ParameterSpec('frame_id', 'imu_link', 'Body (sensor) frame of the IMU messages.'),
-    ParameterSpec('reference_frame_id', 'world', 'Reference frame of the truth messages.'),
+    ParameterSpec('frame_id', 'imu_link', 'Body (sensor) frame of the IMU messages.',
+                  check=require_frame_id, rule='a tf2 frame id (no leading "/", no spaces)'),
+    ParameterSpec('reference_frame_id', 'world', 'Reference frame of the truth messages.',
+                  check=require_frame_id, rule='a tf2 frame id (no leading "/", no spaces)'),
     ParameterSpec('clock_mode', 'wall', 'wall: real-time pacing on a steady clock; sim: '
                   'publish /clock with model time.', choices=('sim', 'wall')),
     ParameterSpec('rate_multiplier', 1.0, 'sim mode: speed relative to real time; 0 = as fast '
@@ -82,7 +118,17 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   choices=('best_effort', 'reliable')),
     ParameterSpec('qos_depth', 100, 'QoS history depth of the published topics.', 1, 100000),
     ParameterSpec('wait_for_subscribers', 0, 'Node only: before tick 0, wait until imu/data_raw '
-                  'has this many subscribers; 0 = start at once.', 0, 1000),
+                  'has this many matched subscribers and every subscriber discovered on a '
+                  'per-tick topic is matched, so they receive every tick from tick 0; 0 = '
+                  'start at once.', 0, 1000),
+    ParameterSpec('backpressure', True, 'Node, sim mode with reliable QoS: keep every tick '
+                  "in the publisher's history until each reliable subscriber has acknowledged "
+                  'it (KEEP_ALL, bounded by the middleware), so the run goes only as fast as '
+                  'the slowest reliable subscriber and loses nothing; false: KEEP_LAST '
+                  'qos_depth.'),
+    ParameterSpec('linger', 10.0, 'Node only: at the end, wait up to this long, s, for every '
+                  'reliable subscriber to acknowledge every message (acknowledged messages '
+                  'stay deliverable after the node exits); 0 = exit at once.', 0.0, 3600.0),
     ParameterSpec('alpha', 0.01, 'coning: cone half-angle, rad, in [0, pi].',
                   0.0, 3.141592653589793),
     ParameterSpec('omega', 1.0, 'coning: coning frequency Omega, rad/s.', -1.0e4, 1.0e4),
@@ -115,6 +161,8 @@ class GyroConfig:
     :param qos_reliability: ``'reliable'`` or ``'best_effort'``.
     :param qos_depth: the QoS depth.
     :param wait_for_subscribers: the node waits for this many imu/data_raw subscribers.
+    :param backpressure: sim mode: hold every tick until reliable subscribers acknowledge it.
+    :param linger_s: how long the node waits at the end for acknowledgements, s.
     """
 
     model_name: str
@@ -130,6 +178,14 @@ class GyroConfig:
     qos_reliability: str
     qos_depth: int
     wait_for_subscribers: int = 0
+    backpressure: bool = True
+    linger_s: float = 10.0
+
+    @property
+    def lossless(self) -> bool:
+        """Return True when the node holds ticks for reliable subscribers (sim mode)."""
+        return (self.backpressure and self.clock_mode == 'sim'
+                and self.qos_reliability == 'reliable')
 
     @property
     def modelled_gravity(self) -> Optional[float]:
@@ -182,7 +238,13 @@ def check_value(name: str, value: Any, specs: Mapping[str, ParameterSpec] = SPEC
         if value not in spec.choices:
             raise ParameterError(name, value, spec.allowed())
         return value
+    if isinstance(spec.default, bool):
+        if not isinstance(value, bool):
+            raise ParameterError(name, value, spec.allowed())
+        return value
     if isinstance(spec.default, str):
+        if spec.check is not None:
+            return spec.check(name, value)
         if not isinstance(value, str) or not value:
             raise ParameterError(name, value, spec.allowed())
         return value
@@ -208,47 +270,155 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
     duration_ticks = round(checked['duration'] * 1e9 / dt_ns)
     if checked['duration'] > 0.0 and duration_ticks < 1:
         raise ParameterError('duration', checked['duration'],
-                             f'0 (forever) or at least one tick (dt = {dt_ns * 1e-9!r} s)')
+                             f'0 (forever) or at least one tick (dt = {dt_ns / NS_PER_S!r} s)')
+    check_last_stamp(checked['start_time_ns'], duration_ticks, dt_ns)
     return GyroConfig(
         model_name=checked['model'], model_parameters=model.parameters(), dt_ns=dt_ns,
         start_time_ns=checked['start_time_ns'], gravity=checked['gravity'],
         frame_id=checked['frame_id'], reference_frame_id=checked['reference_frame_id'],
         clock_mode=checked['clock_mode'], rate_multiplier=checked['rate_multiplier'],
         duration_ticks=duration_ticks, qos_reliability=checked['qos_reliability'],
-        qos_depth=checked['qos_depth'], wait_for_subscribers=checked['wait_for_subscribers'])
+        qos_depth=checked['qos_depth'], wait_for_subscribers=checked['wait_for_subscribers'],
+        backpressure=checked['backpressure'], linger_s=checked['linger'])
 
 
-def load_params_file(path: str, node_name: str = 'virtual_gyro') -> Dict[str, Any]:
+def check_last_stamp(t0_ns: int, ticks: int, dt_ns: int) -> None:
     """
-    Read the parameters for ``node_name`` from a ROS 2 params file.
+    Refuse a run whose last stamp ``t0 + ticks dt`` would not fit a ROS message.
+
+    :param t0_ns: the stamp of tick 0 (-1: decided at start; checked then).
+    :param ticks: the number of ticks (0: forever; then only t0 is checked).
+    :param dt_ns: the tick length, ns.
+    :raises ParameterError: naming start_time_ns or duration, with the limit.
+    """
+    if t0_ns < 0:
+        return
+    last_ns = t0_ns + ticks * dt_ns
+    if last_ns <= MAX_STAMP_NS:
+        return
+    if ticks == 0 or t0_ns > MAX_STAMP_NS:
+        raise ParameterError('start_time_ns', t0_ns, f'at most {MAX_STAMP_NS} (the latest stamp '
+                             'a ROS message holds: int32 seconds)')
+    raise ParameterError('duration', ticks * dt_ns / NS_PER_S,
+                         f'at most {(MAX_STAMP_NS - t0_ns) // dt_ns * dt_ns / NS_PER_S!r} s from '
+                         f'start_time_ns {t0_ns}: the last stamp must fit a ROS message (at '
+                         f'most {MAX_STAMP_NS} ns, int32 seconds)')
+
+
+def ignored_parameters(given: Iterable[str], model: str, known: Collection[str]) -> List[str]:
+    """
+    Return a note for each given parameter that changes nothing, so typos do not pass silently.
+
+    A name is ignored when the node does not declare it (a typo: the closest known name is
+    suggested), or when it belongs to another model than ``model``.
+
+    :param given: the names set by the user (params files, ``-p``, command-line options).
+    :param model: the model in use.
+    :param known: the names the node declares (its table, and rclpy's own).
+    """
+    own = set(model_parameter_names(model))
+    others = {name: other for other in sorted(MODELS) if other != model
+              for name in model_parameter_names(other) if name not in own}
+    notes = []
+    for name in sorted(set(given)):
+        if name.startswith(QOS_OVERRIDES_PREFIX) or name in ROS_NODE_PARAMETERS:
+            continue
+        if name in others:
+            notes.append(f'{name} (a parameter of model {others[name]}, not of {model})')
+        elif name not in known:
+            close = difflib.get_close_matches(name, list(known), n=1)
+            notes.append(f'{name} (not a parameter of virtual_gyro'
+                         + (f'; did you mean {close[0]}?)' if close else ')'))
+    return notes
+
+
+def flatten_parameters(mapping: Mapping[Any, Any]) -> Dict[str, Any]:
+    """
+    Return nested ``ros__parameters`` with dotted names, as rcl reads them (``a: {b: 1}`` is a.b).
+
+    :param mapping: a ``ros__parameters`` mapping.
+    """
+    flat: Dict[str, Any] = {}
+    pending = [('', mapping)]
+    while pending:
+        prefix, level = pending.pop()
+        for name, value in level.items():
+            if isinstance(value, dict):
+                pending.append((f'{prefix}{name}.', value))
+            else:
+                flat[f'{prefix}{name}'] = value
+    return flat
+
+
+@dataclass(frozen=True)
+class ParamsFileSection:
+    """
+    What a ROS 2 params file holds for one node.
+
+    :param path: the file.
+    :param node_name: the node.
+    :param values: the merged ``ros__parameters`` of the sections that apply to the node.
+    :param matched: the keys of those sections (``/**``, the node's name, ...).
+    :param keys: every top-level key of the file.
+    """
+
+    path: str
+    node_name: str
+    values: Dict[str, Any]
+    matched: Tuple[str, ...]
+    keys: Tuple[str, ...]
+
+    def note(self) -> Optional[str]:
+        """Return a note when no section of the file applies to the node, else None."""
+        if self.matched:
+            return None
+        return (f'{self.path} has no section for node {self.node_name!r} (its sections: '
+                f'{", ".join(self.keys) or "none"}), so none of its parameters apply; name a '
+                f'section {self.node_name} or /** with ros__parameters')
+
+
+def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSection:
+    """
+    Read the parameters for ``node_name`` from a ROS 2 params file, as ``--params-file`` does.
 
     Entries under ``/**`` apply to every node; entries under the node's own name (with or
-    without a leading slash or namespace) override them, as ``--params-file`` does.
+    without a leading slash or namespace) override them.
 
-    :param path: the YAML file.
+    :param path: the YAML file (UTF-8, at most :data:`MAX_PARAMS_FILE_BYTES`).
     :param node_name: the node whose parameters to read.
     :raises ParameterError: if the file cannot be read or is not a ROS 2 params file.
     """
     try:
-        with open(path, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
+        with open(path, 'rb') as stream:
+            data = stream.read(MAX_PARAMS_FILE_BYTES + 1)
     except OSError as error:
         raise ParameterError('params file', path, f'a readable file ({error.strerror})') from None
+    if len(data) > MAX_PARAMS_FILE_BYTES:
+        raise ParameterError('params file', path, f'a file of at most {MAX_PARAMS_FILE_BYTES} '
+                             f'bytes (it has {os.path.getsize(path)})')
+    try:
+        text = data.decode('utf-8')
+    except UnicodeDecodeError as error:
+        raise ParameterError('params file', path, f'UTF-8 text (byte {data[error.start]:#04x} '
+                             f'at offset {error.start} is not)') from None
+    try:
+        document = yaml.safe_load(text)
     except yaml.YAMLError as error:
         raise ParameterError('params file', path, f'valid YAML ({error})') from None
+    except RecursionError:
+        raise ParameterError('params file', path, 'a params file, not YAML nested thousands of '
+                             'levels deep') from None
     if not isinstance(document, dict):
         raise ParameterError('params file', path, 'a mapping of node names to ros__parameters')
     values: Dict[str, Any] = {}
-    matching = [key for key in document if key == '/**'] + [
+    matched = [key for key in document if key == '/**'] + [
         key for key in document
         if isinstance(key, str) and key != '/**' and key.rsplit('/', 1)[-1] == node_name]
-    for key in matching:
+    for key in matched:
         section = document[key]
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
             raise ParameterError('params file', path,
                                  f'a "ros__parameters" mapping under {key!r}')
-        values.update(section['ros__parameters'])
-    if not matching:
-        raise ParameterError('params file', path,
-                             f'an entry for node {node_name!r} or "/**" with ros__parameters')
-    return values
+        values.update(flatten_parameters(section['ros__parameters']))
+    return ParamsFileSection(path, node_name, values, tuple(matched),
+                             tuple(str(key) for key in document))

@@ -8,11 +8,18 @@ publishes only the truth (and ``/clock``), after the model description on ``quat
 by :mod:`quat_ref_node.ros_conversion`; a dedicated thread publishes each tick at its absolute
 deadline on the steady clock (:mod:`quat_ref_node.pacing`), while the executor serves the
 parameter services.
+
+Delivery: a tick is published whole or not at all, and the count says what went out. With
+``wait_for_subscribers`` the run starts only once the subscribers are matched; in sim mode with
+``backpressure`` the per-tick publishers keep every tick (KEEP_ALL) until each reliable
+subscriber has acknowledged it, so nothing is lost however slow it is; at the end the node
+waits up to ``linger`` s for every acknowledgement. The summary line says what was delivered.
 """
 
 import argparse
 import sys
 import threading
+import time
 from typing import Any, Iterator, List, Optional, Sequence, Tuple
 
 import numpy
@@ -21,29 +28,85 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import (HistoryPolicy, qos_check_compatible, QoSCompatibility, QoSProfile,
+                       ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from .core.errors import ParameterError
 from .core.ticks import compute_block, TickBlock
-from .core.timebase import NS_PER_S, Timebase
-from .node_support import (declare_table, LATCHED, parameter_help, parse_node_arguments,
-                           shutdown_ends_spinning)
+from .core.timebase import MAX_STAMP_NS, NS_PER_S, Timebase
+from .node_support import (declare_table, LATCHED, parameter_help, params_file_arguments,
+                           parse_node_arguments, shutdown_ends_spinning, StopSignals)
 from .pacing import MAX_LATE_TOLERANCE_NS, Pacer
-from .parameters import check_value, PARAMETERS, resolve
+from .parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
+                         read_params_file, resolve, SPECS)
 from .ros_conversion import (message_class, serialized_model, serialized_ticks, TICK_TOPICS,
                              TOPICS)
 
 NODE_NAME = 'virtual_gyro'
 #: Ticks computed per core call: amortizes numpy, and stays far below one tick's time to compute.
 BLOCK_TICKS = 256
-#: How long a finished run waits for reliable subscribers to acknowledge the last ticks, s.
-ACK_TIMEOUT_S = 5.0
-HELP_WIDTH = 90
+#: One wait of the middleware for acknowledgements, s: it holds the GIL, so keep it short.
+ACK_SLICE_S = 0.05
+#: A pause between attempts that lets the executor thread run (the middleware's waits hold the
+#: GIL), s.
+YIELD_S = 0.001
+#: How often a wait for subscribers says what it is waiting for, s.
+WAIT_REPORT_S = 5.0
+#: What rclpy raises when the middleware refuses to publish.
+RCLError = rclpy_implementation.RCLError
+
+
+class DeliveryStats:
+    """What the publishers know about delivery: back-pressure and the acknowledgements."""
+
+    def __init__(self) -> None:
+        """Start with nothing held back and nothing known about the end."""
+        self.held_back = 0
+        self.held_back_s = 0.0
+        #: True once every reliable subscriber acknowledged everything; None: not waited for.
+        self.acknowledged: Optional[bool] = None
+        self.reliable = 0
+        self.best_effort = 0
+        self.partial_tick: Optional[Tuple[int, List[str]]] = None
+
+    def summary(self, linger_s: float) -> str:
+        """
+        Return the delivery part of the summary line.
+
+        :param linger_s: how long the node waited for acknowledgements, s.
+        """
+        parts = []
+        if self.reliable:
+            if self.acknowledged:
+                parts.append(f'{self.reliable} reliable subscription(s) acknowledged every '
+                             'message')
+            elif self.acknowledged is None:
+                parts.append(f'{self.reliable} reliable subscription(s), not waited for (linger '
+                             '0 or a second signal)')
+            else:
+                parts.append(f'{self.reliable} reliable subscription(s) had not acknowledged '
+                             f'every message after {linger_s:g} s: the last ticks may be '
+                             'missing there')
+        if self.best_effort:
+            parts.append(f'{self.best_effort} best-effort subscription(s): losses there are '
+                         'not visible to the publisher')
+        if not parts:
+            parts.append('no subscriber at the end')
+        if self.held_back:
+            parts.append(f'held back {self.held_back} time(s), {self.held_back_s:.3f} s, for '
+                         'slow reliable subscribers')
+        if self.partial_tick is not None:
+            tick, sent = self.partial_tick
+            parts.append(f'tick {tick} cut short by a second signal after '
+                         f'{", ".join(sent) or "no message"}')
+        return 'delivery: ' + ', '.join(parts)
 
 
 class VirtualGyro(Node):
@@ -69,7 +132,10 @@ class VirtualGyro(Node):
         self.pacer = Pacer(config.dt_ns, config.rate_multiplier if sim else 1.0)
         reliable = config.qos_reliability == 'reliable'
         qos = QoSProfile(depth=config.qos_depth, reliability=ReliabilityPolicy.RELIABLE
-                         if reliable else ReliabilityPolicy.BEST_EFFORT)
+                         if reliable else ReliabilityPolicy.BEST_EFFORT,
+                         history=HistoryPolicy.KEEP_ALL if config.lossless
+                         else HistoryPolicy.KEEP_LAST)
+        self.tick_qos = qos
         keys = [key for key in TICK_TOPICS if sim or key != 'clock'] + ['model']
         self.topic_publishers = {
             key: self.create_publisher(message_class(TOPICS[key][1]), TOPICS[key][0],
@@ -80,7 +146,9 @@ class VirtualGyro(Node):
         self.t0_ns: Optional[int] = None
         #: Set with the number of ticks when the run ends by itself (duration reached).
         self.finished = Future()
-        self._stop = threading.Event()
+        self.delivery = DeliveryStats()
+        #: Set by a second stop request: skip the waits for subscribers and acknowledgements.
+        self._abandon = threading.Event()
         self._started_ns: Optional[int] = None
         self._stopped_ns: Optional[int] = None
         self._thread = threading.Thread(target=self._run, name='virtual_gyro ticks', daemon=True)
@@ -109,11 +177,42 @@ class VirtualGyro(Node):
         """Start publishing in the pacing thread."""
         self._thread.start()
 
+    def request_stop(self) -> None:
+        """End the run after the tick being published; the node still delivers and reports."""
+        self.pacer.stop()
+
+    def abandon_delivery(self) -> None:
+        """Stop waiting for subscribers or acknowledgements (a second stop request)."""
+        self.pacer.stop()
+        self._abandon.set()
+
     def stop(self) -> None:
-        """Stop publishing and wait for the pacing thread to end."""
-        self._stop.set()
+        """Stop publishing at once and wait for the pacing thread to end."""
+        self.abandon_delivery()
         if self._thread.is_alive():
             self._thread.join()
+
+    def ignored_parameter_notes(self, params_files: Sequence[str] = ()) -> List[str]:
+        """
+        Return what the user set that changes nothing: typos, other models' parameters, files.
+
+        :param params_files: the ``--params-file`` paths of the command line.
+        """
+        notes = []
+        for path in params_files:
+            try:
+                note = read_params_file(path, self.get_name()).note()
+            except ParameterError as error:  # rcl has read it; ours is stricter
+                note = str(error)
+            if note:
+                notes.append(note)
+        # rclpy keeps every override it was given (params files, -p, parameter_overrides) in
+        # this attribute, declared or not; there is no public accessor in Jazzy.
+        given = list(self._parameter_overrides)
+        ignored = ignored_parameters(given, self.config.model_name, SPECS)
+        if ignored:
+            notes.append('ignoring ' + '; '.join(ignored))
+        return notes
 
     def summary(self) -> str:
         """Return the one-line summary: ticks, late ticks, lateness."""
@@ -127,6 +226,8 @@ class VirtualGyro(Node):
         if stats.count:
             tolerance_ms = MAX_LATE_TOLERANCE_NS / 1e6
             text += f'; {stats.summary()} (late: > min(dt/2, {tolerance_ms:g} ms))'
+        if self._started_ns is not None:
+            text += '; ' + self.delivery.summary(self.config.linger_s)
         return text
 
     def describe_start(self) -> str:
@@ -140,6 +241,8 @@ class VirtualGyro(Node):
             pacing = 'sim time on /clock, as fast as possible'
         else:
             pacing = f'sim time on /clock at {config.rate_multiplier:g} x real time'
+        if config.lossless:
+            pacing += ', lossless for reliable subscribers (backpressure)'
         length = (f'{config.duration_ticks} ticks' if config.duration_ticks
                   else 'until Ctrl-C')
         return (f'{config.model_name}({model}) at {NS_PER_S / config.dt_ns:g} Hz '
@@ -149,10 +252,10 @@ class VirtualGyro(Node):
         try:
             self._publish_ticks()
         except Exception as error:
-            if self.context.ok() and not self._stop.is_set():
+            if self.context.ok() and not self._abandon.is_set():
                 self.finished.set_exception(error)
                 return
-            # Publishing raced with a shutdown (Ctrl-C): that is the normal end.
+            # Publishing raced with a shutdown of the context: that is the normal end.
         finally:
             if self._stopped_ns is None:
                 self._stopped_ns = self.pacer.clock()
@@ -161,36 +264,98 @@ class VirtualGyro(Node):
 
     def _publish_ticks(self) -> None:
         config = self.config
+        t0_ns = self._start_time_ns()
+        check_last_stamp(t0_ns, config.duration_ticks, config.dt_ns)
         if not self._wait_for_subscribers():
             return
-        t0_ns = self._start_time_ns()
         self._started_ns = self.pacer.start(0)  # tick n is due n dt after t0 was read
         self.t0_ns = t0_ns
         timebase = config.timebase(t0_ns)
         self.topic_publishers['model'].publish(serialized_model(config.description(t0_ns)))
         first = self._rows(timebase.stamps_ns(0, 1), self.model.quaternion_at_ticks(
             0, 1, config.dt_ns), None)
-        for publisher, rows in first:
-            publisher.publish(rows[0].tobytes())
-        for tick, messages in self._ticks(timebase):
-            if not self.pacer.wait_for(tick, self._stop) or not self.context.ok():
-                return
-            for publisher, data in messages:
-                publisher.publish(data)
-            self.ticks = tick
+        if self._publish_tick(0, [(publisher, rows[0].tobytes()) for publisher, rows in first]):
+            for tick, messages in self._ticks(timebase):
+                if not self.pacer.wait_for(tick) or not self._publish_tick(tick, messages):
+                    break
+                self.ticks = tick
         self._stopped_ns = self.pacer.clock()
-        # Reliable subscribers may still need a resend; the rmw confirms within a heartbeat.
-        for publisher in self.topic_publishers.values():
-            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        self._deliver()
+
+    def _publish_tick(self, tick: int, messages: List[Tuple[Publisher, bytes]]) -> bool:
+        # All of a tick's messages, or (only when delivery is abandoned) a record of the part.
+        for index, (publisher, data) in enumerate(messages):
+            if not self._publish(publisher, data):
+                self.delivery.partial_tick = (tick, [p.topic_name for p, _ in messages[:index]])
+                return False
+        return True
+
+    def _publish(self, publisher: Publisher, data: bytes) -> bool:
+        if not self.config.lossless:
+            publisher.publish(data)
+            return True
+        # KEEP_ALL: the middleware refuses a message while its history is full of messages a
+        # reliable subscriber has not acknowledged. Try again until there is room.
+        refused_at: Optional[float] = None
+        while True:
+            try:
+                publisher.publish(data)
+                break
+            except RCLError:
+                if not self.context.ok():
+                    raise
+                if refused_at is None:
+                    refused_at = time.monotonic()
+                    self.delivery.held_back += 1
+                if self._abandon.is_set():
+                    return False
+                time.sleep(YIELD_S)
+        if refused_at is not None:
+            self.delivery.held_back_s += time.monotonic() - refused_at
+        return True
+
+    def _deliver(self) -> None:
+        # Wait until every reliable subscriber has acknowledged everything (then it keeps the
+        # messages even after this node is gone), at most linger seconds.
+        publishers = [self.topic_publishers[key] for key in TICK_TOPICS
+                      if key in self.topic_publishers]
+        self.delivery.reliable, self.delivery.best_effort = self._subscriber_counts(publishers)
+        if not self.delivery.reliable or self.config.linger_s == 0.0:
+            return
+        end = time.monotonic() + self.config.linger_s
+        waiting = list(publishers)
+        while waiting and not self._abandon.is_set() and self.context.ok():
+            if waiting[0].wait_for_all_acked(Duration(seconds=ACK_SLICE_S)):
+                waiting.pop(0)
+            elif time.monotonic() >= end:
+                break
+            time.sleep(YIELD_S)
+        if not self._abandon.is_set():
+            self.delivery.acknowledged = not waiting
+
+    def _subscriber_counts(self, publishers: Sequence[Publisher]) -> Tuple[int, int]:
+        # (reliable, best effort) subscriptions matched by the per-tick publishers, from the
+        # graph's QoS of each subscription.
+        reliable = best_effort = 0
+        for publisher in publishers:
+            for info in self.get_subscriptions_info_by_topic(publisher.topic_name):
+                if info.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                    reliable += 1
+                else:
+                    best_effort += 1
+        return reliable, best_effort
 
     def _ticks(self, timebase: Timebase) -> Iterator[Tuple[int, List[Tuple[Publisher, bytes]]]]:
         # Ticks 1, 2, ... with their (publisher, CDR bytes) in publishing order. Blocks are
         # computed and serialized at once; each tick's bytes are cut out only when it is next.
         config = self.config
-        last = config.duration_ticks or None
+        # A run forever ends at the last stamp a ROS message holds (in 2038).
+        last = (MAX_STAMP_NS - timebase.t0_ns) // config.dt_ns
+        if config.duration_ticks:
+            last = min(last, config.duration_ticks)
         first = 1
-        while last is None or first <= last:
-            count = BLOCK_TICKS if last is None else min(BLOCK_TICKS, last - first + 1)
+        while first <= last:
+            count = min(BLOCK_TICKS, last - first + 1)
             block = compute_block(self.model, timebase, first, count, config.modelled_gravity)
             columns = self._rows(block.stamps_ns, block.quaternions, block)
             for index in range(count):
@@ -208,14 +373,38 @@ class VirtualGyro(Node):
             'clock' in self.topic_publishers)]
 
     def _wait_for_subscribers(self) -> bool:
+        # Until imu/data_raw has the subscribers asked for and every subscription discovery has
+        # reported on a per-tick topic (with a compatible QoS) is matched by its publisher.
         wanted = self.config.wait_for_subscribers
-        imu = self.topic_publishers['imu']
-        if wanted and imu.get_subscription_count() < wanted:
-            self.get_logger().info(f'waiting for {wanted} subscriber(s) on {imu.topic_name}')
-        while imu.get_subscription_count() < wanted:
-            if self._stop.wait(0.01) or not self.context.ok():
+        if not wanted:
+            return True
+        reported_at = None
+        while True:
+            missing = self._unmatched_subscriptions(wanted)
+            if not missing:
+                return True
+            now = time.monotonic()
+            if reported_at is None or now - reported_at >= WAIT_REPORT_S:
+                reported_at = now
+                self.get_logger().info('waiting for subscribers before tick 0: '
+                                       + ', '.join(missing))
+            if self._abandon.wait(0.01) or self.pacer.stopped or not self.context.ok():
                 return False
-        return True
+
+    def _unmatched_subscriptions(self, wanted: int) -> List[str]:
+        missing = []
+        for key in TICK_TOPICS:
+            publisher = self.topic_publishers.get(key)
+            if publisher is None:
+                continue
+            matched = publisher.get_subscription_count()
+            reported = sum(qos_check_compatible(self.tick_qos, info.qos_profile)[0]
+                           != QoSCompatibility.ERROR
+                           for info in self.get_subscriptions_info_by_topic(publisher.topic_name))
+            needed = max(reported, wanted) if key == 'imu' else reported
+            if matched < needed:
+                missing.append(f'{publisher.topic_name} {matched}/{needed} matched')
+        return missing
 
     def _start_time_ns(self) -> int:
         if self.config.start_time_ns >= 0:
@@ -262,34 +451,46 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """
     Run the node until its duration ends, Ctrl-C or SIGTERM; return the exit status.
 
+    The first Ctrl-C (or SIGTERM) ends the run after the tick being published, then the node
+    waits up to ``linger`` s for reliable subscribers and prints the summary; a second one
+    skips that wait.
+
     :param argv: the command line, program name first (default: ``sys.argv``).
     """
     argv = list(sys.argv if argv is None else argv)
     parse_arguments(argv)
-    rclpy.init(args=argv)
     logger = rclpy.logging.get_logger(NODE_NAME)
     node: Optional[VirtualGyro] = None
     status = 0
-    try:
-        with shutdown_ends_spinning():
-            node = VirtualGyro()
-            logger = rclpy.logging.get_logger(node.get_logger().name)
-            logger.info(node.describe_start())
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            node.start()
-            executor.spin_until_future_complete(node.finished)
-            if node.finished.done() and node.finished.exception() is not None:
-                raise node.finished.exception()
-    except ParameterError as error:
-        logger.error(f'{error}; nothing was published. See "virtual_gyro --help".')
-        status = 2
-    finally:
-        if node is not None:
-            node.stop()
-            summary = node.summary()
-            # Log after destroy_node: its logger would try /rosout, already gone after Ctrl-C.
-            node.destroy_node()
-            logger.info(summary)
-        rclpy.try_shutdown()
+    with StopSignals() as signals:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            with shutdown_ends_spinning():
+                node = VirtualGyro()
+                signals.on_first, signals.on_again = node.request_stop, node.abandon_delivery
+                if signals.received is not None:  # a signal during the node's creation
+                    node.abandon_delivery()
+                logger = rclpy.logging.get_logger(node.get_logger().name)
+                logger.info(node.describe_start())
+                for note in node.ignored_parameter_notes(params_file_arguments(argv)):
+                    logger.warning(note)
+                executor = SingleThreadedExecutor()
+                executor.add_node(node)
+                node.start()
+                # Short spins: the signal handlers run between them.
+                while not node.finished.done():
+                    executor.spin_once(timeout_sec=0.1)
+                if node.finished.exception() is not None:
+                    raise node.finished.exception()
+        except ParameterError as error:
+            logger.error(f'{error}; nothing was published. See "virtual_gyro --help".')
+            status = 2
+        finally:
+            if node is not None:
+                node.stop()
+                summary = node.summary()
+                # Log after destroy_node: its logger would try /rosout, gone after a shutdown.
+                node.destroy_node()
+                logger.info(summary)
+            rclpy.try_shutdown()
     return status

@@ -18,7 +18,7 @@ from quat_ref_node.cli import main
 from quat_ref_node.cli.bench import FIELDS
 from quat_ref_node.cli.plot import quasi_data, trajectory_data
 from quat_ref_node.core.algorithms import ALGORITHMS
-from quat_ref_node.parameters import load_params_file, resolve
+from quat_ref_node.parameters import read_params_file, resolve
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
@@ -26,7 +26,7 @@ PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
 def _paper_case(figures: str):
     """Return the model, timebase and tick count of a paper preset, e.g. ``'5_6'``."""
-    config = resolve(load_params_file(os.path.join(CONFIG, f'paper_fig{figures}.yaml')))
+    config = resolve(read_params_file(os.path.join(CONFIG, f'paper_fig{figures}.yaml')).values)
     return config.description(0).build_model(), config.timebase(0), config.duration_ticks
 
 

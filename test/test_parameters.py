@@ -5,7 +5,9 @@ import os
 
 import pytest
 from quat_ref_node.core import make_model, ParameterError
-from quat_ref_node.parameters import (check_value, defaults, load_params_file, PARAMETERS,
+from quat_ref_node.core.timebase import MAX_STAMP_NS
+from quat_ref_node.parameters import (check_value, defaults, ignored_parameters,
+                                      MAX_PARAMS_FILE_BYTES, PARAMETERS, read_params_file,
                                       resolve, SPECS)
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
@@ -47,7 +49,7 @@ def test_every_default_is_valid_and_inside_its_range():
 @pytest.mark.parametrize('path', sorted(glob.glob(os.path.join(CONFIG, '*.yaml'))))
 def test_shipped_config_files_load_and_resolve(path):
     """Every config/*.yaml is a valid params file for virtual_gyro."""
-    values = load_params_file(path)
+    values = read_params_file(path).values
     config = resolve(values)
     assert config.dt_ns >= 1
     make_model(config.model_name, config.model_parameters)
@@ -56,7 +58,7 @@ def test_shipped_config_files_load_and_resolve(path):
 @pytest.mark.parametrize('name, k', sorted(PAPER_FILES.items()))
 def test_paper_config_files_hold_the_papers_cases(name, k):
     """The paper files carry MODEL.md section 7's k, eta = 1, xi = 0, dt = 0.1 s, 2000 s."""
-    config = resolve(load_params_file(os.path.join(CONFIG, name)))
+    config = resolve(read_params_file(os.path.join(CONFIG, name)).values)
     assert config.model_parameters == {'k1': k[0], 'k2': k[1], 'k3': k[2], 'eta': 1.0,
                                        'xi': 0.0}
     assert config.dt_ns == 100_000_000
@@ -68,9 +70,9 @@ def test_node_section_overrides_the_wildcard_and_namespaces_match(tmp_path):
     path = write(tmp_path, '/**:\n  ros__parameters:\n    k1: 0.1\n    dt: 0.5\n'
                            '/robot/virtual_gyro:\n  ros__parameters:\n    k1: 0.2\n'
                            'other_node:\n  ros__parameters:\n    k1: 0.3\n')
-    assert load_params_file(path) == {'k1': 0.2, 'dt': 0.5}
-    assert load_params_file(path, 'other_node') == {'k1': 0.3, 'dt': 0.5}
-    assert resolve(load_params_file(path)).model_parameters['k1'] == 0.2
+    assert read_params_file(path).values == {'k1': 0.2, 'dt': 0.5}
+    assert read_params_file(path, 'other_node').values == {'k1': 0.3, 'dt': 0.5}
+    assert resolve(read_params_file(path).values).model_parameters['k1'] == 0.2
 
 
 @pytest.mark.parametrize('text, phrase', [
@@ -79,22 +81,61 @@ def test_node_section_overrides_the_wildcard_and_namespaces_match(tmp_path):
     ('- 1\n- 2\n', 'a mapping of node names'),
     ('/**:\n  k1: 0.1\n', 'ros__parameters'),
     ('/**:\n  ros__parameters: 3\n', 'ros__parameters'),
-    ('some_other_node:\n  ros__parameters:\n    k1: 0.1\n', "'virtual_gyro'"),
+    ('virtual_gyro:\n  ros__parameters:\n    k1: ' + '[' * 5000 + ']' * 5000 + '\n',
+     'nested'),
 ])
 def test_bad_params_file_raises_naming_the_file(tmp_path, text, phrase):
     """A params file that is not YAML or not a ROS 2 params file raises a clear error."""
     path = write(tmp_path, text)
     with pytest.raises(ParameterError) as error:
-        load_params_file(path)
+        read_params_file(path).values
     assert error.value.name == 'params file'
     assert repr(path) in str(error.value) and phrase in str(error.value)
+
+
+@pytest.mark.parametrize('data, phrase', [
+    (b'virtual_gyro:\n  ros__parameters:\n    frame_id: \xff\xfe\n', 'UTF-8 text (byte 0xff'),
+    (b'#' * (MAX_PARAMS_FILE_BYTES + 1), f'at most {MAX_PARAMS_FILE_BYTES} bytes'),
+])
+def test_binary_or_huge_params_files_are_refused_before_parsing(tmp_path, data, phrase):
+    """Non-UTF-8 bytes and files over the size limit: ParameterError, not a traceback."""
+    path = tmp_path / 'params.yaml'
+    path.write_bytes(data)
+    with pytest.raises(ParameterError) as error:
+        read_params_file(str(path))
+    assert error.value.name == 'params file' and phrase in str(error.value)
+
+
+def test_a_file_without_a_section_for_the_node_says_so(tmp_path):
+    """Nothing applies: the values are empty and the note names the node and the sections."""
+    section = read_params_file(write(tmp_path, 'other_node:\n  ros__parameters:\n    k1: 1\n'))
+    assert section.values == {} and section.matched == ()
+    assert "no section for node 'virtual_gyro' (its sections: other_node)" in section.note()
+    assert read_params_file(write(tmp_path, '/**:\n  ros__parameters: {k1: 1}\n')).note() is None
+
+
+def test_nested_parameters_get_dotted_names_as_rcl_gives_them(tmp_path):
+    """``gyro: {noise: 1}`` under ros__parameters is the parameter ``gyro.noise``."""
+    path = write(tmp_path, 'virtual_gyro:\n  ros__parameters:\n    dt: 0.5\n    gyro:\n'
+                 '      noise: 1.0\n      bias: {x: 2}\n')
+    assert read_params_file(path).values == {'dt': 0.5, 'gyro.noise': 1.0, 'gyro.bias.x': 2}
+
+
+def test_ignored_parameters_name_typos_and_other_models_parameters():
+    """A typo gets the closest name; a three_frequency rate is ignored by the coning model."""
+    notes = ignored_parameters(['dtt', 'k1', 'alpha', 'use_sim_time', 'qos_overrides./x.depth',
+                                'zzzz'], 'coning', SPECS)
+    assert notes == ['dtt (not a parameter of virtual_gyro; did you mean dt?)',
+                     'k1 (a parameter of model three_frequency, not of coning)',
+                     'zzzz (not a parameter of virtual_gyro)']
+    assert ignored_parameters(['k1', 'dt'], 'three_frequency', SPECS) == []
 
 
 def test_missing_params_file_raises(tmp_path):
     """A missing file raises, quoting the path and the reason."""
     path = str(tmp_path / 'nope.yaml')
     with pytest.raises(ParameterError) as error:
-        load_params_file(path)
+        read_params_file(path).values
     assert repr(path) in str(error.value) and 'No such file' in str(error.value)
 
 
@@ -116,6 +157,39 @@ def test_bad_value_raises_naming_parameter_value_and_range(name, value):
     assert error.value.name == name
     assert repr(name) in str(error.value) and repr(value) in str(error.value)
     assert 'expected' in str(error.value)
+
+
+@pytest.mark.parametrize('name', ['frame_id', 'reference_frame_id'])
+@pytest.mark.parametrize('value', ['/imu_link', 'imu link', '', 'imu\tlink', 7])
+def test_frame_ids_tf2_refuses_are_refused(name, value):
+    """tf2 refuses a leading slash and white space; the error names the rule."""
+    with pytest.raises(ParameterError) as error:
+        resolve({name: value})
+    assert error.value.name == name and 'tf2 frame id' in str(error.value)
+    assert getattr(resolve({name: 'base_link/imu'}), name) == 'base_link/imu'
+
+
+def test_a_run_whose_last_stamp_does_not_fit_a_ros_message_is_refused():
+    """builtin_interfaces/Time has int32 seconds: t0 and the last tick must be <= 2**31 s."""
+    with pytest.raises(ParameterError) as error:
+        resolve({'start_time_ns': 4611686018427387904})
+    assert error.value.name == 'start_time_ns' and str(MAX_STAMP_NS) in str(error.value)
+    with pytest.raises(ParameterError) as error:
+        resolve({'start_time_ns': MAX_STAMP_NS - 10**9, 'duration': 1.5, 'dt': 0.5})
+    assert error.value.name == 'duration' and 'at most 1.0 s' in str(error.value)
+    fits = resolve({'start_time_ns': MAX_STAMP_NS - 10**9, 'duration': 1.0, 'dt': 0.5})
+    assert fits.start_time_ns + fits.duration_ticks * fits.dt_ns <= MAX_STAMP_NS
+    with pytest.raises(ParameterError):
+        resolve({'start_time_ns': MAX_STAMP_NS + 1})
+
+
+def test_boolean_parameters_take_only_booleans():
+    """The boolean backpressure is true or false, not 1 or "yes"."""
+    assert resolve({'backpressure': False}).backpressure is False
+    for value in (1, 'yes', None):
+        with pytest.raises(ParameterError) as error:
+            resolve({'backpressure': value})
+        assert 'true or false' in str(error.value)
 
 
 def test_cross_field_rules():

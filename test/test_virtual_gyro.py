@@ -230,7 +230,7 @@ def test_integers_in_a_params_file_are_accepted_for_float_parameters(context, tm
     ({'clock_mode': 'fast'}, "'clock_mode' = 'fast' is invalid; expected one of sim, wall"),
     ({'qos_depth': 0}, "'qos_depth' = 0 is invalid; expected an integer in [1, 100000]"),
     ({'start_time_ns': 1.5}, "'start_time_ns' = 1.5 is invalid; expected an integer"),
-    ({'frame_id': 7}, "'frame_id' = 7 is invalid; expected a non-empty string"),
+    ({'frame_id': 7}, "'frame_id' = 7 is invalid; expected a tf2 frame id"),
     ({'k2': 'fast'}, "'k2' = 'fast' is invalid; expected a finite real number"),
     ({'duration': 0.001}, "'duration' = 0.001 is invalid; expected 0 (forever) or at least "
                           'one tick'),

@@ -15,7 +15,7 @@ import time
 import numpy
 import pytest
 from quat_ref_node.core.description import ModelDescription
-from quat_ref_node.parameters import load_params_file, PARAMETERS, resolve
+from quat_ref_node.parameters import PARAMETERS, read_params_file, resolve
 from rcl_interfaces.msg import Parameter as ParameterMessage, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
@@ -212,7 +212,7 @@ def test_shipped_params_files_load_and_publish(executor, context):
             process.kill()
     for path, listener, (status, stderr) in zip(paths, listeners, results):
         assert status == 0, (path, stderr)
-        values = load_params_file(path)
+        values = read_params_file(path).values
         values['duration'] = 0.3
         ticks = resolve(values).duration_ticks
         assert spin_until(executor, lambda: listener.count('imu') >= ticks), path

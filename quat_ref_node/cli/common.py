@@ -10,11 +10,11 @@ import tempfile
 import threading
 import time
 from types import FrameType
-from typing import Any, ClassVar, Dict, IO, Iterator, Optional
+from typing import Any, ClassVar, Dict, IO, Iterator, List, Optional
 
 from . import CommandError
 from ..core.models import model_parameter_names, MODELS
-from ..parameters import GyroConfig, load_params_file, resolve, SPECS
+from ..parameters import GyroConfig, ignored_parameters, read_params_file, resolve, SPECS
 
 
 def model_option_names() -> list:
@@ -61,15 +61,13 @@ def load_config(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
     :param dt_required: raise if neither the params file nor ``--dt`` sets dt.
     """
     values: Dict[str, Any] = {}
+    notes: List[str] = []
     if args.params:
-        # As the node does: names it does not declare (use_sim_time, other nodes' entries
-        # under /**) are ignored; the note catches typos.
-        from_file = load_params_file(args.params, args.node_name)
-        ignored = sorted(str(name) for name in from_file if name not in SPECS)
-        if ignored:
-            print(f'quat_ref: note: {args.params}: ignoring parameters virtual_gyro does not '
-                  f'declare: {", ".join(ignored)}', file=sys.stderr)
-        values.update({k: v for k, v in from_file.items() if k in SPECS})
+        # As the node does: names it does not declare are ignored, with a note that catches
+        # typos; rclpy's own parameters (use_sim_time, qos_overrides...) change nothing here.
+        section = read_params_file(args.params, args.node_name)
+        notes += [note for note in [section.note()] if note]
+        values.update(section.values)
     for name in ['model', 'dt'] + model_option_names():
         if getattr(args, name, None) is not None:
             values[name] = getattr(args, name)
@@ -78,7 +76,13 @@ def load_config(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
             values[name] = value
     if dt_required and 'dt' not in values:
         raise CommandError('give the tick length with --dt S (or set dt in --params FILE)')
-    return resolve(values)
+    config = resolve({name: value for name, value in values.items() if name in SPECS})
+    ignored = ignored_parameters(values, config.model_name, SPECS)
+    if ignored:
+        notes.append('ignoring ' + '; '.join(ignored))
+    for note in notes:
+        print(f'quat_ref: note: {note}', file=sys.stderr)
+    return config
 
 
 class Progress:

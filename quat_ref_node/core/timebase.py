@@ -8,6 +8,8 @@ from numpy.typing import NDArray
 from .errors import ParameterError, require_int, require_real
 
 NS_PER_S = 1_000_000_000
+#: The latest stamp a ROS message can carry: builtin_interfaces/Time has int32 seconds.
+MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
 
 
 def seconds_to_ns(name: str, seconds: float) -> int:
