@@ -1,0 +1,361 @@
+"""
+Realistic IMU errors on top of the exact truth, reproducible from a seed.
+
+:class:`ImuErrorModel` turns each :class:`~quat_ref_node.core.ticks.TickBlock`'s exact angle
+increments Δθ and velocity increments Δv = f̄ Δt into what a gyro and an accelerometer report,
+carrying its state (Gauss-Markov states, quantizer residuals, the next tick) from block to
+block, and returns the measurement with the truth and the injected bias side by side
+(:class:`MeasuredBlock`). The terms (:mod:`.sensor_errors_spec`), the stages that apply them
+(:mod:`.sensor_errors_stages`) and the counter-based draws (:mod:`.sensor_errors_random`) are
+described in docs/sensor_errors.md. Typical use::
+
+    spec = preset('tactical', seed=7).with_terms(gyro={'noise_density': 1e-5})
+    model = ImuErrorModel(spec, timebase)
+    for measured in model.run(iter_blocks(reference, timebase, 1, count, gravity)):
+        ...
+"""
+
+from dataclasses import asdict, dataclass
+import json
+import math
+from typing import Any, Dict, Iterable, Iterator, Mapping, Optional, Sequence, Tuple
+
+import numpy
+from numpy.typing import NDArray
+
+from .description import nesting_depth
+from .errors import ParameterError
+from .sensor_errors_random import GENERATOR_LAYOUT_VERSION
+from .sensor_errors_spec import (AccelSpec, angle_random_walk, deg_per_hour, deg_per_second,
+                                 error_model_spec, ERROR_MODELS, ErrorModelSpec, GyroSpec,
+                                 ieee_bias_instability, MarkovProcess, micro_g, ppm, preset,
+                                 PRESET_NAMES, rate_random_walk, SENSORS, SensorSpec,
+                                 STANDARD_GRAVITY, Vector, velocity_random_walk)
+from .sensor_errors_stages import (build_stages, DEFAULT_CHAIN, ErrorBlock, ErrorStage,
+                                   realise, RealisedSensor, register_stage, SensorSignal,
+                                   StageContext, STAGES)
+from .ticks import TickBlock
+from .timebase import Timebase
+
+Array = NDArray[numpy.float64]
+
+FORMAT = 'quat_ref_node/imu_errors'
+FORMAT_VERSION = 1
+#: Longest description accepted, UTF-8 bytes (a real one is a few kB).
+MAX_DESCRIPTION_BYTES = 64 * 1024
+#: Deepest JSON nesting: description / model / sensor / markov list / process / vector.
+MAX_DESCRIPTION_DEPTH = 6
+#: Characters of a refused text quoted in the error message.
+QUOTED_PREFIX = 80
+
+__all__ = ['AccelSpec', 'DEFAULT_CHAIN', 'ERROR_MODELS', 'ErrorBlock', 'ErrorModelDescription',
+           'ErrorModelSpec', 'ErrorStage', 'ErrorState', 'GyroSpec', 'ImuErrorModel',
+           'MarkovProcess', 'MeasuredBlock', 'PRESET_NAMES', 'RealisedSensor', 'STAGES',
+           'STANDARD_GRAVITY', 'SensorSignal', 'SensorSpec', 'StageContext',
+           'angle_random_walk', 'deg_per_hour', 'deg_per_second', 'error_model_spec',
+           'ieee_bias_instability', 'micro_g', 'ppm', 'preset', 'rate_random_walk',
+           'register_stage', 'velocity_random_walk', 'white_covariance']
+
+
+@dataclass(frozen=True)
+class ErrorState:
+    """
+    What the model carries from one block to the next.
+
+    :param next_tick: the first tick of the next block.
+    :param stage_states: each stage's state, in chain order.
+    """
+
+    next_tick: int
+    stage_states: Tuple[Any, ...]
+
+
+@dataclass(frozen=True)
+class MeasuredBlock:
+    """
+    Ticks ``first ... first+count-1``: truth, measurement and injected bias, all (N, 3).
+
+    The accelerometer's fields are None when the tick block has no specific force.
+
+    :param first: the first tick index n.
+    :param stamps_ns: stamp of each tick's end, int64 ns.
+    :param true_increments: exact angle increments Δθ, rad.
+    :param true_rates: exact mean body rates Δθ / Δt, rad/s (the block's rates).
+    :param measured_increments: the gyro's increments ỹ, rad.
+    :param measured_rates: ỹ / Δt, rad/s (what the gyro publishes).
+    :param gyro_bias_mean_rate: tick-mean gyro bias injected, rad/s (fixed, turn-on, ramp,
+        Gauss-Markov, bias instability, rate random walk; not white noise, scale, misalignment
+        or g-sensitivity).
+    :param gyro_bias_rate_at_end: that bias at each tick's end stamp, rad/s.
+    :param gyro_saturated: per axis, True where the range clamped the tick.
+    :param true_velocity_increments: exact Δv = f̄ Δt, m/s.
+    :param true_specific_force: exact mean specific force f̄, m/s^2 (the block's).
+    :param measured_velocity_increments: the accelerometer's increments, m/s.
+    :param measured_specific_force: those over Δt, m/s^2.
+    :param accel_bias_mean_force: tick-mean accelerometer bias injected, m/s^2.
+    :param accel_bias_force_at_end: that bias at each tick's end, m/s^2.
+    :param accel_saturated: per axis, True where the range clamped the tick.
+    """
+
+    first: int
+    stamps_ns: NDArray[numpy.int64]
+    true_increments: Array
+    true_rates: Array
+    measured_increments: Array
+    measured_rates: Array
+    gyro_bias_mean_rate: Array
+    gyro_bias_rate_at_end: Array
+    gyro_saturated: NDArray[numpy.bool_]
+    true_velocity_increments: Optional[Array]
+    true_specific_force: Optional[Array]
+    measured_velocity_increments: Optional[Array]
+    measured_specific_force: Optional[Array]
+    accel_bias_mean_force: Optional[Array]
+    accel_bias_force_at_end: Optional[Array]
+    accel_saturated: Optional[NDArray[numpy.bool_]]
+
+    @property
+    def count(self) -> int:
+        """Return the number of ticks."""
+        return len(self.stamps_ns)
+
+
+def white_covariance(spec: SensorSpec, dt: float) -> Vector:
+    """
+    Return the variance per axis of the white part of a published rate (or specific force).
+
+    N**2 / Δt, plus q**2 / (6 Δt**2) with ``delta`` quantization (the difference of two
+    independent angle rounding errors) or q_r**2 / 12 with ``rate`` quantization; the
+    diagonal of the Imu message's covariance.
+
+    :param spec: the sensor's terms.
+    :param dt: the tick length, s.
+    """
+    variances = []
+    for density, quantum in zip(spec.noise_density, spec.quantum):
+        variance = density * density / dt
+        if spec.quantization == 'delta':
+            variance += quantum * quantum / (6.0 * dt * dt)
+        elif spec.quantization == 'rate':
+            variance += quantum * quantum / 12.0
+        variances.append(variance)
+    return tuple(variances)
+
+
+class ImuErrorModel:
+    """
+    The error pipeline of one IMU at one tick length.
+
+    The constants (scale factors, misalignment, g-sensitivity, turn-on biases, initial
+    Gauss-Markov states) are drawn from the seed at construction; blocks must then be applied
+    in order from tick 1, each continuing the state the previous one returned. A tick's values
+    are bit-identical whatever block computes it.
+    """
+
+    def __init__(self, spec: ErrorModelSpec, timebase: Timebase,
+                 chain: Sequence[str] = DEFAULT_CHAIN) -> None:
+        """
+        Draw the constants and build the stages.
+
+        :param spec: the error terms and seed.
+        :param timebase: the tick timing of the blocks to be applied.
+        :param chain: stage names in order (keys of ``STAGES``); stages whose terms are off
+            are left out, so the ``none`` model has no stage at all.
+        :raises ParameterError: for an unknown stage name.
+        """
+        self.spec = spec
+        self.timebase = timebase
+        self.chain = tuple(chain)
+        self.realised: Dict[str, RealisedSensor] = {
+            sensor: realise(getattr(spec, sensor), spec.seed) for sensor in SENSORS}
+        self.stages = build_stages(self.chain, [
+            StageContext(sensor=sensor, spec=getattr(spec, sensor),
+                         realised=self.realised[sensor], seed=spec.seed, dt=timebase.dt)
+            for sensor in SENSORS])
+
+    def initial_state(self) -> ErrorState:
+        """Return the state before tick 1."""
+        return ErrorState(next_tick=1,
+                          stage_states=tuple(stage.initial_state() for stage in self.stages))
+
+    def apply(self, block: TickBlock, state: ErrorState) -> Tuple[MeasuredBlock, ErrorState]:
+        """
+        Return the measurement of one block and the state to continue with.
+
+        :param block: ticks that start at ``state.next_tick``.
+        :param state: the state returned for the previous block (or :meth:`initial_state`).
+        :raises ParameterError: if the block does not continue the state.
+        """
+        if block.first != state.next_tick:
+            raise ParameterError('first tick', block.first,
+                                 f'{state.next_tick}: blocks continue one another from tick 1')
+        dt = self.timebase.dt
+        velocity = None if block.specific_force is None else block.specific_force * dt
+        work = ErrorBlock(first=block.first, gyro=SensorSignal.exact(block.increments),
+                          accel=None if velocity is None else SensorSignal.exact(velocity))
+        if block.count == 0:
+            return self._measured(block, work), state
+        stage_states = []
+        for stage, stage_state in zip(self.stages, state.stage_states):
+            work, stage_state = stage.apply(work, stage_state)
+            stage_states.append(stage_state)
+        return (self._measured(block, work),
+                ErrorState(next_tick=block.first + block.count, stage_states=tuple(stage_states)))
+
+    def run(self, blocks: Iterable[TickBlock]) -> Iterator[MeasuredBlock]:
+        """
+        Yield the measurement of consecutive blocks from tick 1, carrying the state.
+
+        :param blocks: e.g. ``iter_blocks(model, timebase, 1, count, gravity)``.
+        """
+        state = self.initial_state()
+        for block in blocks:
+            measured, state = self.apply(block, state)
+            yield measured
+
+    def _measured(self, block: TickBlock, work: ErrorBlock) -> MeasuredBlock:
+        dt = self.timebase.dt
+        gyro, accel = work.gyro, work.accel
+        # An untouched measurement is the truth itself: publish the block's own values.
+        rates = block.rates if gyro.measured is gyro.true else gyro.measured / dt
+        accel_fields: Dict[str, Optional[Array]] = dict.fromkeys(
+            ('true_velocity_increments', 'measured_velocity_increments',
+             'measured_specific_force', 'accel_bias_mean_force', 'accel_bias_force_at_end',
+             'accel_saturated'))
+        if accel is not None:
+            force = (block.specific_force if accel.measured is accel.true
+                     else accel.measured / dt)
+            accel_fields.update(
+                true_velocity_increments=accel.true, measured_velocity_increments=accel.measured,
+                measured_specific_force=force, accel_bias_mean_force=accel.bias / dt,
+                accel_bias_force_at_end=accel.bias_at_end, accel_saturated=accel.saturated)
+        return MeasuredBlock(
+            first=block.first, stamps_ns=block.stamps_ns, true_increments=block.increments,
+            true_rates=block.rates, measured_increments=gyro.measured, measured_rates=rates,
+            gyro_bias_mean_rate=gyro.bias / dt, gyro_bias_rate_at_end=gyro.bias_at_end,
+            gyro_saturated=gyro.saturated, true_specific_force=block.specific_force,
+            **accel_fields)
+
+    def covariance_diagonals(self) -> Dict[str, Vector]:
+        """Return the white-noise variance diagonals of the published rate and force."""
+        return {sensor: white_covariance(getattr(self.spec, sensor), self.timebase.dt)
+                for sensor in SENSORS}
+
+    def description(self) -> 'ErrorModelDescription':
+        """Return the description from which the errors regenerate offline."""
+        return ErrorModelDescription(spec=self.spec, dt_ns=self.timebase.dt_ns,
+                                     realised=dict(self.realised))
+
+
+def _realised_as_dict(realised: RealisedSensor) -> Dict[str, Any]:
+    return json.loads(json.dumps(asdict(realised)))  # tuples become lists
+
+
+@dataclass(frozen=True)
+class ErrorModelDescription:
+    """
+    Everything needed to regenerate every injected error: terms, seed, layout, constants.
+
+    :param spec: the terms and seed.
+    :param dt_ns: the tick length, ns.
+    :param realised: per sensor, the constants the seed drew (T, G, turn-on biases, beta_0).
+    :param generator_layout: the version of the draws' layout.
+    """
+
+    spec: ErrorModelSpec
+    dt_ns: int
+    realised: Mapping[str, RealisedSensor]
+    generator_layout: int = GENERATOR_LAYOUT_VERSION
+
+    def build(self, t0_ns: int = 0) -> ImuErrorModel:
+        """
+        Return the described model.
+
+        :param t0_ns: the stamp of tick 0, ns (stamps do not change the errors).
+        """
+        return ImuErrorModel(self.spec, Timebase(self.dt_ns, t0_ns))
+
+    def to_json(self) -> str:
+        """Return the description as one JSON object (floats round-trip exactly)."""
+        return json.dumps({
+            'format': FORMAT, 'format_version': FORMAT_VERSION,
+            'generator_layout': self.generator_layout, 'dt_ns': self.dt_ns,
+            'model': self.spec.as_dict(),
+            'realised': {sensor: _realised_as_dict(self.realised[sensor])
+                         for sensor in SENSORS}}, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> 'ErrorModelDescription':
+        """
+        Parse a description written by :meth:`to_json`; refuse anything else.
+
+        The text is bounded in size and nesting before it is parsed; every term is validated;
+        the constants are drawn again from the seed and must equal the recorded ones, so a
+        description accepted here regenerates exactly the errors that were published.
+
+        :param text: the JSON text.
+        :raises ParameterError: if it is not a valid description.
+        """
+        data = _parse(text)
+        expected = {'format', 'format_version', 'generator_layout', 'dt_ns', 'model',
+                    'realised'}
+        if set(data) != expected:
+            raise ParameterError('error model description', text[:QUOTED_PREFIX],
+                                 'exactly the keys ' + ', '.join(sorted(expected)))
+        layout = data['generator_layout']
+        if isinstance(layout, bool) or layout != GENERATOR_LAYOUT_VERSION:
+            raise ParameterError('generator_layout', layout,
+                                 f'{GENERATOR_LAYOUT_VERSION} (the draws of this version)')
+        spec = ErrorModelSpec.from_dict(data['model'])
+        timebase = Timebase(data['dt_ns'])
+        model = ImuErrorModel(spec, timebase)
+        recorded = data['realised']
+        for sensor in SENSORS:
+            drawn = _realised_as_dict(model.realised[sensor])
+            if not isinstance(recorded, dict) or recorded.get(sensor) != drawn:
+                raise ParameterError('realised', str(recorded)[:QUOTED_PREFIX],
+                                     f'the constants seed {spec.seed} draws for the {sensor} '
+                                     f'with generator layout {GENERATOR_LAYOUT_VERSION}')
+        return model.description()
+
+
+def _finite_number(token: str) -> float:
+    value = float(token)
+    if not math.isfinite(value):
+        raise ParameterError('error model description', token, 'finite numbers')
+    return value
+
+
+def _refuse_constant(token: str) -> float:
+    raise ParameterError('error model description', token,
+                         'finite numbers (NaN and Infinity are not JSON)')
+
+
+def _parse(text: object) -> Dict[str, Any]:
+    """Return the JSON object of a description, checked for size, depth and format."""
+    if not isinstance(text, str):
+        raise ParameterError('error model description', type(text).__name__,
+                             'JSON text (a str)')
+    quoted = text[:QUOTED_PREFIX]
+    if (len(text) > MAX_DESCRIPTION_BYTES
+            or len(text.encode('utf-8', 'surrogatepass')) > MAX_DESCRIPTION_BYTES):
+        raise ParameterError('error model description', quoted,
+                             f'at most {MAX_DESCRIPTION_BYTES} bytes of JSON')
+    if nesting_depth(text, MAX_DESCRIPTION_DEPTH) > MAX_DESCRIPTION_DEPTH:
+        raise ParameterError('error model description', quoted,
+                             f'JSON nested at most {MAX_DESCRIPTION_DEPTH} deep')
+    try:
+        data = json.loads(text, parse_float=_finite_number, parse_constant=_refuse_constant)
+    except ParameterError:
+        raise
+    except ValueError as error:
+        raise ParameterError('error model description', quoted,
+                             f'valid JSON ({error})') from None
+    if not isinstance(data, dict) or data.get('format') != FORMAT:
+        raise ParameterError('error model description', quoted,
+                             f'a JSON object with "format": "{FORMAT}"')
+    version = data.get('format_version')
+    if isinstance(version, bool) or version != FORMAT_VERSION:
+        raise ParameterError('format_version', version,
+                             f'{FORMAT_VERSION} (written by a different quat_ref_node)')
+    return data

@@ -1,0 +1,548 @@
+"""
+Parameters of the IMU error model: validated, frozen sensor specifications and the presets.
+
+Every term is in SI units and continuous time (densities, never per-sample standard
+deviations), per axis in the sensor frame. A vector term is a scalar (the same on every axis)
+or 3 values; a matrix term is a scalar (every free element) or 3 rows of 3. The gyro's
+increments are angles (rad), the accelerometer's velocities (m/s); ``Δt`` is the tick length.
+"""
+
+from dataclasses import asdict, dataclass, fields, replace
+import math
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import numpy
+
+from .errors import ParameterError, REAL_TYPES, require_real
+from .sensor_errors_random import require_seed
+
+Vector = Tuple[float, float, float]
+Matrix = Tuple[Vector, Vector, Vector]
+
+ZERO_VECTOR: Vector = (0.0, 0.0, 0.0)
+ZERO_MATRIX: Matrix = (ZERO_VECTOR, ZERO_VECTOR, ZERO_VECTOR)
+#: Standard gravity, m/s^2, for datasheet figures in g.
+STANDARD_GRAVITY = 9.80665
+#: The IEEE 952 bias-instability coefficient B = F / sqrt(2 ln 2 / pi) of a flicker floor F.
+FLICKER_FLOOR_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
+#: Longest Gauss-Markov list, and widest bias-instability span (tau_max / tau_min).
+MAX_MARKOV_PROCESSES = 16
+MAX_TAU_RATIO = 1.0e12
+MAX_TAU = 1.0e12
+QUANTIZATION_MODES = ('none', 'delta', 'rate')
+SENSORS = ('gyro', 'accel')
+
+
+# Datasheet conversions to the model's SI units.
+
+def deg_per_second(value: float) -> float:
+    """
+    Return °/s (or °/s/√Hz) as rad/s (rad/s/√Hz).
+
+    :param value: the datasheet figure.
+    """
+    return value * math.pi / 180.0
+
+
+def deg_per_hour(value: float) -> float:
+    """
+    Return °/h as rad/s (a bias instability or bias).
+
+    :param value: the datasheet figure.
+    """
+    return value * math.pi / 648000.0
+
+
+def angle_random_walk(deg_per_root_hour: float) -> float:
+    """
+    Return an angle random walk in °/√h as the noise density in rad/s/√Hz.
+
+    :param deg_per_root_hour: the datasheet figure.
+    """
+    return deg_per_root_hour * math.pi / 180.0 / 60.0
+
+
+def velocity_random_walk(m_per_s_per_root_hour: float) -> float:
+    """
+    Return a velocity random walk in m/s/√h as the noise density in m/s²/√Hz.
+
+    :param m_per_s_per_root_hour: the datasheet figure.
+    """
+    return m_per_s_per_root_hour / 60.0
+
+
+def rate_random_walk(deg_per_hour_per_root_hour: float) -> float:
+    """
+    Return a rate random walk in °/h/√h as K in rad/s²/√Hz.
+
+    :param deg_per_hour_per_root_hour: the datasheet figure.
+    """
+    return deg_per_hour_per_root_hour * math.pi / 180.0 / 3600.0 / 60.0
+
+
+def micro_g(value: float) -> float:
+    """
+    Return µg (or µg/√Hz) as m/s² (m/s²/√Hz).
+
+    :param value: the datasheet figure.
+    """
+    return value * 1.0e-6 * STANDARD_GRAVITY
+
+
+def ppm(value: float) -> float:
+    """
+    Return parts per million as a dimensionless factor.
+
+    :param value: the datasheet figure.
+    """
+    return value * 1.0e-6
+
+
+def ieee_bias_instability(floor: float) -> float:
+    """
+    Return the IEEE 952 flicker coefficient B of an Allan-deviation floor F: B = F / 0.6643.
+
+    :param floor: the flat minimum of the Allan deviation, F.
+    """
+    return floor / FLICKER_FLOOR_FACTOR
+
+
+@dataclass(frozen=True)
+class _Rule:
+    """How one vector term is validated: its range and its unit per sensor."""
+
+    minimum: float
+    maximum: float
+    gyro_unit: str
+    accel_unit: str
+    positive: bool = False  # strictly above the minimum (0)
+
+
+_VECTOR_RULES: Dict[str, _Rule] = {
+    'noise_density': _Rule(0.0, 1.0e3, 'rad/s/sqrt(Hz)', 'm/s^2/sqrt(Hz)'),
+    'bias_instability': _Rule(0.0, 1.0e3, 'rad/s', 'm/s^2'),
+    'bias_instability_tau_min': _Rule(0.0, MAX_TAU, 's', 's', positive=True),
+    'bias_instability_tau_max': _Rule(0.0, MAX_TAU, 's', 's', positive=True),
+    'random_walk': _Rule(0.0, 1.0e3, 'rad/s^2/sqrt(Hz)', 'm/s^3/sqrt(Hz)'),
+    'rate_ramp': _Rule(-1.0e3, 1.0e3, 'rad/s^2', 'm/s^3'),
+    'bias': _Rule(-1.0e6, 1.0e6, 'rad/s', 'm/s^2'),
+    'turn_on_bias_sigma': _Rule(0.0, 1.0e6, 'rad/s', 'm/s^2'),
+    'scale_factor': _Rule(-0.5, 0.5, '', ''),
+    'scale_factor_sigma': _Rule(0.0, 0.5, '', ''),
+    'range': _Rule(0.0, 1.0e9, 'rad/s (0 = unlimited)', 'm/s^2 (0 = unlimited)'),
+    'quantum': _Rule(0.0, 1.0e3, 'rad (delta) or rad/s (rate)', 'm/s (delta) or m/s^2 (rate)'),
+}
+_MATRIX_RULES: Dict[str, _Rule] = {
+    'misalignment': _Rule(-0.5, 0.5, 'rad', 'rad'),
+    'misalignment_sigma': _Rule(0.0, 0.5, 'rad', 'rad'),
+    'g_sensitivity': _Rule(-1.0, 1.0, '(rad/s)/(m/s^2)', ''),
+    'g_sensitivity_sigma': _Rule(0.0, 1.0, '(rad/s)/(m/s^2)', ''),
+}
+_OFF_DIAGONAL = ('misalignment', 'misalignment_sigma')
+_MARKOV_RULES = {'sigma': _Rule(0.0, 1.0e6, 'rad/s', 'm/s^2'),
+                 'tau': _Rule(0.0, MAX_TAU, 's', 's', positive=True)}
+
+
+def _allowed(rule: _Rule, sensor: str, what: str) -> str:
+    unit = rule.gyro_unit if sensor == 'gyro' else rule.accel_unit
+    low = '(' if rule.positive else '['
+    return f'{what} in {low}{rule.minimum!r}, {rule.maximum!r}]' + (f' {unit}' if unit else '')
+
+
+def _real(name: str, value: object, rule: _Rule, allowed: str) -> float:
+    try:
+        number = require_real(name, value, rule.minimum, rule.maximum)
+    except ParameterError:
+        raise ParameterError(name, value, allowed) from None
+    if rule.positive and number <= rule.minimum:
+        raise ParameterError(name, value, allowed)
+    return number
+
+
+def _is_sequence(value: object) -> bool:
+    return isinstance(value, (list, tuple, numpy.ndarray))
+
+
+def _vector(name: str, value: object, rule: _Rule, sensor: str) -> Vector:
+    allowed = _allowed(rule, sensor, 'a finite real number or a list of 3')
+    if isinstance(value, REAL_TYPES) and not isinstance(value, bool):
+        number = _real(name, value, rule, allowed)
+        return (number, number, number)
+    if not _is_sequence(value) or len(value) != 3 or numpy.ndim(value) != 1:
+        raise ParameterError(name, value, allowed)
+    x, y, z = (_real(name, element, rule, allowed) for element in value)
+    return (x, y, z)
+
+
+def _matrix(name: str, value: object, rule: _Rule, sensor: str, off_diagonal: bool) -> Matrix:
+    shape = 'a 3x3 matrix with zero diagonal' if off_diagonal else 'a 3x3 matrix'
+    allowed = _allowed(rule, sensor, f'a finite real number (every free element) or {shape}')
+    if isinstance(value, REAL_TYPES) and not isinstance(value, bool):
+        number = _real(name, value, rule, allowed)
+        rows = [[0.0 if off_diagonal and i == j else number for j in range(3)]
+                for i in range(3)]
+    elif (_is_sequence(value) and len(value) == 3
+          and all(_is_sequence(row) and len(row) == 3 and numpy.ndim(row) == 1
+                  for row in value)):
+        rows = [[_real(name, element, rule, allowed) for element in row] for row in value]
+    else:
+        raise ParameterError(name, value, allowed)
+    if off_diagonal and any(rows[i][i] != 0.0 for i in range(3)):
+        raise ParameterError(name, value, allowed)
+    return tuple(tuple(row) for row in rows)
+
+
+@dataclass(frozen=True)
+class MarkovProcess:
+    """
+    A first-order Gauss-Markov bias: stationary standard deviation and correlation time.
+
+    :param sigma: stationary standard deviation sigma, rad/s (gyro) or m/s^2 (accel).
+    :param tau: correlation time tau, s (> 0).
+    """
+
+    sigma: Vector
+    tau: Vector
+
+
+def _markov(name: str, value: object, sensor: str) -> Tuple[MarkovProcess, ...]:
+    allowed = (f'a list of at most {MAX_MARKOV_PROCESSES} processes, each {{"sigma": ..., '
+               '"tau": ...}} or a pair (sigma, tau)')
+    if not isinstance(value, (list, tuple)) or len(value) > MAX_MARKOV_PROCESSES:
+        raise ParameterError(name, value, allowed)
+    processes = []
+    for index, entry in enumerate(value):
+        entry_name = f'{name}[{index}]'
+        if isinstance(entry, MarkovProcess):
+            entry = asdict(entry)
+        elif isinstance(entry, (list, tuple)) and len(entry) == 2:
+            entry = {'sigma': entry[0], 'tau': entry[1]}
+        if not isinstance(entry, Mapping) or set(entry) != set(_MARKOV_RULES):
+            raise ParameterError(entry_name, entry, allowed)
+        processes.append(MarkovProcess(
+            **{key: _vector(f'{entry_name}.{key}', entry[key], rule, sensor)
+               for key, rule in _MARKOV_RULES.items()}))
+    return tuple(processes)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """
+    The error terms of one sensor; every term defaults to off.
+
+    Units are those of the gyro, with the accelerometer's in brackets.
+
+    :param noise_density: white noise density N, rad/s/√Hz (m/s²/√Hz).
+    :param bias_instability: Allan-deviation floor F of the flicker bias, rad/s (m/s²).
+    :param bias_instability_tau_min: start of the flat (flicker) span, s.
+    :param bias_instability_tau_max: end of the flat span, s.
+    :param random_walk: rate (acceleration) random walk K, rad/s²/√Hz (m/s³/√Hz).
+    :param markov: Gauss-Markov biases (stationary sigma, correlation time tau).
+    :param rate_ramp: bias ramp R, rad/s² (m/s³), from model time 0.
+    :param bias: fixed bias b0, rad/s (m/s²).
+    :param turn_on_bias_sigma: standard deviation of the turn-on bias, drawn once per seed.
+    :param scale_factor: scale-factor error s, 1 (diagonal of T - I).
+    :param scale_factor_sigma: standard deviation of a drawn scale-factor error, 1.
+    :param misalignment: off-diagonal part M of T, rad.
+    :param misalignment_sigma: standard deviation of drawn misalignments, rad.
+    :param range: measurement range, rad/s (m/s²); 0 = unlimited.
+    :param quantization: ``'none'``, ``'delta'`` (integrated counter with carry) or ``'rate'``
+        (each sample rounded).
+    :param quantum: LSB: rad (m/s) for ``delta``, rad/s (m/s²) for ``rate``.
+    """
+
+    noise_density: Vector = ZERO_VECTOR
+    bias_instability: Vector = ZERO_VECTOR
+    bias_instability_tau_min: Vector = (10.0, 10.0, 10.0)
+    bias_instability_tau_max: Vector = (1.0e4, 1.0e4, 1.0e4)
+    random_walk: Vector = ZERO_VECTOR
+    markov: Tuple[MarkovProcess, ...] = ()
+    rate_ramp: Vector = ZERO_VECTOR
+    bias: Vector = ZERO_VECTOR
+    turn_on_bias_sigma: Vector = ZERO_VECTOR
+    scale_factor: Vector = ZERO_VECTOR
+    scale_factor_sigma: Vector = ZERO_VECTOR
+    misalignment: Matrix = ZERO_MATRIX
+    misalignment_sigma: Matrix = ZERO_MATRIX
+    range: Vector = ZERO_VECTOR  # noqa: A003 (the datasheet's word)
+    quantization: str = 'none'
+    quantum: Vector = ZERO_VECTOR
+
+    #: The sensor these terms belong to, in parameter names.
+    sensor = 'sensor'
+
+    def __post_init__(self) -> None:
+        """Normalize scalars to vectors and matrices and validate every term."""
+        sensor = self.sensor
+        for spec_field in fields(self):
+            name, value = spec_field.name, getattr(self, spec_field.name)
+            dotted = f'{sensor}.{name}'
+            if name in _VECTOR_RULES:
+                value = _vector(dotted, value, _VECTOR_RULES[name], sensor)
+            elif name in _MATRIX_RULES:
+                value = _matrix(dotted, value, _MATRIX_RULES[name], sensor,
+                                name in _OFF_DIAGONAL)
+            elif name == 'markov':
+                value = _markov(dotted, value, sensor)
+            elif name == 'quantization' and value not in QUANTIZATION_MODES:
+                raise ParameterError(dotted, value, 'one of ' + ', '.join(QUANTIZATION_MODES))
+            object.__setattr__(self, name, value)
+        for axis, (low, high) in enumerate(zip(self.bias_instability_tau_min,
+                                               self.bias_instability_tau_max)):
+            if not low <= high <= low * MAX_TAU_RATIO:
+                raise ParameterError(f'{sensor}.bias_instability_tau_max', high,
+                                     f'a span from tau_min = {low!r} s to at most '
+                                     f'{MAX_TAU_RATIO:g} tau_min (axis {axis})')
+        if self.quantization != 'none' and min(self.quantum) <= 0.0:
+            raise ParameterError(f'{sensor}.quantum', self.quantum,
+                                 f'a quantum > 0 on every axis with quantization '
+                                 f'{self.quantization!r}')
+
+    @classmethod
+    def term_names(cls) -> Tuple[str, ...]:
+        """Return the names of the terms, as the parameters spell them."""
+        return tuple(spec_field.name for spec_field in fields(cls))
+
+    def with_terms(self, terms: Mapping[str, Any]) -> 'SensorSpec':
+        """
+        Return a copy with some terms replaced (each value validated).
+
+        :param terms: term name to new value.
+        :raises ParameterError: for an unknown term or an invalid value.
+        """
+        allowed = self.term_names()
+        for name in terms:
+            if name not in allowed:
+                raise ParameterError(f'{self.sensor}.{name}', terms[name],
+                                     f'a term of the {self.sensor}: ' + ', '.join(allowed))
+        return replace(self, **terms)
+
+    def as_dict(self) -> Dict[str, Any]:
+        """Return the terms as JSON-ready values (lists, numbers, strings)."""
+        data = asdict(self)
+        for name, value in data.items():
+            if isinstance(value, tuple):
+                data[name] = _as_lists(value)
+        return data
+
+    def flicker_processes(self) -> Tuple[MarkovProcess, ...]:
+        """
+        Return the Gauss-Markov sum that models the bias instability (none when F = 0).
+
+        M = round(log10(tau_max / tau_min)) + 1 processes with tau_k = tau_min 10**k and
+        sigma_k**2 = B**2 ln(10) / pi, B = F / 0.6643: the flicker PSD B**2 / (2 pi f), decade
+        by decade. With per-axis spans an axis with fewer decades gets sigma = 0 beyond them.
+        """
+        if not any(self.bias_instability):
+            return ()
+        decades = [round(math.log10(high / low)) + 1 for low, high in
+                   zip(self.bias_instability_tau_min, self.bias_instability_tau_max)]
+        scale = math.sqrt(math.log(10.0) / math.pi)
+        return tuple(
+            MarkovProcess(
+                sigma=tuple(ieee_bias_instability(floor) * scale if k < count else 0.0
+                            for floor, count in zip(self.bias_instability, decades)),
+                tau=tuple(low * 10.0**k for low in self.bias_instability_tau_min))
+            for k in range(max(decades)))
+
+
+def _as_lists(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_as_lists(element) for element in value]
+    if isinstance(value, dict):
+        return {key: _as_lists(element) for key, element in value.items()}
+    return value
+
+
+@dataclass(frozen=True)
+class GyroSpec(SensorSpec):
+    """
+    The gyro's error terms: those of :class:`SensorSpec` and the g-sensitivity.
+
+    :param g_sensitivity: G, (rad/s)/(m/s²): the gyro senses G Δv over a tick.
+    :param g_sensitivity_sigma: standard deviation of drawn G elements.
+    """
+
+    g_sensitivity: Matrix = ZERO_MATRIX
+    g_sensitivity_sigma: Matrix = ZERO_MATRIX
+
+    sensor = 'gyro'
+
+
+@dataclass(frozen=True)
+class AccelSpec(SensorSpec):
+    """The accelerometer's error terms (those of :class:`SensorSpec`, in m/s units)."""
+
+    sensor = 'accel'
+
+
+#: Names of the error_model parameter: no errors, user terms, or a preset to start from.
+ERROR_MODELS = ('none', 'custom', 'consumer', 'tactical', 'navigation')
+
+
+@dataclass(frozen=True)
+class ErrorModelSpec:
+    """
+    A whole IMU error model: both sensors' terms and the seed.
+
+    :param error_model: where the terms came from: ``'none'`` (no errors: every term off),
+        ``'custom'``, or the preset they started from; the terms themselves are authoritative.
+    :param seed: the seed of every draw, an integer in [0, 2**63 - 1].
+    :param gyro: the gyro's terms.
+    :param accel: the accelerometer's terms.
+    """
+
+    error_model: str = 'none'
+    seed: int = 0
+    gyro: GyroSpec = GyroSpec()
+    accel: AccelSpec = AccelSpec()
+
+    def __post_init__(self) -> None:
+        """Validate the name, the seed and the sensors' types."""
+        if self.error_model not in ERROR_MODELS:
+            raise ParameterError('error_model', self.error_model,
+                                 'one of ' + ', '.join(ERROR_MODELS))
+        object.__setattr__(self, 'seed', require_seed('seed', self.seed))
+        for sensor, kind in (('gyro', GyroSpec), ('accel', AccelSpec)):
+            if not isinstance(getattr(self, sensor), kind):
+                raise ParameterError(sensor, getattr(self, sensor), f'a {kind.__name__}')
+        if self.error_model == 'none' and (self.gyro != GyroSpec() or self.accel != AccelSpec()):
+            raise ParameterError('error_model', 'none',
+                                 "'custom' or a preset when error terms are set")
+
+    @property
+    def is_ideal(self) -> bool:
+        """Return True when no term is on: the measurement is the exact truth."""
+        return self.gyro == GyroSpec() and self.accel == AccelSpec()
+
+    def with_terms(self, gyro: Optional[Mapping[str, Any]] = None,
+                   accel: Optional[Mapping[str, Any]] = None,
+                   seed: Optional[int] = None) -> 'ErrorModelSpec':
+        """
+        Return a copy with some terms (and the seed) replaced, e.g. a preset overridden.
+
+        :param gyro: gyro term name to new value.
+        :param accel: accelerometer term name to new value.
+        :param seed: a new seed, or None to keep it.
+        :raises ParameterError: naming an unknown term or an invalid value.
+        """
+        name = 'custom' if self.error_model == 'none' else self.error_model
+        return ErrorModelSpec(error_model=name, seed=self.seed if seed is None else seed,
+                              gyro=self.gyro.with_terms(gyro or {}),
+                              accel=self.accel.with_terms(accel or {}))
+
+    def as_dict(self) -> Dict[str, Any]:
+        """Return the model as JSON-ready values."""
+        return {'error_model': self.error_model, 'seed': self.seed,
+                'gyro': self.gyro.as_dict(), 'accel': self.accel.as_dict()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> 'ErrorModelSpec':
+        """
+        Return the model written by :meth:`as_dict`, every name and value validated.
+
+        :param data: the mapping.
+        :raises ParameterError: for a missing, unknown or invalid entry.
+        """
+        expected = ('error_model', 'seed', 'gyro', 'accel')
+        if not isinstance(data, Mapping) or set(data) != set(expected):
+            raise ParameterError('error model', data, 'a mapping with exactly the keys '
+                                 + ', '.join(expected))
+        sensors = {}
+        for sensor, kind in (('gyro', GyroSpec), ('accel', AccelSpec)):
+            terms = data[sensor]
+            if not isinstance(terms, Mapping):
+                raise ParameterError(sensor, terms, 'a mapping of term names to values')
+            sensors[sensor] = kind().with_terms(terms)
+        return cls(error_model=data['error_model'], seed=data['seed'], **sensors)
+
+
+def _presets() -> Dict[str, Tuple[Dict[str, Any], Dict[str, Any]]]:
+    """Return the preset terms (gyro, accel) of each preset name; see docs/sensor_errors.md."""
+    g = STANDARD_GRAVITY
+    return {
+        # Bosch BMI088 class: 16-bit rate registers at +-2000 deg/s and +-24 g.
+        'consumer': (
+            {'noise_density': deg_per_second(0.014),
+             'bias_instability': deg_per_hour(2.0),
+             'bias_instability_tau_min': 10.0, 'bias_instability_tau_max': 1.0e4,
+             'random_walk': 2.0e-7,  # assumed
+             'turn_on_bias_sigma': deg_per_second(1.0),
+             'scale_factor_sigma': 0.01, 'misalignment_sigma': 0.01,  # assumed ~1 %
+             'range': deg_per_second(2000.0),
+             'quantization': 'rate', 'quantum': deg_per_second(4000.0) / 2**16},
+            {'noise_density': micro_g(175.0),
+             'turn_on_bias_sigma': micro_g(20.0e3),
+             'scale_factor_sigma': 0.01, 'misalignment_sigma': 0.01,  # assumed ~1 %
+             'range': 24.0 * g,
+             'quantization': 'rate', 'quantum': 48.0 * g / 2**16}),  # assumed 16-bit
+        # Analog Devices ADIS16495-1 class: 32-bit delta-angle and delta-velocity registers.
+        'tactical': (
+            {'noise_density': angle_random_walk(0.09),
+             'bias_instability': deg_per_hour(0.8),
+             'bias_instability_tau_min': 10.0, 'bias_instability_tau_max': 1.0e4,
+             'random_walk': 2.0e-8,  # assumed
+             'misalignment_sigma': deg_per_second(0.05),  # 0.05 deg, as rad
+             'range': deg_per_second(125.0),
+             'quantization': 'delta', 'quantum': deg_per_second(720.0) / 2**31},
+            {'noise_density': velocity_random_walk(0.008),  # assumed, datasheet class
+             'bias_instability': micro_g(3.2),
+             'bias_instability_tau_min': 10.0, 'bias_instability_tau_max': 1.0e4,
+             'misalignment_sigma': deg_per_second(0.05),  # assumed as the gyro's
+             'range': 8.0 * g,
+             'quantization': 'delta', 'quantum': 100.0 / 2**31}),  # assumed +-100 m/s
+        # Honeywell HG9900 class: ring-laser gyros, delta registers.
+        'navigation': (
+            {'noise_density': angle_random_walk(0.002),
+             'bias_instability': deg_per_hour(0.0035),
+             'bias_instability_tau_min': 100.0, 'bias_instability_tau_max': 1.0e5,
+             'scale_factor_sigma': ppm(5.0),
+             'quantization': 'delta', 'quantum': 2.0**-33},  # assumed LSB, rad
+            {'turn_on_bias_sigma': micro_g(25.0),
+             'scale_factor_sigma': ppm(100.0),
+             'quantization': 'delta', 'quantum': 0.3048 * 2.0**-27}),  # assumed 2**-27 ft/s
+    }
+
+
+PRESET_NAMES: Tuple[str, ...] = tuple(_presets())
+
+
+def preset(name: str, seed: int = 0) -> ErrorModelSpec:
+    """
+    Return a preset error model to start from (override terms with ``with_terms``).
+
+    :param name: ``'consumer'``, ``'tactical'`` or ``'navigation'``.
+    :param seed: the seed of every draw.
+    :raises ParameterError: for an unknown preset.
+    """
+    presets = _presets()
+    if name not in presets:
+        raise ParameterError('error_model preset', name, 'one of ' + ', '.join(presets))
+    gyro, accel = presets[name]
+    return ErrorModelSpec(error_model=name, seed=seed, gyro=GyroSpec(**gyro),
+                          accel=AccelSpec(**accel))
+
+
+def error_model_spec(error_model: str = 'none', seed: int = 0,
+                     gyro: Optional[Mapping[str, Any]] = None,
+                     accel: Optional[Mapping[str, Any]] = None) -> ErrorModelSpec:
+    """
+    Return the model a user names: ``'none'``, ``'custom'`` terms, or a preset overridden.
+
+    :param error_model: ``'none'``, ``'custom'`` or a preset name.
+    :param seed: the seed of every draw.
+    :param gyro: gyro terms to set (over the preset's, if any).
+    :param accel: accelerometer terms to set.
+    :raises ParameterError: for an unknown name or term, an invalid value, or terms given with
+        ``'none'``.
+    """
+    if error_model in PRESET_NAMES:
+        base = preset(error_model, seed)
+    else:
+        base = ErrorModelSpec(error_model=error_model, seed=seed)
+    if not gyro and not accel:
+        return base
+    if error_model == 'none':
+        raise ParameterError('error_model', 'none',
+                             "'custom' or a preset when error terms are set")
+    return base.with_terms(gyro, accel)
