@@ -1,0 +1,368 @@
+"""
+The IMU error model's statistics against independent closed forms.
+
+Allan deviations (allantools ``oadev`` of the cumulative angle) of every random term and of
+every preset lie within the Greenhall 99 % confidence interval (``edf_greenhall`` +
+``confidence_interval``) of the IEEE 952 closed forms; the innovations of the published bias
+truth are N(0, 1) for the exact discretisation and not for a "hold" one; the white term passes
+a chi-square variance test. Seeds are fixed; each closed form is written here, not taken from
+the model.
+"""
+
+import math
+
+import allantools
+import mpmath
+import numpy
+from numpy.typing import NDArray
+from quat_ref_node.core import TickBlock, Timebase
+from quat_ref_node.core.sensor_errors import (error_model_spec, ErrorModelSpec, ImuErrorModel,
+                                              preset)
+from scipy import stats
+
+DT_NS = 10_000_000
+DT = 0.01
+#: 360 001 angle samples (one hour at 100 Hz): 99 % half-widths about 2.5 % (white, m = 100).
+TICKS = 360_000
+CONFIDENCE = 0.99
+BLOCK = 65_536
+#: IEEE 952: bias instability B = F / sqrt(2 ln 2 / pi).
+IEEE_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
+
+
+def zero_truth(first: int, count: int, with_force: bool) -> TickBlock:
+    """
+    Return ticks of a body at rest with no specific force: the measurement is the error.
+
+    :param first: the first tick.
+    :param count: the number of ticks.
+    :param with_force: whether the block carries a (zero) specific force.
+    """
+    zeros = numpy.zeros((count, 3))
+    return TickBlock(first=first, stamps_ns=Timebase(DT_NS).stamps_ns(first, count),
+                     increments=zeros, rates=zeros,
+                     quaternions=numpy.tile([1.0, 0.0, 0.0, 0.0], (count, 1)),
+                     specific_force=zeros.copy() if with_force else None)
+
+
+def simulate(spec: ErrorModelSpec, ticks: int = TICKS, with_force: bool = False):
+    """
+    Return the model's output for ``ticks`` ticks at rest, concatenated over blocks.
+
+    :param spec: the error model.
+    :param ticks: the number of ticks.
+    :param with_force: whether the accelerometer is simulated too.
+    :returns: a dict of arrays by MeasuredBlock field name, and the model.
+    """
+    model = ImuErrorModel(spec, Timebase(DT_NS))
+    blocks = [zero_truth(first, min(BLOCK, ticks + 1 - first), with_force)
+              for first in range(1, ticks + 1, BLOCK)]
+    outputs = list(model.run(blocks))
+    names = ('measured_increments', 'gyro_bias_mean_rate', 'gyro_bias_rate_at_end',
+             'measured_velocity_increments')
+    return {name: numpy.concatenate([getattr(o, name) for o in outputs])
+            for name in names if getattr(outputs[0], name) is not None}, model
+
+
+def angle(increments: NDArray[numpy.float64], axis: int) -> NDArray[numpy.float64]:
+    """
+    Return the cumulative sum (the phase) of one axis, starting at 0.
+
+    :param increments: per-tick increments, (N, 3).
+    :param axis: the axis.
+    """
+    return numpy.concatenate([[0.0], numpy.cumsum(increments[:, axis])])
+
+
+def assert_adev_within_bounds(phase, theory, checks):
+    """
+    Assert the overlapping Allan deviation lies within its Greenhall interval of the theory.
+
+    :param phase: cumulative angle samples, rad (spacing DT).
+    :param theory: tau -> closed-form Allan variance.
+    :param checks: pairs (m, alpha): averaging factor and the power-law noise type that sets
+        the equivalent degrees of freedom (0 white FM, -1 flicker FM, -2 random-walk FM).
+    """
+    taus = [m * DT for m, _ in checks]
+    used, devs, _, _ = allantools.oadev(phase, rate=1.0 / DT, data_type='phase', taus=taus)
+    assert numpy.allclose(used, taus)
+    for (m, alpha), tau, dev in zip(checks, used, devs):
+        edf = allantools.edf_greenhall(alpha=alpha, d=2, m=m, N=len(phase), overlapping=True,
+                                       modified=False)
+        low, high = allantools.confidence_interval(dev, edf, ci=CONFIDENCE)
+        expected = math.sqrt(theory(tau))
+        assert low <= expected <= high, (
+            f'tau = {tau:g} s: ADEV {dev:.5g}, closed form {expected:.5g}, 99 % interval '
+            f'[{low:.5g}, {high:.5g}] (edf {edf:.0f})')
+
+
+def gauss_markov_avar(sigma: float, tau_c: float, tau: float) -> float:
+    """
+    Return the Allan variance of a Gauss-Markov rate (sigma, tau_c) at tau.
+
+    Evaluated with 40 digits: at tau << tau_c the bracket cancels to (tau / tau_c)**2 / 3.
+
+    :param sigma: stationary standard deviation.
+    :param tau_c: correlation time, s.
+    :param tau: averaging time, s.
+    """
+    with mpmath.workdps(40):
+        r = mpmath.mpf(tau_c) / tau
+        y = mpmath.mpf(tau) / tau_c
+        bracket = 1 - r / 2 * (3 - 4 * mpmath.exp(-y) + mpmath.exp(-2 * y))
+        return float(2 * mpmath.mpf(sigma)**2 * r * bracket)
+
+
+def flicker_avar(floor: float, tau_min: float, tau_max: float, tau: float) -> float:
+    """
+    Return the Allan variance of the bias-instability sum: one GM per decade.
+
+    :param floor: the Allan-deviation floor F.
+    :param tau_min: the span's start, s.
+    :param tau_max: the span's end, s.
+    :param tau: averaging time, s.
+    """
+    decades = round(math.log10(tau_max / tau_min)) + 1
+    sigma = floor / IEEE_FACTOR * math.sqrt(math.log(10.0) / math.pi)
+    return sum(gauss_markov_avar(sigma, tau_min * 10.0**k, tau) for k in range(decades))
+
+
+def test_white_noise_allan_deviation_is_n_over_root_tau():
+    """White noise of density N: ADEV**2 = N**2 / tau, for tau = 0.01 ... 10 s."""
+    density = 1.0e-3
+    values, _ = simulate(error_model_spec('custom', 11, gyro={'noise_density': density}))
+    assert_adev_within_bounds(angle(values['measured_increments'], 0),
+                              lambda tau: density**2 / tau,
+                              [(1, 0), (10, 0), (100, 0), (1000, 0)])
+
+
+def test_white_noise_passes_the_chi_square_variance_test():
+    """Sum of y**2 / (N**2 dt) over 3 x 100 000 ticks is chi-square with 300 000 d.o.f."""
+    density = 2.0e-4
+    values, _ = simulate(error_model_spec('custom', 12, gyro={'noise_density': density}),
+                         ticks=100_000)
+    statistic = numpy.sum(values['measured_increments']**2) / (density**2 * DT)
+    p = stats.chi2.cdf(statistic, 300_000)
+    assert 0.005 < p < 0.995, (statistic, p)
+
+
+def test_rate_random_walk_allan_deviation_is_k_squared_tau_over_3():
+    """Rate random walk K alone: ADEV**2 = K**2 tau / 3 at every tau = m dt (exact integral)."""
+    k = 1.0e-4
+    values, _ = simulate(error_model_spec('custom', 13, gyro={'random_walk': k}))
+    assert_adev_within_bounds(angle(values['measured_increments'], 1),
+                              lambda tau: k**2 * tau / 3.0,
+                              [(1, -2), (10, -2), (100, -2), (1000, -2)])
+
+
+def test_gauss_markov_allan_deviation_follows_its_closed_form():
+    """One Gauss-Markov bias (sigma, tau_c = 1 s) below, at and far above tau_c."""
+    sigma, tau_c = 1.0e-3, 1.0
+    values, _ = simulate(error_model_spec('custom', 14, gyro={'markov': [(sigma, tau_c)]}))
+    assert_adev_within_bounds(angle(values['measured_increments'], 2),
+                              lambda tau: gauss_markov_avar(sigma, tau_c, tau),
+                              [(10, -2), (100, -2), (3000, 0)])
+
+
+def test_bias_instability_allan_deviation_is_the_decade_sum_and_flat_at_f():
+    """Bias instability F over [0.1, 100] s: the decade GM sum, flat near F in [1, 10] s."""
+    floor, low, high = 1.0e-4, 0.1, 100.0
+    for span_low, span_high in [(low, high), (1.0, 1.0e6)]:
+        for tau in numpy.geomspace(10 * span_low, span_high / 10, 60):
+            ratio = math.sqrt(flicker_avar(floor, span_low, span_high, tau)) / floor
+            assert 0.977 <= ratio <= 1.010, (span_low, span_high, tau, ratio)
+    values, _ = simulate(error_model_spec('custom', 15, gyro={
+        'bias_instability': floor, 'bias_instability_tau_min': low,
+        'bias_instability_tau_max': high}))
+    assert_adev_within_bounds(angle(values['measured_increments'], 0),
+                              lambda tau: flicker_avar(floor, low, high, tau),
+                              [(100, -1), (1000, -1)])
+
+
+def test_delta_quantization_adds_white_phase_noise_3_q2_over_tau2():
+    """Delta quantum q under white noise of 2 q per tick: ADEV**2 = N**2/tau + q**2/(4 tau**2)."""
+    quantum = 1.0e-6
+    density = 2.0 * quantum / math.sqrt(DT)
+    values, _ = simulate(error_model_spec('custom', 16, gyro={
+        'noise_density': density, 'quantization': 'delta', 'quantum': quantum}))
+    increments = values['measured_increments']
+    counts = numpy.rint(increments / quantum)
+    assert numpy.array_equal(counts * quantum, increments)
+    q_rms = quantum / math.sqrt(12.0)  # Q: the angle rounding error's standard deviation
+    assert_adev_within_bounds(angle(increments, 0),
+                              lambda tau: density**2 / tau + 3.0 * q_rms**2 / tau**2,
+                              [(1, 0), (2, 0), (4, 0)])
+    # Without the quantization term the closed form is outside the interval at m = 1.
+    used, devs, _, _ = allantools.oadev(angle(increments, 0), rate=1.0 / DT, taus=[DT])
+    edf = allantools.edf_greenhall(alpha=0, d=2, m=1, N=TICKS + 1, overlapping=True)
+    low, _ = allantools.confidence_interval(devs[0], edf, ci=CONFIDENCE)
+    assert density / math.sqrt(DT) < low
+
+
+def test_rate_ramp_allan_deviation_is_r_tau_over_root_2():
+    """A ramp R alone is deterministic: ADEV = R tau / sqrt(2) to rounding."""
+    ramp = 3.0e-5
+    values, _ = simulate(error_model_spec('custom', 17, gyro={'rate_ramp': ramp}), ticks=20_000)
+    taus = [DT * m for m in (1, 10, 100, 1000)]
+    used, devs, _, _ = allantools.oadev(angle(values['measured_increments'], 0),
+                                        rate=1.0 / DT, taus=taus)
+    numpy.testing.assert_allclose(devs, ramp * numpy.array(used) / math.sqrt(2.0), rtol=1e-6)
+
+
+def test_accelerometer_terms_follow_the_same_closed_forms():
+    """Accelerometer white noise plus acceleration random walk: N**2/tau + K**2 tau/3."""
+    density, k = 1.0e-3, 2.0e-4
+    values, _ = simulate(error_model_spec('custom', 18, accel={'noise_density': density,
+                                                               'random_walk': k}),
+                         with_force=True)
+    assert not numpy.any(values['measured_increments'])  # the gyro has no error term
+    assert_adev_within_bounds(angle(values['measured_velocity_increments'], 0),
+                              lambda tau: density**2 / tau + k**2 * tau / 3.0,
+                              [(1, 0), (100, 0), (1000, -2)])
+
+
+def gm_discretisation(sigma: float, tau: float, dt: float):
+    """
+    Return (a, carry, Q11, Q12, Q22) of a Gauss-Markov bias and its integral, by quadrature.
+
+    Van Loan's integrals over the tick of the continuous process driven by white noise of
+    intensity 2 sigma**2 / tau: a response r after the impulse moves the bias by
+    e**(-r/tau) and its integral by tau (1 - e**(-r/tau)).
+
+    :param sigma: stationary standard deviation.
+    :param tau: correlation time, s.
+    :param dt: the tick, s.
+    """
+    with mpmath.workdps(30):
+        q = mpmath.mpf(2) * sigma**2 / tau
+        bias = lambda r: mpmath.exp(-r / tau)  # noqa: E731
+        integral = lambda r: tau * (1 - mpmath.exp(-r / tau))  # noqa: E731
+        q11 = q * mpmath.quad(lambda r: bias(r)**2, [0, dt])
+        q12 = q * mpmath.quad(lambda r: bias(r) * integral(r), [0, dt])
+        q22 = q * mpmath.quad(lambda r: integral(r)**2, [0, dt])
+        return (float(mpmath.exp(-dt / tau)), float(tau * (1 - mpmath.exp(-dt / tau))),
+                float(q11), float(q12), float(q22))
+
+
+def innovations(beta, increments, beta0, decay, carry, q11, q12, q22):
+    """
+    Return the two innovation sequences of a bias and its tick integrals.
+
+    z1 = (beta_n - a beta_{n-1}) / sqrt(Q11) and z2 = (Δbeta_n - carry beta_{n-1} -
+    (Q12/Q11) w_n) / sqrt(Q22 - Q12**2/Q11), w_n = beta_n - a beta_{n-1}.
+
+    :param beta: bias at each tick's end.
+    :param increments: its tick integrals.
+    :param beta0: the bias at tick 0.
+    :param decay: a.
+    :param carry: the integral of the bias's decay over a tick.
+    :param q11: Q11.
+    :param q12: Q12.
+    :param q22: Q22.
+    """
+    before = numpy.concatenate([[beta0], beta[:-1]])
+    w = beta - decay * before
+    z1 = w / math.sqrt(q11)
+    z2 = (increments - carry * before - q12 / q11 * w) / math.sqrt(q22 - q12**2 / q11)
+    return z1, z2
+
+
+def test_gauss_markov_innovations_of_the_bias_truth_are_standard_normal():
+    """KS: the published bias's innovations are N(0, 1); a 'hold' discretisation fails z2."""
+    sigma, tau, ticks = 2.0e-3, 0.05, 20_000  # dt / tau = 0.2
+    spec = error_model_spec('custom', 19, gyro={'markov': [{'sigma': sigma, 'tau': tau}]})
+    values, model = simulate(spec, ticks=ticks)
+    constants = gm_discretisation(sigma, tau, DT)
+    beta0 = model.description().realised['gyro'].markov_initial[0]
+    for axis in range(3):
+        beta = values['gyro_bias_rate_at_end'][:, axis]
+        increments = values['gyro_bias_mean_rate'][:, axis] * DT
+        z1, z2 = innovations(beta, increments, beta0[axis], *constants)
+        assert stats.kstest(z1, 'norm').pvalue > 0.001
+        assert stats.kstest(z2, 'norm').pvalue > 0.001
+        assert abs(numpy.corrcoef(z1, z2)[0, 1]) < 0.03
+        # Lag-1 regression of the bias: a within 4 standard errors sqrt((1 - a**2) / n).
+        decay = constants[0]
+        estimate = numpy.dot(beta[1:], beta[:-1]) / numpy.dot(beta[:-1], beta[:-1])
+        assert abs(estimate - decay) < 4.0 * math.sqrt((1.0 - decay**2) / ticks)
+    # The same bias held constant over each tick: beta is right, its integral is not.
+    decay, _, q11, _, _ = constants
+    rng = numpy.random.default_rng(20)
+    held = numpy.empty(ticks)
+    previous = beta0[0]
+    for n, noise in enumerate(rng.standard_normal(ticks) * math.sqrt(q11)):
+        held[n] = previous = decay * previous + noise
+    hold_increments = DT * numpy.concatenate([[beta0[0]], held[:-1]])
+    z1, z2 = innovations(held, hold_increments, beta0[0], *constants)
+    assert stats.kstest(z1, 'norm').pvalue > 0.001
+    assert stats.kstest(z2, 'norm').pvalue < 1e-10
+
+
+def test_rate_random_walk_innovations_are_standard_normal_and_hold_fails():
+    """RRW: Q = K**2 [[dt, dt**2/2], [dt**2/2, dt**3/3]] whitens the bias truth; hold does not."""
+    k, ticks = 1.0e-3, 20_000
+    values, _ = simulate(error_model_spec('custom', 21, gyro={'random_walk': k}), ticks=ticks)
+    constants = (1.0, DT, k**2 * DT, k**2 * DT**2 / 2.0, k**2 * DT**3 / 3.0)
+    beta = values['gyro_bias_rate_at_end'][:, 1]
+    z1, z2 = innovations(beta, values['gyro_bias_mean_rate'][:, 1] * DT, 0.0, *constants)
+    assert stats.kstest(z1, 'norm').pvalue > 0.001
+    assert stats.kstest(z2, 'norm').pvalue > 0.001
+    hold = DT * numpy.concatenate([[0.0], beta[:-1]])
+    assert stats.kstest(innovations(beta, hold, 0.0, *constants)[1], 'norm').pvalue < 1e-10
+
+
+#: The gyro Allan deviations (rad/s) of the presets at dt = 0.01 s, as published.
+PRESET_TABLE = {
+    'consumer': ('2.443e-3', '2.444e-4', '2.623e-5', '1.284e-5'),
+    'tactical': ('2.618e-4', '2.621e-5', '4.607e-6', '3.938e-6'),
+    'navigation': ('5.818e-6', '5.818e-7', '5.98e-8', '2.48e-8'),
+}
+TABLE_TAUS = (0.01, 1.0, 100.0, 1000.0)
+
+
+def sensor_avar(terms, tau: float, with_quantization: bool) -> float:
+    """
+    Return the closed-form Allan variance of one axis of a sensor's random terms.
+
+    White N**2/tau, flicker (decade GM sum), random walk K**2 tau/3, and, if asked, the
+    quantization: 3 Q**2/tau**2 (delta, Q = q/sqrt(12)) or q_r**2 dt / (12 tau) (rate).
+
+    :param terms: the sensor's spec.
+    :param tau: averaging time, s.
+    :param with_quantization: whether to include the quantization noise.
+    """
+    variance = terms.noise_density[0]**2 / tau + terms.random_walk[0]**2 * tau / 3.0
+    if terms.bias_instability[0]:
+        variance += flicker_avar(terms.bias_instability[0], terms.bias_instability_tau_min[0],
+                                 terms.bias_instability_tau_max[0], tau)
+    quantum = terms.quantum[0]
+    if with_quantization and terms.quantization == 'delta':
+        variance += 3.0 * quantum**2 / 12.0 / tau**2
+    elif with_quantization and terms.quantization == 'rate':
+        variance += quantum**2 / 12.0 * DT / tau
+    return variance
+
+
+def test_preset_table_matches_the_closed_forms():
+    """The published table is each preset's N, F and K closed forms, to its printed digits."""
+    for name, row in PRESET_TABLE.items():
+        gyro = preset(name).gyro
+        for tau, printed in zip(TABLE_TAUS, row):
+            mantissa = printed.split('e')[0]
+            half_unit = 0.5 * 10.0**(int(printed.split('e')[1]) - len(mantissa) + 2)
+            value = math.sqrt(sensor_avar(gyro, tau, with_quantization=False))
+            assert abs(value - float(printed)) <= half_unit, (name, tau, value, printed)
+
+
+def test_preset_allan_deviations_are_within_bounds():
+    """Each preset, simulated for an hour at 100 Hz, matches its closed forms (both sensors)."""
+    for name in ('consumer', 'tactical', 'navigation'):
+        spec = preset(name, seed=22)
+        values, _ = simulate(spec, with_force=True)
+        assert_adev_within_bounds(angle(values['measured_increments'], 0),
+                                  lambda tau: sensor_avar(spec.gyro, tau, True),
+                                  [(1, 0), (100, 0), (1000, 0)])
+        if any(spec.accel.noise_density):
+            assert_adev_within_bounds(angle(values['measured_velocity_increments'], 1),
+                                      lambda tau: sensor_avar(spec.accel, tau, True),
+                                      [(1, 0), (100, 0)])
