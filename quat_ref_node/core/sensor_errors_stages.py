@@ -473,14 +473,13 @@ class IntegratedProcessStage:
         self.name = name
         self.sensor = sensor
         self.seed = seed
-        self.processes = [
-            (stream, {key: numpy.array(getattr(constants, key)) for key in
-                      ('decay', 'carry', 'l11', 'l21', 'l22')}, numpy.array(beta))
-            for constants, stream, beta in processes]
+        self.processes = [(stream, constants, numpy.array(beta))
+                          for constants, stream, beta in processes]
 
     def initial_state(self) -> Tuple[Tuple[Array, Array], ...]:
         """Return beta_0 of every process and the filter state a beta_0."""
-        return tuple((beta, arrays['decay'] * beta) for _, arrays, beta in self.processes)
+        return tuple((beta, numpy.array(constants.decay) * beta)
+                     for _, constants, beta in self.processes)
 
     def apply(self, block: ErrorBlock, state: Tuple[Tuple[Array, Array], ...]
               ) -> Tuple[ErrorBlock, Tuple[Tuple[Array, Array], ...]]:
@@ -493,29 +492,32 @@ class IntegratedProcessStage:
         signal = block.signal(self.sensor)
         if signal is None:
             return block, state
-        increments = numpy.zeros_like(signal.true)
-        at_end = numpy.zeros_like(signal.true)
+        count = block.count
+        # Axis-major: each axis's recursion runs on contiguous 1-D arrays.
+        increments = numpy.zeros((3, count))
+        at_end = numpy.zeros((3, count))
         new_state = []
-        for (stream, arrays, _), (last, carried) in zip(self.processes, state):
-            z = tick_normals(self.seed, stream, block.first, block.count, 6)
-            w = z[:, :3] * arrays['l11']
-            step = z[:, :3] * arrays['l21']  # v = l21 z1 + l22 z2, then + carry beta_{n-1}
-            step += z[:, 3:] * arrays['l22']
-            beta = numpy.empty_like(w)
+        for (stream, constants, _), (last, carried) in zip(self.processes, state):
+            z = tick_normals(self.seed, stream, block.first, count, 6).T  # z1 xyz, z2 xyz
+            final_beta = numpy.empty(3)
             filtered = numpy.empty(3)
             for axis in range(3):
-                beta[:, axis], final = lfilter([1.0], [1.0, -arrays['decay'][axis]],
-                                               w[:, axis], zi=carried[axis:axis + 1])
+                w = z[axis] * constants.l11[axis]
+                beta, final = lfilter([1.0], [1.0, -constants.decay[axis]], w,
+                                      zi=carried[axis:axis + 1])
+                step = z[axis] * constants.l21[axis]  # v = l21 z1 + l22 z2 + carry beta_{n-1}
+                step += z[3 + axis] * constants.l22[axis]
+                before = numpy.empty(count)
+                before[0] = last[axis]
+                before[1:] = beta[:-1]
+                before *= constants.carry[axis]
+                step += before
+                increments[axis] += step
+                at_end[axis] += beta
+                final_beta[axis] = beta[-1]
                 filtered[axis] = final[0]
-            before = numpy.empty_like(beta)
-            before[0] = last
-            before[1:] = beta[:-1]
-            before *= arrays['carry']
-            step += before
-            increments += step
-            at_end += beta
-            new_state.append((beta[-1].copy(), filtered))
-        signal = signal.plus(increments, bias=True, bias_at_end=at_end)
+            new_state.append((final_beta, filtered))
+        signal = signal.plus(increments.T, bias=True, bias_at_end=at_end.T)
         return block.with_signal(self.sensor, signal), tuple(new_state)
 
 
