@@ -238,7 +238,7 @@ def output_digest(outputs) -> str:
 
 
 def test_bit_identical_in_a_fresh_interpreter():
-    """A new process regenerates the same bits (no state shared between runs)."""
+    """A new process regenerates the same bits (nothing is carried over between runs)."""
     code = (f'import sys; sys.path.insert(0, {os.path.dirname(__file__)!r})\n'
             'import test_sensor_errors as t\n'
             'print(t.output_digest(t.run(t.EVERYTHING, [700, 300])))')
