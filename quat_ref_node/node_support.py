@@ -24,7 +24,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
 from . import __version__
-from .parameters import ParameterSpec
+from .core.errors import ParameterError
+from .parameters import ParameterSpec, read_params_file
 
 HELP_WIDTH = 90
 #: The profile of ``quat_ref/model``: published once, kept for late subscribers.
@@ -103,6 +104,13 @@ def parse_node_arguments(argv: Sequence[str], prog: str, description: str,
         prog=prog, formatter_class=argparse.RawDescriptionHelpFormatter,
         description=textwrap.fill(description, HELP_WIDTH), epilog=epilog)
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
+    # Read the params files first with the package's bounded reader: rcl's own parser takes
+    # minutes over a file nested 100000 levels deep, and gives no reason for bad bytes.
+    for path in params_file_arguments(argv):
+        try:
+            read_params_file(path, prog)
+        except ParameterError as error:
+            parser.error(f'{error}; fix the --params-file (see "{prog} --help" for examples)')
     try:
         arguments = remove_ros_args(args=list(argv))[1:]
     except RuntimeError as error:  # rclpy's RCLInvalidROSArgsError: e.g. a bad --params-file

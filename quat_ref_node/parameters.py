@@ -126,9 +126,10 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   'it (KEEP_ALL, bounded by the middleware), so the run goes only as fast as '
                   'the slowest reliable subscriber and loses nothing; false: KEEP_LAST '
                   'qos_depth.'),
-    ParameterSpec('linger', 10.0, 'Node only: at the end, wait up to this long, s, for every '
+    ParameterSpec('linger', 60.0, 'Node only: at the end, wait up to this long, s, for every '
                   'reliable subscriber to acknowledge every message (acknowledged messages '
-                  'stay deliverable after the node exits); 0 = exit at once.', 0.0, 3600.0),
+                  'stay deliverable after the node exits; a slow subscriber acknowledges as '
+                  'it takes them); 0 = exit at once. Ctrl-C ends the wait.', 0.0, 86400.0),
     ParameterSpec('alpha', 0.01, 'coning: cone half-angle, rad, in [0, pi].',
                   0.0, 3.141592653589793),
     ParameterSpec('omega', 1.0, 'coning: coning frequency Omega, rad/s.', -1.0e4, 1.0e4),
@@ -179,7 +180,7 @@ class GyroConfig:
     qos_depth: int
     wait_for_subscribers: int = 0
     backpressure: bool = True
-    linger_s: float = 10.0
+    linger_s: float = 60.0
 
     @property
     def lossless(self) -> bool:
@@ -406,8 +407,8 @@ def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSe
     except yaml.YAMLError as error:
         raise ParameterError('params file', path, f'valid YAML ({error})') from None
     except RecursionError:
-        raise ParameterError('params file', path, 'a params file, not YAML nested thousands of '
-                             'levels deep') from None
+        raise ParameterError('params file', path, 'a params file, not YAML nested too deeply to '
+                             'read (a params file is a few levels deep)') from None
     if not isinstance(document, dict):
         raise ParameterError('params file', path, 'a mapping of node names to ros__parameters')
     values: Dict[str, Any] = {}

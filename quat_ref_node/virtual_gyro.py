@@ -280,6 +280,9 @@ class VirtualGyro(Node):
                     break
                 self.ticks = tick
         self._stopped_ns = self.pacer.clock()
+        if not self.pacer.stopped and self.ticks != config.duration_ticks:
+            self.get_logger().warning(f'stopped at tick {self.ticks}: the next stamp would be '
+                                      f'past {MAX_STAMP_NS} ns, the latest a ROS message holds')
         self._deliver()
 
     def _publish_tick(self, tick: int, messages: List[Tuple[Publisher, bytes]]) -> bool:

@@ -108,18 +108,30 @@ def test_params_file_and_command_line_overrides(capsys):
 
 
 def test_params_file_entries_the_node_ignores_are_ignored_with_a_note(capsys, tmp_path):
-    """A params file the node accepts (use_sim_time, qos_overrides) is read, not refused."""
+    """A params file the node accepts is read: rclpy's own names silently, a typo with a note."""
     path = tmp_path / 'stack.yaml'
     path.write_text('/**:\n  ros__parameters:\n    use_sim_time: true\n    dt: 0.1\n'
                     '    qos_overrides:\n      /clock:\n        subscription:\n'
                     '          depth: 1\n'
-                    'virtual_gyro:\n  ros__parameters:\n    k1: 0.05\n', encoding='utf-8')
+                    'virtual_gyro:\n  ros__parameters:\n    k1: 0.05\n    alpha: 0.1\n'
+                    '    dtt: 0.2\n', encoding='utf-8')
     status, out, err = run(capsys, '--params', str(path), '--count', '2')
     assert status == 0
     defaults = {'k1': 0.05, 'k2': 0.025, 'k3': 0.03, 'eta': 1.0, 'xi': 0.0}
     numpy.testing.assert_array_equal(parse_csv(out)[2],
                                      expected_values(defaults, 1, 2, 100_000_000))
-    assert 'ignoring' in err and 'qos_overrides, use_sim_time' in err
+    assert ('quat_ref: note: ignoring alpha (a parameter of model coning, not of '
+            'three_frequency); dtt (not a parameter of virtual_gyro; did you mean dt?)') in err
+    assert 'use_sim_time' not in err and 'qos_overrides' not in err
+
+
+def test_a_params_file_without_a_section_for_the_node_is_read_with_a_note(capsys, tmp_path):
+    """As the node does: nothing applies, defaults are used, and the note says why."""
+    path = tmp_path / 'other.yaml'
+    path.write_text('madgwick:\n  ros__parameters:\n    gain: 0.1\n', encoding='utf-8')
+    status, out, err = run(capsys, '--params', str(path), '--dt', '0.1', '--count', '1')
+    assert status == 0 and out.count('\n') == 2
+    assert f"{path} has no section for node 'virtual_gyro' (its sections: madgwick)" in err
 
 
 def test_npy_has_the_same_fields_and_values(capsys, tmp_path):

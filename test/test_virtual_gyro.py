@@ -201,6 +201,32 @@ def test_rate_multiplier_cannot_change_in_wall_mode(context):
         node.destroy_node()
 
 
+@pytest.mark.parametrize('slow', [1e-300, 1e-6])
+def test_a_rate_multiplier_change_takes_effect_at_once(context, slow):
+    """
+    Started at a tiny multiplier (in range), the node waits without crashing; a change wakes it.
+
+    1e-300 overflowed the wait at start-up; after 1e-6 the pacing thread slept to the old
+    deadline (hours) whatever the new value.
+    """
+    node = VirtualGyro(context=context, parameter_overrides=overrides(
+        clock_mode='sim', rate_multiplier=slow, dt=0.01, duration=0.05, start_time_ns=0))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        node.start()
+        spin_for(executor, 0.2)
+        assert not node.finished.done() and node.ticks == 0
+        [result] = node.set_parameters([Parameter('rate_multiplier', value=0.0)])
+        assert result.successful
+        executor.spin_until_future_complete(node.finished, timeout_sec=30.0)
+        assert node.finished.done() and node.finished.result() == 5
+    finally:
+        node.stop()
+        executor.remove_node(node)
+        node.destroy_node()
+
+
 def test_integers_in_a_params_file_are_accepted_for_float_parameters(context, tmp_path):
     """``k3: 0`` and ``gravity: 0`` in YAML are integers; the node takes them as floats."""
     path = tmp_path / 'integers.yaml'

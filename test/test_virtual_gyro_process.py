@@ -130,7 +130,7 @@ def test_an_unreadable_params_file_is_a_usage_error_not_a_traceback(tmp_path):
         result = subprocess.run([VIRTUAL_GYRO, '--ros-args', '--params-file', str(path)],
                                 capture_output=True, text=True, timeout=TIMEOUT_S)
         assert result.returncode == 2, result.stderr
-        assert f"Couldn't parse params file: '--params-file {path}'" in result.stderr
+        assert f"parameter 'params file' = '{path}' is invalid" in result.stderr
         assert 'virtual_gyro --help' in result.stderr and 'Traceback' not in result.stderr
 
 
@@ -263,3 +263,51 @@ def test_signals_end_cleanly_with_a_one_line_summary(executor, context, signal_n
     assert len(summaries) == 1, stderr
     assert int(SUMMARY.search(summaries[0]).group(1)) >= listener.count('imu') >= 10
     assert 'Traceback' not in stderr and 'rosout' not in stderr
+
+
+def test_parameters_that_change_nothing_are_named_at_start(executor, context, tmp_path):
+    """A typo, another model's parameter and a params file with no section: three warnings."""
+    other = tmp_path / 'madgwick.yaml'
+    other.write_text('madgwick:\n  ros__parameters:\n    gain: 0.1\n', encoding='utf-8')
+    listen(executor, context, '/ignored', keys=('imu',))
+    process = start_node(DOMAIN_ID, [
+        '-p', 'dtt:=0.01', '-p', 'model:=coning', '-p', 'k1:=5.0', '--params-file', str(other),
+        '-p', 'duration:=0.05', '-p', 'wait_for_subscribers:=1', '-r', '__ns:=/ignored'])
+    try:
+        status, stderr = finish(executor, process)
+    finally:
+        process.kill()
+    assert status == 0, stderr
+    assert (f"{other} has no section for node 'virtual_gyro' (its sections: madgwick)"
+            in stderr)
+    assert ('ignoring dtt (not a parameter of virtual_gyro; did you mean dt?); k1 (a parameter '
+            'of model three_frequency, not of coning)') in stderr
+    assert stderr.count('[WARN]') == 2
+
+
+@pytest.mark.parametrize('data', [
+    b'virtual_gyro:\n  ros__parameters:\n    frame_id: \xff\xfe\n',
+    b'virtual_gyro:\n  ros__parameters:\n    k1: ' + b'[' * 100000 + b']' * 100000 + b'\n',
+])
+def test_a_binary_or_deeply_nested_params_file_is_a_usage_error(tmp_path, data):
+    """The node's --params-file is read by rcl: a bad file is exit status 2, never a crash."""
+    path = tmp_path / 'hostile.yaml'
+    path.write_bytes(data)
+    result = subprocess.run([VIRTUAL_GYRO, '--ros-args', '--params-file', str(path)],
+                            capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert result.returncode == 2, result.stderr
+    assert str(path) in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_a_start_time_past_the_int32_stamps_is_refused(executor, context):
+    """builtin_interfaces/Time.sec is int32: a run whose stamps would wrap does not start."""
+    listener = listen(executor, context, '/far', keys=('orientation',))
+    process = start_node(DOMAIN_ID, ['-p', 'start_time_ns:=4611686018427387904',
+                                     '-p', 'clock_mode:=sim', '-r', '__ns:=/far'])
+    try:
+        status, stderr = finish(executor, process)
+    finally:
+        process.kill()
+    assert status == 2
+    assert "parameter 'start_time_ns' = 4611686018427387904 is invalid" in stderr
+    assert 'nothing was published' in stderr and listener.count('orientation') == 0

@@ -21,7 +21,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import Executor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 #: The console script installed in the venv beside this interpreter.
@@ -62,25 +62,37 @@ class Listener(Node):
 
     def __init__(self, context: Context, namespace: str = '/', depth: int = 5000,
                  keys: Sequence[str] = ('model', 'clock', 'orientation', 'pose', 'imu'),
-                 name: str = 'listener') -> None:
+                 name: str = 'listener', delay_s: float = 0.0, stall_s: float = 0.0) -> None:
         """
         Subscribe to the topics of ``keys`` (imu last: the node waits for an imu subscriber).
 
         :param context: the rclpy context.
         :param namespace: the virtual gyro's namespace.
-        :param depth: the QoS depth, larger than any run.
+        :param depth: the QoS depth, larger than any run; 0 = KEEP_ALL (the middleware's
+            resource limits bound it).
         :param keys: keys of :data:`quat_ref_node.ros_conversion.TOPICS`.
         :param name: the node name.
+        :param delay_s: time each imu/data_raw callback takes (a deliberately slow subscriber,
+            such as an estimator), s.
+        :param stall_s: time the first imu/data_raw callback takes (a subscriber that stalls,
+            such as a recorder waiting for its disk), s.
         """
         super().__init__(name, context=context, namespace=namespace)
         self.messages: Dict[str, List] = {key: [] for key in keys}
-        stream = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        stream = QoSProfile(depth=max(depth, 1), reliability=ReliabilityPolicy.RELIABLE,
+                            history=HistoryPolicy.KEEP_ALL if depth == 0
+                            else HistoryPolicy.KEEP_LAST)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+        def receive(message, key: str) -> None:
+            self.messages[key].append(message)
+            if key == 'imu':
+                time.sleep(stall_s if len(self.messages[key]) == 1 else delay_s)
         for key in keys:
             topic, type_name = TOPICS[key]
             self.create_subscription(message_class(type_name), topic,
-                                     lambda message, key=key: self.messages[key].append(message),
+                                     lambda message, key=key: receive(message, key),
                                      latched if key == 'model' else stream)
 
     def count(self, key: str) -> int:
