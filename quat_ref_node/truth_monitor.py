@@ -33,6 +33,7 @@ from rclpy.executors import SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import Float64, String
 
@@ -46,7 +47,7 @@ from .core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorTracker, JUMP_CO
                            summary_lines, truth_from_model)
 from .core.timebase import NS_PER_S, seconds_to_ns
 from .node_support import (declare_table, LATCHED, parameter_help, parse_node_arguments,
-                           shutdown_ends_spinning)
+                           shutdown_ends_spinning, StopSignals)
 from .parameters import check_value, ParameterSpec
 
 NODE_NAME = 'truth_monitor'
@@ -408,33 +409,37 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         argv, NODE_NAME, "Compare an attitude estimator's orientation, message by message, "
         "with the exact truth of the virtual gyro's model at the estimate's own stamp; publish "
         'the error and periodic summaries, write a JSON report at exit.', help_text())
-    rclpy.init(args=argv)
     logger = rclpy.logging.get_logger(NODE_NAME)
     node: Optional[TruthMonitor] = None
     status = 0
-    try:
-        with shutdown_ends_spinning():
-            node = TruthMonitor()
-            logger = rclpy.logging.get_logger(node.get_logger().name)
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            logger.info(f'comparing {node.estimate_subscription.topic_name} '
-                        f'({node.estimate_type}, align {node.settings["align"]}) with the truth '
-                        f'of {ros_conversion.TOPICS["model"][0]}')
-            executor.spin()
-    except ParameterError as error:
-        logger.error(f'{error}. See "truth_monitor --help".')
-        status = 2
-    finally:
-        if node is not None:
-            text = node.summary_text()
-            try:
-                text += f'; report: {node.write_report()}'
-            except (CommandError, OSError) as error:  # e.g. its folder was removed meanwhile
-                text += f'; could not write the report {node.settings["report"]}: {error}'
-                status = 1
-            node.destroy_node()
-            # Log after destroy_node: its logger would try /rosout, already gone after Ctrl-C.
-            logger.info(text)
-        rclpy.try_shutdown()
+    # Ctrl-C and SIGTERM end the spinning; a second signal cannot interrupt the report.
+    with StopSignals() as signals:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            with shutdown_ends_spinning():
+                node = TruthMonitor()
+                logger = rclpy.logging.get_logger(node.get_logger().name)
+                executor = SingleThreadedExecutor()
+                executor.add_node(node)
+                logger.info(f'comparing {node.estimate_subscription.topic_name} '
+                            f'({node.estimate_type}, align {node.settings["align"]}) with the '
+                            f'truth of {ros_conversion.TOPICS["model"][0]}')
+                # Short spins: the signal handlers run between them.
+                while signals.received is None:
+                    executor.spin_once(timeout_sec=0.1)
+        except ParameterError as error:
+            logger.error(f'{error}. See "truth_monitor --help".')
+            status = 2
+        finally:
+            if node is not None:
+                text = node.summary_text()
+                try:
+                    text += f'; report: {node.write_report()}'
+                except (CommandError, OSError) as error:  # e.g. its folder was removed
+                    text += f'; could not write the report {node.settings["report"]}: {error}'
+                    status = 1
+                node.destroy_node()
+                # Log after destroy_node: its logger would try /rosout, gone after a shutdown.
+                logger.info(text)
+            rclpy.try_shutdown()
     return status

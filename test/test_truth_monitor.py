@@ -501,23 +501,26 @@ def test_an_estimate_topic_of_an_unsupported_type_lists_the_supported(context, o
         'odometry (nav_msgs/msg/Odometry)')
 
 
-@pytest.mark.parametrize('number', [signal.SIGINT, signal.SIGTERM])
-def test_signal_writes_the_report(tmp_path, number):
-    """As a process, Ctrl-C or SIGTERM ends it cleanly and the report is written."""
+@pytest.mark.parametrize('number, burst', [(signal.SIGINT, 1), (signal.SIGTERM, 1),
+                                           (signal.SIGINT, 20)])
+def test_signal_writes_the_report(tmp_path, number, burst):
+    """As a process, Ctrl-C or SIGTERM ends it cleanly; a burst cannot cut the report short."""
     report = tmp_path / 'report.json'
     environment = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), PYTHONUNBUFFERED='1')
     process = subprocess.Popen(
         [os.path.join(os.path.dirname(sys.executable), 'truth_monitor'), '--ros-args', '-p',
-         f'report:={report}', '-p', 'estimate_type:=odometry', '-r', '__node:=monitor_' +
-         str(int(number))], env=environment, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        text=True)
+         f'report:={report}', '-p', 'estimate_type:=odometry', '-r',
+         f'__node:=monitor_{int(number)}_{burst}'], env=environment, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 30.0
     output = ''
     while 'comparing' not in output and time.monotonic() < deadline:
         output += process.stdout.readline()
-    process.send_signal(number)
+    for _ in range(burst):
+        process.send_signal(number)
     output += process.communicate(timeout=30)[0]
     assert process.returncode == 0, output
+    assert 'Traceback' not in output and 'KeyboardInterrupt' not in output
     data = json.loads(report.read_text())
     assert data['estimate_type'] == 'odometry' and data['model'] is None
     assert data['count'] == 0
