@@ -33,8 +33,7 @@ import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
-from rclpy.qos import (HistoryPolicy, qos_check_compatible, QoSCompatibility, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
@@ -59,6 +58,9 @@ ACK_SLICE_S = 0.05
 YIELD_S = 0.001
 #: How often a wait for subscribers says what it is waiting for, s.
 WAIT_REPORT_S = 5.0
+#: How long the subscribers must stay matched before tick 0, s: a node announces its
+#: subscriptions one by one, within milliseconds.
+SETTLE_S = 0.2
 #: What rclpy raises when the middleware refuses to publish.
 RCLError = rclpy_implementation.RCLError
 
@@ -376,38 +378,53 @@ class VirtualGyro(Node):
             'clock' in self.topic_publishers)]
 
     def _wait_for_subscribers(self) -> bool:
-        # Until imu/data_raw has the subscribers asked for and every subscription discovery has
-        # reported on a per-tick topic (with a compatible QoS) is matched by its publisher.
+        # Until the per-tick topics have subscriptions of `wanted` nodes, and every subscription
+        # discovery has reported there (with a compatible QoS) is matched by its publisher, for
+        # SETTLE_S in a row: a node's later subscriptions are announced within that time.
         wanted = self.config.wait_for_subscribers
         if not wanted:
             return True
         reported_at = None
+        settled_at = None
         while True:
             missing = self._unmatched_subscriptions(wanted)
-            if not missing:
-                return True
             now = time.monotonic()
-            if reported_at is None or now - reported_at >= WAIT_REPORT_S:
+            if missing:
+                settled_at = None
+            elif settled_at is None:
+                settled_at = now
+            elif now - settled_at >= SETTLE_S:
+                return True
+            if missing and (reported_at is None or now - reported_at >= WAIT_REPORT_S):
                 reported_at = now
-                self.get_logger().info('waiting for subscribers before tick 0: '
-                                       + ', '.join(missing))
+                self.get_logger().info('waiting for subscribers before tick 0: ' + missing)
             if self._abandon.wait(0.01) or self.pacer.stopped or not self.context.ok():
                 return False
 
-    def _unmatched_subscriptions(self, wanted: int) -> List[str]:
+    def _can_match(self, subscription: QoSProfile) -> bool:
+        # The request/offer rules that can fail between these publishers (volatile, no
+        # deadline, automatic liveliness) and a subscription: reliability and durability.
+        reliable = self.tick_qos.reliability == ReliabilityPolicy.RELIABLE
+        return ((reliable or subscription.reliability != ReliabilityPolicy.RELIABLE)
+                and subscription.durability != DurabilityPolicy.TRANSIENT_LOCAL)
+
+    def _unmatched_subscriptions(self, wanted: int) -> str:
+        # What is still missing, in words; '' when nothing is.
+        nodes = set()
         missing = []
         for key in TICK_TOPICS:
             publisher = self.topic_publishers.get(key)
             if publisher is None:
                 continue
+            reported = [info for info in self.get_subscriptions_info_by_topic(
+                publisher.topic_name) if self._can_match(info.qos_profile)]
+            nodes.update((info.node_namespace, info.node_name) for info in reported)
             matched = publisher.get_subscription_count()
-            reported = sum(qos_check_compatible(self.tick_qos, info.qos_profile)[0]
-                           != QoSCompatibility.ERROR
-                           for info in self.get_subscriptions_info_by_topic(publisher.topic_name))
-            needed = max(reported, wanted) if key == 'imu' else reported
-            if matched < needed:
-                missing.append(f'{publisher.topic_name} {matched}/{needed} matched')
-        return missing
+            if matched < len(reported):
+                missing.append(f'{publisher.topic_name} {matched} of {len(reported)} matched')
+        if len(nodes) < wanted:
+            missing.insert(0, f'{len(nodes)} of {wanted} subscribing node(s)')
+        return ', '.join(missing)
 
     def _start_time_ns(self) -> int:
         if self.config.start_time_ns >= 0:

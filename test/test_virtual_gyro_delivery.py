@@ -190,3 +190,15 @@ def test_a_burst_of_signals_during_clean_up_never_escapes(executor, context):
     assert len([line for line in stderr.splitlines() if SUMMARY.search(line)]) == 1, stderr
     assert 'Traceback' not in stderr and 'KeyboardInterrupt' not in stderr
     assert 'rosout' not in stderr
+
+
+def test_wait_for_subscribers_counts_a_node_that_takes_only_the_truth(executor, context):
+    """A monitor of truth/orientation alone (no imu/data_raw) is waited for, and gets tick 0."""
+    namespace = '/truth_only'
+    listener = Listener(context, namespace=namespace, keys=('orientation',))
+    executor.add_node(listener)
+    process = start_node(DOMAIN_ID, ['-p', 'dt:=0.01', '-p', 'duration:=0.5',
+                                     '-p', 'wait_for_subscribers:=1', '-r', f'__ns:={namespace}'])
+    summary = run_to_end(executor, process, listener, 50)
+    assert_every_tick(listener, listener.stamps('orientation')[0], 50, 10_000_000)
+    assert '1 reliable subscription(s) acknowledged every message' in summary
