@@ -38,8 +38,8 @@ setup(
     entry_points={
         'console_scripts': [
             'quat_ref = quat_ref_node.cli:main',
-            'virtual_gyro = quat_ref_node.virtual_gyro:main',
-            'truth_monitor = quat_ref_node.truth_monitor:main',
+            'virtual_gyro = quat_ref_node.nodes.virtual_gyro:main',
+            'truth_monitor = quat_ref_node.nodes.truth_monitor:main',
         ],
     },
 )

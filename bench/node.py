@@ -73,7 +73,7 @@ class Receiver:
         :param context: the rclpy context.
         :param topic: the absolute topic name.
         """
-        from quat_ref_node.ros_conversion import ns_from_time
+        from quat_ref_node.formats.ros_conversion import ns_from_time
         from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import Imu
@@ -197,7 +197,7 @@ def naive_child(rate: float, seconds: float) -> None:
 
     from quat_ref_node.core.ticks import compute_block
     from quat_ref_node.parameters import resolve
-    from quat_ref_node.ros_conversion import imu_messages
+    from quat_ref_node.formats.ros_conversion import imu_messages
 
     rclpy.init()
     node = Node('naive_timer', namespace='/bench_naive')

@@ -14,7 +14,7 @@ import yaml
 
 from . import __version__
 from .core.description import ModelDescription
-from .core.errors import ParameterError, require_int, require_real
+from .core.errors import ParameterError, ParamsFileError, require_int, require_real
 from .core.models import make_model, model_parameter_names, MODELS
 from .core.timebase import MAX_STAMP_NS, NS_PER_S, seconds_to_ns, Timebase
 
@@ -393,24 +393,24 @@ def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSe
         with open(path, 'rb') as stream:
             data = stream.read(MAX_PARAMS_FILE_BYTES + 1)
     except OSError as error:
-        raise ParameterError('params file', path, f'a readable file ({error.strerror})') from None
+        raise ParamsFileError('params file', path, f'a readable file ({error.strerror})') from None
     if len(data) > MAX_PARAMS_FILE_BYTES:
-        raise ParameterError('params file', path, f'a file of at most {MAX_PARAMS_FILE_BYTES} '
-                             f'bytes (it has {os.path.getsize(path)})')
+        raise ParamsFileError('params file', path, f'a file of at most {MAX_PARAMS_FILE_BYTES} '
+                              f'bytes (it has {os.path.getsize(path)})')
     try:
         text = data.decode('utf-8')
     except UnicodeDecodeError as error:
-        raise ParameterError('params file', path, f'UTF-8 text (byte {data[error.start]:#04x} '
-                             f'at offset {error.start} is not)') from None
+        raise ParamsFileError('params file', path, f'UTF-8 text (byte {data[error.start]:#04x} '
+                              f'at offset {error.start} is not)') from None
     try:
         document = yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise ParameterError('params file', path, f'valid YAML ({error})') from None
+        raise ParamsFileError('params file', path, f'valid YAML ({error})') from None
     except RecursionError:
-        raise ParameterError('params file', path, 'a params file, not YAML nested too deeply to '
-                             'read (a params file is a few levels deep)') from None
+        raise ParamsFileError('params file', path, 'a params file, not YAML nested too deeply to '
+                              'read (a params file is a few levels deep)') from None
     if not isinstance(document, dict):
-        raise ParameterError('params file', path, 'a mapping of node names to ros__parameters')
+        raise ParamsFileError('params file', path, 'a mapping of node names to ros__parameters')
     values: Dict[str, Any] = {}
     matched = [key for key in document if key == '/**'] + [
         key for key in document
@@ -418,8 +418,8 @@ def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSe
     for key in matched:
         section = document[key]
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
-            raise ParameterError('params file', path,
-                                 f'a "ros__parameters" mapping under {key!r}')
+            raise ParamsFileError('params file', path,
+                                  f'a "ros__parameters" mapping under {key!r}')
         values.update(flatten_parameters(section['ros__parameters']))
     return ParamsFileSection(path, node_name, values, tuple(matched),
                              tuple(str(key) for key in document))

@@ -9,7 +9,7 @@ test_bag_evo.py; not a test module itself.
 from typing import Dict, List, Sequence, Tuple
 
 import numpy
-from quat_ref_node.ros_conversion import ESTIMATE_TYPES
+from quat_ref_node.formats.ros_conversion import ESTIMATE_TYPES
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation

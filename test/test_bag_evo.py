@@ -14,8 +14,8 @@ from evo.main_ape import ape
 from evo.tools.file_interface import read_bag_trajectory
 import numpy
 import pytest
-from quat_ref_node.bags import write_bag
 from quat_ref_node.cli import main
+from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import Reader
 from scipy.spatial.transform import Rotation

@@ -8,11 +8,11 @@ unspecified), and record the QoS profiles the node's publishers really offer.
 """
 
 import pytest
-from quat_ref_node import cdr
-from quat_ref_node.bags import bag_topic, BAG_TOPICS, offered_qos, write_bag
+from quat_ref_node.formats import cdr
+from quat_ref_node.formats.bags import bag_topic, BAG_TOPICS, offered_qos, write_bag
+from quat_ref_node.formats.ros_conversion import message_class, TOPICS
+from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import resolve
-from quat_ref_node.ros_conversion import message_class, TOPICS
-from quat_ref_node.virtual_gyro import VirtualGyro
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node

@@ -13,8 +13,8 @@ import sqlite3
 
 from derived_bags import derive_bag, TYPESTORE
 import pytest
-from quat_ref_node.bags import BagError, BagReader, write_bag
 from quat_ref_node.cli import main
+from quat_ref_node.formats.bags import BagError, BagReader, write_bag
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 

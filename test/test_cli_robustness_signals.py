@@ -14,8 +14,9 @@ import sys
 import time
 
 import pytest
-from quat_ref_node.bags import write_bag
-from quat_ref_node.cli import common, main
+from quat_ref_node.cli import main
+from quat_ref_node.formats import files
+from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.parameters import resolve
 
 QUAT_REF = os.path.join(os.path.dirname(sys.executable), 'quat_ref')
@@ -125,7 +126,7 @@ def test_every_writer_removes_its_file_when_stopped(capsys, monkeypatch, tmp_pat
     out.mkdir()
     sent = []
     real_fdopen = os.fdopen
-    monkeypatch.setattr(common.os, 'fdopen',
+    monkeypatch.setattr(files.os, 'fdopen',
                         lambda *args, **kwargs: SignallingStream(real_fdopen(*args, **kwargs),
                                                                  sent))
     status = main([part.format(out=out, bag=small_bag) for part in command])

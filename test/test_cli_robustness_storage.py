@@ -14,9 +14,9 @@ import subprocess
 import sys
 
 import pytest
-from quat_ref_node import bags
 from quat_ref_node.cli import main
-from quat_ref_node.cli.common import mount_point
+from quat_ref_node.formats import bags
+from quat_ref_node.formats.files import mount_point
 
 QUAT_REF = os.path.join(os.path.dirname(sys.executable), 'quat_ref')
 #: A bag of 6000 ticks: about 4 MB.

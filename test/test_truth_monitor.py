@@ -27,10 +27,10 @@ import pytest
 from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.ticks import compute_block
+from quat_ref_node.formats.ros_conversion import ns_from_time, time_from_ns
+from quat_ref_node.nodes.truth_monitor import PublicationGaps, ThrottledWarnings, TruthMonitor
+from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import resolve
-from quat_ref_node.ros_conversion import ns_from_time, time_from_ns
-from quat_ref_node.truth_monitor import PublicationGaps, ThrottledWarnings, TruthMonitor
-from quat_ref_node.virtual_gyro import VirtualGyro
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -369,7 +369,7 @@ def imu(stamp_ns, q_wxyz, covariance_first=0.0, frame_id='imu_link'):
 def test_a_table_of_malformed_imu_messages_never_stops_the_monitor(context, tmp_path,
                                                                    monkeypatch):
     """Every bad Imu is counted by reason; a far-future stamp poisons nothing; never fatal."""
-    from quat_ref_node import ros_conversion
+    from quat_ref_node.formats import ros_conversion
 
     handle = ros_conversion.estimate_sample
 

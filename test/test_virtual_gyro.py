@@ -16,9 +16,9 @@ from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.models import make_model
 from quat_ref_node.core.timebase import Timebase
+from quat_ref_node.formats.ros_conversion import TOPICS
+from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import PARAMETERS
-from quat_ref_node.ros_conversion import TOPICS
-from quat_ref_node.virtual_gyro import VirtualGyro
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message

@@ -4,7 +4,7 @@ import threading
 
 import numpy
 import pytest
-from quat_ref_node.pacing import late_tolerance_ns, LatenessStats, MAX_SLEEP_S, Pacer
+from quat_ref_node.nodes.pacing import late_tolerance_ns, LatenessStats, MAX_SLEEP_S, Pacer
 
 DT_NS = 10_000_000
 

@@ -8,7 +8,7 @@ import traceback
 from typing import List, Optional
 
 from .. import __version__
-from ..core.errors import ParameterError
+from ..core.errors import QuatRefError
 
 
 def subcommand_modules() -> list:
@@ -28,7 +28,7 @@ def subcommand_modules() -> list:
     return modules
 
 
-class CommandError(Exception):
+class CommandError(QuatRefError):
     """A subcommand cannot do what was asked; the message says why and what to do."""
 
 
@@ -62,7 +62,7 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     :param argv: the arguments after the program name (default: ``sys.argv[1:]``).
     """
-    from .common import Stopped, StopSignals
+    from ..signals import Stopped, StopSignals
 
     name = 'quat_ref'
     try:
@@ -70,7 +70,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         name = f'quat_ref {args.command}'
         with StopSignals():
             return int(args.handler(args) or 0)
-    except (ParameterError, CommandError) as error:
+    except QuatRefError as error:  # ParameterError, CommandError, BagError, OutputError...
         print(f'{name}: error: {error}', file=sys.stderr)
         return 2
     except BrokenPipeError:

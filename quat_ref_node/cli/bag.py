@@ -6,7 +6,8 @@ import sys
 import time
 
 from . import CommandError, EXIT_STATUS
-from .common import add_config_options, load_config, Progress, StopSignals
+from .common import add_config_options, load_config, Progress
+from ..signals import StopSignals
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed arguments.
     """
-    from .. import bags
+    from ..formats import bags
 
     config = load_config(args, extra={'duration': args.duration, 'gravity': args.gravity,
                                       'start_time_ns': args.start_time_ns})

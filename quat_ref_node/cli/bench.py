@@ -11,8 +11,9 @@ import numpy
 
 from . import CommandError, EXIT_STATUS
 from .common import add_config_options, load_config, Progress
-from .plot import configured_ticks, model_title, new_figure, save_png
+from .plot import configured_ticks, model_title
 from ..core.algorithms import AlgorithmResult, ALGORITHMS, evaluate, select_algorithms
+from ..formats.figures import new_figure, save_png
 
 FORMATS = ('table', 'csv', 'json')
 

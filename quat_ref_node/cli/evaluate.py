@@ -9,11 +9,11 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy
 
 from . import CommandError, EXIT_STATUS
-from .common import atomic_output
-from .plot import new_figure, save_png
 from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, JUMP_CONFIRMATIONS,
                             REJECTIONS, summary_lines)
 from ..core.timebase import NS_PER_S, seconds_to_ns
+from ..formats.figures import new_figure, save_png
+from ..formats.files import atomic_output
 
 #: Estimates decoded before each vectorized evaluation.
 BATCH = 10000
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed arguments.
     """
-    from .. import bags
+    from ..formats import bags
 
     if args.threshold_deg is not None and not args.threshold_deg >= 0.0:
         raise CommandError(f'--threshold-deg must be a number >= 0, not {args.threshold_deg}')
@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _estimate_topic(reader: Any, name: str) -> Tuple[Any, str]:
-    from .. import ros_conversion
+    from ..formats import ros_conversion
 
     topic = reader.find_topic(name)
     topics = reader.topics()
@@ -159,7 +159,7 @@ def _estimate_topic(reader: Any, name: str) -> Tuple[Any, str]:
 
 
 def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int) -> Tuple[Any, str]:
-    from .. import ros_conversion
+    from ..formats import ros_conversion
     from ..core.metrics import ErrorTracker, truth_from_model, truth_from_samples
 
     description = reader.model_description(args.model_topic)
@@ -200,7 +200,7 @@ def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int) -> Tuple[An
 
 def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
               keep: bool) -> EstimateMessages:
-    from .. import ros_conversion
+    from ..formats import ros_conversion
 
     messages = EstimateMessages()
     stamps: List[int] = []

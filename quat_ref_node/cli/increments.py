@@ -7,9 +7,10 @@ from typing import IO, Iterable, List
 import numpy
 
 from . import CommandError, EXIT_STATUS
-from .common import add_config_options, atomic_output, load_config, Progress
+from .common import add_config_options, load_config, Progress
 from ..core.errors import require_int
 from ..core.ticks import check_ticks, iter_blocks, MODEL_TIME_LIMIT_NS, TickBlock
+from ..formats.files import atomic_output
 
 COLUMNS = ['n', 't', 'dtheta_x', 'dtheta_y', 'dtheta_z', 'qw', 'qx', 'qy', 'qz']
 FORCE_COLUMNS = ['f_x', 'f_y', 'f_z']

@@ -7,10 +7,11 @@ import numpy
 from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
-from .common import add_config_options, atomic_output, load_config, Progress
+from .common import add_config_options, load_config, Progress
 from ..core.models import ReferenceModel
 from ..core.ticks import iter_blocks
 from ..core.timebase import Timebase
+from ..formats.figures import new_figure, save_png
 from ..parameters import GyroConfig
 
 #: At most this many points per curve; longer runs draw every k-th tick.
@@ -153,32 +154,6 @@ def trajectory_data(model: ReferenceModel, timebase: Timebase, ticks: int,
                                        stride, progress)
     start = model.quaternion_at_ticks(0, 1, timebase.dt_ns)
     return numpy.concatenate([[0.0], times]), numpy.concatenate([start, quaternions])
-
-
-def new_figure(width: float, height: float) -> Any:
-    """
-    Return a matplotlib Figure drawn with Agg, without pyplot's global state.
-
-    :param width: inches.
-    :param height: inches.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(width, height), layout='constrained')
-    FigureCanvasAgg(figure)
-    return figure
-
-
-def save_png(figure: Any, path: str) -> None:
-    """
-    Write the figure as PNG, atomically.
-
-    :param figure: a figure from :func:`new_figure`.
-    :param path: the file.
-    """
-    with atomic_output(path, binary=True) as stream:
-        figure.savefig(stream, format='png', dpi=100)
 
 
 def draw_quasi(times: NDArray, increments: NDArray, title: str) -> Any:

@@ -6,7 +6,7 @@ import math
 import re
 from typing import Any, Dict
 
-from .errors import ParameterError, require_real, require_text
+from .errors import DescriptionError, ParameterError, require_real, require_text
 from .models import make_model, model_parameter_names, ReferenceModel
 from .timebase import Timebase
 
@@ -64,13 +64,13 @@ def nesting_depth(text: str, limit: int) -> int:
 def _finite_float(token: str) -> float:
     value = float(token)
     if not math.isfinite(value):  # e.g. 1e999, which float() rounds to inf
-        raise ParameterError('model description', token, 'finite numbers')
+        raise DescriptionError('model description', token, 'finite numbers')
     return value
 
 
 def _no_constant(token: str) -> float:
-    raise ParameterError('model description', token,
-                         'finite numbers (NaN and Infinity are not JSON)')
+    raise DescriptionError('model description', token,
+                           'finite numbers (NaN and Infinity are not JSON)')
 
 
 @dataclass(frozen=True)
@@ -120,24 +120,33 @@ class ModelDescription:
         it is parsed, and every field is checked for type and range.
 
         :param text: the JSON text.
-        :raises ParameterError: if it is not a valid quat_ref_node model description.
+        :raises DescriptionError: if it is not a valid quat_ref_node model description.
         """
+        try:
+            return cls._checked(text)
+        except DescriptionError:
+            raise
+        except ParameterError as error:  # a field out of its range: the description is bad
+            raise DescriptionError(error.name, error.value, error.allowed) from None
+
+    @classmethod
+    def _checked(cls, text: str) -> 'ModelDescription':
         data = _parse(text)
         missing = [f.name for f in fields(cls) if f.default is MISSING and f.name not in data]
         if missing:
-            raise ParameterError('model description', text[:QUOTED_PREFIX],
-                                 'all fields (missing: ' + ', '.join(missing) + ')')
+            raise DescriptionError('model description', text[:QUOTED_PREFIX],
+                                   'all fields (missing: ' + ', '.join(missing) + ')')
         model = require_text('model', data['model'], MAX_NAME_LENGTH)
         parameters = data['parameters']
         if not isinstance(parameters, dict):
-            raise ParameterError('parameters', parameters, 'a JSON object of numbers')
+            raise DescriptionError('parameters', parameters, 'a JSON object of numbers')
         allowed = model_parameter_names(model)  # refuses an unknown model
         for name, value in parameters.items():
             if name not in allowed:
-                raise ParameterError('parameters', name, f'a parameter of {model}: '
-                                     + ', '.join(allowed))
+                raise DescriptionError('parameters', name, f'a parameter of {model}: '
+                                       + ', '.join(allowed))
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(name, value, 'a number')
+                raise DescriptionError(name, value, 'a number')
         text_fields = {name: require_text(name, data[name], MAX_NAME_LENGTH)
                        for name in ('frame_id', 'reference_frame_id', 'package_version')
                        if name in data}
@@ -146,8 +155,8 @@ class ModelDescription:
         try:
             description.build_model()  # the model's own ranges, e.g. eta^2 + xi^2 = 1
         except TypeError:  # the types are checked above: a parameter is missing
-            raise ParameterError('parameters', parameters, f'the required parameters of '
-                                 f'{model} (it takes ' + ', '.join(allowed) + ')') from None
+            raise DescriptionError('parameters', parameters, f'the required parameters of '
+                                   f'{model} (it takes ' + ', '.join(allowed) + ')') from None
         require_real('gravity', description.gravity, 0.0, 1000.0, 'm/s^2')
         description.timebase()  # dt_ns and t0_ns: integers in range
         return description
@@ -156,28 +165,28 @@ class ModelDescription:
 def _parse(text: object) -> Dict[str, Any]:
     """Return the JSON object of a description's text, checked for size, depth and format."""
     if not isinstance(text, str):
-        raise ParameterError('model description', type(text).__name__,
-                             'JSON text (a str)')
+        raise DescriptionError('model description', type(text).__name__,
+                               'JSON text (a str)')
     quoted = text[:QUOTED_PREFIX]
     if (len(text) > MAX_DESCRIPTION_BYTES
             or len(text.encode('utf-8', 'surrogatepass')) > MAX_DESCRIPTION_BYTES):
-        raise ParameterError('model description', quoted,
-                             f'at most {MAX_DESCRIPTION_BYTES} bytes of JSON')
+        raise DescriptionError('model description', quoted,
+                               f'at most {MAX_DESCRIPTION_BYTES} bytes of JSON')
     if nesting_depth(text, MAX_DESCRIPTION_DEPTH) > MAX_DESCRIPTION_DEPTH:
-        raise ParameterError('model description', quoted,
-                             f'JSON nested at most {MAX_DESCRIPTION_DEPTH} deep (an object '
-                             'and its parameters)')
+        raise DescriptionError('model description', quoted,
+                               f'JSON nested at most {MAX_DESCRIPTION_DEPTH} deep (an object '
+                               'and its parameters)')
     try:
         data = json.loads(text, parse_float=_finite_float, parse_constant=_no_constant)
     except ParameterError:
         raise
     except ValueError as error:
-        raise ParameterError('model description', quoted, f'valid JSON ({error})') from None
+        raise DescriptionError('model description', quoted, f'valid JSON ({error})') from None
     if not isinstance(data, dict) or data.get('format') != FORMAT:
-        raise ParameterError('model description', quoted,
-                             f'a JSON object with "format": "{FORMAT}"')
+        raise DescriptionError('model description', quoted,
+                               f'a JSON object with "format": "{FORMAT}"')
     version = data.get('format_version')
     if isinstance(version, bool) or version != FORMAT_VERSION:  # True == 1 in Python
-        raise ParameterError('format_version', version,
-                             f'{FORMAT_VERSION} (written by a different quat_ref_node)')
+        raise DescriptionError('format_version', version,
+                               f'{FORMAT_VERSION} (written by a different quat_ref_node)')
     return data

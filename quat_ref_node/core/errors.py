@@ -1,4 +1,13 @@
-"""The one exception type of the core, and the checks that raise it."""
+"""
+The package's exception root, the core's errors, and the checks that raise them.
+
+Every error quat_ref_node raises on purpose derives from :class:`QuatRefError` (as evo's
+``EvoException``), one class per subsystem: :class:`ParameterError` (a value out of its
+range), :class:`DescriptionError` (a malformed model description),
+:class:`ParamsFileError` (an unusable params file), and outside the core
+``quat_ref_node.formats.bags.BagError``, ``quat_ref_node.formats.files.OutputError`` and
+``quat_ref_node.cli.CommandError``. A caller catches the root, or names the kind.
+"""
 
 import math
 from typing import Optional
@@ -9,7 +18,11 @@ INTEGER_TYPES = (int, numpy.integer)
 REAL_TYPES = (int, float, numpy.integer, numpy.floating)
 
 
-class ParameterError(ValueError):
+class QuatRefError(Exception):
+    """The root of every error quat_ref_node raises on purpose: its message says what to do."""
+
+
+class ParameterError(QuatRefError, ValueError):
     """
     A model, timing or algorithm parameter is outside its allowed range.
 
@@ -28,6 +41,14 @@ class ParameterError(ValueError):
         self.value = value
         self.allowed = allowed
         super().__init__(f'parameter {name!r} = {value!r} is invalid; expected {allowed}')
+
+
+class DescriptionError(ParameterError):
+    """A model description (``quat_ref/model``, a bag's model) is malformed or too large."""
+
+
+class ParamsFileError(ParameterError):
+    """A ROS 2 params file cannot be read, or is not a params file."""
 
 
 def _require_number(name: str, value: object, kind: str, types: tuple, convert: type,

@@ -18,10 +18,10 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
 from . import cdr
-from .core.description import ModelDescription
-from .core.rotation import from_xyzw, to_xyzw
-from .core.ticks import TickBlock
-from .core.timebase import NS_PER_S
+from ..core.description import ModelDescription
+from ..core.rotation import from_xyzw, to_xyzw
+from ..core.ticks import TickBlock
+from ..core.timebase import NS_PER_S
 
 #: Every topic the virtual gyro publishes: key -> (default name, ROS type). Names are relative,
 #: so a namespace or a remapping moves them.

@@ -37,18 +37,18 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import Float64, String
 
-from . import __version__
-from . import ros_conversion
-from .cli import CommandError
-from .cli.common import atomic_output
-from .core.description import ModelDescription
-from .core.errors import ParameterError
-from .core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorTracker, JUMP_CONFIRMATIONS,
-                           summary_lines, truth_from_model)
-from .core.timebase import NS_PER_S, seconds_to_ns
 from .node_support import (declare_table, LATCHED, parameter_help, parse_node_arguments,
-                           shutdown_ends_spinning, StopSignals)
-from .parameters import check_value, ParameterSpec
+                           shutdown_ends_spinning)
+from .. import __version__
+from ..core.description import ModelDescription
+from ..core.errors import ParameterError
+from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorTracker, JUMP_CONFIRMATIONS,
+                            summary_lines, truth_from_model)
+from ..core.timebase import NS_PER_S, seconds_to_ns
+from ..formats import ros_conversion
+from ..formats.files import atomic_output, OutputError
+from ..parameters import check_value, ParameterSpec
+from ..signals import StopSignals
 
 NODE_NAME = 'truth_monitor'
 #: Estimates held while no model description has arrived; older ones are counted and dropped.
@@ -413,7 +413,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     node: Optional[TruthMonitor] = None
     status = 0
     # Ctrl-C and SIGTERM end the spinning; a second signal cannot interrupt the report.
-    with StopSignals() as signals:
+    with StopSignals(on_first=lambda: None) as signals:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         try:
             with shutdown_ends_spinning():
@@ -425,7 +425,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                             f'({node.estimate_type}, align {node.settings["align"]}) with the '
                             f'truth of {ros_conversion.TOPICS["model"][0]}')
                 # Short spins: the signal handlers run between them.
-                while signals.received is None:
+                while signals.number is None:
                     executor.spin_once(timeout_sec=0.1)
         except ParameterError as error:
             logger.error(f'{error}. See "truth_monitor --help".')
@@ -435,7 +435,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 text = node.summary_text()
                 try:
                     text += f'; report: {node.write_report()}'
-                except (CommandError, OSError) as error:  # e.g. its folder was removed
+                except (OutputError, OSError) as error:  # e.g. its folder was removed
                     text += f'; could not write the report {node.settings["report"]}: {error}'
                     status = 1
                 node.destroy_node()

@@ -37,16 +37,17 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from .core.errors import ParameterError
-from .core.ticks import compute_block, TickBlock
-from .core.timebase import MAX_STAMP_NS, NS_PER_S, Timebase
 from .node_support import (declare_table, LATCHED, parameter_help, params_file_arguments,
-                           parse_node_arguments, shutdown_ends_spinning, StopSignals)
+                           parse_node_arguments, shutdown_ends_spinning)
 from .pacing import MAX_LATE_TOLERANCE_NS, Pacer
-from .parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
-                         read_params_file, resolve, SPECS)
-from .ros_conversion import (message_class, serialized_model, serialized_ticks, TICK_TOPICS,
-                             TOPICS)
+from ..core.errors import ParameterError
+from ..core.ticks import compute_block, TickBlock
+from ..core.timebase import MAX_STAMP_NS, NS_PER_S, Timebase
+from ..formats.ros_conversion import (message_class, serialized_model, serialized_ticks,
+                                      TICK_TOPICS, TOPICS)
+from ..parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
+                          read_params_file, resolve, SPECS)
+from ..signals import StopSignals
 
 NODE_NAME = 'virtual_gyro'
 #: Ticks computed per core call: amortizes numpy, and stays far below one tick's time to compute.
@@ -482,13 +483,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     logger = rclpy.logging.get_logger(NODE_NAME)
     node: Optional[VirtualGyro] = None
     status = 0
-    with StopSignals() as signals:
+    with StopSignals(on_first=lambda: None) as signals:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         try:
             with shutdown_ends_spinning():
                 node = VirtualGyro()
                 signals.on_first, signals.on_again = node.request_stop, node.abandon_delivery
-                if signals.received is not None:  # a signal during the node's creation
+                if signals.number is not None:  # a signal during the node's creation
                     node.abandon_delivery()
                 logger = rclpy.logging.get_logger(node.get_logger().name)
                 logger.info(node.describe_start())

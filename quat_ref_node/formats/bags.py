@@ -35,12 +35,13 @@ from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import get_typestore, Stores
 
-from . import __version__
 from . import ros_conversion
-from .cli.common import write_failure
-from .core.description import ModelDescription
-from .core.ticks import iter_blocks, TickBlock
-from .parameters import GyroConfig
+from .files import write_failure
+from .. import __version__
+from ..core.description import ModelDescription
+from ..core.errors import QuatRefError
+from ..core.ticks import iter_blocks, TickBlock
+from ..parameters import GyroConfig
 
 #: Storage formats: name -> rosbags plugin. MCAP is the default of ROS 2 Jazzy.
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -55,7 +56,7 @@ BLOCK_TICKS = 16384
 INFINITE = QosTime(9223372036, 854775807)
 
 
-class BagError(Exception):
+class BagError(QuatRefError):
     """A bag cannot be written or read; the message says why and what to do."""
 
 

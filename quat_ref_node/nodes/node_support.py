@@ -3,17 +3,16 @@ Plumbing shared by the package's rclpy nodes: parameter tables, ``--help``, stop
 
 Each node declares its parameters from a table of :class:`~quat_ref_node.parameters.ParameterSpec`
 rows; this module turns rows into descriptors and prints them in ``--help``. Ctrl-C and SIGTERM
-are a request to stop (:class:`StopSignals`), handled by the node itself rather than by
-rclpy's handler, which would shut the context down under a tick being published: the node
-ends at a tick boundary, delivers and reports; a second signal only shortens the wait.
+are requests to stop (:class:`quat_ref_node.signals.StopSignals`), handled by the node itself
+rather than by rclpy's handler, which would shut the context down under a tick being
+published: the node ends at a tick boundary, delivers and reports; a second signal only
+shortens the wait.
 """
 
 import argparse
 import contextlib
-import signal
 import textwrap
-from types import FrameType
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence
+from typing import Any, Dict, Iterator, List, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
@@ -23,9 +22,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
-from . import __version__
-from .core.errors import ParameterError
-from .parameters import ParameterSpec, read_params_file
+from .. import __version__
+from ..core.errors import ParameterError
+from ..parameters import ParameterSpec, read_params_file
 
 HELP_WIDTH = 90
 #: The profile of ``quat_ref/model``: published once, kept for late subscribers.
@@ -135,45 +134,6 @@ def params_file_arguments(argv: Sequence[str]) -> List[str]:
         elif in_ros_arguments and word == '--params-file' and index + 1 < len(words):
             paths.append(words[index + 1])
     return paths
-
-
-class StopSignals:
-    """
-    SIGINT and SIGTERM as requests to stop, for a node that stops by itself.
-
-    The first signal calls ``on_first``, every later one ``on_again``; neither raises, so a
-    signal during clean-up cannot interrupt it. Install before ``rclpy.init`` (which must be
-    called with ``signal_handler_options=SignalHandlerOptions.NO``).
-    """
-
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-    def __init__(self) -> None:
-        """Install nothing yet; nothing to call yet."""
-        self.received: Optional[int] = None
-        self.count = 0
-        self.on_first: Callable[[], None] = lambda: None
-        self.on_again: Callable[[], None] = lambda: None
-        self._previous: Dict[int, Any] = {}
-
-    def __enter__(self) -> 'StopSignals':
-        """Install the handlers."""
-        for number in self.SIGNALS:
-            self._previous[number] = signal.signal(number, self._handle)
-        return self
-
-    def __exit__(self, *exc_info: object) -> None:
-        """Restore the previous handlers."""
-        for number, handler in self._previous.items():
-            signal.signal(number, handler)
-
-    def _handle(self, number: int, frame: Optional[FrameType]) -> None:
-        self.count += 1
-        if self.received is None:
-            self.received = number
-            self.on_first()
-        else:
-            self.on_again()
 
 
 @contextlib.contextmanager

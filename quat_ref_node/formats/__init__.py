@@ -1,0 +1,1 @@
+"""Formats that leave or enter the process: ROS messages, CDR bytes, bags, files, figures."""
