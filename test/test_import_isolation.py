@@ -1,7 +1,12 @@
 """The core is pure numpy, and the quat_ref command loads its heavy dependencies lazily."""
 
+import ast
+import glob
+import os
 import subprocess
 import sys
+
+import pytest
 
 
 def modules_loaded_by(statements: str, packages: set) -> list:
@@ -37,3 +42,72 @@ def test_quat_ref_parser_does_not_import_heavy_modules():
         'from quat_ref_node.cli import build_parser\nbuild_parser()',
         {'rclpy', 'rosbags', 'matplotlib', 'scipy', 'mcap', 'sympy', 'mpmath'})
     assert loaded == [], f'quat_ref imported heavy modules: {loaded}'
+
+
+#: What each room of the package may import, besides the standard library and itself: third
+#: party top-level packages, and other rooms of quat_ref_node (by their first name below it).
+ROOMS = {
+    'core': ({'numpy', 'scipy'}, set()),
+    'parameters': ({'yaml'}, {'core', '__version__'}),
+    'signals': (set(), {'core'}),
+    'formats': ({'numpy', 'rosbags', 'matplotlib', 'builtin_interfaces', 'geometry_msgs',
+                 'nav_msgs', 'rosgraph_msgs', 'sensor_msgs', 'std_msgs'},
+                {'core', 'parameters', 'signals', '__version__'}),
+    'nodes': ({'numpy', 'rclpy', 'rcl_interfaces', 'geometry_msgs', 'std_msgs', 'sensor_msgs'},
+              {'core', 'parameters', 'signals', 'formats', '__version__'}),
+    'cli': ({'numpy'}, {'core', 'parameters', 'signals', 'formats', '__version__'}),
+}
+PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                       'quat_ref_node')
+
+
+def imports_of(path: str, room: str) -> list:
+    """
+    Return ``(kind, name)`` of every import in a module: ('third', top) or ('room', first).
+
+    :param path: the module file.
+    :param room: its room (the first name below quat_ref_node).
+    """
+    found = []
+    for node in ast.walk(ast.parse(open(path, encoding='utf-8').read())):
+        if isinstance(node, ast.Import):
+            found += [('third', alias.name.split('.')[0]) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            found.append(('third', node.module.split('.')[0]))
+        elif isinstance(node, ast.ImportFrom):
+            inside_room = os.path.dirname(path) != PACKAGE
+            base = [room] if inside_room else []
+            parts = base[:len(base) - (node.level - 1)] if node.level > 1 else base
+            target = parts + (node.module.split('.') if node.module else [])
+            names = [alias.name for alias in node.names] if not target else [target[0]]
+            found += [('room', name) for name in names]
+    return found
+
+
+@pytest.mark.parametrize('room', sorted(ROOMS))
+def test_each_room_imports_only_what_it_may(room):
+    """core: numpy/scipy; formats: no rclpy, no nodes or cli; nodes: no cli; cli: no nodes."""
+    third_party, rooms = ROOMS[room]
+    folder = os.path.join(PACKAGE, room)
+    paths = (glob.glob(os.path.join(folder, '*.py')) if os.path.isdir(folder)
+             else [folder + '.py'])
+    assert paths, room
+    wrong = []
+    for path in paths:
+        for kind, name in imports_of(path, room):
+            allowed = (name in sys.stdlib_module_names or name in third_party if kind == 'third'
+                       else name == room or name in rooms)
+            if not allowed:
+                wrong.append(f'{os.path.relpath(path, PACKAGE)}: {kind} {name}')
+    assert wrong == [], f'{room} imports what it may not: {wrong}'
+
+
+def test_formats_load_no_rclpy_and_nodes_no_cli():
+    """Messages, bags and files work without rclpy; the nodes run without the quat_ref command."""
+    assert modules_loaded_by(
+        'import quat_ref_node.formats.bags, quat_ref_node.formats.ros_conversion\n'
+        'import quat_ref_node.formats.files, quat_ref_node.formats.figures', {'rclpy'}) == []
+    loaded = modules_loaded_by(
+        'import quat_ref_node.nodes.virtual_gyro, quat_ref_node.nodes.truth_monitor',
+        {'quat_ref_node'})
+    assert not [name for name in loaded if name.startswith('quat_ref_node.cli')], loaded
