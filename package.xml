@@ -24,12 +24,12 @@
   <!-- quat_ref bench/plot/evaluate draw figures; quat_ref bag and evaluate need the rosbags
        library, which has no rosdep key: pip install rosbags (see README). -->
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-mpmath</test_depend>
-  <test_depend>python3-scipy</test_depend>
   <test_depend>python3-sympy</test_depend>
   <!-- also from pip for the bag tests: mcap, mcap-ros2-support, evo (requirements.txt) -->
 
