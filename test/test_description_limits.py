@@ -10,8 +10,9 @@ import json
 import random
 
 import pytest
+from quat_ref_node.core.bounded_json import nesting_depth
 from quat_ref_node.core.description import (MAX_DESCRIPTION_BYTES, MAX_DESCRIPTION_DEPTH,
-                                            ModelDescription, nesting_depth)
+                                            ModelDescription)
 from quat_ref_node.core.errors import ParameterError
 
 DESCRIPTION = ModelDescription('three_frequency', {'k1': 0.3, 'k2': -0.2, 'k3': 0.5},

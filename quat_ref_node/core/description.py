@@ -2,10 +2,9 @@
 
 from dataclasses import asdict, dataclass, field, fields, MISSING
 import json
-import math
-import re
-from typing import Any, Dict
+from typing import Dict
 
+from .bounded_json import parse_description, QUOTED_PREFIX
 from .errors import DescriptionError, ParameterError, require_real, require_text
 from .models import make_model, model_parameter_names, ReferenceModel
 from .timebase import Timebase
@@ -20,57 +19,6 @@ MAX_DESCRIPTION_BYTES = 64 * 1024
 MAX_DESCRIPTION_DEPTH = 2
 #: Longest model, frame or version name accepted, characters (the frame is in every message).
 MAX_NAME_LENGTH = 256
-#: Characters of a refused text quoted in the error message.
-QUOTED_PREFIX = 80
-
-# The characters that open or close a JSON string, array or object, or escape in a string.
-_STRUCTURE = re.compile(r'[][{}"\\]')
-
-
-def nesting_depth(text: str, limit: int) -> int:
-    """
-    Return how deep JSON ``text`` nests arrays and objects, or ``limit + 1`` if deeper.
-
-    One pass without recursion over its brackets; those inside strings do not count. For
-    invalid JSON the result still bounds the depth a parser reaches before it fails.
-
-    :param text: the JSON text.
-    :param limit: the depth beyond which scanning stops.
-    """
-    depth = deepest = 0
-    in_string = False
-    escaped_at = -1  # the position of the character after a backslash in a string
-    for match in _STRUCTURE.finditer(text):
-        character = match.group()
-        if in_string:
-            if match.start() == escaped_at:
-                continue
-            if character == '\\':
-                escaped_at = match.end()
-            elif character == '"':
-                in_string = False
-        elif character == '"':
-            in_string = True
-        elif character in '[{':
-            depth += 1
-            deepest = max(deepest, depth)
-            if deepest > limit:
-                break
-        elif character in ']}':
-            depth -= 1
-    return deepest
-
-
-def _finite_float(token: str) -> float:
-    value = float(token)
-    if not math.isfinite(value):  # e.g. 1e999, which float() rounds to inf
-        raise DescriptionError('model description', token, 'finite numbers')
-    return value
-
-
-def _no_constant(token: str) -> float:
-    raise DescriptionError('model description', token,
-                           'finite numbers (NaN and Infinity are not JSON)')
 
 
 @dataclass(frozen=True)
@@ -131,7 +79,8 @@ class ModelDescription:
 
     @classmethod
     def _checked(cls, text: str) -> 'ModelDescription':
-        data = _parse(text)
+        data = parse_description(text, 'model description', FORMAT, FORMAT_VERSION,
+                                 MAX_DESCRIPTION_BYTES, MAX_DESCRIPTION_DEPTH)
         missing = [f.name for f in fields(cls) if f.default is MISSING and f.name not in data]
         if missing:
             raise DescriptionError('model description', text[:QUOTED_PREFIX],
@@ -160,33 +109,3 @@ class ModelDescription:
         require_real('gravity', description.gravity, 0.0, 1000.0, 'm/s^2')
         description.timebase()  # dt_ns and t0_ns: integers in range
         return description
-
-
-def _parse(text: object) -> Dict[str, Any]:
-    """Return the JSON object of a description's text, checked for size, depth and format."""
-    if not isinstance(text, str):
-        raise DescriptionError('model description', type(text).__name__,
-                               'JSON text (a str)')
-    quoted = text[:QUOTED_PREFIX]
-    if (len(text) > MAX_DESCRIPTION_BYTES
-            or len(text.encode('utf-8', 'surrogatepass')) > MAX_DESCRIPTION_BYTES):
-        raise DescriptionError('model description', quoted,
-                               f'at most {MAX_DESCRIPTION_BYTES} bytes of JSON')
-    if nesting_depth(text, MAX_DESCRIPTION_DEPTH) > MAX_DESCRIPTION_DEPTH:
-        raise DescriptionError('model description', quoted,
-                               f'JSON nested at most {MAX_DESCRIPTION_DEPTH} deep (an object '
-                               'and its parameters)')
-    try:
-        data = json.loads(text, parse_float=_finite_float, parse_constant=_no_constant)
-    except ParameterError:
-        raise
-    except ValueError as error:
-        raise DescriptionError('model description', quoted, f'valid JSON ({error})') from None
-    if not isinstance(data, dict) or data.get('format') != FORMAT:
-        raise DescriptionError('model description', quoted,
-                               f'a JSON object with "format": "{FORMAT}"')
-    version = data.get('format_version')
-    if isinstance(version, bool) or version != FORMAT_VERSION:  # True == 1 in Python
-        raise DescriptionError('format_version', version,
-                               f'{FORMAT_VERSION} (written by a different quat_ref_node)')
-    return data

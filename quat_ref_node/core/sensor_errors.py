@@ -17,13 +17,12 @@ described in docs/sensor_errors.md. Typical use::
 
 from dataclasses import asdict, dataclass
 import json
-import math
 from typing import Any, Dict, Iterable, Iterator, Mapping, Optional, Sequence, Tuple
 
 import numpy
 from numpy.typing import NDArray
 
-from .description import nesting_depth
+from .bounded_json import parse_description, QUOTED_PREFIX
 from .errors import ParameterError
 from .sensor_errors_random import GENERATOR_LAYOUT_VERSION
 from .sensor_errors_spec import (AccelSpec, angle_random_walk, deg_per_hour, deg_per_second,
@@ -45,8 +44,6 @@ FORMAT_VERSION = 1
 MAX_DESCRIPTION_BYTES = 64 * 1024
 #: Deepest JSON nesting: description / model / sensor / markov list / process / vector.
 MAX_DESCRIPTION_DEPTH = 6
-#: Characters of a refused text quoted in the error message.
-QUOTED_PREFIX = 80
 
 __all__ = ['AccelSpec', 'DEFAULT_CHAIN', 'ERROR_MODELS', 'ErrorBlock', 'ErrorModelDescription',
            'ErrorModelSpec', 'ErrorStage', 'ErrorState', 'GyroSpec', 'ImuErrorModel',
@@ -296,7 +293,8 @@ class ErrorModelDescription:
         :param text: the JSON text.
         :raises ParameterError: if it is not a valid description.
         """
-        data = _parse(text)
+        data = parse_description(text, 'error model description', FORMAT, FORMAT_VERSION,
+                                 MAX_DESCRIPTION_BYTES, MAX_DESCRIPTION_DEPTH)
         expected = {'format', 'format_version', 'generator_layout', 'dt_ns', 'model',
                     'realised'}
         if set(data) != expected:
@@ -317,45 +315,3 @@ class ErrorModelDescription:
                                      f'the constants seed {spec.seed} draws for the {sensor} '
                                      f'with generator layout {GENERATOR_LAYOUT_VERSION}')
         return model.description()
-
-
-def _finite_number(token: str) -> float:
-    value = float(token)
-    if not math.isfinite(value):
-        raise ParameterError('error model description', token, 'finite numbers')
-    return value
-
-
-def _refuse_constant(token: str) -> float:
-    raise ParameterError('error model description', token,
-                         'finite numbers (NaN and Infinity are not JSON)')
-
-
-def _parse(text: object) -> Dict[str, Any]:
-    """Return the JSON object of a description, checked for size, depth and format."""
-    if not isinstance(text, str):
-        raise ParameterError('error model description', type(text).__name__,
-                             'JSON text (a str)')
-    quoted = text[:QUOTED_PREFIX]
-    if (len(text) > MAX_DESCRIPTION_BYTES
-            or len(text.encode('utf-8', 'surrogatepass')) > MAX_DESCRIPTION_BYTES):
-        raise ParameterError('error model description', quoted,
-                             f'at most {MAX_DESCRIPTION_BYTES} bytes of JSON')
-    if nesting_depth(text, MAX_DESCRIPTION_DEPTH) > MAX_DESCRIPTION_DEPTH:
-        raise ParameterError('error model description', quoted,
-                             f'JSON nested at most {MAX_DESCRIPTION_DEPTH} deep')
-    try:
-        data = json.loads(text, parse_float=_finite_number, parse_constant=_refuse_constant)
-    except ParameterError:
-        raise
-    except ValueError as error:
-        raise ParameterError('error model description', quoted,
-                             f'valid JSON ({error})') from None
-    if not isinstance(data, dict) or data.get('format') != FORMAT:
-        raise ParameterError('error model description', quoted,
-                             f'a JSON object with "format": "{FORMAT}"')
-    version = data.get('format_version')
-    if isinstance(version, bool) or version != FORMAT_VERSION:
-        raise ParameterError('format_version', version,
-                             f'{FORMAT_VERSION} (written by a different quat_ref_node)')
-    return data
