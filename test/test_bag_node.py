@@ -9,7 +9,7 @@ unspecified), and record the QoS profiles the node's publishers really offer.
 
 import pytest
 from quat_ref_node.formats import cdr
-from quat_ref_node.formats.bags import bag_topic, BAG_TOPICS, offered_qos, write_bag
+from quat_ref_node.formats.bags import bag_topic, bag_topic_keys, offered_qos, write_bag
 from quat_ref_node.formats.ros_conversion import message_class, TOPICS
 from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import resolve
@@ -45,11 +45,11 @@ class RawListener(Node):
         :param context: the rclpy context.
         """
         super().__init__('raw_listener', context=context)
-        self.received = {key: [] for key in BAG_TOPICS}
+        self.received = {key: [] for key in bag_topic_keys()}
         stream = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        for key in BAG_TOPICS:
+        for key in bag_topic_keys():
             name, kind = TOPICS[key]
             self.create_subscription(message_class(kind), name, self.received[key].append,
                                      latched if key == 'model' else stream, raw=True)
@@ -83,7 +83,7 @@ def node_run():
         assert spin_until(executor, lambda: gyro.finished.done() and all(
             len(listener.received[key]) >= count for key, count in expected.items()))
         offered = {key: listener.get_publishers_info_by_topic(bag_topic(key))
-                   for key in BAG_TOPICS}
+                   for key in bag_topic_keys()}
         yield listener.received, offered
     finally:
         gyro.stop()
@@ -98,15 +98,15 @@ def bag_messages(tmp_path_factory):
     """Write the bag for the same parameters; return its raw messages per topic key."""
     path = str(tmp_path_factory.mktemp('node') / 'bag')
     write_bag(resolve(VALUES), path)
-    keys = {bag_topic(key): key for key in BAG_TOPICS}
-    messages = {key: [] for key in BAG_TOPICS}
+    keys = {bag_topic(key): key for key in bag_topic_keys()}
+    messages = {key: [] for key in bag_topic_keys()}
     with Reader(path) as reader:
         for connection, _, data in reader.messages():
             messages[keys[connection.topic]].append(bytes(data))
     return messages
 
 
-@pytest.mark.parametrize('key', BAG_TOPICS)
+@pytest.mark.parametrize('key', bag_topic_keys())
 def test_bag_bytes_equal_node_bytes(node_run, bag_messages, key):
     """Message by message, the bag's CDR equals the node's, padding aside."""
     received = node_run[0][key]

@@ -46,9 +46,6 @@ from ..parameters import GyroConfig
 #: Storage formats: name -> rosbags plugin. MCAP is the default of ROS 2 Jazzy.
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
-#: Topic keys of :data:`ros_conversion.TOPICS` in the order their connections are created.
-BAG_TOPICS = ('model', 'clock', 'imu', 'orientation', 'pose')
-
 #: Ticks computed and written per block: bounds memory (about 10 MB) and stop latency.
 BLOCK_TICKS = 16384
 
@@ -58,6 +55,16 @@ INFINITE = QosTime(9223372036, 854775807)
 
 class BagError(QuatRefError):
     """A bag cannot be written or read; the message says why and what to do."""
+
+
+def bag_topic_keys() -> Tuple[str, ...]:
+    """
+    Return the keys of a bag's topics, in the order their connections are created.
+
+    The model description, then the per-tick topics (:data:`ros_conversion.TICK_TOPICS`, read
+    at each call): a topic added there is in every bag, its QoS and its message count.
+    """
+    return ('model',) + tuple(ros_conversion.TICK_TOPICS)
 
 
 def bag_topic(key: str) -> str:
@@ -89,7 +96,7 @@ def offered_qos(config: GyroConfig) -> Dict[str, Qos]:
     def profile(reliable: QosReliability, durability: QosDurability) -> Qos:
         return Qos(QosHistory.UNKNOWN, 0, reliable, durability, INFINITE, INFINITE,
                    QosLiveliness.AUTOMATIC, INFINITE, False)
-    qos = {key: profile(reliability, QosDurability.VOLATILE) for key in BAG_TOPICS}
+    qos = {key: profile(reliability, QosDurability.VOLATILE) for key in bag_topic_keys()}
     qos['model'] = profile(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
     return qos
 
@@ -330,8 +337,15 @@ class McapStorage:
         self._file.close()
 
 
+# --- The adapter that writes whole blocks through rosbags' Writer.
+
 class Sqlite3Storage(Sqlite3Writer):
-    """rosbags' SQLite storage with :meth:`write_rows` (one executemany per block)."""
+    """
+    rosbags' SQLite storage with :meth:`write_rows` (one executemany per block).
+
+    Part of the adapter of :class:`BagWriter`: it relies on ``Sqlite3Writer.cursor`` and on the
+    columns of its ``messages`` table.
+    """
 
     def write_rows(self, connections: Sequence[Connection], stamps: NDArray[numpy.int64],
                    payloads: Sequence[NDArray[numpy.uint8]]) -> None:
@@ -351,7 +365,23 @@ class Sqlite3Storage(Sqlite3Writer):
 
 
 class BagWriter(Writer):
-    """rosbags' Writer with the block-writing storages above."""
+    """
+    rosbags' Writer that also writes whole blocks of messages: the only user of its internals.
+
+    rosbags' per-message :meth:`~rosbags.rosbag2.Writer.write` is kept (and used for single
+    messages); :meth:`write_rows` hands a block to the storage at once and keeps the Writer's
+    bookkeeping, which :meth:`~rosbags.rosbag2.Writer.close` turns into ``metadata.yaml``, as
+    ``write`` would. It relies on these internals of rosbags 0.11.9 (the version
+    requirements.txt pins; test/test_bag_adapter.py fails if they change):
+
+    * ``Writer.STORAGE_PLUGINS``: the storage class per plugin, which ``open`` instantiates with
+      ``(path, compression)`` and stores as ``Writer.storage``; the storages here implement
+      rosbags' ``StorageWriter`` protocol, plus ``write_rows``;
+    * ``Writer.counts`` (messages per connection id), ``Writer.min_timestamp`` and
+      ``Writer.max_timestamp``: what ``close`` writes as message counts, starting time and
+      duration;
+    * ``Sqlite3Writer.cursor`` and its ``messages`` table (:class:`Sqlite3Storage`).
+    """
 
     STORAGE_PLUGINS = {StoragePlugin.MCAP: McapStorage, StoragePlugin.SQLITE3: Sqlite3Storage}
 
@@ -372,6 +402,13 @@ class BagWriter(Writer):
         self.min_timestamp = min(self.min_timestamp, int(stamps[0]))
         self.max_timestamp = max(self.max_timestamp, int(stamps[-1]))
 
+    @property
+    def message_count(self) -> int:
+        """Return the number of messages written so far, all topics (as metadata.yaml says)."""
+        return sum(self.counts.values())
+
+
+# --- Writing a bag.
 
 @dataclass(frozen=True)
 class BagResult:
@@ -420,10 +457,10 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     """
     Write the bag of what the virtual gyro publishes in sim mode for ``config``.
 
-    The bag holds ``quat_ref/model``, then ``/clock`` and the truth (``truth/orientation``,
-    ``truth/pose``) at tick 0 (stamp t0), then for each tick n = 1 ... ticks: ``/clock``,
-    ``imu/data_raw``, ``truth/orientation`` and ``truth/pose`` at ``t0 + n dt``, in the node's
-    publishing order, each logged at its own stamp. t0 is ``start_time_ns``, 0 when it is -1.
+    The bag holds ``quat_ref/model``, then what the node publishes at tick 0 (stamp t0: its
+    per-tick topics but the IMU), then for each tick n = 1 ... ticks its per-tick topics at
+    ``t0 + n dt``, in the node's publishing order (:data:`ros_conversion.TICK_TOPICS`), each
+    message logged at its own stamp. t0 is ``start_time_ns``, 0 when it is -1.
 
     :param config: the configuration (its ``duration_ticks`` is the default tick count).
     :param out: the bag folder to create; it must not exist.
@@ -441,6 +478,34 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     if ticks < 1:
         raise BagError('a bag needs a duration: give --duration S (or set duration in the '
                        'params file)')
+    final, staging = _output_paths(out)
+    description = config.description(max(config.start_time_ns, 0))
+    writer = _staged_writer(final, staging, STORAGES[storage], description)
+    try:
+        connections = _open_connections(writer, offered_qos(config))
+        written, interrupted = _write_messages(writer, connections, config, description, ticks,
+                                               should_stop, progress, block_ticks)
+        writer.close()
+        os.rename(writer.path, final)
+    except BaseException as error:
+        _remove_staging(writer, staging)
+        failure = _storage_failure(error)
+        if failure is None:
+            raise
+        kept = f'delete {staging}' if os.path.lexists(staging) else 'nothing was kept'
+        raise BagError(f'cannot write the bag {out} ({kept}): '
+                       + write_failure(staging, *failure)) from None
+    os.rmdir(staging)
+    return BagResult(final, written, writer.message_count, interrupted)
+
+
+def _output_paths(out: str) -> Tuple[str, str]:
+    """
+    Return the final and the staging folder of a bag to write at ``out``.
+
+    :param out: the bag folder to create, as given.
+    :raises BagError: if it is empty, it or its staging folder exists, or its folder does not.
+    """
     if not out:
         raise BagError('give the bag folder to create with --out DIR')
     final = os.path.abspath(out)
@@ -453,61 +518,95 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
                        'still running); delete it and run again')
     if not os.path.isdir(os.path.dirname(final)):
         raise BagError(f'cannot write {out}: folder {os.path.dirname(final)} does not exist')
-    t0_ns = max(config.start_time_ns, 0)
-    description = config.description(t0_ns)
-    model = description.build_model()
-    timebase = config.timebase(t0_ns)
-    typestore = get_typestore(Stores.ROS2_JAZZY)
-    qos = offered_qos(config)
+    return final, staging
+
+
+def _staged_writer(final: str, staging: str, plugin: StoragePlugin,
+                   description: ModelDescription) -> BagWriter:
+    """
+    Create the staging folder; return a writer of the bag in it, not open yet.
+
+    :param final: the bag's final folder (its name is the bag's name).
+    :param staging: the staging folder.
+    :param plugin: the storage.
+    :param description: the model, kept in the bag's custom data too.
+    :raises BagError: if the staging folder cannot be created.
+    """
     try:
         os.mkdir(staging)
     except OSError as error:
         raise BagError(f'cannot create {staging}: {error.strerror}; choose a writable --out '
                        'folder') from None
     writer = BagWriter(os.path.join(staging, os.path.basename(final)), version=9,
-                       storage_plugin=STORAGES[storage])
+                       storage_plugin=plugin)
     writer.set_custom_data('quat_ref_node.model', description.to_json())
     writer.set_custom_data('quat_ref_node.version', __version__)
+    return writer
+
+
+def _open_connections(writer: BagWriter, qos: Dict[str, Qos]) -> Dict[str, Connection]:
+    """
+    Open the writer; return a connection per topic key, created in :func:`bag_topic_keys` order.
+
+    :param writer: the writer.
+    :param qos: the offered QoS per topic key.
+    """
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    writer.open()
+    return {key: writer.add_connection(bag_topic(key), ros_conversion.TOPICS[key][1],
+                                       typestore=typestore, offered_qos_profiles=[qos[key]])
+            for key in bag_topic_keys()}
+
+
+def _write_messages(writer: BagWriter, connections: Dict[str, Connection], config: GyroConfig,
+                    description: ModelDescription, ticks: int, should_stop: Callable[[], bool],
+                    progress: Callable[[int], None], block_ticks: int) -> Tuple[int, bool]:
+    """
+    Write the model, tick 0 and ticks 1 ... ``ticks`` (see :func:`write_bag`).
+
+    :param writer: the open writer.
+    :param connections: its connections per topic key.
+    :param config: the configuration (frames, tick length, gravity).
+    :param description: the model and its t0.
+    :param ticks: the number of ticks after tick 0.
+    :param should_stop: polled between blocks; True ends the ticks early.
+    :param progress: called with the number of ticks written so far.
+    :param block_ticks: ticks computed and written at once.
+    :returns: the ticks written after tick 0, and whether a stop request ended them early.
+    """
+    t0_ns = description.t0_ns
+    model = description.build_model()
+    writer.write(connections['model'], t0_ns, ros_conversion.serialized_model(description))
+
+    def write_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
+                    block: Optional[TickBlock]) -> None:
+        keys, rows = zip(*ros_conversion.serialized_ticks(
+            stamps_ns, quaternions, block, config.frame_id, config.reference_frame_id,
+            clock=True))
+        writer.write_rows([connections[key] for key in keys], stamps_ns, list(rows))
+
+    timebase = config.timebase(t0_ns)
+    write_ticks(timebase.stamps_ns(0, 1), model.quaternion_at_ticks(0, 1, config.dt_ns), None)
     written = 0
-    interrupted = False
-    try:
-        writer.open()
-        connections = {key: writer.add_connection(
-            bag_topic(key), ros_conversion.TOPICS[key][1], typestore=typestore,
-            offered_qos_profiles=[qos[key]]) for key in BAG_TOPICS}
-        writer.write(connections['model'], t0_ns, ros_conversion.serialized_model(description))
+    for block in iter_blocks(model, timebase, 1, ticks, config.modelled_gravity, block_ticks):
+        if should_stop():
+            return written, True
+        write_ticks(block.stamps_ns, block.quaternions, block)
+        written += block.count
+        progress(written)
+    return written, False
 
-        def write_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
-                        block: Optional[TickBlock]) -> None:
-            keys, rows = zip(*ros_conversion.serialized_ticks(
-                stamps_ns, quaternions, block, config.frame_id, config.reference_frame_id,
-                clock=True))
-            writer.write_rows([connections[key] for key in keys], stamps_ns, list(rows))
 
-        stamp0 = timebase.stamps_ns(0, 1)
-        write_ticks(stamp0, model.quaternion_at_ticks(0, 1, config.dt_ns), None)
-        for block in iter_blocks(model, timebase, 1, ticks, config.modelled_gravity,
-                                 block_ticks):
-            if should_stop():
-                interrupted = True
-                break
-            write_ticks(block.stamps_ns, block.quaternions, block)
-            written += block.count
-            progress(written)
-        writer.close()
-        os.rename(writer.path, final)
-    except BaseException as error:
-        with contextlib.suppress(Exception):  # on a full disk closing fails too
-            writer.abort()
-        shutil.rmtree(staging, ignore_errors=True)
-        failure = _storage_failure(error)
-        if failure is None:
-            raise
-        kept = f'delete {staging}' if os.path.lexists(staging) else 'nothing was kept'
-        raise BagError(f'cannot write the bag {out} ({kept}): '
-                       + write_failure(staging, *failure)) from None
-    os.rmdir(staging)
-    return BagResult(final, written, 4 + 4 * written, interrupted)
+def _remove_staging(writer: BagWriter, staging: str) -> None:
+    """
+    Abort the writer and remove the staging folder, as far as a failing disk allows.
+
+    :param writer: the writer, open or not.
+    :param staging: the staging folder.
+    """
+    with contextlib.suppress(Exception):  # on a full disk closing fails too
+        writer.abort()
+    shutil.rmtree(staging, ignore_errors=True)
 
 
 # --- Reading.
