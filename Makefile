@@ -1,34 +1,44 @@
 # Two commands for a fresh machine with only Python 3.11 or 3.12:
-#   make run    start the virtual gyro (creates .venv and installs everything on first use)
-#   make test   run the whole test suite
+#   make run    start the virtual gyro (creates .venv and installs what running needs on
+#               first use: requirements.txt)
+#   make test   run the whole test suite (adds the test tools to the same .venv on first use:
+#               requirements-test.txt)
 # Anything else here is a helper of those two.
 
 VENV := .venv
 STAMP := $(VENV)/.installed
+TEST_STAMP := $(VENV)/.installed-test
 # The first Python 3.11 or 3.12 found (the ROS 2 Jazzy wheels exist for those).
 PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
 	  $$p -c 'import sys; sys.exit(sys.version_info[:2] not in ((3, 11), (3, 12)))' \
 	  2>/dev/null && { echo $$p; break; }; done)
 
-.PHONY: run test bench venv clean
+.PHONY: run test bench venv test-venv clean
 
 venv: $(STAMP)
+
+test-venv: $(TEST_STAMP)
 
 $(STAMP): requirements.txt setup.py package.xml
 	@test -n "$(PYTHON)" || { echo 'error: need Python 3.11 or 3.12 on PATH (python3.12, \
 	python3.11 or python3)'; exit 1; }
-	@echo "Creating $(VENV) with $(PYTHON) and installing requirements (about a minute)..."
+	@echo "Creating $(VENV) with $(PYTHON) and installing what running needs..."
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet --upgrade pip
 	$(VENV)/bin/python -m pip install --quiet -r requirements.txt
 	$(VENV)/bin/python -m pip install --quiet --no-deps -e .
 	@touch $(STAMP)
 
+$(TEST_STAMP): $(STAMP) requirements-test.txt
+	@echo "Adding the test tools to $(VENV) (requirements-test.txt)..."
+	$(VENV)/bin/python -m pip install --quiet -r requirements-test.txt
+	@touch $(TEST_STAMP)
+
 run: $(STAMP)
 	@echo 'Starting the virtual gyro at 100 Hz (config/quat_ref.yaml); stop it with Ctrl-C.'
 	$(VENV)/bin/virtual_gyro --ros-args --params-file config/quat_ref.yaml
 
-test: $(STAMP)
+test: $(TEST_STAMP)
 	$(VENV)/bin/python -m pytest
 
 bench: $(STAMP)

@@ -18,20 +18,30 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <!-- quat_ref bench/plot/evaluate draw figures; quat_ref bag and evaluate need the rosbags
-       library, which has no rosdep key: pip install rosbags (see README). -->
-  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- quat_ref bench, plot and evaluate draw figures -->
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- quat_ref bag and evaluate write and read bags: rosdep installs rosbags with pip -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- ros2 launch quat_ref_node virtual_gyro.launch.xml -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>launch_xml</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-mpmath</test_depend>
+  <!-- sympy brings mpmath (the 30-digit references) with it: python3-sympy depends on
+       python3-mpmath, which has no rosdep key of its own -->
   <test_depend>python3-sympy</test_depend>
-  <!-- also from pip for the bag tests: mcap, mcap-ros2-support, evo (requirements.txt) -->
+  <!-- the third-party MCAP reader of the bag tests; rosdep installs it with pip -->
+  <test_depend>mcap-ros2-support</test_depend>
+  <!-- evo and allantools have no rosdep key: requirements-test.txt installs them with pip,
+       together with everything above, for a venv without ROS -->
 
   <export>
     <build_type>ament_python</build_type>

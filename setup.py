@@ -26,6 +26,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.xml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -34,7 +35,9 @@ setup(
     description='Exact analytic virtual gyro: sensor_msgs/Imu increments and ground-truth '
                 'orientation from continuous reference models of rigid-body rotation.',
     license='Apache-2.0',
-    extras_require={'test': ['pytest']},
+    # The test tools (requirements-test.txt pins them; colcon test reads 'test' for pytest).
+    extras_require={'test': ['pytest', 'mpmath', 'sympy', 'allantools', 'mcap',
+                             'mcap-ros2-support', 'evo', 'rosdep']},
     entry_points={
         'console_scripts': [
             'quat_ref = quat_ref_node.cli:main',
