@@ -1,8 +1,8 @@
 """
 ``quat_ref bag``: the vectorized CDR encoder, the bag's contents read back by two readers.
 
-The encoder is checked byte for byte against rclpy's serializer of the ros_conversion message
-objects; bags are read back by rosbags and, independently, by the ``mcap`` and
+The encoder is checked byte for byte against rclpy's serializer of message objects built field
+by field (ros_messages.py); bags are read back by rosbags and, independently, by the ``mcap`` and
 ``mcap-ros2-support`` packages (with CRC validation), and the decoded values are compared with
 the core's ticks.
 """
@@ -22,6 +22,7 @@ from quat_ref_node.formats import cdr, ros_conversion
 from quat_ref_node.formats.bags import BagReader, offered_qos, write_bag
 from quat_ref_node.parameters import resolve
 from rclpy.serialization import serialize_message
+import ros_messages
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.metadata import parse_qos
 import yaml
@@ -80,12 +81,11 @@ def test_encoder_matches_rclpy_serializer(config, frame_id, gravity):
     clock_rows = ros_conversion.serialized_clock(ticks.stamps_ns)
     layouts = [cdr.imu_layout(frame_id), cdr.quaternion_stamped_layout(frame_id),
                cdr.pose_stamped_layout(frame_id), cdr.clock_layout()]
-    objects = ros_conversion.imu_messages(ticks, frame_id)
+    objects = ros_messages.imu_messages(ticks, frame_id)
     for row in range(ticks.count):
         stamp = int(ticks.stamps_ns[row])
-        orientation, pose = ros_conversion.truth_messages(stamp, ticks.quaternions[row],
-                                                          frame_id)
-        expected = [objects[row], orientation, pose, ros_conversion.clock_message(stamp)]
+        orientation, pose = ros_messages.truth_messages(stamp, ticks.quaternions[row], frame_id)
+        expected = [objects[row], orientation, pose, ros_messages.clock_message(stamp)]
         ours = [imu_rows[row], orientation_rows[row], pose_rows[row], clock_rows[row]]
         for message, data, layout in zip(expected, ours, layouts):
             data = data.tobytes()
@@ -93,7 +93,7 @@ def test_encoder_matches_rclpy_serializer(config, frame_id, gravity):
             assert all(data[p] == 0 for p in layout.padding)
     description = config.description(T0_NS)
     assert ros_conversion.serialized_model(description) == serialize_message(
-        ros_conversion.model_message(description))
+        ros_messages.model_message(description))
 
 
 def test_padding_is_where_cdr_aligns():

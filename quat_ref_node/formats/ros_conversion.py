@@ -1,6 +1,9 @@
 """
 The one module that turns core arrays into ROS messages and back (no rclpy here).
 
+What the virtual gyro publishes is serialized many messages at once (CDR rows, for the node and
+for bags alike); estimates are read from message objects.
+
 Quaternion order is converted only through :func:`quat_ref_node.core.rotation.to_xyzw` and
 :func:`quat_ref_node.core.rotation.from_xyzw`.
 """
@@ -10,12 +13,9 @@ import importlib
 from typing import List, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, Quaternion, QuaternionStamped, Vector3Stamped
+from geometry_msgs.msg import Quaternion, Vector3Stamped
 import numpy
 from numpy.typing import NDArray
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu
-from std_msgs.msg import String
 
 from . import cdr
 from ..core.description import ModelDescription
@@ -71,16 +71,6 @@ def ns_from_time(stamp: Time) -> int:
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
-def quaternion_message(q: NDArray[numpy.float64]) -> Quaternion:
-    """
-    Return a geometry_msgs/Quaternion from a scalar-first quaternion.
-
-    :param q: shape (4,), scalar first.
-    """
-    x, y, z, w = to_xyzw(q).tolist()
-    return Quaternion(x=x, y=y, z=z, w=w)
-
-
 def quaternion_from_message(message: Quaternion) -> NDArray[numpy.float64]:
     """
     Return the scalar-first quaternion of a geometry_msgs/Quaternion.
@@ -90,89 +80,7 @@ def quaternion_from_message(message: Quaternion) -> NDArray[numpy.float64]:
     return from_xyzw([message.x, message.y, message.z, message.w])
 
 
-def imu_message(stamp_ns: int, rate: Sequence[float], force: Sequence[float],
-                frame_id: str) -> Imu:
-    """
-    Return the raw-gyro sensor_msgs/Imu of one tick.
-
-    angular_velocity is the exact mean rate over the tick (increment / dt);
-    linear_acceleration the exact mean specific force (zeros when gravity is off);
-    orientation is not provided (orientation_covariance[0] = -1) and the other covariances are
-    all zero, which means "unknown": the values are exact and carry no noise model.
-
-    :param stamp_ns: the stamp of the tick's end, ns.
-    :param rate: the mean body rate (x, y, z), rad/s.
-    :param force: the mean specific force (x, y, z), m/s^2.
-    :param frame_id: the body frame.
-    """
-    message = Imu()
-    message.header.stamp = time_from_ns(stamp_ns)
-    message.header.frame_id = frame_id
-    message.orientation_covariance = ORIENTATION_NOT_PROVIDED
-    message.angular_velocity.x, message.angular_velocity.y, message.angular_velocity.z = rate
-    message.angular_velocity_covariance = COVARIANCE_UNKNOWN
-    (message.linear_acceleration.x, message.linear_acceleration.y,
-     message.linear_acceleration.z) = force
-    message.linear_acceleration_covariance = COVARIANCE_UNKNOWN
-    return message
-
-
-def imu_messages(block: TickBlock, frame_id: str) -> List[Imu]:
-    """
-    Return one raw-gyro sensor_msgs/Imu per tick of ``block`` (see :func:`imu_message`).
-
-    :param block: the ticks.
-    :param frame_id: the body frame.
-    """
-    return [imu_message(stamp_ns, rate, force, frame_id)
-            for stamp_ns, rate, force in zip(block.stamps_ns.tolist(), block.rates.tolist(),
-                                             _forces(block))]
-
-
-def _forces(block: TickBlock) -> List[List[float]]:
-    if block.specific_force is None:
-        return [[0.0, 0.0, 0.0]] * block.count
-    return block.specific_force.tolist()
-
-
-def truth_messages(stamp_ns: int, q: NDArray[numpy.float64],
-                   reference_frame_id: str) -> Tuple[QuaternionStamped, PoseStamped]:
-    """
-    Return ``(QuaternionStamped, PoseStamped)`` of the true attitude at one stamp.
-
-    :param stamp_ns: the stamp, ns.
-    :param q: the true attitude, scalar first, body to reference.
-    :param reference_frame_id: the reference frame.
-    """
-    orientation = QuaternionStamped()
-    orientation.header.stamp = time_from_ns(stamp_ns)
-    orientation.header.frame_id = reference_frame_id
-    orientation.quaternion = quaternion_message(q)
-    pose = PoseStamped()
-    pose.header = orientation.header
-    pose.pose.orientation = orientation.quaternion
-    return orientation, pose
-
-
-def clock_message(stamp_ns: int) -> Clock:
-    """
-    Return a rosgraph_msgs/Clock at ``stamp_ns``.
-
-    :param stamp_ns: the stamp, ns.
-    """
-    return Clock(clock=time_from_ns(stamp_ns))
-
-
-def model_message(description: ModelDescription) -> String:
-    """
-    Return the std_msgs/String carrying the model description as JSON.
-
-    :param description: the description.
-    """
-    return String(data=description.to_json())
-
-
-# --- Serialized messages for bags, many at once (the same fields as the message objects above).
+# --- What the virtual gyro publishes, serialized many messages at once (no message objects).
 
 def quaternion_xyzw_default() -> Tuple[float, float, float, float]:
     """Return the (x, y, z, w) of a default-constructed geometry_msgs/Quaternion (identity)."""
@@ -182,7 +90,13 @@ def quaternion_xyzw_default() -> Tuple[float, float, float, float]:
 
 def serialized_imu(block: TickBlock, frame_id: str) -> NDArray[numpy.uint8]:
     """
-    Return the CDR bytes of :func:`imu_messages` for every tick of ``block``, one row each.
+    Return the CDR bytes of the raw-gyro sensor_msgs/Imu of each tick of ``block``, one row each.
+
+    angular_velocity is the exact mean rate over the tick (increment / dt);
+    linear_acceleration the exact mean specific force (zeros when gravity is off);
+    orientation is not provided (orientation_covariance[0] = -1) and the other covariances are
+    all zero, which means "unknown": the values are exact and carry no noise model. The stamp
+    is the tick's end.
 
     :param block: the ticks.
     :param frame_id: the body frame.
@@ -201,7 +115,10 @@ def serialized_truth(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy
                      reference_frame_id: str) -> Tuple[NDArray[numpy.uint8],
                                                        NDArray[numpy.uint8]]:
     """
-    Return the CDR bytes of :func:`truth_messages` at many stamps: (orientations, poses).
+    Return the CDR bytes of the true attitude at many stamps: (orientations, poses).
+
+    Each geometry_msgs/QuaternionStamped and geometry_msgs/PoseStamped (position zero) carries
+    the attitude of the body in the reference frame.
 
     :param stamps_ns: the stamps, ns.
     :param quaternions: the true attitudes, (N, 4), scalar first.
@@ -220,7 +137,7 @@ def serialized_truth(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy
 
 def serialized_clock(stamps_ns: NDArray[numpy.int64]) -> NDArray[numpy.uint8]:
     """
-    Return the CDR bytes of :func:`clock_message` at many stamps, one row each.
+    Return the CDR bytes of a rosgraph_msgs/Clock at each of many stamps, one row each.
 
     :param stamps_ns: the stamps, ns.
     """
@@ -254,7 +171,7 @@ def serialized_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy
 
 def serialized_model(description: ModelDescription) -> bytes:
     """
-    Return the CDR bytes of :func:`model_message`.
+    Return the CDR bytes of the std_msgs/String carrying the model description as JSON.
 
     :param description: the description.
     """
