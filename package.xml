@@ -8,8 +8,10 @@
     integrated increment over each tick, plus ground-truth orientation, from continuous
     reference models of rigid-body rotation (three-frequency quaternion model and others).
   </description>
-  <maintainer email="quat-ref-node@example.com">quat_ref_node developers</maintainer>
-  <license>Apache-2.0</license>
+  <!-- the address every commit of the project carries; there is no public repository or
+       issue tracker yet, so no <url> element names one -->
+  <maintainer email="maintainers@users.noreply.quatrefnode.example">quat_ref_node maintainers</maintainer>
+  <license file="LICENSE">Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

@@ -30,8 +30,8 @@ setup(
     ],
     install_requires=['setuptools'],
     zip_safe=True,
-    maintainer='quat_ref_node developers',
-    maintainer_email='quat-ref-node@example.com',
+    maintainer='quat_ref_node maintainers',
+    maintainer_email='maintainers@users.noreply.quatrefnode.example',
     description='Exact analytic virtual gyro: sensor_msgs/Imu increments and ground-truth '
                 'orientation from continuous reference models of rigid-body rotation.',
     license='Apache-2.0',
