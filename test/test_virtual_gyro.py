@@ -24,8 +24,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from reference import ThreeFrequencyReference
 from ros_test_domain import domain_id
-from virtual_gyro_listener import (init_context, Listener, node_ticks, spin_for, spin_until,
-                                   stamp_ns)
+from virtual_gyro_listener import Listener, node_ticks, spin_for, spin_until, stamp_ns
 
 DOMAIN_ID = domain_id()
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
@@ -33,14 +32,6 @@ DT_NS = 10_000_000
 TICKS = 300  # more than one of the node's blocks
 T0_NS = 1_700_000_000_123_456_789
 GRAVITY = 9.80665
-
-
-@pytest.fixture(scope='module')
-def context():
-    """Yield an rclpy context of this module's own ROS domain."""
-    context = init_context(DOMAIN_ID)
-    yield context
-    context.try_shutdown()
 
 
 def overrides(**values) -> List[Parameter]:

@@ -11,32 +11,13 @@ import re
 import signal
 
 import pytest
-from rclpy.executors import SingleThreadedExecutor
 from ros_test_domain import domain_id
-from virtual_gyro_listener import init_context, Listener, spin_until, start_node, TIMEOUT_S
+from virtual_gyro_listener import Listener, spin_until, start_node, TIMEOUT_S
 
 DOMAIN_ID = domain_id()
 SUMMARY = re.compile(r'published (\d+) ticks .*delivery: (.*)$')
 #: Waits on a slow subscriber: far more than a healthy run needs.
 SLOW_TIMEOUT_S = 240.0
-
-
-@pytest.fixture(scope='module')
-def context():
-    """Yield an rclpy context of this module's own ROS domain."""
-    context = init_context(DOMAIN_ID)
-    yield context
-    context.try_shutdown()
-
-
-@pytest.fixture
-def executor(context):
-    """Yield an executor for the test's subscribers; destroy them afterwards."""
-    executor = SingleThreadedExecutor(context=context)
-    yield executor
-    for node in executor.get_nodes():
-        node.destroy_node()
-    executor.shutdown()
 
 
 def run_to_end(executor, process, listener: Listener, ticks: int) -> str:

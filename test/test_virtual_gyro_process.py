@@ -18,35 +18,15 @@ from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.parameters import PARAMETERS, read_params_file, resolve
 from rcl_interfaces.msg import Parameter as ParameterMessage, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
 from ros_test_domain import domain_id
-from virtual_gyro_listener import (init_context, Listener, node_ticks, REPOSITORY,
-                                   spin_for, spin_until, start_node, TIMEOUT_S,
-                                   VIRTUAL_GYRO)
+from virtual_gyro_listener import (Listener, node_ticks, REPOSITORY, spin_for, spin_until,
+                                   start_node, TIMEOUT_S, VIRTUAL_GYRO)
 
 DOMAIN_ID = domain_id()
 SUMMARY = re.compile(r'published (\d+) ticks .*; (\d+) late, lateness p50 [\d.]+ ms, '
                      r'p99 [\d.]+ ms, max [\d.]+ ms')
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
 MODEL_ARGUMENTS = [word for name, value in MODEL.items() for word in ('-p', f'{name}:={value!r}')]
-
-
-@pytest.fixture(scope='module')
-def context():
-    """Yield an rclpy context of this module's own ROS domain."""
-    context = init_context(DOMAIN_ID)
-    yield context
-    context.try_shutdown()
-
-
-@pytest.fixture
-def executor(context):
-    """Yield an executor for the test's subscribers; destroy them afterwards."""
-    executor = SingleThreadedExecutor(context=context)
-    yield executor
-    for node in executor.get_nodes():
-        node.destroy_node()
-    executor.shutdown()
 
 
 def listen(executor, context, namespace: str, **options) -> Listener:
