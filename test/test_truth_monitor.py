@@ -278,7 +278,7 @@ def test_malformed_estimates_are_counted_and_skipped(context, tmp_path):
         for broken in ({**fields, 'parameters': None}, {**fields, 'frame_id': 5}):
             rig.send_model(json.dumps(broken))  # must not kill the node
         rig.send_model(DESCRIPTION.to_json())
-        assert rig.monitor.tracker is not None
+        assert rig.monitor.description is not None and not rig.monitor.feed.holding
         rig.send_estimates([
             quaternion_stamped(T0_NS + 30_000_000, (math.nan, 0.0, 0.0, 1.0)),
             quaternion_stamped(T0_NS + 30_000_000, (0.0, 0.0, 0.0, 0.0)),

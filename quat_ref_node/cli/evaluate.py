@@ -9,8 +9,9 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy
 
 from . import CommandError, EXIT_STATUS
-from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, JUMP_CONFIRMATIONS,
-                            REJECTIONS, summary_lines)
+from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
+                            EstimateFeed, JUMP_CONFIRMATIONS, REJECTIONS, summary_lines,
+                            truth_from_model, truth_from_samples)
 from ..core.timebase import NS_PER_S, seconds_to_ns
 from ..formats.figures import new_figure, save_png
 from ..formats.files import atomic_output
@@ -158,9 +159,9 @@ def _estimate_topic(reader: Any, name: str) -> Tuple[Any, str]:
     return topic, estimate_type
 
 
-def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int) -> Tuple[Any, str]:
+def _tracker(reader: Any, args: argparse.Namespace,
+             horizon_ns: int) -> Tuple[ErrorTracker, str]:
     from ..formats import ros_conversion
-    from ..core.metrics import ErrorTracker, truth_from_model, truth_from_samples
 
     description = reader.model_description(args.model_topic)
     if description is not None:
@@ -198,38 +199,22 @@ def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int) -> Tuple[An
             f'{args.model_topic} in the bag)')
 
 
-def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: Any,
+def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: ErrorTracker,
               keep: bool) -> EstimateMessages:
     from ..formats import ros_conversion
 
     messages = EstimateMessages()
-    stamps: List[int] = []
-    quaternions: List[Any] = []
+    feed = EstimateFeed(tracker, BATCH, on_errors=messages.kept.append if keep else None)
 
     def skip(timestamp: int, reason: str) -> None:
         messages.read += 1
-        tracker.reject('undecodable')
+        feed.reject('undecodable')
         if messages.first_undecodable is None:
             messages.first_undecodable = (timestamp, reason)
-
-    def flush() -> None:
-        if stamps:
-            samples = tracker.add(numpy.array(stamps, dtype=numpy.int64), numpy.array(quaternions))
-            if keep:
-                messages.kept.append(samples)
-            stamps.clear()
-            quaternions.clear()
     for _, message in reader.messages(topic, undecodable=skip):
         messages.read += 1
-        sample = ros_conversion.estimate_sample(estimate_type, message)
-        if sample is None:
-            tracker.reject('no_orientation')
-            continue
-        stamps.append(sample[0])
-        quaternions.append(sample[1])
-        if len(stamps) == BATCH:
-            flush()
-    flush()
+        feed.add(ros_conversion.estimate_sample(estimate_type, message))
+    feed.flush()
     return messages
 
 

@@ -10,9 +10,10 @@ from the true body frame to the estimated one, expressed in the body frame. Its 
 (rad) is the error vector; its norm the error angle.
 """
 
+from collections import deque
 from dataclasses import dataclass
 import math
-from typing import Callable, Dict, Optional, Tuple
+from typing import Callable, Deque, Dict, Optional, Tuple
 
 import numpy
 from numpy.typing import ArrayLike, NDArray
@@ -46,9 +47,9 @@ DEFAULT_HORIZON_NS = 60 * NS_PER_S
 JUMP_CONFIRMATIONS = 3
 
 #: Why a sample is not used: the keys of the rejection counts, and what each means. Those
-#: found before there is a quaternion are counted with :meth:`ErrorTracker.reject`: by both
-#: evaluators no_orientation, by truth_monitor before_model, by quat_ref evaluate (reading a
-#: bag) undecodable and missing; the others by :meth:`ErrorTracker.add`.
+#: found before there is a quaternion are counted by :class:`EstimateFeed` (no_orientation,
+#: before_model) and by quat_ref evaluate reading a bag (undecodable, missing); the others by
+#: :meth:`ErrorTracker.add`.
 REJECTIONS = {
     'no_orientation': 'Imu message without orientation (orientation_covariance[0] = -1)',
     'not_finite': 'quaternion with NaN or infinite components',
@@ -388,6 +389,108 @@ class ErrorTracker:
         return {**self.statistics.summary(), 't0_ns': self.t0_ns, 'rejected': dict(self.rejected),
                 'rejected_total': sum(self.rejected.values()), 'align': self.align,
                 'alignment_offset_rad': offset, 'horizon_ns': self.horizon_ns}
+
+
+#: An estimate: its stamp (int ns) and its attitude (scalar first, any nonzero norm).
+Sample = Tuple[int, Array]
+
+
+class EstimateFeed:
+    """
+    Estimates, one at a time, into an :class:`ErrorTracker` in batches: both evaluators' path.
+
+    Each estimate is a :data:`Sample`, or None for a message that carries no orientation
+    (rejected as ``no_orientation``); reasons found without a message go to :meth:`reject`.
+    Samples are added to the tracker ``batch_size`` at a time (one vectorized
+    :meth:`ErrorTracker.add` each; :meth:`flush` adds the rest), and the errors of the
+    accepted ones are handed to ``on_errors``.
+
+    A feed can start before its truth is known (a live monitor waiting for the model
+    description): it then holds up to ``hold_limit`` samples, dropping the oldest as
+    ``before_model``, and its tracker only counts rejections, until :meth:`start` gives the
+    tracker with the truth.
+    """
+
+    def __init__(self, tracker: ErrorTracker, batch_size: int = 1,
+                 on_errors: Optional[Callable[[ErrorSamples], None]] = None,
+                 hold_limit: Optional[int] = None) -> None:
+        """
+        Start with no samples.
+
+        :param tracker: the tracker fed (while holding: the one that counts rejections).
+        :param batch_size: samples per :meth:`ErrorTracker.add`.
+        :param on_errors: called with the result of each :meth:`ErrorTracker.add`, if given.
+        :param hold_limit: None when the tracker's truth is known; else the number of samples
+            held until :meth:`start`.
+        """
+        self.tracker = tracker
+        self.batch_size = batch_size
+        self._on_errors = on_errors
+        self._hold_limit = hold_limit
+        self._samples: Deque[Sample] = deque()
+
+    @property
+    def holding(self) -> bool:
+        """Return whether samples are held until the truth is known."""
+        return self._hold_limit is not None
+
+    @property
+    def held(self) -> int:
+        """Return the number of samples held until the truth is known (0 once it is)."""
+        return len(self._samples) if self.holding else 0
+
+    def add(self, sample: Optional[Sample]) -> None:
+        """
+        Take one estimate, in arrival order.
+
+        :param sample: its stamp and attitude, or None if its message has no orientation.
+        """
+        if sample is None:
+            self.tracker.reject('no_orientation')
+            return
+        if self.holding and len(self._samples) == self._hold_limit:
+            self._samples.popleft()
+            self.tracker.reject('before_model')
+        self._samples.append(sample)
+        if not self.holding and len(self._samples) >= self.batch_size:
+            self.flush()
+
+    def reject(self, reason: str, count: int = 1) -> None:
+        """
+        Count estimates rejected before there is a sample (see :data:`REJECTIONS`).
+
+        :param reason: a key of :data:`REJECTIONS`.
+        :param count: how many.
+        """
+        self.tracker.reject(reason, count)
+
+    def flush(self) -> None:
+        """Add the samples taken since the last add to the tracker (none while holding)."""
+        if self.holding or not self._samples:
+            return
+        stamps, quaternions = zip(*self._samples)
+        self._samples.clear()
+        errors = self.tracker.add(numpy.array(stamps, dtype=numpy.int64), numpy.array(quaternions))
+        if self._on_errors is not None:
+            self._on_errors(errors)
+
+    def start(self, tracker: ErrorTracker) -> None:
+        """
+        Continue with ``tracker``, whose truth is known: the statistics start again.
+
+        While holding, ``tracker`` takes the rejections counted so far and the held samples
+        (in one add); otherwise the samples taken so far go to the previous tracker first.
+
+        :param tracker: the new tracker.
+        """
+        if self.holding:
+            for reason, count in self.tracker.rejected.items():
+                tracker.reject(reason, count)
+            self._hold_limit = None
+        else:
+            self.flush()
+        self.tracker = tracker
+        self.flush()
 
 
 def _without_overflow(q: Array) -> Array:

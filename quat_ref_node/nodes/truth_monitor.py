@@ -17,12 +17,12 @@ counts the estimates that never reached it (sequence-number gaps) and warns when
 topic is published with another type than ``estimate_type``.
 """
 
-from collections import Counter, deque
+from collections import Counter
 import json
 import os
 import sys
 import time
-from typing import Any, Callable, Deque, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 from geometry_msgs.msg import Vector3Stamped
 import numpy
@@ -42,8 +42,8 @@ from .node_support import (declare_table, LATCHED, parameter_help, parse_node_ar
 from .. import __version__
 from ..core.description import ModelDescription
 from ..core.errors import ParameterError
-from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorTracker, JUMP_CONFIRMATIONS,
-                            summary_lines, truth_from_model)
+from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
+                            EstimateFeed, JUMP_CONFIRMATIONS, summary_lines, truth_from_model)
 from ..core.timebase import NS_PER_S, seconds_to_ns
 from ..formats import ros_conversion
 from ..formats.files import atomic_output, OutputError
@@ -199,7 +199,6 @@ class TruthMonitor(Node):
         self.estimate_type = self.settings['estimate_type']
         self.horizon_ns = seconds_to_ns('horizon', self.settings['horizon'])
         self.description: Optional[ModelDescription] = None
-        self.tracker: Optional[ErrorTracker] = None
         self.model_changes = 0
         self.bad_models = 0
         #: Messages whose handling failed unexpectedly (counted, logged, never fatal).
@@ -208,9 +207,9 @@ class TruthMonitor(Node):
         self.gaps = PublicationGaps()
         self.publisher_types: Dict[str, int] = {}
         self.type_mismatch: Optional[str] = None
-        self._pending: Deque[Tuple[int, NDArray[numpy.float64]]] = deque()
-        # Counts rejections until the model arrives; it has no truth to compare with.
-        self._early = self._new_tracker(no_truth, 0)
+        # Until the model arrives there is no truth: estimates are held, rejections counted.
+        self.feed = EstimateFeed(self._new_tracker(no_truth, 0), on_errors=self._publish_errors,
+                                 hold_limit=PENDING_LIMIT)
         reliability = (ReliabilityPolicy.RELIABLE if self.settings['qos_reliability'] ==
                        'reliable' else ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(String, ros_conversion.TOPICS['model'][0], self._on_model,
@@ -270,49 +269,25 @@ class TruthMonitor(Node):
             self.get_logger().warning('the model description changed (virtual_gyro restarted?):'
                                       ' the statistics start again')
         self.description = description
-        self.tracker = self._new_tracker(truth_from_model(description), description.t0_ns)
-        for reason, count in self._early.rejected.items():
-            self.tracker.reject(reason, count)
-        self._early = self._new_tracker(no_truth, 0)
         self.get_logger().info(f'model {description.model} {description.parameters}, t0 = '
-                               f'{description.t0_ns} ns; {len(self._pending)} estimate(s) '
+                               f'{description.t0_ns} ns; {self.feed.held} estimate(s) '
                                'were waiting for it')
-        if self._pending:
-            stamps, quaternions = zip(*self._pending)
-            self._pending.clear()
-            self._evaluate(numpy.array(stamps), numpy.array(quaternions))
+        self.feed.start(self._new_tracker(truth_from_model(description), description.t0_ns))
 
     def _on_estimate(self, message: object, info: Dict[str, Any]) -> None:
         try:
             self.gaps.add(info.get('publication_sequence_number'),
                           self.estimate_subscription.get_publisher_count())
-            self._use_estimate(message)
+            self.feed.add(ros_conversion.estimate_sample(self.estimate_type, message))
         except Exception as error:  # a monitor outlives any message: count, warn, go on
             self._callback_failed('estimate', error)
-
-    def _use_estimate(self, message: object) -> None:
-        sample = ros_conversion.estimate_sample(self.estimate_type, message)
-        if sample is None:
-            self._reject('no_orientation')
-        elif self.tracker is None:
-            if len(self._pending) == PENDING_LIMIT:
-                self._pending.popleft()
-                self._reject('before_model')
-            self._pending.append(sample)
-        else:
-            self._evaluate(numpy.array([sample[0]]), sample[1][None, :])
 
     def _callback_failed(self, what: str, error: Exception) -> None:
         self.callback_errors += 1
         self.warnings.warn(f'failed {what} ({type(error).__name__})', f'could not handle a {what} '
                            f'message, skipped: {type(error).__name__}: {error}')
 
-    def _reject(self, reason: str) -> None:
-        (self._early if self.tracker is None else self.tracker).reject(reason)
-
-    def _evaluate(self, stamps: NDArray[numpy.int64], quaternions: NDArray[numpy.float64]
-                  ) -> None:
-        samples = self.tracker.add(stamps, quaternions)
+    def _publish_errors(self, samples: ErrorSamples) -> None:
         frame_id = self.description.frame_id
         for stamp, vector, angle in zip(samples.stamps_ns.tolist(), samples.vectors.tolist(),
                                         samples.angles.tolist()):
@@ -345,17 +320,16 @@ class TruthMonitor(Node):
 
     def summary(self) -> Dict[str, Any]:
         """Return the results so far (JSON-ready): statistics, rejections, losses, the model."""
-        if self.tracker is not None:
-            results = self.tracker.summary()
-        else:
-            results = {**self._early.summary(), 't0_ns': None}
+        results = self.feed.tracker.summary()
+        if self.feed.holding:
+            results['t0_ns'] = None
         return {'node': self.get_fully_qualified_name(), 'version': __version__,
                 'estimate_topic': self.estimate_subscription.topic_name,
                 'estimate_type': self.estimate_type,
                 'estimate_publishers': self.publisher_types, 'type_mismatch': self.type_mismatch,
                 'model': None if self.description is None else json.loads(
                     self.description.to_json()),
-                'waiting_for_model': len(self._pending), 'model_changes': self.model_changes,
+                'waiting_for_model': self.feed.held, 'model_changes': self.model_changes,
                 'bad_model_messages': self.bad_models, 'callback_errors': self.callback_errors,
                 'lost': self.gaps.lost, 'lost_exact': self.gaps.exact, **results}
 
@@ -363,7 +337,7 @@ class TruthMonitor(Node):
         """Return the summary as one log line."""
         if self.description is None:
             lines = [f'no model description on {ros_conversion.TOPICS["model"][0]} yet; '
-                     f'{len(self._pending)} estimate(s) waiting (is virtual_gyro running?)']
+                     f'{self.feed.held} estimate(s) waiting (is virtual_gyro running?)']
         else:
             lines = list(summary_lines(self.summary()))
         return '; '.join(lines + ([self.type_mismatch] if self.type_mismatch else []))
