@@ -1,10 +1,16 @@
-"""``colcon build`` of the package, as on a ROS 2 install, and the installed executable runs."""
+"""
+``colcon build`` and ``colcon test`` of the package, as on a ROS 2 install.
+
+The installed executables run, and the installed launch file names only what the install
+holds (its nodes' executables, its params file).
+"""
 
 import glob
 import os
 import subprocess
 import sys
 
+import launch_file
 from ros_test_domain import domain_id
 
 DOMAIN_ID = domain_id()
@@ -40,6 +46,22 @@ def test_colcon_build_installs_a_runnable_virtual_gyro(tmp_path):
                                                                          '*.yaml')))
     installed_config = prefix / 'share' / 'quat_ref_node' / 'config'
     assert sorted(p.name for p in installed_config.glob('*.yaml')) == shipped
+    share = prefix / 'share' / 'quat_ref_node'
+    installed_launch = share / 'launch' / 'virtual_gyro.launch.xml'
+    with open(os.path.join(REPOSITORY, 'launch', 'virtual_gyro.launch.xml'), 'rb') as source:
+        assert installed_launch.read_bytes() == source.read()
+    root = launch_file.parse(str(installed_launch))
+    every_node = {name: 'true' for name, arg in launch_file.arguments(root).items()
+                  if [c.get('value') for c in arg.iter('choice')] == ['true', 'false']}
+    commands = launch_file.node_commands(root, every_node, str(share), str(tmp_path))
+    assert {name for _, name, _ in commands} == {'virtual_gyro', 'truth_monitor'}
+    for package, name, arguments in commands:
+        assert package == 'quat_ref_node'
+        assert os.access(prefix / 'lib' / package / name, os.X_OK), name
+        for index, word in enumerate(arguments):
+            if word == '--params-file':
+                assert os.path.isfile(arguments[index + 1]), arguments[index + 1]
+    assert str(installed_config / 'quat_ref.yaml') in commands[0][2]
 
     # As "source install/setup.sh" would: the installed package comes first on the path.
     site_packages = glob.glob(str(prefix / 'lib' / 'python3*' / 'site-packages'))
@@ -60,3 +82,24 @@ def test_colcon_build_installs_a_runnable_virtual_gyro(tmp_path):
                          timeout=TIMEOUT_S)
     assert run.returncode == 0, run.stderr
     assert 'published 50 ticks' in run.stderr
+
+    # colcon test runs the package's pytest suite from the built package and collects its
+    # results; two files here (the whole suite is what make test runs).
+    selected = ['test/test_core_rotation.py', 'test/test_package_metadata.py']
+    tested = subprocess.run(
+        [os.path.join(BIN, 'colcon'), '--log-base', str(tmp_path / 'log'), 'test',
+         '--base-paths', REPOSITORY, '--build-base', str(tmp_path / 'build'),
+         '--install-base', str(tmp_path / 'install'), '--packages-select', 'quat_ref_node',
+         '--pytest-args', *selected],
+        cwd=tmp_path, env=environment, capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert tested.returncode == 0, tested.stdout + tested.stderr
+    results = subprocess.run(
+        [os.path.join(BIN, 'colcon'), 'test-result', '--test-result-base',
+         str(tmp_path / 'build'), '--all'],
+        cwd=tmp_path, env=environment, capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert results.returncode == 0, results.stdout + results.stderr
+    summary = results.stdout.strip().splitlines()[-1]
+    assert summary.endswith('0 errors, 0 failures, 0 skipped'), results.stdout
+    assert int(summary.split()[1]) >= 20, summary
+    after = {name for name in outputs if os.path.exists(os.path.join(REPOSITORY, name))}
+    assert after == before, 'colcon test wrote into the source tree'

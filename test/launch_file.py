@@ -1,0 +1,201 @@
+"""
+Reading launch/virtual_gyro.launch.xml without the ROS launch packages (not installable here).
+
+:data:`GRAMMAR` is the part of the ROS 2 launch XML frontend (Jazzy) that a package's launch
+file uses, written from the ``parse`` methods of ``launch`` (``arg``, ``group``, ``let``,
+``include``, ``set_env``, ``executable``, conditions) and ``launch_ros`` (``node``, ``param``,
+``remap``, ``push-ros-namespace``, ``set_parameter``, ``set_remap``): for each element, the
+attributes it reads and the child elements it accepts. :func:`node_commands` evaluates the two
+substitutions the file uses and builds each node's command line as ``launch_ros`` does:
+``--ros-args``, the node name and namespace, then one ``--params-file`` per parameter source in
+order (the parameters of ``set_parameter`` first, as a ``/**`` file; consecutive ``name`` /
+``value`` params as one ``/**`` file, each value typed by YAML; a ``from`` file as it is).
+"""
+
+import os
+import re
+from typing import Dict, List, Mapping, Optional, Tuple
+import xml.etree.ElementTree as ElementTree
+
+import yaml
+
+CONDITIONS = {'if', 'unless'}
+#: Actions that may appear in <launch>, <group> and the like.
+ACTIONS = {'arg', 'let', 'group', 'include', 'node', 'executable', 'set_env', 'unset_env',
+           'push-ros-namespace', 'set_parameter', 'set_remap', 'log'}
+#: element: (attributes it reads, child elements it accepts).
+GRAMMAR: Dict[str, Tuple[set, set]] = {
+    'launch': ({'version', 'deprecated'}, ACTIONS),
+    'arg': ({'name', 'default', 'description'} | CONDITIONS, {'choice'}),
+    'choice': ({'value'}, set()),
+    'let': ({'name', 'value'} | CONDITIONS, set()),
+    'group': ({'scoped', 'forwarding'} | CONDITIONS, ACTIONS | {'keep'}),
+    'keep': ({'name', 'value'}, set()),
+    'include': ({'file'} | CONDITIONS, {'arg'}),
+    'push-ros-namespace': ({'namespace'} | CONDITIONS, set()),
+    'set_parameter': ({'name', 'value'} | CONDITIONS, set()),
+    'set_remap': ({'from', 'to'} | CONDITIONS, set()),
+    'set_env': ({'name', 'value'} | CONDITIONS, set()),
+    'unset_env': ({'name'} | CONDITIONS, set()),
+    'log': ({'message', 'level'} | CONDITIONS, set()),
+    'executable': ({'cmd', 'cwd', 'name', 'args', 'launch-prefix', 'output', 'shell',
+                    'respawn', 'respawn_delay'} | CONDITIONS, {'env'}),
+    'node': ({'pkg', 'exec', 'name', 'namespace', 'args', 'ros_args', 'exec_name', 'cwd',
+              'launch-prefix', 'output', 'respawn', 'respawn_delay'} | CONDITIONS,
+             {'param', 'remap', 'env'}),
+    'param': ({'name', 'value', 'from', 'sep', 'allow_substs'}, {'param'}),
+    'remap': ({'from', 'to'}, set()),
+    'env': ({'name', 'value'}, set()),
+}
+SUBSTITUTION = re.compile(r'\$\(([a-z-]+)((?: [^()]*)?)\)')
+#: Launch substitutions this file may use, all of ros2/launch and launch_ros.
+SUBSTITUTIONS = {'var', 'find-pkg-share', 'find-pkg-prefix', 'env', 'eval', 'dirname',
+                 'anon', 'not', 'and', 'or', 'equals'}
+
+
+def parse(path: str) -> ElementTree.Element:
+    """Return the root element of the launch file at ``path``."""
+    return ElementTree.parse(path).getroot()
+
+
+def grammar_errors(root: ElementTree.Element) -> List[str]:
+    """Return every element, attribute or substitution that the launch XML grammar lacks."""
+    errors = []
+    if root.tag != 'launch':
+        errors.append(f'root element <{root.tag}>, expected <launch>')
+
+    def visit(element: ElementTree.Element) -> None:
+        attributes, children = GRAMMAR.get(element.tag, (set(), set()))
+        if element.tag not in GRAMMAR:
+            errors.append(f'unknown element <{element.tag}>')
+        errors.extend(f'<{element.tag}> has no attribute {name!r}'
+                      for name in sorted(set(element.attrib) - attributes))
+        if CONDITIONS <= set(element.attrib):
+            errors.append(f'<{element.tag}> has both if and unless')
+        for value in element.attrib.values():
+            errors.extend(f'unknown substitution $({kind} ...) in {value!r}'
+                          for kind, _ in SUBSTITUTION.findall(value)
+                          if kind not in SUBSTITUTIONS)
+        for child in element:
+            if child.tag not in children:
+                errors.append(f'<{child.tag}> is not allowed in <{element.tag}>')
+            visit(child)
+    visit(root)
+    return errors
+
+
+def arguments(root: ElementTree.Element) -> Dict[str, ElementTree.Element]:
+    """Return the declared <arg> elements of the launch file by name."""
+    return {arg.get('name'): arg for arg in root.iter('arg')}
+
+
+def substitute(text: str, values: Mapping[str, str], share: str) -> str:
+    """Return ``text`` with ``$(var NAME)`` and ``$(find-pkg-share quat_ref_node)`` replaced."""
+    def replace(match: 're.Match') -> str:
+        kind, argument = match.group(1), match.group(2).strip()
+        if kind == 'var':
+            return values[argument]
+        if kind == 'find-pkg-share' and argument == 'quat_ref_node':
+            return share
+        raise AssertionError(f'substitution {match.group(0)} is not evaluated here')
+    return SUBSTITUTION.sub(replace, text)
+
+
+def launch_values(root: ElementTree.Element, given: Mapping[str, str],
+                  share: str) -> Dict[str, str]:
+    """Return every argument's value: ``given`` ones, else the defaults; checks choices."""
+    values: Dict[str, str] = {}
+    for name, arg in arguments(root).items():
+        value = given.get(name)
+        if value is None:
+            value = substitute(arg.get('default'), values, share)
+        choices = [choice.get('value') for choice in arg.iter('choice')]
+        assert not choices or value in choices, (name, value, choices)
+        values[name] = value
+    assert set(given) <= set(values), set(given) - set(values)
+    return values
+
+
+def _condition(element: ElementTree.Element, values: Mapping[str, str], share: str) -> bool:
+    """Return whether the element's if/unless condition lets it run."""
+    for attribute, wanted in (('if', True), ('unless', False)):
+        if attribute in element.attrib:
+            text = substitute(element.get(attribute), values, share).strip().lower()
+            assert text in ('true', 'false', '1', '0'), text
+            return (text in ('true', '1')) == wanted
+    return True
+
+
+def _params_file(parameters: Dict[str, object], folder: str, serial: List[int]) -> str:
+    """Write ``parameters`` as a ``/**`` params file in ``folder``; return its path."""
+    serial[0] += 1
+    path = os.path.join(folder, f'launch_params_{serial[0]}.yaml')
+    with open(path, 'w', encoding='utf-8') as stream:
+        yaml.safe_dump({'/**': {'ros__parameters': parameters}}, stream)
+    return path
+
+
+def node_commands(root: ElementTree.Element, given: Mapping[str, str], share: str,
+                  folder: str) -> List[Tuple[str, str, List[str]]]:
+    """
+    Return ``(package, executable, ros arguments)`` of every node the launch starts.
+
+    :param root: the parsed launch file.
+    :param given: the ``name:=value`` launch arguments given on the command line.
+    :param share: the package's share folder (what find-pkg-share returns).
+    :param folder: where the generated params files go.
+    """
+    values = launch_values(root, given, share)
+    commands = []
+    serial = [0]
+
+    def run(element: ElementTree.Element, namespace: str,
+            global_parameters: Dict[str, object]) -> None:
+        for child in element:
+            if not _condition(child, values, share):
+                continue
+            if child.tag == 'group':
+                run(child, namespace, dict(global_parameters))
+            elif child.tag == 'push-ros-namespace':
+                pushed = substitute(child.get('namespace'), values, share)
+                namespace = pushed if pushed.startswith('/') else namespace + '/' + pushed
+                namespace = namespace.rstrip('/')
+            elif child.tag == 'set_parameter':
+                global_parameters[substitute(child.get('name'), values, share)] = yaml.safe_load(
+                    substitute(child.get('value'), values, share))
+            elif child.tag == 'node':
+                commands.append(_node_command(child, namespace, global_parameters, values,
+                                              share, folder, serial))
+    run(root, '', {})
+    return commands
+
+
+def _node_command(node: ElementTree.Element, namespace: str,
+                  global_parameters: Dict[str, object], values: Mapping[str, str], share: str,
+                  folder: str, serial: List[int]) -> Tuple[str, str, List[str]]:
+    """Return one node's ``(package, executable, ros arguments)``."""
+    arguments_ = ['--ros-args']
+    name: Optional[str] = node.get('name')
+    if name is not None:
+        arguments_ += ['-r', '__node:=' + substitute(name, values, share)]
+    namespace = substitute(node.get('namespace', ''), values, share) or namespace
+    if namespace:
+        arguments_ += ['-r', '__ns:=' + ('/' + namespace.lstrip('/'))]
+    if global_parameters:
+        arguments_ += ['--params-file', _params_file(global_parameters, folder, serial)]
+    pending: Dict[str, object] = {}
+    for param in node.iter('param'):
+        if 'from' in param.attrib:
+            if pending:
+                arguments_ += ['--params-file', _params_file(pending, folder, serial)]
+                pending = {}
+            arguments_ += ['--params-file', substitute(param.get('from'), values, share)]
+        else:
+            pending[substitute(param.get('name'), values, share)] = yaml.safe_load(
+                substitute(param.get('value'), values, share))
+    if pending:
+        arguments_ += ['--params-file', _params_file(pending, folder, serial)]
+    for remap in node.iter('remap'):
+        arguments_ += ['-r', substitute(remap.get('from'), values, share) + ':='
+                       + substitute(remap.get('to'), values, share)]
+    return node.get('pkg'), substitute(node.get('exec'), values, share), arguments_

@@ -1,0 +1,123 @@
+"""
+launch/virtual_gyro.launch.xml: valid launch XML, documented arguments, commands the nodes take.
+
+ros2 launch itself is not installable here (test_colcon_build checks the installed copy), so
+the file is read as the launch XML frontend reads it (:mod:`launch_file`): every element and
+attribute is one that frontend defines, every argument is declared with a description and used,
+and the command line each node gets (as launch_ros builds it) starts that node without a
+warning, with the defaults and with every argument changed.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import launch_file
+from quat_ref_node.nodes import truth_monitor
+from quat_ref_node.parameters import PARAMETERS, ROS_NODE_PARAMETERS
+import yaml
+
+REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+LAUNCH_FILE = os.path.join(REPOSITORY, 'launch', 'virtual_gyro.launch.xml')
+BIN = os.path.dirname(sys.executable)
+DECLARED = {
+    'virtual_gyro': {spec.name for spec in PARAMETERS} | set(ROS_NODE_PARAMETERS),
+    'truth_monitor': set(truth_monitor.SPECS) | set(ROS_NODE_PARAMETERS),
+}
+#: Every argument changed from its default.
+CHANGED = {'namespace': 'sim', 'clock_mode': 'sim', 'rate_multiplier': '0.0',
+           'use_sim_time': 'true', 'truth_monitor': 'true', 'estimate_topic': '/ekf/pose',
+           'estimate_type': 'pose_stamped',
+           'params_file': os.path.join(REPOSITORY, 'config', 'paper_fig5_6.yaml')}
+TIMEOUT_S = 120
+
+
+def test_only_elements_and_attributes_of_the_launch_xml_grammar():
+    """No unknown element, attribute, child or substitution (ros2 launch would refuse it)."""
+    assert launch_file.grammar_errors(launch_file.parse(LAUNCH_FILE)) == []
+
+
+def test_the_grammar_check_can_fail(tmp_path):
+    """ROS 1 spellings (type, ns, rosparam) and unknown substitutions are reported."""
+    path = tmp_path / 'ros1.launch.xml'
+    path.write_text('<launch><node pkg="p" type="t" ns="n"><rosparam/></node>'
+                    '<arg name="a" value="$(find p)"/></launch>')
+    errors = launch_file.grammar_errors(launch_file.parse(str(path)))
+    assert errors == ["<node> has no attribute 'ns'", "<node> has no attribute 'type'",
+                      '<rosparam> is not allowed in <node>', 'unknown element <rosparam>',
+                      "<arg> has no attribute 'value'",
+                      "unknown substitution $(find ...) in '$(find p)'"]
+
+
+def test_every_argument_is_documented_used_and_named_in_the_brief():
+    """Each <arg> has a description and is used; the issue's five arguments are there."""
+    root = launch_file.parse(LAUNCH_FILE)
+    declared = launch_file.arguments(root)
+    assert {'params_file', 'namespace', 'clock_mode', 'rate_multiplier',
+            'use_sim_time'} <= set(declared)
+    assert set(CHANGED) == set(declared)
+    for name, arg in declared.items():
+        assert len(arg.get('description', '').split()) >= 4, name
+    with open(LAUNCH_FILE, encoding='utf-8') as stream:
+        text = stream.read()
+    used = {argument.strip() for kind, argument in launch_file.SUBSTITUTION.findall(text)
+            if kind == 'var'}
+    assert used == set(declared)
+
+
+def test_node_parameters_are_ones_the_nodes_declare(tmp_path):
+    """Every <param name> and set_parameter is a parameter of the node it reaches."""
+    root = launch_file.parse(LAUNCH_FILE)
+    for given in ({}, CHANGED):
+        commands = launch_file.node_commands(root, given, REPOSITORY, str(tmp_path))
+        assert [(pkg, executable) for pkg, executable, _ in commands] == (
+            [('quat_ref_node', 'virtual_gyro')]
+            + [('quat_ref_node', 'truth_monitor')] * (given == CHANGED))
+        for _, executable, arguments in commands:
+            files = [arguments[i + 1] for i, word in enumerate(arguments)
+                     if word == '--params-file']
+            for path in files:
+                if path.startswith(str(tmp_path)):
+                    with open(path, encoding='utf-8') as stream:
+                        names = set(yaml.safe_load(stream)['/**']['ros__parameters'])
+                    assert names <= DECLARED[executable], names - DECLARED[executable]
+
+
+def run_until_first_log_line(command, environment, cwd):
+    """Start ``command``, return its first stderr line, then stop it with SIGINT."""
+    process = subprocess.Popen(command, cwd=cwd, env=environment, stderr=subprocess.PIPE,
+                               stdout=subprocess.DEVNULL, text=True)
+    try:
+        first = process.stderr.readline()
+        process.send_signal(signal.SIGINT)
+        rest = process.communicate(timeout=TIMEOUT_S)[1]
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return process.returncode, first + rest
+
+
+def test_the_nodes_start_from_the_command_lines_the_launch_builds(tmp_path):
+    """Defaults, then every argument changed: each node starts, says what it does, no warning."""
+    root = launch_file.parse(LAUNCH_FILE)
+    environment = dict(os.environ)
+    cases = [({}, ['[virtual_gyro]: three_frequency', 'wall clock']),
+             (CHANGED, ['[sim.virtual_gyro]: three_frequency(k1=0.048',
+                        'sim time on /clock, as fast as possible',
+                        '[sim.truth_monitor]: comparing /ekf/pose (pose_stamped'])]
+    for given, expected in cases:
+        outputs = []
+        for _, executable, arguments in launch_file.node_commands(root, given, REPOSITORY,
+                                                                  str(tmp_path)):
+            started = time.monotonic()
+            code, output = run_until_first_log_line(
+                [os.path.join(BIN, executable), *arguments], environment, tmp_path)
+            assert code == 0, output
+            assert 'WARN' not in output and 'ERROR' not in output, output
+            assert time.monotonic() - started < TIMEOUT_S
+            outputs.append(output)
+        for phrase in expected:
+            assert any(phrase in output for output in outputs), (phrase, outputs)
