@@ -8,7 +8,7 @@ Conventions are those of :mod:`quat_ref_node.core.rotation`.
 """
 
 import abc
-import inspect
+from dataclasses import dataclass
 import math
 from typing import Any, Callable, Dict, Mapping, Sequence, Tuple, Type
 
@@ -16,6 +16,7 @@ import numpy
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError, require_real
+from .timebase import ns_to_seconds
 from .trig_series import Harmonics, QuaternionSeries, TrigSeries
 
 Array = NDArray[numpy.float64]
@@ -23,6 +24,47 @@ Array = NDArray[numpy.float64]
 #: Largest |rate| accepted for any model frequency, rad/s: far beyond any rigid body, and small
 #: enough that phases at long times keep their digits.
 MAX_RATE = 1.0e4
+
+
+@dataclass(frozen=True)
+class ModelParameter:
+    """
+    One real parameter of a model (or of the gravity around it): default, range, unit, meaning.
+
+    The model validates its constructor's values with :meth:`check`; the node's parameter
+    table is built from these rows, so each range is stated here once.
+
+    :param name: the name in params files, descriptions and the constructor.
+    :param default: the node's default value.
+    :param minimum: the smallest allowed value, inclusive.
+    :param maximum: the largest allowed value, inclusive.
+    :param unit: the unit, e.g. ``'rad/s'``; empty for a pure number.
+    :param description: what it means, without the unit.
+    """
+
+    name: str
+    default: float
+    minimum: float
+    maximum: float
+    unit: str
+    description: str
+
+    def check(self, value: Any) -> float:
+        """
+        Return ``value`` as a float within the range, or raise :class:`ParameterError`.
+
+        :param value: the candidate value (an int or float; bools are refused).
+        """
+        return require_real(self.name, value, self.minimum, self.maximum, self.unit)
+
+    def meaning(self) -> str:
+        """Return the description followed by the unit, e.g. ``'coning frequency, rad/s'``."""
+        return f'{self.description}, {self.unit}' if self.unit else self.description
+
+
+#: The magnitude g of gravity for the specific force at the pivot, m/s^2.
+GRAVITY = ModelParameter('gravity', 9.80665, 0.0, 1000.0, 'm/s^2',
+                         'Gravity for the specific force at the pivot')
 
 
 class ReferenceModel(abc.ABC):
@@ -36,6 +78,8 @@ class ReferenceModel(abc.ABC):
 
     #: The name used in parameters and descriptions, e.g. ``'three_frequency'``.
     name: str = ''
+    #: The constructor's parameters, in its order, with their defaults, ranges and meaning.
+    parameter_table: Tuple[ModelParameter, ...] = ()
 
     def __init__(self) -> None:
         """Derive the rate and specific-force series from the model's quaternion."""
@@ -156,11 +200,27 @@ class ReferenceModel(abc.ABC):
         """
         integrals = self._tick_means.interval_integrals(first, count, dt_ns)
         return (numpy.ascontiguousarray(integrals[:, :3]),
-                (gravity / (dt_ns * 1e-9)) * integrals[:, 3:])
+                (gravity / ns_to_seconds(dt_ns)) * integrals[:, 3:])
+
+    @classmethod
+    def _checked(cls, *values: Any) -> Tuple[float, ...]:
+        """Return the constructor's values, in table order, each checked by its row."""
+        rows = zip(cls.parameter_table, values, strict=True)
+        return tuple(row.check(value) for row, value in rows)
 
     def rate_harmonics(self) -> Harmonics:
         """Return the body rate's real harmonics (frequencies, cosine and sine coefficients)."""
         return self._rate
+
+    def __eq__(self, other: object) -> bool:
+        """Return True for a model of the same class with the same parameters."""
+        if not isinstance(other, ReferenceModel):
+            return NotImplemented
+        return type(self) is type(other) and self.parameters() == other.parameters()
+
+    def __hash__(self) -> int:
+        """Return a hash of the class and the parameters, consistent with equality."""
+        return hash((type(self), tuple(self.parameters().items())))
 
     def __repr__(self) -> str:
         """Return the model and its parameters."""
@@ -185,6 +245,13 @@ class ThreeFrequencyModel(ReferenceModel):
     """
 
     name = 'three_frequency'
+    parameter_table = (
+        ModelParameter('k1', 0.015, -MAX_RATE, MAX_RATE, 'rad/s', 'rate of the angle phi = k1 t'),
+        ModelParameter('k2', 0.025, -MAX_RATE, MAX_RATE, 'rad/s', 'rate of the angle psi = k2 t'),
+        ModelParameter('k3', 0.03, -MAX_RATE, MAX_RATE, 'rad/s', 'rate of the angle chi = k3 t'),
+        ModelParameter('eta', 1.0, -1.0, 1.0, '', 'mixing coefficient; eta^2 + xi^2 = 1'),
+        ModelParameter('xi', 0.0, -1.0, 1.0, '', 'mixing coefficient; eta^2 + xi^2 = 1'),
+    )
 
     def __init__(self, k1: float, k2: float, k3: float, eta: float = 1.0,
                  xi: float = 0.0) -> None:
@@ -199,11 +266,7 @@ class ThreeFrequencyModel(ReferenceModel):
             rounding even for inputs like 0.7071067812 (:meth:`parameters` keeps the inputs).
         :param xi: mixing coefficient.
         """
-        self.k1, self.k2, self.k3 = (
-            require_real(name, value, -MAX_RATE, MAX_RATE, 'rad/s')
-            for name, value in (('k1', k1), ('k2', k2), ('k3', k3)))
-        self.eta = require_real('eta', eta, -1.0, 1.0)
-        self.xi = require_real('xi', xi, -1.0, 1.0)
+        self.k1, self.k2, self.k3, self.eta, self.xi = self._checked(k1, k2, k3, eta, xi)
         if abs(self.eta ** 2 + self.xi ** 2 - 1.0) > 1e-9:
             raise ParameterError(
                 'eta, xi', (eta, xi), 'eta**2 + xi**2 = 1 within 1e-9 (the quaternion norm is 1 '
@@ -245,6 +308,10 @@ class ConingModel(ReferenceModel):
     """
 
     name = 'coning'
+    parameter_table = (
+        ModelParameter('alpha', 0.01, 0.0, math.pi, 'rad', 'cone half-angle'),
+        ModelParameter('omega', 1.0, -MAX_RATE, MAX_RATE, 'rad/s', 'coning frequency Omega'),
+    )
 
     def __init__(self, alpha: float, omega: float) -> None:
         """
@@ -253,8 +320,7 @@ class ConingModel(ReferenceModel):
         :param alpha: the cone half-angle, rad, in [0, pi].
         :param omega: the coning frequency Omega, rad/s, any sign.
         """
-        self.alpha = require_real('alpha', alpha, 0.0, math.pi, 'rad')
-        self.omega = require_real('omega', omega, -MAX_RATE, MAX_RATE, 'rad/s')
+        self.alpha, self.omega = self._checked(alpha, omega)
         super().__init__()
 
     def base_frequencies(self) -> Tuple[float, ...]:
@@ -286,6 +352,14 @@ class PrecessionModel(ReferenceModel):
     """
 
     name = 'precession'
+    parameter_table = (
+        ModelParameter('omega_p', 0.1, -MAX_RATE, MAX_RATE, 'rad/s',
+                       'precession rate about the reference x axis'),
+        ModelParameter('omega_s', 1.0, -MAX_RATE, MAX_RATE, 'rad/s',
+                       'spin rate about the body x axis'),
+        ModelParameter('theta', 0.5, 0.0, math.pi, 'rad',
+                       'nutation angle between spin and precession axes'),
+    )
 
     def __init__(self, omega_p: float, omega_s: float, theta: float) -> None:
         """
@@ -295,10 +369,7 @@ class PrecessionModel(ReferenceModel):
         :param omega_s: the spin rate about the body x axis, rad/s, any sign.
         :param theta: the nutation angle between the two axes, rad, in [0, pi].
         """
-        self.omega_p, self.omega_s = (
-            require_real(name, value, -MAX_RATE, MAX_RATE, 'rad/s')
-            for name, value in (('omega_p', omega_p), ('omega_s', omega_s)))
-        self.theta = require_real('theta', theta, 0.0, math.pi, 'rad')
+        self.omega_p, self.omega_s, self.theta = self._checked(omega_p, omega_s, theta)
         super().__init__()
 
     def base_frequencies(self) -> Tuple[float, ...]:
@@ -329,11 +400,11 @@ MODELS: Dict[str, Type[ReferenceModel]] = {
 
 def model_parameter_names(name: str) -> Sequence[str]:
     """
-    Return the constructor parameters of the model called ``name``.
+    Return the constructor parameters of the model called ``name``, in its order.
 
     :param name: a key of :data:`MODELS`.
     """
-    return [p for p in inspect.signature(_model_class(name).__init__).parameters if p != 'self']
+    return [row.name for row in _model_class(name).parameter_table]
 
 
 def _model_class(name: str) -> Type[ReferenceModel]:

@@ -1,6 +1,7 @@
 """Tick timing in integer nanoseconds: no float time is ever accumulated."""
 
 from dataclasses import dataclass
+from typing import overload, Union
 
 import numpy
 from numpy.typing import NDArray
@@ -10,6 +11,31 @@ from .errors import ParameterError, require_int, require_real
 NS_PER_S = 1_000_000_000
 #: The latest stamp a ROS message can carry: builtin_interfaces/Time has int32 seconds.
 MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
+
+
+@overload
+def ns_to_seconds(ns: int) -> float:
+    ...
+
+
+@overload
+def ns_to_seconds(ns: NDArray[numpy.int64]) -> NDArray[numpy.float64]:
+    ...
+
+
+def ns_to_seconds(ns: Union[int, NDArray[numpy.int64]]) -> Union[float, NDArray[numpy.float64]]:
+    """
+    Return integer nanoseconds in seconds, ``ns / NS_PER_S`` correctly rounded.
+
+    The package's one conversion of a tick length, duration or time from ns to s, so that
+    the rates, the increments and the mean specific force all use the same float ``dt``
+    (``ns * 1e-9`` differs from it by one ulp for about 42 % of integers, e.g. 3333333 ns).
+
+    :param ns: nanoseconds: a Python int (correctly rounded at any size) or an int64 array
+        (correctly rounded below 2**53 ns, 104 days; one more rounding beyond).
+    :returns: the same time in seconds.
+    """
+    return ns / NS_PER_S
 
 
 def seconds_to_ns(name: str, seconds: float) -> int:
@@ -49,7 +75,7 @@ class Timebase:
     @property
     def dt(self) -> float:
         """Return the tick length in seconds (for display and rates; never accumulated)."""
-        return self.dt_ns / NS_PER_S
+        return ns_to_seconds(self.dt_ns)
 
     def stamps_ns(self, first: int, count: int) -> NDArray[numpy.int64]:
         """
@@ -66,5 +92,4 @@ class Timebase:
 
         :param stamps_ns: stamps, ns since the clock's epoch.
         """
-        offsets = numpy.asarray(stamps_ns, dtype=numpy.int64) - self.t0_ns
-        return offsets.astype(float) / NS_PER_S
+        return ns_to_seconds(numpy.asarray(stamps_ns, dtype=numpy.int64) - self.t0_ns)

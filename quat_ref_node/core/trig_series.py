@@ -20,7 +20,7 @@ import numpy
 from numpy.typing import NDArray
 
 from .phase import phases_of_ratio, phases_of_time
-from .timebase import NS_PER_S
+from .timebase import NS_PER_S, ns_to_seconds
 
 FrequencyVector = Tuple[int, ...]
 Scalar = Union[int, float, complex]
@@ -348,7 +348,7 @@ class Harmonics:
         :param dt_ns: the tick length, integer nanoseconds.
         :returns: integrals, shape (count, C).
         """
-        dt = dt_ns * 1e-9
+        dt = ns_to_seconds(dt_ns)
         weights = dt * numpy.sinc(self.frequencies * dt / (2.0 * numpy.pi))
         base_phasors = tick_phasors(self.base, 2 * first - 1, count, dt_ns)
         coefficients = self._complex_coefficients * weights[:, None]
