@@ -8,15 +8,17 @@ writer read the same ROS 2 params files with :func:`read_params_file`.
 from dataclasses import dataclass
 import difflib
 import os
-from typing import Any, Callable, Collection, Dict, Iterable, List, Mapping, Optional, Tuple
+from typing import (Any, Callable, Collection, Dict, Iterable, List, Mapping, Optional, Tuple,
+                    Type)
 
 import yaml
 
 from . import __version__
 from .core.description import ModelDescription
 from .core.errors import ParameterError, ParamsFileError, require_int, require_real
-from .core.models import make_model, model_parameter_names, MODELS
-from .core.timebase import MAX_STAMP_NS, NS_PER_S, seconds_to_ns, Timebase
+from .core.models import (GRAVITY, make_model, model_parameter_names, ModelParameter, MODELS,
+                          ReferenceModel, ThreeFrequencyModel)
+from .core.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
 
 #: A params file larger than this is refused before it is parsed (a real one is < 10 kB).
 MAX_PARAMS_FILE_BYTES = 1 << 20
@@ -82,28 +84,41 @@ class ParameterSpec:
         kind = 'an integer' if isinstance(self.default, int) else 'a finite number'
         return f'{kind} in [{low}, {high}]'
 
+    @classmethod
+    def of(cls, row: ModelParameter, description: str) -> 'ParameterSpec':
+        """
+        Return the node's row of a core parameter: its name, default and range.
+
+        :param row: the core's parameter.
+        :param description: its meaning for the node's users.
+        """
+        return cls(row.name, row.default, description, row.minimum, row.maximum)
+
+
+def model_rows(model: Type[ReferenceModel]) -> Tuple[ParameterSpec, ...]:
+    """
+    Return the node's rows of a model's parameters, each described as ``'model: meaning.'``.
+
+    :param model: the model class.
+    """
+    return tuple(ParameterSpec.of(row, f'{model.name}: {row.meaning()}.')
+                 for row in model.parameter_table)
+
+
+#: The default model: its parameters come first in the table, the other models' last.
+DEFAULT_MODEL = ThreeFrequencyModel
 
 PARAMETERS: Tuple[ParameterSpec, ...] = (
-    ParameterSpec('model', 'three_frequency', 'Reference model of the rotation.',
+    ParameterSpec('model', DEFAULT_MODEL.name, 'Reference model of the rotation.',
                   choices=tuple(sorted(MODELS))),
-    ParameterSpec('k1', 0.015, 'three_frequency: rate of the angle phi = k1 t, rad/s.',
-                  -1.0e4, 1.0e4),
-    ParameterSpec('k2', 0.025, 'three_frequency: rate of the angle psi = k2 t, rad/s.',
-                  -1.0e4, 1.0e4),
-    ParameterSpec('k3', 0.03, 'three_frequency: rate of the angle chi = k3 t, rad/s.',
-                  -1.0e4, 1.0e4),
-    ParameterSpec('eta', 1.0, 'three_frequency: mixing coefficient; eta^2 + xi^2 = 1.',
-                  -1.0, 1.0),
-    ParameterSpec('xi', 0.0, 'three_frequency: mixing coefficient; eta^2 + xi^2 = 1.',
-                  -1.0, 1.0),
+    *model_rows(DEFAULT_MODEL),
     ParameterSpec('dt', 0.01, 'Tick length (1 / IMU rate), s; rounded to integer ns.',
                   1.0e-6, 10.0),
     ParameterSpec('start_time_ns', -1, 'Stamp of model time 0, ns since the epoch; -1: the '
                   'clock now in wall mode, 0 in sim mode and in bags. Every stamp of the run '
                   'must fit a ROS message (int32 seconds, until 2038-01-19).', -1,
                   MAX_STAMP_NS),
-    ParameterSpec('gravity', 9.80665, 'Gravity for the specific force at the pivot, m/s^2; '
-                  '0 publishes zero linear acceleration.', 0.0, 1000.0),
+    ParameterSpec.of(GRAVITY, f'{GRAVITY.meaning()}; 0 publishes zero linear acceleration.'),
     ParameterSpec('frame_id', 'imu_link', 'Body (sensor) frame of the IMU messages.',
                   check=require_frame_id, rule='a tf2 frame id (no leading "/", no spaces)'),
     ParameterSpec('reference_frame_id', 'world', 'Reference frame of the truth messages.',
@@ -130,15 +145,8 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   'reliable subscriber to acknowledge every message (acknowledged messages '
                   'stay deliverable after the node exits; a slow subscriber acknowledges as '
                   'it takes them); 0 = exit at once. Ctrl-C ends the wait.', 0.0, 86400.0),
-    ParameterSpec('alpha', 0.01, 'coning: cone half-angle, rad, in [0, pi].',
-                  0.0, 3.141592653589793),
-    ParameterSpec('omega', 1.0, 'coning: coning frequency Omega, rad/s.', -1.0e4, 1.0e4),
-    ParameterSpec('omega_p', 0.1, 'precession: precession rate about the reference x axis, '
-                  'rad/s.', -1.0e4, 1.0e4),
-    ParameterSpec('omega_s', 1.0, 'precession: spin rate about the body x axis, rad/s.',
-                  -1.0e4, 1.0e4),
-    ParameterSpec('theta', 0.5, 'precession: nutation angle between spin and precession axes, '
-                  'rad, in [0, pi].', 0.0, 3.141592653589793),
+    *(row for model in MODELS.values() if model is not DEFAULT_MODEL
+      for row in model_rows(model)),
 )
 
 SPECS: Dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
@@ -149,8 +157,7 @@ class GyroConfig:
     """
     The validated configuration of a virtual gyro.
 
-    :param model_name: the model's name.
-    :param model_parameters: the model's own parameters.
+    :param model: the reference model, built once by :func:`resolve`.
     :param dt_ns: the tick length, ns.
     :param start_time_ns: the stamp of tick 0, ns, or -1 for "decide at start".
     :param gravity: g, m/s^2 (0 = not modelled).
@@ -166,8 +173,7 @@ class GyroConfig:
     :param linger_s: how long the node waits at the end for acknowledgements, s.
     """
 
-    model_name: str
-    model_parameters: Dict[str, float]
+    model: ReferenceModel
     dt_ns: int
     start_time_ns: int
     gravity: float
@@ -181,6 +187,16 @@ class GyroConfig:
     wait_for_subscribers: int = 0
     backpressure: bool = True
     linger_s: float = 60.0
+
+    @property
+    def model_name(self) -> str:
+        """Return the model's name."""
+        return self.model.name
+
+    @property
+    def model_parameters(self) -> Dict[str, float]:
+        """Return the model's own parameters."""
+        return self.model.parameters()
 
     @property
     def lossless(self) -> bool:
@@ -203,7 +219,7 @@ class GyroConfig:
 
         :param t0_ns: the stamp of tick 0, ns.
         """
-        return ModelDescription(model=self.model_name, parameters=dict(self.model_parameters),
+        return ModelDescription(model=self.model_name, parameters=self.model_parameters,
                                 dt_ns=self.dt_ns, t0_ns=t0_ns, gravity=self.gravity,
                                 frame_id=self.frame_id,
                                 reference_frame_id=self.reference_frame_id,
@@ -268,18 +284,18 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
     checked = {name: check_value(name, value) for name, value in merged.items()}
     model = make_model(checked['model'], checked)  # cross-field: eta^2 + xi^2 = 1, ...
     dt_ns = seconds_to_ns('dt', checked['dt'])
-    duration_ticks = round(checked['duration'] * 1e9 / dt_ns)
+    duration_ticks = round(checked['duration'] * NS_PER_S / dt_ns)
     if checked['duration'] > 0.0 and duration_ticks < 1:
-        raise ParameterError('duration', checked['duration'],
-                             f'0 (forever) or at least one tick (dt = {dt_ns / NS_PER_S!r} s)')
+        raise ParameterError('duration', checked['duration'], '0 (forever) or at least one '
+                             f'tick (dt = {ns_to_seconds(dt_ns)!r} s)')
     check_last_stamp(checked['start_time_ns'], duration_ticks, dt_ns)
     return GyroConfig(
-        model_name=checked['model'], model_parameters=model.parameters(), dt_ns=dt_ns,
-        start_time_ns=checked['start_time_ns'], gravity=checked['gravity'],
-        frame_id=checked['frame_id'], reference_frame_id=checked['reference_frame_id'],
-        clock_mode=checked['clock_mode'], rate_multiplier=checked['rate_multiplier'],
-        duration_ticks=duration_ticks, qos_reliability=checked['qos_reliability'],
-        qos_depth=checked['qos_depth'], wait_for_subscribers=checked['wait_for_subscribers'],
+        model=model, dt_ns=dt_ns, start_time_ns=checked['start_time_ns'],
+        gravity=checked['gravity'], frame_id=checked['frame_id'],
+        reference_frame_id=checked['reference_frame_id'], clock_mode=checked['clock_mode'],
+        rate_multiplier=checked['rate_multiplier'], duration_ticks=duration_ticks,
+        qos_reliability=checked['qos_reliability'], qos_depth=checked['qos_depth'],
+        wait_for_subscribers=checked['wait_for_subscribers'],
         backpressure=checked['backpressure'], linger_s=checked['linger'])
 
 
@@ -300,10 +316,10 @@ def check_last_stamp(t0_ns: int, ticks: int, dt_ns: int) -> None:
     if ticks == 0 or t0_ns > MAX_STAMP_NS:
         raise ParameterError('start_time_ns', t0_ns, f'at most {MAX_STAMP_NS} (the latest stamp '
                              'a ROS message holds: int32 seconds)')
-    raise ParameterError('duration', ticks * dt_ns / NS_PER_S,
-                         f'at most {(MAX_STAMP_NS - t0_ns) // dt_ns * dt_ns / NS_PER_S!r} s from '
-                         f'start_time_ns {t0_ns}: the last stamp must fit a ROS message (at '
-                         f'most {MAX_STAMP_NS} ns, int32 seconds)')
+    longest_s = ns_to_seconds((MAX_STAMP_NS - t0_ns) // dt_ns * dt_ns)
+    raise ParameterError('duration', ns_to_seconds(ticks * dt_ns),
+                         f'at most {longest_s!r} s from start_time_ns {t0_ns}: the last stamp '
+                         f'must fit a ROS message (at most {MAX_STAMP_NS} ns, int32 seconds)')
 
 
 def ignored_parameters(given: Iterable[str], model: str, known: Collection[str]) -> List[str]:

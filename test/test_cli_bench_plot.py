@@ -2,7 +2,7 @@
 Tests of ``quat_ref bench`` and ``quat_ref plot``.
 
 Outputs parse, figures are valid PNG images, and the data behind the paper's figures has the
-properties the paper states (MODEL.md section 7).
+properties the paper states (docs/model.md §10).
 """
 
 import csv
@@ -27,7 +27,7 @@ PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 def _paper_case(figures: str):
     """Return the model, timebase and tick count of a paper preset, e.g. ``'5_6'``."""
     config = resolve(read_params_file(os.path.join(CONFIG, f'paper_fig{figures}.yaml')).values)
-    return config.description(0).build_model(), config.timebase(0), config.duration_ticks
+    return config.model, config.timebase(0), config.duration_ticks
 
 
 def _bench(capsys, *arguments: str):

@@ -12,7 +12,7 @@ from quat_ref_node.parameters import (check_value, defaults, ignored_parameters,
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 
-#: MODEL.md section 7: the paper's cases, dt = 0.1 s for 2000 s.
+#: docs/model.md §10: the paper's cases, dt = 0.1 s for 2000 s.
 PAPER_FILES = {
     'paper_fig1_2.yaml': (0.015, 0.025, 0.005),
     'paper_fig3_4.yaml': (0.015, 0.025, 0.03),
@@ -57,7 +57,7 @@ def test_shipped_config_files_load_and_resolve(path):
 
 @pytest.mark.parametrize('name, k', sorted(PAPER_FILES.items()))
 def test_paper_config_files_hold_the_papers_cases(name, k):
-    """The paper files carry MODEL.md section 7's k, eta = 1, xi = 0, dt = 0.1 s, 2000 s."""
+    """The paper files carry docs/model.md §10's k, eta = 1, xi = 0, dt = 0.1 s, 2000 s."""
     config = resolve(read_params_file(os.path.join(CONFIG, name)).values)
     assert config.model_parameters == {'k1': k[0], 'k2': k[1], 'k3': k[2], 'eta': 1.0,
                                        'xi': 0.0}
@@ -209,7 +209,8 @@ def test_config_description_rebuilds_the_same_model():
     """GyroConfig.description() carries everything to rebuild the model and its timing."""
     config = resolve({'k1': 0.048, 'k2': 0.012, 'k3': 0.012, 'dt': 0.1, 'gravity': 9.81})
     description = config.description(1_000)
-    assert description.build_model().parameters() == config.model_parameters
+    assert description.build_model() == config.model
+    assert config.model.parameters() == config.model_parameters
     assert description.timebase().dt_ns == 100_000_000 and description.t0_ns == 1_000
     assert description.gravity == 9.81
     assert set(defaults()) == set(SPECS)

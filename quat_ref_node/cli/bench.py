@@ -13,6 +13,7 @@ from . import CommandError, EXIT_STATUS
 from .common import add_config_options, load_config, Progress
 from .plot import configured_ticks, model_title
 from ..core.algorithms import AlgorithmResult, ALGORITHMS, evaluate, select_algorithms
+from ..core.timebase import ns_to_seconds
 from ..formats.figures import new_figure, save_png
 
 FORMATS = ('table', 'csv', 'json')
@@ -187,11 +188,11 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(
             f'{ticks} ticks are too few: {slowest.name} needs at least two updates of '
             f'{slowest.samples} ticks; give --duration >= '
-            f'{2 * slowest.samples * config.dt_ns * 1e-9:g}')
-    model = config.description(0).build_model()
-    duration = ticks * config.dt_ns * 1e-9
+            f'{ns_to_seconds(2 * slowest.samples * config.dt_ns):g}')
+    duration = ns_to_seconds(ticks * config.dt_ns)
     progress = Progress(ticks, f'bench ({len(algorithms)} algorithms)')
-    results = evaluate(model, config.timebase(0), ticks, algorithms, progress=progress.update)
+    results = evaluate(config.model, config.timebase(0), ticks, algorithms,
+                       progress=progress.update)
     progress.close()
     title = f'{model_title(config)}, {duration:g} s'
     if args.format == 'table':
@@ -201,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         write_json(sys.stdout, results, {
             'model': config.model_name, 'parameters': config.model_parameters,
-            'dt': config.dt_ns * 1e-9, 'dt_ns': config.dt_ns, 'ticks': ticks,
+            'dt': ns_to_seconds(config.dt_ns), 'dt_ns': config.dt_ns, 'ticks': ticks,
             'duration': duration})
     if args.plot:
         save_png(draw_errors(results, title), args.plot)

@@ -37,7 +37,8 @@ def add_config_options(parser: argparse.ArgumentParser, dt_required: bool = Fals
     for name in model_option_names():
         spec = SPECS[name]
         group.add_argument(f'--{name.replace("_", "-")}', dest=name, type=float, metavar='X',
-                           help=f'{spec.description} (default: {spec.default!r})')
+                           help=f'{spec.description} (in [{spec.minimum!r}, {spec.maximum!r}]; '
+                                f'default: {spec.default!r})')
     hint = (' (required unless the params file sets dt)' if dt_required
             else f' (default: {SPECS["dt"].default!r})')
     group.add_argument('--dt', type=float, metavar='S',

@@ -10,6 +10,7 @@ from . import CommandError, EXIT_STATUS
 from .common import add_config_options, load_config, Progress
 from ..core.errors import require_int
 from ..core.ticks import check_ticks, iter_blocks, MODEL_TIME_LIMIT_NS, TickBlock
+from ..core.timebase import ns_to_seconds
 from ..formats.files import atomic_output
 
 COLUMNS = ['n', 't', 'dtheta_x', 'dtheta_y', 'dtheta_z', 'qw', 'qx', 'qy', 'qz']
@@ -59,9 +60,7 @@ def run(args: argparse.Namespace) -> int:
     start = require_int('start', args.start, 1, (MODEL_TIME_LIMIT_NS - 1) // config.dt_ns)
     check_ticks(start, count, config.dt_ns)  # the last tick too, before any output
     gravity = None if args.gravity is None else config.gravity
-    model = config.description(0).build_model()
-    timebase = config.timebase(0)
-    blocks = iter_blocks(model, timebase, start, count, gravity)
+    blocks = iter_blocks(config.model, config.timebase(0), start, count, gravity)
     columns = COLUMNS + (FORCE_COLUMNS if gravity is not None else [])
     progress = Progress(count, 'increments')
     if args.format == 'npy':
@@ -88,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
 def _rows(block: TickBlock) -> List[numpy.ndarray]:
     ticks = numpy.arange(block.first, block.first + block.count, dtype=numpy.int64)
     # With t0 = 0 the stamp n dt_ns is an exact integer: t = n dt is rounded once.
-    times = block.stamps_ns / 1e9
+    times = ns_to_seconds(block.stamps_ns)
     parts = [times[:, None], block.increments, block.quaternions]
     if block.specific_force is not None:
         parts.append(block.specific_force)

@@ -10,7 +10,7 @@ from . import CommandError, EXIT_STATUS
 from .common import add_config_options, load_config, Progress
 from ..core.models import ReferenceModel
 from ..core.ticks import iter_blocks
-from ..core.timebase import Timebase
+from ..core.timebase import ns_to_seconds, Timebase
 from ..formats.figures import new_figure, save_png
 from ..parameters import GyroConfig
 
@@ -81,7 +81,7 @@ def check_plotted_ticks(ticks: int, dt_ns: int) -> None:
     :raises CommandError: above the limit.
     """
     if ticks > MAX_TICKS:
-        dt = dt_ns * 1e-9
+        dt = ns_to_seconds(dt_ns)
         raise CommandError(
             f'duration {ticks * dt:g} s at dt = {dt:g} s is {ticks:,} ticks; quat_ref plot '
             f'computes at most {MAX_TICKS:,} (its curves show {MAX_POINTS:,} of them): '
@@ -97,7 +97,7 @@ def model_title(config: GyroConfig) -> str:
     """
     parameters = ', '.join(f'{name} = {value:g}' for name, value in
                            config.model_parameters.items())
-    return f'{config.model_name} ({parameters}), dt = {config.dt_ns * 1e-9:g} s'
+    return f'{config.model_name} ({parameters}), dt = {ns_to_seconds(config.dt_ns):g} s'
 
 
 def sampled_ticks(model: ReferenceModel, timebase: Timebase, ticks: int,
@@ -117,7 +117,7 @@ def sampled_ticks(model: ReferenceModel, timebase: Timebase, ticks: int,
     for block in iter_blocks(model, timebase, 1, ticks):
         index = numpy.arange(block.first, block.first + block.count)
         keep = index % stride == 0
-        times.append(block.stamps_ns[keep] * 1e-9)
+        times.append(ns_to_seconds(block.stamps_ns[keep]))
         values.append(select(block)[keep])
         if progress is not None:
             progress.update(block.first + block.count - 1)
@@ -209,9 +209,9 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args, extra={'duration': args.duration})
     ticks = configured_ticks(config, args.duration, 'plot --params config/paper_fig1_2.yaml')
     check_plotted_ticks(ticks, config.dt_ns)
-    model = config.description(0).build_model()
+    model = config.model
     timebase = config.timebase(0)
-    title = f'{model_title(config)}, {ticks * config.dt_ns * 1e-9:g} s'
+    title = f'{model_title(config)}, {ns_to_seconds(ticks * config.dt_ns):g} s'
     progress = Progress(ticks, f'plot {args.figure}')
     if args.figure == 'quasi':
         times, increments = quasi_data(model, timebase, ticks, progress)

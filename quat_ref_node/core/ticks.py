@@ -6,8 +6,8 @@ from typing import Iterator, Optional, Tuple
 import numpy
 from numpy.typing import NDArray
 
-from .errors import ParameterError, require_int, require_real
-from .models import ReferenceModel
+from .errors import ParameterError, require_int
+from .models import GRAVITY, ReferenceModel
 from .timebase import Timebase
 
 #: Ticks per block: large enough to amortize numpy overhead, small enough to bound memory.
@@ -81,7 +81,7 @@ def compute_block(model: ReferenceModel, timebase: Timebase, first: int, count: 
     first, count = check_ticks(first, count, timebase.dt_ns)
     dt_ns = timebase.dt_ns
     if gravity is not None:
-        gravity = require_real('gravity', gravity, 0.0, 1000.0, 'm/s^2')
+        gravity = GRAVITY.check(gravity)
     increments, force = model.increments_and_mean_force(first, count, dt_ns, gravity or 0.0)
     if gravity is None:
         force = None

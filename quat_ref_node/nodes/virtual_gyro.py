@@ -131,7 +131,6 @@ class VirtualGyro(Node):
             raise
         config = self.config
         sim = config.clock_mode == 'sim'
-        self.model = config.description(0).build_model()
         self.pacer = Pacer(config.dt_ns, config.rate_multiplier if sim else 1.0)
         reliable = config.qos_reliability == 'reliable'
         qos = QoSProfile(depth=config.qos_depth, reliability=ReliabilityPolicy.RELIABLE
@@ -275,7 +274,7 @@ class VirtualGyro(Node):
         self.t0_ns = t0_ns
         timebase = config.timebase(t0_ns)
         self.topic_publishers['model'].publish(serialized_model(config.description(t0_ns)))
-        first = self._rows(timebase.stamps_ns(0, 1), self.model.quaternion_at_ticks(
+        first = self._rows(timebase.stamps_ns(0, 1), config.model.quaternion_at_ticks(
             0, 1, config.dt_ns), None)
         if self._publish_tick(0, [(publisher, rows[0].tobytes()) for publisher, rows in first]):
             for tick, messages in self._ticks(timebase):
@@ -362,7 +361,7 @@ class VirtualGyro(Node):
         first = 1
         while first <= last:
             count = min(BLOCK_TICKS, last - first + 1)
-            block = compute_block(self.model, timebase, first, count, config.modelled_gravity)
+            block = compute_block(config.model, timebase, first, count, config.modelled_gravity)
             columns = self._rows(block.stamps_ns, block.quaternions, block)
             for index in range(count):
                 yield first + index, [(publisher, rows[index].tobytes())
