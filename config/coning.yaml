@@ -1,4 +1,4 @@
-# Classic coning (MODEL.md section 9): the body x axis sweeps a cone of half-angle alpha at
+# Classic coning (docs/model.md §4): the body x axis sweeps a cone of half-angle alpha at
 # Omega, as on a vibrating vehicle. 10 Hz coning of 0.57 deg sampled by a 1 kHz gyro.
 # The body starts tilted by alpha about y (not at identity).
 # Run: quat_ref bench --params config/coning.yaml

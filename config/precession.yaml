@@ -1,4 +1,4 @@
-# Regular precession (MODEL.md section 9): spin at omega_s about the body x axis, which is
+# Regular precession (docs/model.md §5): spin at omega_s about the body x axis, which is
 # tilted by theta and precesses at omega_p about the reference x axis, sampled at 100 Hz.
 # The body starts tilted by theta about y (not at identity).
 # Run: quat_ref bench --params config/precession.yaml

@@ -1,12 +1,12 @@
 """
-Independent references for the core tests, written from MODEL.md, never from the package.
+Independent references for the core tests, written from docs/model.md, never from the package.
 
-* :class:`ThreeFrequencyReference`: the paper's eq. 4 in mpmath (MODEL.md section 3); its body
+* :class:`ThreeFrequencyReference`: the paper's eq. 4 in mpmath (docs/model.md §3); its body
   rate comes from numerical differentiation (``mpmath.diff``) and ``2 conj(L) o dL/dt``, its
   increments and mean specific force from Gauss-Legendre quadrature at 30 digits.
 * :func:`hamilton`: the product in its vector form, for mpmath numbers, floats or sympy.
-* :func:`rate_terms` and :func:`closed_form_angle`: MODEL.md section 4's term table and the
-  antiderivative rule of section 5, in float64 (the naive route the core avoids).
+* :func:`rate_terms` and :func:`closed_form_angle`: docs/model.md §7's term table and the
+  antiderivative rule of §8, in float64 (the naive route the core avoids).
 """
 
 import functools
@@ -35,7 +35,7 @@ def precision(t) -> ContextManager[None]:
 
 def hamilton(a: Sequence, b: Sequence) -> list:
     """
-    Return ``(a0 b0 - a.b, a0 b + b0 a + a x b)``, the Hamilton product of MODEL.md section 2.
+    Return ``(a0 b0 - a.b, a0 b + b0 a + a x b)``, the Hamilton product of docs/model.md §2.
 
     :param a: four numbers of any type, scalar first.
     :param b: four numbers of any type, scalar first.
@@ -88,7 +88,7 @@ class ThreeFrequencyReference:
 
     def quaternion(self, t: mpmath.mpf) -> List[mpmath.mpf]:
         """
-        Return Lambda(t) of MODEL.md section 3, scalar first.
+        Return Lambda(t) of docs/model.md §3, scalar first.
 
         :param t: time, s.
         """
@@ -179,7 +179,7 @@ class ThreeFrequencyReference:
 def rate_terms(k1: float, k2: float, k3: float, eta: float,
                xi: float) -> Tuple[List[Term], List[Term], List[Term]]:
     """
-    Return MODEL.md section 4's term table as ``(f, A, B)`` lists for omega 1, 2 and 3.
+    Return docs/model.md §7's term table as ``(f, A, B)`` lists for omega 1, 2 and 3.
 
     Each component is ``sum A cos(f t) + B sin(f t)``.
 
@@ -220,7 +220,7 @@ def evaluate_terms(terms: Sequence[Term], t: numpy.ndarray) -> numpy.ndarray:
 
 def closed_form_angle(terms: Sequence[Term], t: float) -> float:
     """
-    Return the integral over ``[0, t]`` by MODEL.md section 5's antiderivatives, in float64.
+    Return the integral over ``[0, t]`` by docs/model.md §8's antiderivatives, in float64.
 
     ``A cos(f t)`` gives ``A sin(f t) / f`` and ``B sin(f t)`` gives ``B (1 - cos f t) / f``,
     with the resonant limits ``A t`` and 0 when ``f = 0``.

@@ -2,11 +2,12 @@
 Attitude algorithms against textbook results and independent computations.
 
 * Pure coning at small alpha: the measured drift of the 1-, 2-, 3- and 4-sample rotation-vector
-  algorithms is ``k alpha^2 Omega (Omega T)^p`` (MODEL.md section 9) within 2 %.
+  algorithms is ``k alpha^2 Omega (Omega T)^p`` (docs/model.md §12) within 2 %.
 * Error orders: halving the tick scales the error by ``2^order`` (Taylor updates: the orders of
   the truncated series; every algorithm: its documented general-motion order).
-* The vectorized updates equal naive per-update loops written from MODEL.md's formulas with
-  ``test/reference.py``'s Hamilton product; the statistics equal numpy.polyfit on full series.
+* The vectorized updates equal naive per-update loops written from docs/model.md §12's
+  formulas with ``test/reference.py``'s Hamilton product; the statistics equal numpy.polyfit
+  on full series.
 """
 
 import math
@@ -67,7 +68,7 @@ def test_cumulative_product_equals_a_sequential_loop():
 
 
 def _naive_rotation_vector(increments, coefficients, initial):
-    """Run MODEL.md's N-sample rotation-vector update one update at a time, with floats."""
+    """Run docs/model.md §12's N-sample rotation-vector update one update at a time, floats."""
     n = len(coefficients) + 1
     q = list(initial)
     out = []
@@ -88,7 +89,7 @@ def _naive_rotation_vector(increments, coefficients, initial):
     ('rotvec4', [54 / 105, 92 / 105, 214 / 105]),
     ('rotvec5', [250 / 504, 525 / 504, 650 / 504, 1375 / 504])])
 def test_rotation_vector_updates_equal_a_naive_loop(name, coefficients):
-    """The vectorized N-sample updates equal MODEL.md's formula applied update by update."""
+    """The vectorized N-sample updates equal docs/model.md §12's formula, update by update."""
     model, dt_ns = GENERAL[0], 50_000_000
     updates, _ = _run(model, dt_ns, 600, name)
     expected = _naive_rotation_vector(model.increments(1, 600, dt_ns), coefficients,
@@ -169,7 +170,7 @@ def test_feeding_in_chunks_equals_one_feed(name):
 
 
 @pytest.mark.parametrize('name, x, updates, k, p', [
-    ('rotvec1', 0.2, 2000, 1 / 12, 2),          # MODEL.md section 9
+    ('rotvec1', 0.2, 2000, 1 / 12, 2),          # docs/model.md §12
     ('rotvec2', 0.3, 4000, 1 / 960, 4),
     ('rotvec3', 0.5, 10000, 1 / 204120, 6),
     ('rotvec4', 0.5, 20000, 1 / 82575360, 8),

@@ -19,7 +19,7 @@ EPS = numpy.finfo(float).eps
 #: time: a few ulp, measured at most 5.5e-16 relative up to 1e7 s.
 FULL_PRECISION = 16 * EPS
 
-#: MODEL.md section 7: the paper's four cases, eta = 1, xi = 0, dt = 0.1 s, 2000 s.
+#: docs/model.md §10: the paper's four cases, eta = 1, xi = 0, dt = 0.1 s, 2000 s.
 PAPER_CASES = {
     'fig1_2': (0.015, 0.025, 0.005),
     'fig3_4': (0.015, 0.025, 0.03),

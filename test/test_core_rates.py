@@ -2,7 +2,7 @@
 The body rate and attitude of the three-frequency model against independent computations.
 
 References: numerical differentiation (float64 stencils of the code's quaternion, and
-``mpmath.diff`` of eq. 4 written in :mod:`reference`), MODEL.md section 4's table and compact
+``mpmath.diff`` of eq. 4 written in :mod:`reference`), docs/model.md §7's table and compact
 form, a sympy derivation, and a tight ODE integration of the kinematics.
 """
 
@@ -83,7 +83,7 @@ def test_rate_matches_mpmath_derivative_of_eq4(seed):
 
 @pytest.mark.parametrize('seed', SEEDS)
 def test_rate_matches_model_md_term_table_and_compact_form(seed):
-    """The rate equals MODEL.md section 4's term table and its compact complex form."""
+    """The rate equals docs/model.md §7's term table and its compact complex form."""
     rng = numpy.random.default_rng(seed)
     parameters = random_parameters(rng)
     k1, k2, k3 = parameters['k1'], parameters['k2'], parameters['k3']

@@ -1,10 +1,10 @@
 """
 The classical reference models (coning, regular precession) against independent computations.
 
-References: the quaternions of MODEL.md section 9 written in mpmath, differentiated numerically
-(``mpmath.diff``) and integrated by Gauss-Legendre quadrature (``test/reference.py``); the
-closed-form rates and increments of MODEL.md section 9; scipy ODE integration of
-``dL/dt = L o (0, omega) / 2``.
+References: the quaternions of docs/model.md §4 and §5 written in mpmath, differentiated
+numerically (``mpmath.diff``) and integrated by Gauss-Legendre quadrature
+(``test/reference.py``); the closed-form rates and increments of docs/model.md §4 and §5;
+scipy ODE integration of ``dL/dt = L o (0, omega) / 2``.
 """
 
 import math
@@ -28,7 +28,7 @@ PRECESSION = {'omega_p': 0.7, 'omega_s': -1.3, 'theta': 1.1}
 
 
 class ConingReference(ThreeFrequencyReference):
-    """MODEL.md section 9's coning quaternion in mpmath; rate and increments as inherited."""
+    """docs/model.md §4's coning quaternion in mpmath; rate and increments as inherited."""
 
     def __init__(self, alpha: float, omega: float) -> None:
         """
@@ -86,7 +86,7 @@ def _as_float(values) -> numpy.ndarray:
 
 @pytest.mark.parametrize('cls, params, reference_cls', CASES)
 def test_quaternion_matches_the_formula_and_is_unit(cls, params, reference_cls):
-    """The model's quaternion is MODEL.md's, of unit norm, at small and large times."""
+    """The model's quaternion is docs/model.md's, of unit norm, at small and large times."""
     model = cls(**params)
     reference = reference_cls(**params)
     expected = numpy.array([_as_float(reference.quaternion(mpmath.mpf(t))) for t in TIMES])
@@ -124,7 +124,7 @@ def test_increments_match_quadrature(cls, params, reference_cls):
 
 
 def test_coning_closed_forms():
-    """MODEL.md section 9's closed-form coning rate and increments hold."""
+    """docs/model.md §4's closed-form coning rate and increments hold."""
     alpha, omega = CONING['alpha'], CONING['omega']
     model = ConingModel(**CONING)
     expected_rate = numpy.stack([
@@ -161,7 +161,11 @@ def test_coning_does_not_start_at_identity():
 
 
 def test_precession_closed_form_rate():
-    """MODEL.md's ``omega = (ws + wp cos th, wp sin th sin ws t, wp sin th cos ws t)`` holds."""
+    """
+    Precession's rate is docs/model.md §5's.
+
+    ``omega = (ws + wp cos th, wp sin th sin ws t, wp sin th cos ws t)``.
+    """
     wp, ws, th = PRECESSION['omega_p'], PRECESSION['omega_s'], PRECESSION['theta']
     expected = numpy.stack([
         numpy.full_like(TIMES, ws + wp * math.cos(th)),

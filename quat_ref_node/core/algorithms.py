@@ -3,7 +3,7 @@ Strapdown attitude algorithms, and their errors against a reference model's exac
 
 Every algorithm here updates the attitude once per *update interval* ``T = N h`` (h the tick,
 N the algorithm's ``samples``) by right-multiplying a *step quaternion* built from the data of
-that interval: ``Lambda_k = Lambda_{k-1} o dq_k`` (body-frame increments, MODEL.md section 2).
+that interval: ``Lambda_k = Lambda_{k-1} o dq_k`` (body-frame increments, docs/model.md §2).
 The steps of many updates are computed at once with numpy, and the products by a blocked
 parallel-prefix product (:func:`cumulative_product`), so a million updates take about a
 second, truth and error statistics included.
@@ -153,7 +153,7 @@ def _rk4_step(window: Array, previous: Array, h: float) -> Array:
     return _plus_one(step_length / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
 
 
-#: Coning-compensation coefficients c_1 .. c_{N-1} (MODEL.md section 9).
+#: Coning-compensation coefficients c_1 .. c_{N-1} (docs/model.md §12).
 CONING_COEFFICIENTS: Dict[int, Tuple[float, ...]] = {
     2: (2.0 / 3.0,),
     3: (9.0 / 20.0, 27.0 / 20.0),
@@ -162,7 +162,7 @@ CONING_COEFFICIENTS: Dict[int, Tuple[float, ...]] = {
 }
 
 #: Leading drift under pure coning, ``k alpha^2 Omega (Omega T)^p``, as (k, p), by algorithm.
-#: N = 1..4 from MODEL.md section 9; N = 5 and the one-plus-previous correction from the same
+#: N = 1..4 from docs/model.md §12; N = 5 and the one-plus-previous correction from the same
 #: small-alpha expansion (rotation-vector coning term ``alpha^2 (x - sin x) / 2`` per update,
 #: x = Omega T), done with sympy.
 CONING_DRIFT: Dict[str, Tuple[float, int]] = {
@@ -186,7 +186,7 @@ GENERAL_ORDER: Dict[str, int] = {
 }
 
 _CONING_SOURCE = ('Bortz (1971) rotation vector with the optimal coning correction of Miller '
-                  '(1983) and Ignagni (1990); coefficients of MODEL.md section 9')
+                  '(1983) and Ignagni (1990); coefficients of docs/model.md §12')
 
 
 def _orders(name: str) -> str:
