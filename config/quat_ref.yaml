@@ -1,5 +1,6 @@
 # Default virtual gyro: the paper's three-frequency model (Fig. 3-4 parameters) at 100 Hz.
 # Run: ros2 run quat_ref_node virtual_gyro --ros-args --params-file config/quat_ref.yaml
+# or: ros2 launch quat_ref_node virtual_gyro.launch.xml (its default params_file is this file)
 /**:
   ros__parameters:
     model: three_frequency
