@@ -566,8 +566,8 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
 
     :param writer: the open writer.
     :param connections: its connections per topic key.
-    :param config: the configuration (frames, tick length, gravity).
-    :param description: the model and its t0.
+    :param config: the configuration (model, frames, tick length, gravity).
+    :param description: the model description and its t0.
     :param ticks: the number of ticks after tick 0.
     :param should_stop: polled between blocks; True ends the ticks early.
     :param progress: called with the number of ticks written so far.
@@ -575,7 +575,7 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
     :returns: the ticks written after tick 0, and whether a stop request ended them early.
     """
     t0_ns = description.t0_ns
-    model = description.build_model()
+    model = config.model
     writer.write(connections['model'], t0_ns, ros_conversion.serialized_model(description))
 
     def write_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
