@@ -5,8 +5,8 @@ import json
 from typing import Dict
 
 from .bounded_json import parse_description, QUOTED_PREFIX
-from .errors import DescriptionError, ParameterError, require_real, require_text
-from .models import make_model, model_parameter_names, ReferenceModel
+from .errors import DescriptionError, ParameterError, require_text
+from .models import GRAVITY, make_model, model_parameter_names, ReferenceModel
 from .timebase import Timebase
 
 FORMAT = 'quat_ref_node/model'
@@ -106,6 +106,6 @@ class ModelDescription:
         except TypeError:  # the types are checked above: a parameter is missing
             raise DescriptionError('parameters', parameters, f'the required parameters of '
                                    f'{model} (it takes ' + ', '.join(allowed) + ')') from None
-        require_real('gravity', description.gravity, 0.0, 1000.0, 'm/s^2')
+        GRAVITY.check(description.gravity)
         description.timebase()  # dt_ns and t0_ns: integers in range
         return description
