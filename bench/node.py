@@ -193,11 +193,12 @@ def naive_child(rate: float, seconds: float) -> None:
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu
 
     from quat_ref_node.core.ticks import compute_block
+    from quat_ref_node.formats.ros_conversion import serialized_imu
     from quat_ref_node.parameters import resolve
-    from quat_ref_node.formats.ros_conversion import imu_messages
 
     rclpy.init()
     node = Node('naive_timer', namespace='/bench_naive')
@@ -206,14 +207,15 @@ def naive_child(rate: float, seconds: float) -> None:
     while publisher.get_subscription_count() < 1:
         rclpy.spin_once(node, timeout_sec=0.01)
     config = resolve({'dt': 1.0 / rate})
-    model = config.description(0).build_model()
+    model = config.model
     timebase = config.timebase(node.get_clock().now().nanoseconds)
     calls: List[int] = []
 
     def tick() -> None:
         calls.append(time.monotonic_ns())
         block = compute_block(model, timebase, len(calls), 1, config.modelled_gravity)
-        message, = imu_messages(block, config.frame_id)
+        # The naive loop builds a message object per tick, as a hand-written node would.
+        message = deserialize_message(serialized_imu(block, config.frame_id)[0].tobytes(), Imu)
         message.header.stamp = node.get_clock().now().to_msg()  # naive: stamp = now
         publisher.publish(message)
 

@@ -304,7 +304,7 @@ class ConingModel(ReferenceModel):
     tilt by alpha about a reference axis that turns in the y-z plane. It does NOT start at
     identity: at t = 0 the body is already tilted by alpha about the y axis. The quaternion is
     periodic, yet the x gyro integrates a constant ``-Omega (1 - cos alpha)``: the classic
-    coning test of attitude algorithms (MODEL.md section 9).
+    coning test of attitude algorithms (docs/model.md §4).
     """
 
     name = 'coning'
@@ -348,7 +348,7 @@ class PrecessionModel(ReferenceModel):
     reference x axis. Body rate: ``(omega_s + omega_p cos theta, omega_p sin theta
     sin(omega_s t), omega_p sin theta cos(omega_s t))``. It does NOT start at identity unless
     theta = 0: at t = 0 the body is tilted by theta about the y axis. Coning is the case
-    ``omega_p = Omega, omega_s = -Omega, theta = alpha`` (MODEL.md section 9).
+    ``omega_p = Omega, omega_s = -Omega, theta = alpha`` (docs/model.md §5).
     """
 
     name = 'precession'
