@@ -7,6 +7,7 @@ import time
 
 from . import CommandError, EXIT_STATUS
 from .common import add_config_options, load_config, Progress
+from ..core.timebase import ns_to_seconds
 from ..signals import StopSignals
 
 
@@ -77,9 +78,10 @@ def run(args: argparse.Namespace) -> int:
     if result.interrupted:
         print(f'quat_ref bag: stopped by signal {stop.number}: the bag ends at tick '
               f'{result.ticks} of {config.duration_ticks} and is finalized', file=sys.stderr)
-    print(f'wrote {args.out} ({args.storage}): {result.ticks} ticks of {config.dt_ns * 1e-9:g} '
-          f's ({result.ticks * config.dt_ns * 1e-9:g} s of model time), {result.messages} '
-          f'messages, {size / 1e6:.1f} MB in {seconds:.2f} s')
+    print(f'wrote {args.out} ({args.storage}): {result.ticks} ticks of '
+          f'{ns_to_seconds(config.dt_ns):g} s ({ns_to_seconds(result.ticks * config.dt_ns):g} '
+          f's of model time), {result.messages} messages, {size / 1e6:.1f} MB in '
+          f'{seconds:.2f} s')
     with bags.BagReader(result.path) as reader:
         counts = ', '.join(f'{topic.name} ({topic.count})' for topic in reader.topics().values())
     print(f'topics: {counts}')

@@ -12,7 +12,7 @@ from . import CommandError, EXIT_STATUS
 from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
                             EstimateFeed, JUMP_CONFIRMATIONS, REJECTIONS, summary_lines,
                             truth_from_model, truth_from_samples)
-from ..core.timebase import NS_PER_S, seconds_to_ns
+from ..core.timebase import NS_PER_S, ns_to_seconds, seconds_to_ns
 from ..formats.figures import new_figure, save_png
 from ..formats.files import atomic_output
 
@@ -239,7 +239,7 @@ def _notes(topic: str, messages: EstimateMessages, summary: Dict[str, Any]) -> L
 def _plot(kept: List[ErrorSamples], t0_ns: int, title: str, threshold_deg: Optional[float],
           path: str) -> None:
     stamps = numpy.concatenate([s.stamps_ns for s in kept])
-    times = (stamps - t0_ns) / 1e9
+    times = ns_to_seconds(stamps - t0_ns)
     vectors = numpy.degrees(numpy.concatenate([s.vectors for s in kept]))
     angles = numpy.degrees(numpy.concatenate([s.angles for s in kept]))
     figure = new_figure(9.0, 6.0)

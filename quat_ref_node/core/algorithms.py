@@ -34,7 +34,7 @@ from .metrics import attitude_error, LinearFit
 from .models import ReferenceModel
 from .rotation import from_rotation_vector, IDENTITY, multiply, normalize
 from .ticks import DEFAULT_BLOCK, iter_blocks
-from .timebase import Timebase
+from .timebase import ns_to_seconds, Timebase
 
 Array = NDArray[numpy.float64]
 
@@ -455,7 +455,7 @@ class _Tracker:
             return
         error = attitude_error(truth, updates.quaternions)
         angle = numpy.linalg.norm(error, axis=1)
-        times = (updates.ticks * self.dt_ns) / 1e9
+        times = ns_to_seconds(updates.ticks * self.dt_ns)
         self.fit.add(times, numpy.column_stack([error, angle]))
         self.envelope.add(times, angle)
         self.max_error = numpy.maximum(self.max_error, numpy.max(numpy.abs(error), axis=0))
@@ -469,7 +469,8 @@ class _Tracker:
         slopes = self.fit.slopes()
         plot_times, plot_angles = self.envelope.finish()
         return AlgorithmResult(
-            algorithm=self.algorithm, update_interval=self.algorithm.samples * self.dt_ns / 1e9,
+            algorithm=self.algorithm, update_interval=ns_to_seconds(
+                self.algorithm.samples * self.dt_ns),
             updates=self.updates, max_error=self.max_error, max_angle=self.max_angle,
             final_error=self.final_error, final_angle=float(numpy.linalg.norm(self.final_error)),
             drift=slopes[:3], angle_drift=float(slopes[3]), max_norm_error=self.max_norm_error,
