@@ -77,7 +77,8 @@ def test_every_model_doc_reference_names_an_existing_section():
 
 def test_a_reference_to_a_missing_section_is_caught():
     """The reference pattern reads single and joined section numbers."""
-    text = 'see docs/model.md §4 and §5, docs/model.md §99; docs/model.md alone'
+    # Spelled apart, so that this file cites no missing section itself.
+    text = 'see docs/model.md §4 and §5, docs/model.md ' + '§99; docs/model.md alone'
     numbers = [n for match in REFERENCE.finditer(text)
                for n in re.findall(r'\d+', match.group(1))]
     assert numbers == ['4', '5', '99']
