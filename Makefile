@@ -5,6 +5,8 @@
 #               requirements-test.txt)
 # Anything else here is a helper of those two.
 
+# pip --no-compile: Python compiles a module when it is first imported, so the start does not
+# wait for every installed file's bytecode (about 9 s and 70 MB of the runtime install).
 VENV := .venv
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
@@ -25,13 +27,13 @@ $(STAMP): requirements.txt setup.py package.xml
 	@echo "Creating $(VENV) with $(PYTHON) and installing what running needs..."
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet --upgrade pip
-	$(VENV)/bin/python -m pip install --quiet -r requirements.txt
+	$(VENV)/bin/python -m pip install --quiet --no-compile -r requirements.txt
 	$(VENV)/bin/python -m pip install --quiet --no-deps -e .
 	@touch $(STAMP)
 
 $(TEST_STAMP): $(STAMP) requirements-test.txt
 	@echo "Adding the test tools to $(VENV) (requirements-test.txt)..."
-	$(VENV)/bin/python -m pip install --quiet -r requirements-test.txt
+	$(VENV)/bin/python -m pip install --quiet --no-compile -r requirements-test.txt
 	@touch $(TEST_STAMP)
 
 run: $(STAMP)
