@@ -24,6 +24,7 @@ from typing import Callable, List, Tuple
 
 import numpy
 from quat_ref_node.core import compute_block, iter_blocks, make_model, ReferenceModel, Timebase
+from tables import table
 
 DT_NS = 1_000_000  # 1 kHz
 GRAVITY = 9.80665
@@ -132,19 +133,6 @@ def fresh_process_max_rss(ticks: int) -> Tuple[int, int]:
     context = multiprocessing.get_context('spawn')
     with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
         return pool.submit(child_max_rss, ticks).result()
-
-
-def table(rows: List[Tuple[str, ...]]) -> str:
-    """
-    Return rows as a plain text table; the first row is the header.
-
-    :param rows: cells as strings.
-    """
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = ['  '.join(cell.ljust(w) if i == 0 else cell.rjust(w)
-                       for i, (cell, w) in enumerate(zip(row, widths))) for row in rows]
-    lines.insert(1, '  '.join('-' * w for w in widths))
-    return '\n'.join(lines)
 
 
 def main() -> int:

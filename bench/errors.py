@@ -28,6 +28,7 @@ from quat_ref_node.core.sensor_errors_random import stream_number, tick_normals
 from quat_ref_node.core.sensor_errors_stages import (gauss_markov_constants,
                                                      random_walk_constants, SUB_LSB_BITS)
 import scipy
+from tables import table
 
 DT_NS = 1_000_000  # 1 kHz
 GRAVITY = 9.80665
@@ -168,19 +169,6 @@ def machine_condition() -> str:
     return (f'{cpu}; {os.cpu_count()} cores, {usable} usable; load average {load} (1, 5, '
             f'15 min); Python {platform.python_version()}, numpy {numpy.__version__}, '
             f'scipy {scipy.__version__}')
-
-
-def table(rows: List[Tuple[str, ...]]) -> str:
-    """
-    Return rows as a plain text table; the first row is the header.
-
-    :param rows: cells as strings.
-    """
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = ['  '.join(cell.ljust(w) if i == 0 else cell.rjust(w)
-                       for i, (cell, w) in enumerate(zip(row, widths))) for row in rows]
-    lines.insert(1, '  '.join('-' * w for w in widths))
-    return '\n'.join(lines)
 
 
 def main() -> int:
