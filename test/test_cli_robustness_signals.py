@@ -18,6 +18,7 @@ from quat_ref_node.cli import main
 from quat_ref_node.formats import files
 from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.parameters import resolve
+from wrapped_file import WrappedFile
 
 QUAT_REF = os.path.join(os.path.dirname(sys.executable), 'quat_ref')
 #: Far more ticks than are written before the signal arrives (about 7 GB of npy).
@@ -58,12 +59,12 @@ def test_signal_removes_the_unfinished_output(tmp_path, file_format, number):
     assert os.listdir(tmp_path) == []
 
 
-class SignallingStream:
+class SignallingStream(WrappedFile):
     """An output file whose first write sends SIGTERM to this process, as ``kill`` would."""
 
     def __init__(self, stream, sent: list) -> None:
         """Wrap ``stream``; append its name to ``sent`` when the signal goes out."""
-        self._stream = stream
+        super().__init__(stream)
         self._sent = sent
 
     def write(self, data):
@@ -72,18 +73,6 @@ class SignallingStream:
             self._sent.append(self._stream.name)
             os.kill(os.getpid(), signal.SIGTERM)
         return self._stream.write(data)
-
-    def __getattr__(self, name):
-        """Everything else is the file's."""
-        return getattr(self._stream, name)
-
-    def __enter__(self):
-        """Return this wrapper."""
-        return self
-
-    def __exit__(self, *exc_info):
-        """Close the file."""
-        self._stream.close()
 
 
 class UnhandledSignal(Exception):

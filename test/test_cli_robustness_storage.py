@@ -17,6 +17,7 @@ import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.formats import bags
 from quat_ref_node.formats.files import mount_point
+from wrapped_file import WrappedFile
 
 QUAT_REF = os.path.join(os.path.dirname(sys.executable), 'quat_ref')
 #: A bag of 6000 ticks: about 4 MB.
@@ -37,30 +38,18 @@ class Room:
         self.left -= size
 
 
-class FileOnFullDisk:
+class FileOnFullDisk(WrappedFile):
     """A file opened for writing on a disk with little room left."""
 
     def __init__(self, stream, room: Room) -> None:
         """Wrap ``stream``."""
-        self._stream = stream
+        super().__init__(stream)
         self._room = room
 
     def write(self, data):
         """Write, while there is room."""
         self._room.take(len(data))
         return self._stream.write(data)
-
-    def __getattr__(self, name):
-        """Everything else is the file's."""
-        return getattr(self._stream, name)
-
-    def __enter__(self):
-        """Return this wrapper."""
-        return self
-
-    def __exit__(self, *exc_info):
-        """Close the file."""
-        self._stream.close()
 
 
 @pytest.fixture
