@@ -25,7 +25,7 @@ import os
 from typing import List, Sequence, Tuple
 
 import numpy
-from quat_ref_node.core.rotation import from_rotation_vector, multiply, to_matrix
+from quat_ref_node.core.algebra.rotation import from_rotation_vector, multiply, to_matrix
 from quat_ref_node.parameters import GyroConfig, read_params_file, resolve
 from tables import table
 

@@ -11,11 +11,11 @@ Run: .venv/bin/python bench/algorithms.py
 
 import time
 
-from quat_ref_node.core.algorithms import ALGORITHMS, evaluate, Propagator, RATES
-from quat_ref_node.core.models import ThreeFrequencyModel
-from quat_ref_node.core.rotation import from_rotation_vector, multiply
-from quat_ref_node.core.ticks import DEFAULT_BLOCK
-from quat_ref_node.core.timebase import Timebase
+from quat_ref_node.core.algebra.rotation import from_rotation_vector, multiply
+from quat_ref_node.core.algebra.timebase import Timebase
+from quat_ref_node.core.estimators.attitude import ALGORITHMS, evaluate, Propagator, RATES
+from quat_ref_node.core.motion.models import ThreeFrequencyModel
+from quat_ref_node.core.motion.ticks import DEFAULT_BLOCK
 
 UPDATES = 1_000_000
 NAIVE_UPDATES = 20_000

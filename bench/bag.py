@@ -21,8 +21,8 @@ import time
 import tracemalloc
 
 import numpy
-from quat_ref_node.core.rotation import to_xyzw
-from quat_ref_node.core.ticks import iter_blocks
+from quat_ref_node.core.algebra.rotation import to_xyzw
+from quat_ref_node.core.motion.ticks import iter_blocks
 from quat_ref_node.formats.bags import bag_topic, offered_qos, write_bag
 from quat_ref_node.formats.ros_conversion import ORIENTATION_NOT_PROVIDED, TOPICS
 from quat_ref_node.parameters import resolve

@@ -23,11 +23,11 @@ from typing import Dict, List, Tuple
 
 import numpy
 from quat_ref_node.core import compute_block, make_model, Timebase
-from quat_ref_node.core.sensor_errors import (error_model_spec, ErrorModelSpec, ImuErrorModel,
-                                              preset)
-from quat_ref_node.core.sensor_errors_random import stream_number, tick_normals
-from quat_ref_node.core.sensor_errors_stages import (gauss_markov_constants,
-                                                     random_walk_constants, SUB_LSB_BITS)
+from quat_ref_node.core.imu.draws import stream_number, tick_normals
+from quat_ref_node.core.imu.error_model import (error_model_spec, ErrorModelSpec, ImuErrorModel,
+                                                preset)
+from quat_ref_node.core.imu.error_stages import (gauss_markov_constants, random_walk_constants,
+                                                 SUB_LSB_BITS)
 import scipy
 from tables import table
 

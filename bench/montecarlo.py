@@ -12,9 +12,9 @@ import logging
 import time
 from typing import List, Tuple
 
-from quat_ref_node.campaign.engine import EngineOptions, execute
-from quat_ref_node.core.campaign import compute_run, parse_campaign
+from quat_ref_node.core.campaign.runs import compute_run, parse_campaign
 from quat_ref_node.parameters import resolve
+from quat_ref_node.runner.engine import EngineOptions, execute
 
 TICKS = 100_000
 RUNS = 8

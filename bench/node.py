@@ -324,7 +324,7 @@ def naive_child(rate: float, seconds: float) -> None:
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu
 
-    from quat_ref_node.core.ticks import compute_block
+    from quat_ref_node.core.motion.ticks import compute_block
     from quat_ref_node.formats.ros_conversion import serialized_imu
     from quat_ref_node.parameters import resolve
 

@@ -14,8 +14,8 @@ from typing import Any, Callable, Dict, Optional, Tuple
 
 import numpy
 
-from quat_ref_node.core.algorithms import cumulative_product
-from quat_ref_node.core.rotation import from_rotation_vector, multiply, normalize
+from quat_ref_node.core.algebra.rotation import from_rotation_vector, multiply, normalize
+from quat_ref_node.core.estimators.attitude import cumulative_product
 
 
 def make_estimator(setup: Dict[str, Any]) -> Callable[..., Tuple[numpy.ndarray, numpy.ndarray]]:

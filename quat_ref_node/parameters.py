@@ -16,23 +16,22 @@ from typing import (Any, Callable, Collection, Dict, Iterable, List, Mapping, Op
 import yaml
 
 from . import __version__
-from .core.description import ModelDescription
-from .core.errors import (MAX_SEED, ParameterError, ParamsFileError, require_int,
-                          require_real)
-from .core.models import (GRAVITY, make_model, model_parameter_names, ModelParameter, MODELS,
-                          ReferenceModel, ThreeFrequencyModel)
-from .core.navigation import (DECLINATION, FIELD_INTENSITY, IDENTITY, INCLINATION, LATITUDE,
-                              MagneticField, MAX_LEVER_ARM, NavigationMotion)
-from .core.rotation import from_roll_pitch_yaw
-from .core.sensor_errors_spec import (AccelSpec, error_model_spec, ERROR_MODELS, ErrorModelSpec,
-                                      GyroSpec, MagSpec, MAX_MARKOV_PROCESSES, TERM_MEANINGS,
-                                      term_shape, term_unit)
-from .core.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
-from .core.translation import (checked_vector, make_translation, MAX_DISTANCE, MAX_HARMONICS,
-                               PRESET_PARAMETERS, PRESETS)
+from .core.algebra.rotation import from_roll_pitch_yaw
+from .core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
+from .core.errors import MAX_SEED, ParameterError, ParamsFileError, require_int, require_real
+from .core.imu.error_spec import (AccelSpec, error_model_spec, ERROR_MODELS, ErrorModelSpec,
+                                  GyroSpec, MagSpec, MAX_MARKOV_PROCESSES, TERM_MEANINGS,
+                                  term_shape, term_unit)
+from .core.motion.description import ModelDescription
+from .core.motion.models import (GRAVITY, make_model, model_parameter_names, ModelParameter,
+                                 MODELS, ReferenceModel, ThreeFrequencyModel)
+from .core.motion.navigation import (DECLINATION, FIELD_INTENSITY, IDENTITY, INCLINATION, LATITUDE,
+                                     MagneticField, MAX_LEVER_ARM, NavigationMotion)
+from .core.motion.translation import (checked_vector, make_translation, MAX_DISTANCE,
+                                      MAX_HARMONICS, PRESET_PARAMETERS, PRESETS)
 
 if TYPE_CHECKING:
-    from .core.sensor_errors import ImuErrorModel
+    from .core.imu.error_model import ImuErrorModel
 
 #: A params file larger than this is refused before it is parsed (a real one is < 10 kB).
 MAX_PARAMS_FILE_BYTES = 1 << 20
@@ -550,7 +549,7 @@ class GyroConfig:
         if self.errors.error_model == 'none':
             return None
         # Imported here: the pipeline needs scipy, which the quat_ref parser must not load.
-        from .core.sensor_errors import ImuErrorModel
+        from .core.imu.error_model import ImuErrorModel
         return ImuErrorModel(self.errors, Timebase(self.dt_ns))
 
     def timebase(self, t0_ns: int) -> Timebase:

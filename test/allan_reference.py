@@ -15,7 +15,7 @@ import mpmath
 import numpy
 from numpy.typing import NDArray
 from quat_ref_node.core import TickBlock, Timebase
-from quat_ref_node.core.sensor_errors import ErrorModelSpec, ImuErrorModel
+from quat_ref_node.core.imu.error_model import ErrorModelSpec, ImuErrorModel
 
 DT_NS = 10_000_000
 DT = 0.01

@@ -10,8 +10,8 @@ from typing import List, Sequence, Tuple
 
 from geometry_msgs.msg import PoseStamped, Quaternion, QuaternionStamped
 import numpy
-from quat_ref_node.core.description import ModelDescription
-from quat_ref_node.core.ticks import TickBlock
+from quat_ref_node.core.motion.description import ModelDescription
+from quat_ref_node.core.motion.ticks import TickBlock
 from quat_ref_node.formats.ros_conversion import time_from_ns
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu

@@ -14,13 +14,13 @@ import math
 
 import numpy
 import pytest
-from quat_ref_node.core.algorithms import (ALGORITHMS, CONING_DRIFT, cumulative_product,
-                                           evaluate, GENERAL_ORDER, Propagator, RATES,
-                                           select_algorithms)
+from quat_ref_node.core.algebra.timebase import Timebase
 from quat_ref_node.core.errors import ParameterError
-from quat_ref_node.core.metrics import attitude_error
-from quat_ref_node.core.models import ConingModel, make_model, PrecessionModel
-from quat_ref_node.core.timebase import Timebase
+from quat_ref_node.core.estimators.attitude import (ALGORITHMS, CONING_DRIFT, cumulative_product,
+                                                    evaluate, GENERAL_ORDER, Propagator, RATES,
+                                                    select_algorithms)
+from quat_ref_node.core.motion.models import ConingModel, make_model, PrecessionModel
+from quat_ref_node.core.scoring.metrics import attitude_error
 from reference import hamilton
 
 RNG_SEED = 20160501

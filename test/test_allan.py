@@ -1,5 +1,5 @@
 """
-The closed-form Allan variance (quat_ref_node.core.allan) and ``quat_ref allan``.
+The closed-form Allan variance (quat_ref_node.core.imu.allan_variance) and ``quat_ref allan``.
 
 - The closed forms equal the independent references of allan_reference.py (IEEE 952 forms
   written there, the Gauss-Markov one in 40-digit mpmath) to 1e-12 from tau = 1e-4 s to 1e8 s,
@@ -29,13 +29,13 @@ import numpy
 import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.core import iter_blocks, make_model, Timebase
-from quat_ref_node.core.allan import (allan_variance, allan_variance_terms, datasheet_value,
-                                      gauss_markov_allan_variance, quantization_is_dithered,
-                                      read_noise_coefficients, TERMS)
-from quat_ref_node.core.sensor_errors import (angle_random_walk, deg_per_hour,
-                                              error_model_spec, ImuErrorModel, micro_g, preset,
-                                              PRESET_NAMES, rate_random_walk,
-                                              velocity_random_walk)
+from quat_ref_node.core.imu.allan_variance import (allan_variance, allan_variance_terms,
+                                                   datasheet_value, gauss_markov_allan_variance,
+                                                   quantization_is_dithered,
+                                                   read_noise_coefficients, TERMS)
+from quat_ref_node.core.imu.error_model import (angle_random_walk, deg_per_hour, error_model_spec,
+                                                ImuErrorModel, micro_g, preset, PRESET_NAMES,
+                                                rate_random_walk, velocity_random_walk)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from scipy import stats

@@ -16,8 +16,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy
 import pytest
-from quat_ref_node.core.rotation import to_xyzw
-from quat_ref_node.core.ticks import compute_block
+from quat_ref_node.core.algebra.rotation import to_xyzw
+from quat_ref_node.core.motion.ticks import compute_block
 from quat_ref_node.formats import cdr, ros_conversion
 from quat_ref_node.formats.bags import BagReader, offered_qos, write_bag
 from quat_ref_node.parameters import resolve
@@ -319,8 +319,8 @@ def test_cli_writes_bag_and_refuses_to_overwrite(tmp_path):
 
 def test_an_unwritable_out_folder_is_a_clear_error(tmp_path, monkeypatch, capsys):
     """A folder that cannot be created (no permission): exit status 2 and what to do."""
-    from quat_ref_node.formats import bags
     from quat_ref_node.cli import main
+    from quat_ref_node.formats import bags
 
     def refuse(path, *args, **kwargs):
         raise PermissionError(13, 'Permission denied', path)

@@ -12,7 +12,7 @@ import sqlite3
 
 import numpy
 import pytest
-from quat_ref_node.core.ticks import compute_block
+from quat_ref_node.core.motion.ticks import compute_block
 from quat_ref_node.formats import bags, ros_conversion
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer

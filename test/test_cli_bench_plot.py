@@ -17,7 +17,7 @@ import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.cli.bench import FIELDS
 from quat_ref_node.cli.plot import quasi_data, trajectory_data
-from quat_ref_node.core.algorithms import ALGORITHMS
+from quat_ref_node.core.estimators.attitude import ALGORITHMS
 from quat_ref_node.parameters import read_params_file, resolve
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')

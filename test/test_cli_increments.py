@@ -179,8 +179,8 @@ def test_a_params_file_gravity_adds_the_force_as_gravity_does(capsys, tmp_path):
 
 def test_increments_and_bag_read_the_same_force_from_a_params_file(capsys, tmp_path):
     """quat_ref bag's linear_acceleration equals increments' f columns for one params file."""
-    from rosbags.highlevel import AnyReader
     from pathlib import Path
+    from rosbags.highlevel import AnyReader
 
     params = write_params(tmp_path / 'g.yaml', gravity=3.5)
     bag = str(tmp_path / 'bag')

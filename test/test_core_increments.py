@@ -15,8 +15,8 @@ from reference import (closed_form_angle, conj, hamilton, random_parameters, rat
                        ThreeFrequencyReference, tick_time)
 
 EPS = numpy.finfo(float).eps
-#: Phases are reduced exactly (core/phase.py), so values keep float64's full precision at any
-#: time: a few ulp, measured at most 5.5e-16 relative up to 1e7 s.
+#: Phases are reduced exactly (core/algebra/phase.py), so values keep float64's full precision at
+#: any time: a few ulp, measured at most 5.5e-16 relative up to 1e7 s.
 FULL_PRECISION = 16 * EPS
 
 #: docs/model.md §10: the paper's four cases, eta = 1, xi = 0, dt = 0.1 s, 2000 s.

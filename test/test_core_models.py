@@ -6,8 +6,8 @@ import math
 import numpy
 import pytest
 from quat_ref_node.core import make_model, MODELS, ParameterError, ThreeFrequencyModel
-from quat_ref_node.core.description import ModelDescription
-from quat_ref_node.core.models import MAX_RATE, model_parameter_names
+from quat_ref_node.core.motion.description import ModelDescription
+from quat_ref_node.core.motion.models import MAX_RATE, model_parameter_names
 
 BAD_REALS = [float('nan'), float('inf'), -float('inf'), '0.1', True, False, None, 1j,
              [0.1], 2 * MAX_RATE]

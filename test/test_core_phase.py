@@ -1,10 +1,10 @@
-"""Exact phase reduction (core/phase.py) against 50-digit mpmath."""
+"""Exact phase reduction (core/algebra/phase.py) against 50-digit mpmath."""
 
 import math
 
 import mpmath
 import numpy
-from quat_ref_node.core.phase import phases_of_ratio, phases_of_time
+from quat_ref_node.core.algebra.phase import phases_of_ratio, phases_of_time
 
 EPS = numpy.finfo(float).eps
 

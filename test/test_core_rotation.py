@@ -1,11 +1,11 @@
-"""Quaternion conventions of core/rotation.py against independent formulas."""
+"""Quaternion conventions of core/algebra/rotation.py against independent formulas."""
 
 import math
 
 import mpmath
 import numpy
 import pytest
-from quat_ref_node.core import rotation
+from quat_ref_node.core.algebra import rotation
 from reference import conj, hamilton
 
 EPS = numpy.finfo(float).eps

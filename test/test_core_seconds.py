@@ -12,7 +12,7 @@ from fractions import Fraction
 import numpy
 import pytest
 from quat_ref_node.core import compute_block, make_model, Timebase
-from quat_ref_node.core.timebase import NS_PER_S, ns_to_seconds
+from quat_ref_node.core.algebra.timebase import NS_PER_S, ns_to_seconds
 from reference import random_parameters, ThreeFrequencyReference, tick_time
 
 EPS = numpy.finfo(float).eps

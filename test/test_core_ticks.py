@@ -4,7 +4,7 @@ import numpy
 import pytest
 from quat_ref_node.core import (compute_block, iter_blocks, make_model, ParameterError,
                                 seconds_to_ns, Timebase)
-from quat_ref_node.core.trig_series import tick_phasors
+from quat_ref_node.core.algebra.trig_series import tick_phasors
 from reference import random_parameters, resolution, ThreeFrequencyReference, tick_time
 
 EPS = numpy.finfo(float).eps

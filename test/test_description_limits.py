@@ -11,9 +11,9 @@ import random
 
 import pytest
 from quat_ref_node.core.bounded_json import nesting_depth
-from quat_ref_node.core.description import (MAX_DESCRIPTION_BYTES, MAX_DESCRIPTION_DEPTH,
-                                            ModelDescription)
 from quat_ref_node.core.errors import ParameterError
+from quat_ref_node.core.motion.description import (MAX_DESCRIPTION_BYTES, MAX_DESCRIPTION_DEPTH,
+                                                   ModelDescription)
 
 DESCRIPTION = ModelDescription('three_frequency', {'k1': 0.3, 'k2': -0.2, 'k3': 0.5},
                                dt_ns=10_000_000, t0_ns=5_000_000_000, gravity=9.80665,

@@ -10,9 +10,9 @@ import itertools
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from quat_ref_node.core.diagnostics import (ERROR, gyro_statuses, GyroSettings, GyroSnapshot,
-                                            monitor_status, MonitorSettings, MonitorSnapshot,
-                                            OK, PHASES, WARN)
-from quat_ref_node.core.metrics import REJECTIONS
+                                            monitor_status, MonitorSettings, MonitorSnapshot, OK,
+                                            PHASES, WARN)
+from quat_ref_node.core.scoring.metrics import REJECTIONS
 from quat_ref_node.formats.ros_conversion import diagnostic_array
 
 S = 1_000_000_000

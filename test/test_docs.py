@@ -75,7 +75,7 @@ def test_every_model_doc_reference_names_an_existing_section():
     existing = set(sections())
     assert [(path, n) for path, n in found if n not in existing] == []
     cited = {path for path, _ in found}
-    assert {'quat_ref_node/core/algorithms.py', 'test/reference.py',
+    assert {'quat_ref_node/core/estimators/attitude.py', 'test/reference.py',
             'config/coning.yaml', 'docs/model.md'} <= cited
 
 
@@ -141,9 +141,10 @@ def test_the_readme_layout_names_no_module_that_does_not_exist():
 
 def test_a_module_missing_from_the_layout_is_caught():
     """The check reads folder rows and file rows, and tells a missing module."""
-    rows = [(['quat_ref_node/core/'], ['models.py', 'docs/model.md']),
+    rows = [(['quat_ref_node/core/motion/'], ['models.py', 'docs/model.md']),
             (['quat_ref_node/signals.py'], [])]
-    assert named_in_layout('quat_ref_node/core/models.py', rows)
+    assert named_in_layout('quat_ref_node/core/motion/models.py', rows)
     assert named_in_layout('quat_ref_node/signals.py', rows)
-    assert not named_in_layout('quat_ref_node/core/phase.py', rows)
+    assert not named_in_layout('quat_ref_node/core/motion/ticks.py', rows)
+    assert not named_in_layout('quat_ref_node/core/models.py', rows)
     assert not named_in_layout('quat_ref_node/cli/models.py', rows)

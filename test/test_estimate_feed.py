@@ -5,7 +5,7 @@ Batches, rejections before there is a quaternion, samples held until the truth i
 """
 
 import numpy
-from quat_ref_node.core.metrics import ErrorTracker, EstimateFeed
+from quat_ref_node.core.scoring.metrics import ErrorTracker, EstimateFeed
 
 T0 = 1_000_000_000
 MS = 1_000_000

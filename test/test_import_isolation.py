@@ -27,10 +27,10 @@ def test_core_does_not_import_ros():
     """A fresh interpreter that imports the whole core has no ROS module loaded."""
     loaded = modules_loaded_by(
         'import quat_ref_node.core\n'
-        'import quat_ref_node.core.models, quat_ref_node.core.ticks\n'
-        'import quat_ref_node.core.rotation, quat_ref_node.core.description\n'
-        'import quat_ref_node.core.algorithms, quat_ref_node.core.metrics\n'
-        'import quat_ref_node.core.diagnostics, quat_ref_node.core.navigation\n'
+        'import quat_ref_node.core.motion.models, quat_ref_node.core.motion.ticks\n'
+        'import quat_ref_node.core.algebra.rotation, quat_ref_node.core.motion.description\n'
+        'import quat_ref_node.core.estimators.attitude, quat_ref_node.core.scoring.metrics\n'
+        'import quat_ref_node.core.diagnostics, quat_ref_node.core.motion.navigation\n'
         'import quat_ref_node.parameters',
         {'rclpy', 'rosidl_parser', 'sensor_msgs', 'geometry_msgs', 'std_msgs',
          'builtin_interfaces', 'rosgraph_msgs', 'nav_msgs', 'diagnostic_msgs', 'rosbags'})
@@ -57,9 +57,9 @@ ROOMS = {
                 {'core', 'parameters', 'signals', '__version__'}),
     'nodes': ({'numpy', 'rclpy', 'rcl_interfaces', 'geometry_msgs', 'std_msgs', 'sensor_msgs'},
               {'core', 'parameters', 'signals', 'formats', '__version__'}),
-    'campaign': ({'dask', 'distributed', 'bokeh', 'pyarrow'}, {'core', 'parameters', 'formats'}),
+    'runner': ({'dask', 'distributed', 'bokeh', 'pyarrow'}, {'core', 'parameters', 'formats'}),
     'cli': ({'numpy', 'allantools', 'yaml'},
-            {'core', 'parameters', 'signals', 'formats', 'campaign', '__version__'}),
+            {'core', 'parameters', 'signals', 'formats', 'runner', '__version__'}),
 }
 PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                        'quat_ref_node')

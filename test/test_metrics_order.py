@@ -8,11 +8,12 @@ hand for each sequence; errors are checked against scipy, truth against the pape
 
 import numpy
 import pytest
-from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.core.errors import ParameterError
-from quat_ref_node.core.metrics import (DEFAULT_HORIZON_NS, ErrorTracker, JUMP_CONFIRMATIONS,
-                                        REJECTIONS, summary_lines, truth_from_model)
-from quat_ref_node.core.ticks import MODEL_TIME_LIMIT_NS
+from quat_ref_node.core.motion.description import ModelDescription
+from quat_ref_node.core.motion.ticks import MODEL_TIME_LIMIT_NS
+from quat_ref_node.core.scoring.metrics import (DEFAULT_HORIZON_NS, ErrorTracker,
+                                                JUMP_CONFIRMATIONS, REJECTIONS, summary_lines,
+                                                truth_from_model)
 from reference import ThreeFrequencyReference, tick_time
 from scipy.spatial.transform import Rotation
 

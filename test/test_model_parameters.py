@@ -12,7 +12,7 @@ import math
 import numpy
 import pytest
 from quat_ref_node.core import compute_block, make_model, MODELS, ParameterError, Timebase
-from quat_ref_node.core.models import GRAVITY, model_parameter_names
+from quat_ref_node.core.motion.models import GRAVITY, model_parameter_names
 from quat_ref_node.parameters import PARAMETERS, resolve, SPECS
 
 MODEL_ROWS = [(model, row) for model in MODELS.values() for row in model.parameter_table]

@@ -14,7 +14,7 @@ import numpy
 import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.core.errors import ParameterError
-from quat_ref_node.core.models import ConingModel, make_model, PrecessionModel
+from quat_ref_node.core.motion.models import ConingModel, make_model, PrecessionModel
 from quat_ref_node.parameters import resolve
 from reference import hamilton, ThreeFrequencyReference
 from scipy.integrate import solve_ivp

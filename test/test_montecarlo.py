@@ -16,13 +16,13 @@ import signal
 import numpy
 import pyarrow.parquet
 import pytest
-from quat_ref_node.campaign.engine import EngineOptions, execute
 from quat_ref_node.cli import main
-from quat_ref_node.core.campaign import (CampaignError, CampaignSummary, compute_run,
-                                         parse_campaign, RunResult, TIMINGS)
-from quat_ref_node.core.sensor_errors import error_model_spec, ImuErrorModel
-from quat_ref_node.core.ticks import iter_blocks
+from quat_ref_node.core.campaign.runs import (CampaignError, CampaignSummary, compute_run,
+                                              parse_campaign, RunResult, TIMINGS)
+from quat_ref_node.core.imu.error_model import error_model_spec, ImuErrorModel
+from quat_ref_node.core.motion.ticks import iter_blocks
 from quat_ref_node.parameters import read_params_file, resolve
+from quat_ref_node.runner.engine import EngineOptions, execute
 import yaml
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -184,7 +184,7 @@ def test_a_run_matches_a_tick_by_tick_loop_written_here():
 
 def test_a_builtin_estimator_without_errors_scores_its_own_truncation_only():
     """rotvec2 on exact increments: the errors are those of quat_ref bench's own run."""
-    from quat_ref_node.core.algorithms import ALGORITHMS, evaluate
+    from quat_ref_node.core.estimators.attitude import ALGORITHMS, evaluate
 
     document = campaign_document(seeds=1, duration=1.0, estimators=['rotvec2'])
     document['errors'] = ['none']

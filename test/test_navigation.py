@@ -14,9 +14,10 @@ import mpmath
 from mpmath.calculus.quadrature import GaussLegendre
 import numpy
 import pytest
-from quat_ref_node.core.models import ConingModel, ThreeFrequencyModel
-from quat_ref_node.core.navigation import MagneticField, NavigationMotion
-from quat_ref_node.core.translation import circle, figure_eight, harmonics, static, vibration
+from quat_ref_node.core.motion.models import ConingModel, ThreeFrequencyModel
+from quat_ref_node.core.motion.navigation import MagneticField, NavigationMotion
+from quat_ref_node.core.motion.translation import (circle, figure_eight, harmonics, static,
+                                                   vibration)
 from reference import conj, hamilton, precision, ThreeFrequencyReference, tick_time
 from scipy.integrate import solve_ivp
 

@@ -6,10 +6,11 @@ import math
 import numpy
 import pytest
 from quat_ref_node.core import ParameterError
-from quat_ref_node.core.models import ConingModel, PrecessionModel, ThreeFrequencyModel
-from quat_ref_node.core.navigation import MagneticField, NavigationMotion
-from quat_ref_node.core.translation import (circle, figure_eight, harmonics, make_translation,
-                                            MAX_HARMONICS, static, vibration)
+from quat_ref_node.core.motion.models import ConingModel, PrecessionModel, ThreeFrequencyModel
+from quat_ref_node.core.motion.navigation import MagneticField, NavigationMotion
+from quat_ref_node.core.motion.translation import (circle, figure_eight, harmonics,
+                                                   make_translation, MAX_HARMONICS, static,
+                                                   vibration)
 
 MODELS = [ThreeFrequencyModel(0.015, 0.025, 0.03, 0.6, 0.8), ConingModel(0.01, 3.0),
           PrecessionModel(0.1, -2.0, 0.5), ThreeFrequencyModel(0.048, 0.012, 0.012)]

@@ -11,9 +11,9 @@ import mpmath
 import numpy
 import pytest
 from quat_ref_node.core.errors import ParameterError
-from quat_ref_node.core.models import ConingModel
-from quat_ref_node.core.navigation import NavigationMotion
-from quat_ref_node.core.translation import circle
+from quat_ref_node.core.motion.models import ConingModel
+from quat_ref_node.core.motion.navigation import NavigationMotion
+from quat_ref_node.core.motion.translation import circle
 
 ALPHA, OMEGA = 0.2, 3.0
 RADIUS, SPEED, OFFSET = 40.0, 7.0, (300.0, -120.0, 15.0)

@@ -15,11 +15,11 @@ import mpmath
 import numpy
 import pytest
 from quat_ref_node.cli import main as quat_ref_main
-from quat_ref_node.core.description import ModelDescription
+from quat_ref_node.core.algebra.rotation import from_roll_pitch_yaw, to_matrix
 from quat_ref_node.core.errors import DescriptionError, ParameterError
-from quat_ref_node.core.navigation import EARTH_ROTATION_RATE
-from quat_ref_node.core.rotation import from_roll_pitch_yaw, to_matrix
-from quat_ref_node.core.ticks import compute_block, initial_truth
+from quat_ref_node.core.motion.description import ModelDescription
+from quat_ref_node.core.motion.navigation import EARTH_ROTATION_RATE
+from quat_ref_node.core.motion.ticks import compute_block, initial_truth
 from quat_ref_node.formats import cdr, ros_conversion
 from quat_ref_node.formats.bags import BagReader, write_bag
 from quat_ref_node.parameters import read_params_file, resolve
@@ -317,8 +317,8 @@ def test_mounted_gyro_includes_the_earth_rate(mounted_block):
 def test_new_messages_match_rclpy_and_rosbags(mounted_block):
     """MagneticField, Odometry and /tf_static rows equal the reference serializers' bytes."""
     from nav_msgs.msg import Odometry
-    from sensor_msgs.msg import MagneticField
     from rosbags_tf import tf_message
+    from sensor_msgs.msg import MagneticField
     config, block = mounted_block
     output = ros_conversion.NavigationOutput.of(config)
     states = block.navigation

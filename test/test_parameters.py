@@ -5,10 +5,10 @@ import os
 
 import pytest
 from quat_ref_node.core import make_model, ParameterError
-from quat_ref_node.core.timebase import MAX_STAMP_NS
+from quat_ref_node.core.algebra.timebase import MAX_STAMP_NS
 from quat_ref_node.parameters import (check_value, defaults, ignored_parameters,
-                                      MAX_PARAMS_FILE_BYTES, PARAMETERS, read_params_file,
-                                      resolve, SPECS)
+                                      MAX_PARAMS_FILE_BYTES, PARAMETERS, read_params_file, resolve,
+                                      SPECS)
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 

@@ -16,10 +16,10 @@ import sys
 import numpy
 import pytest
 from quat_ref_node.core import compute_block, make_model, ParameterError, TickBlock, Timebase
-from quat_ref_node.core.sensor_errors import (AccelSpec, error_model_spec,
-                                              ErrorModelDescription, ErrorModelSpec, GyroSpec,
-                                              ImuErrorModel, MeasuredBlock, preset,
-                                              register_stage, STAGES, white_covariance)
+from quat_ref_node.core.imu.error_model import (AccelSpec, error_model_spec, ErrorModelDescription,
+                                                ErrorModelSpec, GyroSpec, ImuErrorModel,
+                                                MeasuredBlock, preset, register_stage, STAGES,
+                                                white_covariance)
 from scipy import stats
 from scipy.special import ndtri
 

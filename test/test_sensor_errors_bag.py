@@ -16,8 +16,8 @@ import os
 import numpy
 import pytest
 from quat_ref_node.cli import main
-from quat_ref_node.core.sensor_errors import ErrorModelDescription
-from quat_ref_node.core.ticks import iter_blocks
+from quat_ref_node.core.imu.error_model import ErrorModelDescription
+from quat_ref_node.core.motion.ticks import iter_blocks
 from quat_ref_node.formats.bags import BagReader, BLOCK_TICKS, write_bag
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import Reader

@@ -3,9 +3,8 @@
 import itertools
 
 import numpy
-from quat_ref_node.core.sensor_errors_random import (normals, normals_from_words, raw_words,
-                                                     SENSOR_CODES, stream_number, TERM_CODES,
-                                                     tick_normals)
+from quat_ref_node.core.imu.draws import (normals, normals_from_words, raw_words, SENSOR_CODES,
+                                          stream_number, TERM_CODES, tick_normals)
 from scipy import stats
 
 SEED = 10

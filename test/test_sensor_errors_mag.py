@@ -18,8 +18,8 @@ import numpy
 import pytest
 from quat_ref_node.cli.common import add_config_options, add_error_options, load_config
 from quat_ref_node.core import compute_block, make_model, ParameterError, TickBlock, Timebase
-from quat_ref_node.core.sensor_errors import (error_model_spec, ErrorModelDescription,
-                                              ImuErrorModel, MagSpec, preset)
+from quat_ref_node.core.imu.error_model import (error_model_spec, ErrorModelDescription,
+                                                ImuErrorModel, MagSpec, preset)
 from quat_ref_node.parameters import ERROR_PARAMETERS, error_spec, read_params_file, resolve
 from scipy import stats
 from scipy.special import ndtri

@@ -15,11 +15,11 @@ from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
 import numpy
 import pytest
-from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.core.errors import ParameterError
-from quat_ref_node.core.sensor_errors import ErrorModelDescription
-from quat_ref_node.core.sensor_errors_spec import error_model_spec
-from quat_ref_node.core.ticks import iter_blocks
+from quat_ref_node.core.imu.error_model import ErrorModelDescription
+from quat_ref_node.core.imu.error_spec import error_model_spec
+from quat_ref_node.core.motion.description import ModelDescription
+from quat_ref_node.core.motion.ticks import iter_blocks
 from quat_ref_node.formats.ros_conversion import TOPICS
 from quat_ref_node.nodes.virtual_gyro import FIRST_BLOCK_TICKS, VirtualGyro
 from quat_ref_node.parameters import read_params_file, resolve
@@ -27,8 +27,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from ros_test_domain import domain_id
 from virtual_gyro_listener import (Listener, node_ticks, record_created_publishers,
-                                   record_publishes, REPOSITORY, run_to_end, spin_for,
-                                   spin_until, start_node, TIMEOUT_S)
+                                   record_publishes, REPOSITORY, run_to_end, spin_for, spin_until,
+                                   start_node, TIMEOUT_S)
 
 DOMAIN_ID = domain_id()
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}

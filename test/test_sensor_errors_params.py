@@ -12,11 +12,10 @@ import os
 
 import pytest
 from quat_ref_node.cli import main
+from quat_ref_node.core.algebra.timebase import Timebase
 from quat_ref_node.core.errors import MAX_SEED, ParameterError
-from quat_ref_node.core.sensor_errors import ImuErrorModel
-from quat_ref_node.core.sensor_errors_spec import (AccelSpec, error_model_spec, GyroSpec,
-                                                   preset)
-from quat_ref_node.core.timebase import Timebase
+from quat_ref_node.core.imu.error_model import ImuErrorModel
+from quat_ref_node.core.imu.error_spec import AccelSpec, error_model_spec, GyroSpec, preset
 from quat_ref_node.parameters import read_params_file, resolve
 
 #: A params file setting terms of every shape, nested as a user writes them.

@@ -11,12 +11,12 @@ allan_reference.py, not taken from the model.
 
 import math
 
-from allan_reference import (angle, assert_adev_within_bounds, CONFIDENCE, DT,
-                             flicker_avar, gauss_markov_avar, sensor_avar, simulate, TICKS)
+from allan_reference import (angle, assert_adev_within_bounds, CONFIDENCE, DT, flicker_avar,
+                             gauss_markov_avar, sensor_avar, simulate, TICKS)
 import allantools
 import mpmath
 import numpy
-from quat_ref_node.core.sensor_errors import error_model_spec, preset
+from quat_ref_node.core.imu.error_model import error_model_spec, preset
 from scipy import stats
 
 

@@ -18,10 +18,10 @@ import math
 import numpy
 import pytest
 from quat_ref_node.core.errors import ParameterError
-from quat_ref_node.core.navigation import EARTH_ROTATION_RATE
-from quat_ref_node.core.strapdown import (evaluate_strapdown, local_frame,
-                                          NavigationStates, select_strapdown,
-                                          STRAPDOWN_ALGORITHMS, StrapdownPropagator)
+from quat_ref_node.core.estimators.strapdown import (evaluate_strapdown, local_frame,
+                                                     NavigationStates, select_strapdown,
+                                                     STRAPDOWN_ALGORITHMS, StrapdownPropagator)
+from quat_ref_node.core.motion.navigation import EARTH_ROTATION_RATE
 from reference import hamilton
 from scipy.integrate import quad
 from scipy.linalg import expm

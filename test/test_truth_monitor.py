@@ -28,9 +28,9 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, QuaternionStamped, Vect
 from nav_msgs.msg import Odometry
 import numpy
 import pytest
-from quat_ref_node.core.description import ModelDescription
 from quat_ref_node.core.errors import ParameterError
-from quat_ref_node.core.ticks import compute_block
+from quat_ref_node.core.motion.description import ModelDescription
+from quat_ref_node.core.motion.ticks import compute_block
 from quat_ref_node.formats.ros_conversion import ns_from_time, time_from_ns
 from quat_ref_node.nodes.truth_monitor import PublicationGaps, ThrottledWarnings, TruthMonitor
 from quat_ref_node.nodes.virtual_gyro import VirtualGyro

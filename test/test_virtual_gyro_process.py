@@ -14,7 +14,7 @@ import time
 
 import numpy
 import pytest
-from quat_ref_node.core.description import ModelDescription
+from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.parameters import PARAMETERS, read_params_file, resolve
 from rcl_interfaces.msg import Parameter as ParameterMessage, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters

@@ -11,12 +11,11 @@ import time
 from typing import Any, Callable, Dict, List, Sequence, Tuple
 
 import numpy
-from quat_ref_node.core.models import ReferenceModel
-from quat_ref_node.core.ticks import iter_blocks
-from quat_ref_node.core.timebase import Timebase
-from quat_ref_node.formats.ros_conversion import (DESCRIPTION_TOPICS, message_class,
-                                                  ns_from_time, quaternion_from_message,
-                                                  TOPICS)
+from quat_ref_node.core.algebra.timebase import Timebase
+from quat_ref_node.core.motion.models import ReferenceModel
+from quat_ref_node.core.motion.ticks import iter_blocks
+from quat_ref_node.formats.ros_conversion import (DESCRIPTION_TOPICS, message_class, ns_from_time,
+                                                  quaternion_from_message, TOPICS)
 from quat_ref_node.nodes.virtual_gyro import BLOCK_TICKS, FIRST_BLOCK_TICKS
 import rclpy
 from rclpy.context import Context

@@ -4,9 +4,9 @@
 The input is a bag (``imu/data_raw``; ``truth/imu`` and ``quat_ref/imu_model`` when recorded) or
 a run of an error model computed here for a sensor at rest. Per sensor and axis: the overlapping
 Allan deviation (allantools ``oadev``) of the cumulative error, the closed form of
-:mod:`quat_ref_node.core.allan` with the band the measured curve falls in at ``--confidence``
-(Greenhall's equivalent degrees of freedom and the chi-square interval of NIST SP 1065), and the
-coefficients N, B and K read off the measured curve.
+:mod:`quat_ref_node.core.imu.allan_variance` with the band the measured curve falls in at
+``--confidence`` (Greenhall's equivalent degrees of freedom and the chi-square interval of NIST
+SP 1065), and the coefficients N, B and K read off the measured curve.
 """
 
 import argparse
@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
 from .common import add_error_options, Progress
+from ..core.algebra.timebase import NS_PER_S, ns_to_seconds, seconds_to_ns
 from ..core.errors import ParameterError, require_real
-from ..core.timebase import NS_PER_S, ns_to_seconds, seconds_to_ns
 
 Array = NDArray[numpy.float64]
 
@@ -176,14 +176,14 @@ def simulate_at_rest(spec: Any, dt_ns: int, ticks: int,
     errors are the measured increments minus the exact ones. At rest, scale factor,
     misalignment and g-sensitivity give constant errors, which Allan variance removes.
 
-    :param spec: the :class:`~quat_ref_node.core.sensor_errors.ErrorModelSpec`.
+    :param spec: the :class:`~quat_ref_node.core.imu.error_model.ErrorModelSpec`.
     :param dt_ns: the tick length, ns.
     :param ticks: the number of ticks, from tick 1.
     :param progress: told the ticks done.
     """
-    from ..core.sensor_errors import ImuErrorModel
-    from ..core.ticks import TickBlock
-    from ..core.timebase import Timebase
+    from ..core.algebra.timebase import Timebase
+    from ..core.imu.error_model import ImuErrorModel
+    from ..core.motion.ticks import TickBlock
 
     timebase = Timebase(dt_ns)
     model = ImuErrorModel(spec, timebase)
@@ -259,7 +259,7 @@ def _imu_topic(reader: Any, name: str, option: str) -> Any:
 
 def _error_model(reader: Any, name: str) -> Any:
     """Return the error model description on ``name``, or None if the bag has none."""
-    from ..core.sensor_errors import ErrorModelDescription
+    from ..core.imu.error_model import ErrorModelDescription
 
     topic = reader.find_topic(name)
     if topic is None:
@@ -467,14 +467,14 @@ def closed_form_band(terms: Any, factors: NDArray[numpy.int64], dt: float, sampl
     ``sigma**2 chi2 / edf``. It is the set of closed-form values that
     allantools ``confidence_interval`` of the measured deviation would contain.
 
-    :param terms: the sensor's :class:`~quat_ref_node.core.sensor_errors.SensorSpec`.
+    :param terms: the sensor's :class:`~quat_ref_node.core.imu.error_model.SensorSpec`.
     :param factors: averaging factors m.
     :param dt: the tick length, s.
     :param samples: the number of phase samples (ticks + 1).
     :param confidence: the band's probability, in (0, 1).
     :returns: closed form, band low, band high, alpha, edf; each (T, 3).
     """
-    from ..core.allan import allan_variance, allan_variance_slope, power_law_alpha
+    from ..core.imu.allan_variance import allan_variance, allan_variance_slope, power_law_alpha
 
     allantools = _allantools()
     taus = factors * dt
@@ -497,7 +497,7 @@ def closed_form_band(terms: Any, factors: NDArray[numpy.int64], dt: float, sampl
 
 
 def _coefficients(taus: Array, deviation: Array) -> List[Any]:
-    from ..core.allan import NoiseCoefficients, read_noise_coefficients
+    from ..core.imu.allan_variance import NoiseCoefficients, read_noise_coefficients
 
     found = []
     for axis in range(3):
@@ -515,7 +515,7 @@ def analyse(series: ErrorSeries, confidence: float) -> List[SensorCurves]:
     :param series: the errors.
     :param confidence: the band's probability.
     """
-    from ..core.allan import averaging_factors, quantization_is_dithered
+    from ..core.imu.allan_variance import averaging_factors, quantization_is_dithered
 
     dt = ns_to_seconds(series.dt_ns)
     active = {sensor: errors for sensor, errors in series.errors.items() if _varies(errors)}
@@ -561,7 +561,7 @@ def analyse(series: ErrorSeries, confidence: float) -> List[SensorCurves]:
 
 def _model_coefficients(terms: Any, axis: int) -> Dict[str, float]:
     """Return the N, B (F / 0.6643) and K of a sensor's terms on one axis."""
-    from ..core.sensor_errors import ieee_bias_instability
+    from ..core.imu.error_model import ieee_bias_instability
 
     return {'noise_density': terms.noise_density[axis],
             'bias_instability': ieee_bias_instability(terms.bias_instability[axis]),
@@ -569,13 +569,13 @@ def _model_coefficients(terms: Any, axis: int) -> Dict[str, float]:
 
 
 def _si_text(sensor: str, name: str, value: Optional[float]) -> str:
-    from ..core.allan import SI_UNITS
+    from ..core.imu.allan_variance import SI_UNITS
 
     return 'not found' if value is None else f'{value:.4g} {SI_UNITS[sensor, name]}'
 
 
 def _datasheet_text(sensor: str, name: str, value: Optional[float]) -> str:
-    from ..core.allan import datasheet_value
+    from ..core.imu.allan_variance import datasheet_value
 
     if value is None:
         return 'not found'
@@ -669,7 +669,7 @@ def _finite(values: Optional[Array]) -> Any:
 
 
 def _coefficient_record(sensor: str, coefficients: Any) -> Dict[str, Any]:
-    from ..core.allan import datasheet_value, SI_UNITS
+    from ..core.imu.allan_variance import datasheet_value, SI_UNITS
 
     record = {}
     for symbol, name in COEFFICIENTS:

@@ -7,7 +7,7 @@ import time
 
 from . import CommandError, EXIT_STATUS
 from .common import add_config_options, add_error_options, load_config, Progress
-from ..core.timebase import ns_to_seconds
+from ..core.algebra.timebase import ns_to_seconds
 from ..signals import StopSignals
 
 

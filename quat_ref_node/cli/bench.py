@@ -2,8 +2,8 @@
 ``quat_ref bench``: run strapdown algorithms on exact increments and tabulate their errors.
 
 The attitude algorithms by default; with ``--strapdown``, the velocity and position algorithms
-of :mod:`quat_ref_node.core.strapdown` on the exact increments and velocity increments of the
-configured navigation-grade motion (docs/model.md §12, §15).
+of :mod:`quat_ref_node.core.estimators.strapdown` on the exact increments and velocity
+increments of the configured navigation-grade motion (docs/model.md §12, §15).
 """
 
 import argparse
@@ -18,13 +18,13 @@ import numpy
 from . import CommandError, EXIT_STATUS
 from .common import add_config_options, load_config, Progress
 from .plot import configured_ticks, model_title
-from ..core.algorithms import AlgorithmResult, ALGORITHMS, evaluate, select_algorithms
+from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import ParameterError
-from ..core.navigation import NavigationMotion
-from ..core.strapdown import (evaluate_strapdown, LocalFrame, NavigationStates,
-                              select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
-from ..core.ticks import DEFAULT_BLOCK
-from ..core.timebase import ns_to_seconds
+from ..core.estimators.attitude import AlgorithmResult, ALGORITHMS, evaluate, select_algorithms
+from ..core.estimators.strapdown import (evaluate_strapdown, LocalFrame, NavigationStates,
+                                         select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
+from ..core.motion.navigation import NavigationMotion
+from ..core.motion.ticks import DEFAULT_BLOCK
 from ..formats.figures import new_figure, save_png
 
 FORMATS = ('table', 'csv', 'json')
@@ -299,7 +299,8 @@ def imu_truth(motion: NavigationMotion, dt_ns: int) -> Any:
     Return ``truth(ticks) -> NavigationStates``: the IMU's exact state at tick ends.
 
     Attitude of the IMU frame, velocity and position of the IMU (the body point plus the lever
-    arm), reference frame, as :func:`~quat_ref_node.core.strapdown.evaluate_strapdown` takes.
+    arm), reference frame, as
+    :func:`~quat_ref_node.core.estimators.strapdown.evaluate_strapdown` takes.
 
     :param motion: the motion.
     :param dt_ns: the tick length, ns.

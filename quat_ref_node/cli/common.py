@@ -6,7 +6,7 @@ import sys
 import time
 from typing import Any, Dict, FrozenSet, IO, List, Optional, Tuple
 
-from ..core.models import model_parameter_names, MODELS
+from ..core.motion.models import model_parameter_names, MODELS
 from ..parameters import (ERROR_PARAMETERS, GyroConfig, ignored_parameters, read_params_file,
                           resolve, SPECS)
 

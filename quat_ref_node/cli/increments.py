@@ -8,13 +8,13 @@ import numpy
 
 from . import CommandError, EXIT_STATUS
 from .common import add_config_options, add_error_options, load_configured, Progress
+from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import require_int
-from ..core.ticks import check_ticks, iter_blocks, MODEL_TIME_LIMIT_NS, TickBlock
-from ..core.timebase import ns_to_seconds
+from ..core.motion.ticks import check_ticks, iter_blocks, MODEL_TIME_LIMIT_NS, TickBlock
 from ..formats.files import atomic_output
 
 if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
-    from ..core.sensor_errors import ImuErrorModel
+    from ..core.imu.error_model import ImuErrorModel
 
 AXES = ('x', 'y', 'z')
 COLUMNS = ['n', 't', 'dtheta_x', 'dtheta_y', 'dtheta_z', 'qw', 'qx', 'qy', 'qz']

@@ -8,8 +8,8 @@ from typing import Any, Dict, List
 
 from . import CommandError, EXIT_STATUS
 from .common import Progress
-from ..core.campaign import (Campaign, CampaignError, CampaignSummary, parse_campaign,
-                             RunResult)
+from ..core.campaign.runs import (Campaign, CampaignError, CampaignSummary, parse_campaign,
+                                  RunResult)
 from ..parameters import read_params_file, resolve
 
 #: Largest campaign file read, bytes.
@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed arguments.
     """
-    from ..campaign.engine import EngineOptions, execute
-    from ..campaign.store import draw_bands, ResultStore, RUN_COLUMNS, write_table
+    from ..runner.engine import EngineOptions, execute
+    from ..runner.store import draw_bands, ResultStore, RUN_COLUMNS, write_table
 
     if args.workers is not None and args.workers < 1:
         raise CommandError(f'--workers {args.workers}: give at least 1')

@@ -8,9 +8,9 @@ from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
 from .common import add_config_options, load_config, Progress
-from ..core.models import ReferenceModel
-from ..core.ticks import iter_blocks
-from ..core.timebase import ns_to_seconds, Timebase
+from ..core.algebra.timebase import ns_to_seconds, Timebase
+from ..core.motion.models import ReferenceModel
+from ..core.motion.ticks import iter_blocks
 from ..formats.figures import new_figure, save_png
 from ..parameters import GyroConfig
 
@@ -109,7 +109,7 @@ def sampled_ticks(model: ReferenceModel, timebase: Timebase, ticks: int,
     :param model: the model.
     :param timebase: the tick timing (stamp origin 0).
     :param ticks: the last tick.
-    :param select: picks the values from a :class:`quat_ref_node.core.ticks.TickBlock`.
+    :param select: picks the values from a :class:`quat_ref_node.core.motion.ticks.TickBlock`.
     :param stride: keep ticks whose index is a multiple of it.
     :param progress: reports ticks done.
     """

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import math
 from typing import List, Mapping, Optional, Sequence, Tuple
 
-from .timebase import NS_PER_S
+from .algebra.timebase import NS_PER_S
 
 #: The levels of diagnostic_msgs/DiagnosticStatus.
 OK, WARN, ERROR = 0, 1, 2

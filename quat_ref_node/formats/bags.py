@@ -22,8 +22,7 @@ from pathlib import Path
 import shutil
 import sqlite3
 import struct
-from typing import (Callable, Dict, Iterator, List, Optional, Sequence, Tuple,
-                    TYPE_CHECKING)
+from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple, TYPE_CHECKING
 import zlib
 
 import numpy
@@ -39,13 +38,13 @@ from rosbags.typesys import get_typestore, Stores
 from . import ros_conversion
 from .files import write_failure
 from .. import __version__
-from ..core.description import ModelDescription
 from ..core.errors import QuatRefError
-from ..core.ticks import initial_truth, iter_blocks, TickBlock
+from ..core.motion.description import ModelDescription
+from ..core.motion.ticks import initial_truth, iter_blocks, TickBlock
 from ..parameters import GyroConfig
 
 if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
-    from ..core.sensor_errors import ImuErrorModel
+    from ..core.imu.error_model import ImuErrorModel
 
 #: Storage formats: name -> rosbags plugin. MCAP is the default of ROS 2 Jazzy.
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}

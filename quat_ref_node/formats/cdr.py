@@ -18,7 +18,7 @@ from typing import List, Mapping, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from ..core.timebase import MAX_STAMP_NS, NS_PER_S
+from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S
 
 #: Encapsulation header of little-endian plain CDR (``CDR_LE``), as rmw_fastrtps writes it.
 ENCAPSULATION = b'\x00\x01\x00\x00'

@@ -4,8 +4,8 @@ The one module that turns core arrays into ROS messages and back (no rclpy here)
 What the virtual gyro publishes is serialized many messages at once (CDR rows, for the node and
 for bags alike); estimates are read from message objects.
 
-Quaternion order is converted only through :func:`quat_ref_node.core.rotation.to_xyzw` and
-:func:`quat_ref_node.core.rotation.from_xyzw`.
+Quaternion order is converted only through :func:`quat_ref_node.core.algebra.rotation.to_xyzw` and
+:func:`quat_ref_node.core.algebra.rotation.from_xyzw`.
 """
 
 from dataclasses import dataclass
@@ -20,15 +20,15 @@ import numpy
 from numpy.typing import NDArray
 
 from . import cdr
-from ..core.description import ModelDescription
+from ..core.algebra.rotation import from_xyzw, to_xyzw
+from ..core.algebra.timebase import NS_PER_S
 from ..core.diagnostics import Status
-from ..core.rotation import from_xyzw, to_xyzw
-from ..core.ticks import TickBlock
-from ..core.timebase import NS_PER_S
+from ..core.motion.description import ModelDescription
+from ..core.motion.ticks import TickBlock
 from ..parameters import GyroConfig
 
 if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
-    from ..core.sensor_errors import ErrorModelDescription, MeasuredBlock
+    from ..core.imu.error_model import ErrorModelDescription, MeasuredBlock
 
 #: Every topic the virtual gyro publishes: key -> (default name, ROS type). Names are relative,
 #: so a namespace or a remapping moves them.
@@ -407,7 +407,7 @@ def serialized_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy
     :param quaternions: the true attitudes there, (N, 4), scalar first.
     :param block: the ticks' increments and forces, or None for tick 0 (truth only, no IMU);
         with navigation the ticks' truth, for tick 0 that of
-        :func:`quat_ref_node.core.ticks.initial_truth` (no increments: no IMU).
+        :func:`quat_ref_node.core.motion.ticks.initial_truth` (no increments: no IMU).
     :param frame_id: the IMU frame of the IMU messages (and the child frame of /tf, unless the
         IMU has a lever arm or a mounting: then /tf carries the body).
     :param reference_frame_id: the reference frame of the truth messages.
@@ -502,7 +502,7 @@ def estimate_sample(estimate_type: str, message: object) -> Optional[
     Return ``(stamp ns, scalar-first quaternion, rotation covariance)`` of an estimate message.
 
     Works for rclpy messages and for messages deserialized by rosbags (same field names). The
-    covariance is returned as given, unchecked (quat_ref_node.core.metrics.nees checks it).
+    covariance is returned as given, unchecked (quat_ref_node.core.scoring.metrics.nees checks it).
 
     :param estimate_type: a key of :data:`ESTIMATE_TYPES`.
     :param message: the message.

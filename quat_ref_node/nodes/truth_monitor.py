@@ -50,15 +50,15 @@ from std_msgs.msg import Float64, String
 from .node_support import (create_diagnostics, declare_table, LATCHED, parameter_help,
                            parse_node_arguments, shutdown_ends_spinning)
 from .. import __version__
-from ..core.description import ModelDescription
+from ..core.algebra.timebase import NS_PER_S, seconds_to_ns
 from ..core.diagnostics import monitor_status, MonitorSettings, MonitorSnapshot
 from ..core.errors import ParameterError
-from ..core.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
-                            EstimateFeed, frames_differ, JUMP_CONFIRMATIONS, REJECTIONS,
-                            scored_frame, summary_lines, translation_truth_from_model,
-                            TranslationTruthFunction, truth_frame_summary, TRUTH_FRAMES,
-                            truth_from_model)
-from ..core.timebase import NS_PER_S, seconds_to_ns
+from ..core.motion.description import ModelDescription
+from ..core.scoring.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
+                                    EstimateFeed, frames_differ, JUMP_CONFIRMATIONS, REJECTIONS,
+                                    scored_frame, summary_lines, translation_truth_from_model,
+                                    TranslationTruthFunction, truth_frame_summary, TRUTH_FRAMES,
+                                    truth_from_model)
 from ..formats import ros_conversion
 from ..formats.files import atomic_output, OutputError
 from ..parameters import check_value, ParameterSpec

@@ -53,15 +53,14 @@ from .node_support import (BackgroundSpinner, create_diagnostics, declare_table,
 from .pacing import (late_tolerance_ns, MAX_LATE_TOLERANCE_NS, Pacer, raise_thread_priority,
                      ReadAhead, restore_normal_priority, SWITCH_INTERVAL_S)
 from .ros_clock_pacing import RosClockPacer
+from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, Timebase
 from ..core.diagnostics import gyro_statuses, GyroSettings, GyroSnapshot
 from ..core.errors import ParameterError
-from ..core.ticks import compute_block, initial_truth, TickBlock
-from ..core.timebase import MAX_STAMP_NS, NS_PER_S, Timebase
+from ..core.motion.ticks import compute_block, initial_truth, TickBlock
 from ..formats.ros_conversion import (DESCRIPTION_TOPICS, diagnostic_array, ERROR_ONLY_TOPICS,
                                       message_class, NavigationOutput, published_topic_keys,
-                                      serialized_errors, serialized_model,
-                                      serialized_static_tf, serialized_ticks, STATIC_TOPICS,
-                                      TICK_TOPICS, TOPICS)
+                                      serialized_errors, serialized_model, serialized_static_tf,
+                                      serialized_ticks, STATIC_TOPICS, TICK_TOPICS, TOPICS)
 from ..parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
                           QOS_OVERRIDES_PREFIX, read_params_file, resolve, SPECS)
 from ..signals import StopSignals

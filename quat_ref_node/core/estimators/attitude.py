@@ -29,12 +29,12 @@ from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, 
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ParameterError, require_int
-from .metrics import attitude_error, LinearFit
-from .models import ReferenceModel
-from .rotation import from_rotation_vector, IDENTITY, multiply, normalize
-from .ticks import DEFAULT_BLOCK, iter_blocks
-from .timebase import ns_to_seconds, Timebase
+from ..algebra.rotation import from_rotation_vector, IDENTITY, multiply, normalize
+from ..algebra.timebase import ns_to_seconds, Timebase
+from ..errors import ParameterError, require_int
+from ..motion.models import ReferenceModel
+from ..motion.ticks import DEFAULT_BLOCK, iter_blocks
+from ..scoring.metrics import attitude_error, LinearFit
 
 #: An entry of a registry of algorithms, selected by name.
 Named = TypeVar('Named')
@@ -498,9 +498,10 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
     """
     Run every algorithm from the true attitude at tick 0 over ``ticks`` ticks; return errors.
 
-    The increments come from the model exactly (:func:`quat_ref_node.core.ticks.iter_blocks`),
-    block by block, so memory stays bounded however long the run; every algorithm sees the
-    same blocks. Ticks after the last complete update of an algorithm are not used by it.
+    The increments come from the model exactly
+    (:func:`quat_ref_node.core.motion.ticks.iter_blocks`), block by block, so memory stays
+    bounded however long the run; every algorithm sees the same blocks. Ticks after the last
+    complete update of an algorithm are not used by it.
 
     :param model: the reference model.
     :param timebase: the tick length (its stamp origin is irrelevant here).

@@ -1,7 +1,7 @@
 """
 Realistic IMU errors on top of the exact truth, reproducible from a seed.
 
-:class:`ImuErrorModel` turns each :class:`~quat_ref_node.core.ticks.TickBlock`'s exact angle
+:class:`ImuErrorModel` turns each :class:`~quat_ref_node.core.motion.ticks.TickBlock`'s exact angle
 increments Δθ and velocity increments Δv = f̄ Δt, and optionally the tick-mean magnetic field
 B̄, into what a gyro, an accelerometer and a magnetometer report, carrying its state
 (Gauss-Markov states, quantizer residuals, the next tick) from block to block, and returns
@@ -23,20 +23,20 @@ from typing import Any, Dict, Iterable, Iterator, Mapping, Optional, Sequence, T
 import numpy
 from numpy.typing import NDArray
 
-from .bounded_json import parse_description, QUOTED_PREFIX
-from .errors import ParameterError
-from .sensor_errors_random import GENERATOR_LAYOUT_VERSION
-from .sensor_errors_spec import (AccelSpec, angle_random_walk, deg_per_hour, deg_per_second,
-                                 error_model_spec, ERROR_MODELS, ErrorModelSpec, GyroSpec,
-                                 ieee_bias_instability, INERTIAL_SENSORS, MagSpec, MarkovProcess,
-                                 micro_g, micro_tesla, milligauss, noise_density_of_rms, ppm,
-                                 preset, PRESET_NAMES, rate_random_walk, SENSORS, SensorSpec,
-                                 SensorTerms, STANDARD_GRAVITY, Vector, velocity_random_walk)
-from .sensor_errors_stages import (build_stages, DEFAULT_CHAIN, ErrorBlock, ErrorStage,
-                                   realise, Realised, RealisedMag, RealisedSensor,
-                                   register_stage, SensorSignal, StageContext, STAGES)
-from .ticks import TickBlock
-from .timebase import Timebase
+from .draws import GENERATOR_LAYOUT_VERSION
+from .error_spec import (AccelSpec, angle_random_walk, deg_per_hour, deg_per_second,
+                         error_model_spec, ERROR_MODELS, ErrorModelSpec, GyroSpec,
+                         ieee_bias_instability, INERTIAL_SENSORS, MagSpec, MarkovProcess, micro_g,
+                         micro_tesla, milligauss, noise_density_of_rms, ppm, preset, PRESET_NAMES,
+                         rate_random_walk, SENSORS, SensorSpec, SensorTerms, STANDARD_GRAVITY,
+                         Vector, velocity_random_walk)
+from .error_stages import (build_stages, DEFAULT_CHAIN, ErrorBlock, ErrorStage, realise, Realised,
+                           RealisedMag, RealisedSensor, register_stage, SensorSignal, StageContext,
+                           STAGES)
+from ..algebra.timebase import Timebase
+from ..bounded_json import parse_description, QUOTED_PREFIX
+from ..errors import ParameterError
+from ..motion.ticks import TickBlock
 
 Array = NDArray[numpy.float64]
 

@@ -2,8 +2,8 @@
 Paths of the body reference point in the reference frame, as exact trigonometric series.
 
 A :class:`Translation` is a position ``r(t)`` written over its own base frequencies, like a
-rotation model's quaternion (:mod:`quat_ref_node.core.trig_series`);
-:class:`quat_ref_node.core.navigation.NavigationMotion` merges both sets of base frequencies
+rotation model's quaternion (:mod:`quat_ref_node.core.algebra.trig_series`);
+:class:`quat_ref_node.core.motion.navigation.NavigationMotion` merges both sets of base frequencies
 and derives velocity, acceleration and specific force by the series algebra. Every preset
 adds a constant ``offset`` (m, reference frame). The presets (docs/model.md §15):
 
@@ -18,9 +18,9 @@ adds a constant ``offset`` (m, reference frame). The presets (docs/model.md §15
 
 from typing import Any, Callable, Dict, Mapping, Sequence, Tuple
 
-from .errors import ParameterError, require_real
 from .models import MAX_RATE
-from .trig_series import TrigSeries
+from ..algebra.trig_series import TrigSeries
+from ..errors import ParameterError, require_real
 
 Vector = Tuple[float, float, float]
 

@@ -3,7 +3,7 @@ Attitude error of an estimator against exact truth: alignment, validation, stati
 
 Shared by the live ``truth_monitor`` node and the offline ``quat_ref evaluate``, so both report
 the same numbers for the same samples. Conventions are those of
-:mod:`quat_ref_node.core.rotation` (scalar first, body to reference).
+:mod:`quat_ref_node.core.algebra.rotation` (scalar first, body to reference).
 
 The error of an estimate ``e`` against truth ``t`` is the rotation ``conj(t) * e``: the rotation
 from the true body frame to the estimated one, expressed in the body frame. Its rotation vector
@@ -25,12 +25,12 @@ from typing import Callable, Deque, Dict, List, Optional, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .description import ModelDescription
-from .errors import ParameterError, require_int
-from .navigation import IDENTITY as NAVIGATION_IDENTITY
-from .rotation import conjugate, IDENTITY, multiply, normalize, rotate, to_rotation_vector
-from .ticks import MODEL_TIME_LIMIT_NS
-from .timebase import NS_PER_S
+from ..algebra.rotation import conjugate, IDENTITY, multiply, normalize, rotate, to_rotation_vector
+from ..algebra.timebase import NS_PER_S
+from ..errors import ParameterError, require_int
+from ..motion.description import ModelDescription
+from ..motion.navigation import IDENTITY as NAVIGATION_IDENTITY
+from ..motion.ticks import MODEL_TIME_LIMIT_NS
 
 Array = NDArray[numpy.float64]
 Stamps = NDArray[numpy.int64]
@@ -404,7 +404,7 @@ def truth_from_model(description: ModelDescription, frame: str = 'imu') -> Truth
     Stamps on the tick grid give the published truth bit for bit; others are evaluated at
     their own time (no interpolation): :meth:`ReferenceModel.quaternion_at_stamps`, or with a
     mounting or lever arm :meth:`NavigationMotion.truth_at_stamps`. Stamps before t0 or at
-    least :data:`~quat_ref_node.core.ticks.MODEL_TIME_LIMIT_NS` after it have no truth (NaN
+    least :data:`~quat_ref_node.core.motion.ticks.MODEL_TIME_LIMIT_NS` after it have no truth (NaN
     rows): the exact evaluation is defined below that limit.
 
     :param description: the model, its navigation, its t0 and tick length.
@@ -441,8 +441,8 @@ def translation_truth_from_model(description: ModelDescription,
     Return the analytic position and velocity of the IMU or the body point of a description.
 
     Evaluated at each integer-ns stamp exactly
-    (:meth:`~quat_ref_node.core.navigation.NavigationMotion.truth_at_stamps`, and
-    :meth:`~quat_ref_node.core.navigation.NavigationMotion.imu_motion` for the IMU point);
+    (:meth:`~quat_ref_node.core.motion.navigation.NavigationMotion.truth_at_stamps`, and
+    :meth:`~quat_ref_node.core.motion.navigation.NavigationMotion.imu_motion` for the IMU point);
     without navigation the body pivots at the origin (zero position and velocity). Stamps
     outside model time ``[0, MODEL_TIME_LIMIT_NS)`` have no truth (NaN rows).
 
@@ -821,7 +821,7 @@ class ErrorTracker:
         :param truth_frame: the scored frame as :func:`truth_frame_summary` gives it, shown
             in the summary as ``truth_frame`` (None: not shown).
         :raises ParameterError: for an unknown ``align`` or a horizon outside
-            [1, :data:`~quat_ref_node.core.ticks.MODEL_TIME_LIMIT_NS`].
+            [1, :data:`~quat_ref_node.core.motion.ticks.MODEL_TIME_LIMIT_NS`].
         """
         if align not in ALIGNMENTS:
             raise ParameterError('align', align, 'one of ' + ', '.join(ALIGNMENTS))

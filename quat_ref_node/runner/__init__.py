@@ -1,7 +1,7 @@
 """
 The Monte Carlo campaign engine: runs distributed with Dask, results stored by run key.
 
-:mod:`.engine` runs :class:`~quat_ref_node.core.campaign.RunSpec` s on a Dask cluster (a local
+:mod:`.engine` runs :class:`~quat_ref_node.core.campaign.runs.RunSpec` s on a Dask cluster (a local
 one by default, or any scheduler) or, without Dask, on a process pool with the same results;
 :mod:`.store` keeps one file per run, writes the tables and draws the plots. Dask and pyarrow
 are imported only when a campaign runs.

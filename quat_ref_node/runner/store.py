@@ -6,8 +6,8 @@ import math
 import os
 from typing import Any, Dict, Sequence
 
-from ..core.campaign import (CampaignSummary, GROUP_FIELDS, METRICS, nees_mean_bounds,
-                             PARAMETER_FIELDS, RunResult, TIMINGS)
+from ..core.campaign.runs import (CampaignSummary, GROUP_FIELDS, METRICS, nees_mean_bounds,
+                                  PARAMETER_FIELDS, RunResult, TIMINGS)
 from ..formats.files import atomic_output, OutputError
 
 #: Table formats: Parquet (pyarrow) or CSV.

@@ -39,9 +39,8 @@ from typing import Dict, Optional, Sequence, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ParameterError
-from .sensor_errors_spec import (FLICKER_FLOOR_FACTOR, MarkovProcess, SensorSpec,
-                                 STANDARD_GRAVITY)
+from .error_spec import FLICKER_FLOOR_FACTOR, MarkovProcess, SensorSpec, STANDARD_GRAVITY
+from ..errors import ParameterError
 
 Array = NDArray[numpy.float64]
 

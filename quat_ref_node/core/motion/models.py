@@ -3,8 +3,8 @@ Continuous reference models of rigid-body rotation.
 
 Every model gives its attitude quaternion in closed form as a :class:`QuaternionSeries`; the
 body rate, the exact increments and the specific force are derived from it by exact algebra
-(:mod:`quat_ref_node.core.trig_series`), so a new model costs only its quaternion.
-Conventions are those of :mod:`quat_ref_node.core.rotation`.
+(:mod:`quat_ref_node.core.algebra.trig_series`), so a new model costs only its quaternion.
+Conventions are those of :mod:`quat_ref_node.core.algebra.rotation`.
 """
 
 import abc
@@ -15,9 +15,9 @@ from typing import Any, Callable, Dict, Mapping, Sequence, Tuple, Type
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ParameterError, require_real
-from .timebase import ns_to_seconds
-from .trig_series import Harmonics, QuaternionSeries, TrigSeries
+from ..algebra.timebase import ns_to_seconds
+from ..algebra.trig_series import Harmonics, QuaternionSeries, TrigSeries
+from ..errors import ParameterError, require_real
 
 Array = NDArray[numpy.float64]
 

@@ -20,10 +20,9 @@ import numpy
 from numpy.typing import NDArray
 from scipy.signal import lfilter
 
-from .errors import ParameterError
-from .sensor_errors_random import normals, stream_number, tick_normals
-from .sensor_errors_spec import (IDENTITY, MagSpec, Matrix, SensorSpec, SensorTerms, Vector,
-                                 ZERO_MATRIX)
+from .draws import normals, stream_number, tick_normals
+from .error_spec import IDENTITY, MagSpec, Matrix, SensorSpec, SensorTerms, Vector, ZERO_MATRIX
+from ..errors import ParameterError
 
 Array = NDArray[numpy.float64]
 

@@ -6,11 +6,11 @@ from typing import Iterator, Optional, Tuple
 import numpy
 from numpy.typing import NDArray
 
-from .errors import ParameterError, require_int
 from .models import GRAVITY, ReferenceModel
 from .navigation import NavigationBlock, NavigationMotion
-from .rotation import rotate
-from .timebase import Timebase
+from ..algebra.rotation import rotate
+from ..algebra.timebase import Timebase
+from ..errors import ParameterError, require_int
 
 #: Ticks per block: large enough to amortize numpy overhead, small enough to bound memory.
 DEFAULT_BLOCK = 65536

@@ -4,11 +4,11 @@ from dataclasses import asdict, dataclass, field, fields, MISSING
 import json
 from typing import Any, Dict, Optional
 
-from .bounded_json import parse_description, QUOTED_PREFIX
-from .errors import DescriptionError, ParameterError, require_text
 from .models import GRAVITY, make_model, model_parameter_names, ReferenceModel
 from .navigation import NavigationMotion
-from .timebase import Timebase
+from ..algebra.timebase import Timebase
+from ..bounded_json import parse_description, QUOTED_PREFIX
+from ..errors import DescriptionError, ParameterError, require_text
 
 FORMAT = 'quat_ref_node/model'
 FORMAT_VERSION = 1
@@ -30,7 +30,7 @@ class ModelDescription:
     """
     Everything needed to regenerate every published value at any stamp.
 
-    :param model: the model name (a key of :data:`quat_ref_node.core.models.MODELS`).
+    :param model: the model name (a key of :data:`quat_ref_node.core.motion.models.MODELS`).
     :param parameters: the model's parameters.
     :param dt_ns: the tick length, ns.
     :param t0_ns: the stamp of model time 0 (tick 0), ns.

@@ -21,8 +21,8 @@ docs/model.md §12:
 
 Given the attitudes, the velocity and position recursion is affine with a constant matrix, so
 each block of updates is solved at once by a doubling scan (:func:`affine_scan`); attitudes use
-the blocked prefix product of :mod:`quat_ref_node.core.algorithms`. Memory is bounded by the
-block, whatever the length of the run.
+the blocked prefix product of :mod:`quat_ref_node.core.estimators.attitude`. Memory is bounded by
+the block, whatever the length of the run.
 """
 
 from dataclasses import dataclass, field
@@ -32,13 +32,13 @@ from typing import Callable, Dict, Iterable, List, NamedTuple, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .algorithms import CONING_COEFFICIENTS, cumulative_product, select_named
-from .errors import ParameterError, require_int, require_real
-from .metrics import attitude_error, LinearFit
-from .models import GRAVITY
-from .navigation import EARTH_ROTATION_RATE
-from .rotation import from_rotation_vector, multiply, normalize, rotate
-from .timebase import ns_to_seconds
+from .attitude import CONING_COEFFICIENTS, cumulative_product, select_named
+from ..algebra.rotation import from_rotation_vector, multiply, normalize, rotate
+from ..algebra.timebase import ns_to_seconds
+from ..errors import ParameterError, require_int, require_real
+from ..motion.models import GRAVITY
+from ..motion.navigation import EARTH_ROTATION_RATE
+from ..scoring.metrics import attitude_error, LinearFit
 
 Array = NDArray[numpy.float64]
 

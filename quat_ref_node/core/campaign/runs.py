@@ -8,7 +8,7 @@ the seed), so nothing but specs and :class:`RunResult` summaries travel between 
 A run's result is a function of its spec alone: the same on any worker, in any order.
 
 Everything here is pure numpy; the engine that distributes the runs and the files are in
-:mod:`quat_ref_node.campaign`. docs/montecarlo.md is the user-facing contract (the campaign
+:mod:`quat_ref_node.runner`. docs/montecarlo.md is the user-facing contract (the campaign
 file, the estimator interface, the result columns).
 """
 
@@ -25,13 +25,13 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 import numpy
 from numpy.typing import NDArray
 
-from .algorithms import ALGORITHMS, INCREMENTS, Propagator
-from .errors import ParameterError, QuatRefError
-from .metrics import (attitude_error, ErrorStatistics, nees, NEES_CONFIDENCE, NEES_DOF,
-                      NeesStatistics, tilt_and_yaw)
-from .rotation import conjugate, multiply, to_rotation_vector
-from .ticks import DEFAULT_BLOCK, TickBlock
-from .timebase import NS_PER_S
+from ..algebra.rotation import conjugate, multiply, to_rotation_vector
+from ..algebra.timebase import NS_PER_S
+from ..errors import ParameterError, QuatRefError
+from ..estimators.attitude import ALGORITHMS, INCREMENTS, Propagator
+from ..motion.ticks import DEFAULT_BLOCK, TickBlock
+from ..scoring.metrics import (attitude_error, ErrorStatistics, nees, NEES_CONFIDENCE, NEES_DOF,
+                               NeesStatistics, tilt_and_yaw)
 
 Array = NDArray[numpy.float64]
 
@@ -240,7 +240,7 @@ def _unique(where: str, names: Sequence[str]) -> None:
 
 def _motion_parameter_names() -> Tuple[str, ...]:
     # The model's table lives beside the node's parameters; the core reads the models' rows.
-    from .models import model_parameter_names, MODELS
+    from ..motion.models import model_parameter_names, MODELS
     names = {name for model in MODELS for name in model_parameter_names(model)}
     return tuple(sorted(names | {'model', 'dt', 'gravity'}))
 
@@ -305,7 +305,7 @@ def parse_errors(entries: Any) -> List[Tuple[str, str]]:
     :param entries: the ``errors`` list of the campaign file.
     :raises CampaignError: naming the entry.
     """
-    from .sensor_errors_spec import error_model_spec, ERROR_MODELS
+    from ..imu.error_spec import error_model_spec, ERROR_MODELS
 
     if not isinstance(entries, list) or not entries:
         raise _entry('errors', entries, 'a non-empty list of error grades: ' + ', '.join(
@@ -342,7 +342,7 @@ def parse_seeds(value: Any) -> List[int]:
     :param value: the ``seeds`` entry of the campaign file.
     :raises CampaignError: naming the entry.
     """
-    from .errors import MAX_SEED
+    from ..errors import MAX_SEED
 
     allowed = f'{{first: A, count: N}} or a list of integers in [0, {MAX_SEED}]'
     if isinstance(value, list) and value:
@@ -632,8 +632,8 @@ def compute_run(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any]) -> R
 
 def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
              row: Dict[str, Any]) -> RunResult:
-    from .sensor_errors import ErrorModelSpec, ImuErrorModel
-    from .ticks import iter_blocks
+    from ..imu.error_model import ErrorModelSpec, ImuErrorModel
+    from ..motion.ticks import iter_blocks
 
     config = resolve(dict(spec.motion_values))
     dt_ns = config.dt_ns
@@ -841,7 +841,7 @@ def nees_mean_bounds(runs: int, confidence: float = NEES_CONFIDENCE) -> Tuple[fl
     :param runs: the number of runs averaged, >= 1.
     :param confidence: the probability inside the bounds.
     """
-    from .metrics import chi_square_interval
+    from ..scoring.metrics import chi_square_interval
 
     low, high = chi_square_interval(NEES_DOF * runs, confidence)
     return low / runs, high / runs

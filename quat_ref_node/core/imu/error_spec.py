@@ -14,7 +14,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy
 
-from .errors import ParameterError, REAL_TYPES, require_real, require_seed
+from ..errors import ParameterError, REAL_TYPES, require_real, require_seed
 
 Vector = Tuple[float, float, float]
 Matrix = Tuple[Vector, Vector, Vector]

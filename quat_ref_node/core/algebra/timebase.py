@@ -6,7 +6,7 @@ from typing import overload, Union
 import numpy
 from numpy.typing import NDArray
 
-from .errors import ParameterError, require_int, require_real
+from ..errors import ParameterError, require_int, require_real
 
 NS_PER_S = 1_000_000_000
 #: The latest stamp a ROS message can carry: builtin_interfaces/Time has int32 seconds.

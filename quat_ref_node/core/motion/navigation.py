@@ -3,10 +3,10 @@ Navigation-grade truth: Earth rotation, translation, lever arm, mounting and mag
 
 :class:`NavigationMotion` extends any rotation model (:class:`ReferenceModel`) in an
 Earth-fixed local tangent frame, ENU (x east, y north, z up), at a latitude. The body
-reference point moves along a :class:`~quat_ref_node.core.translation.Translation`; the IMU
+reference point moves along a :class:`~quat_ref_node.core.motion.translation.Translation`; the IMU
 sits at a lever arm from it and is turned by a fixed mounting rotation. Every signal is derived
 from the quaternion and position series by the exact algebra of
-:mod:`quat_ref_node.core.trig_series` (docs/model.md §15):
+:mod:`quat_ref_node.core.algebra.trig_series` (docs/model.md §15):
 
 * gyro ``w_is = C_s^T (w_ie) + 2 vec(conj(q_s) o dq_s/dt)``, ``q_s = q o q_m``;
 * specific force ``f_s = C_s^T [r'' + 2 w_ie x r' + w_ie x (w_ie x r) - g_n]`` at the IMU's
@@ -23,12 +23,12 @@ from typing import Any, Dict, List, Mapping, Sequence, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ParameterError, require_int, require_real
 from .models import GRAVITY, make_model, ModelParameter, ReferenceModel
-from .rotation import rotate
-from .timebase import ns_to_seconds
 from .translation import checked_vector, make_translation, static, Translation
-from .trig_series import Harmonics, QuaternionSeries, TrigSeries
+from ..algebra.rotation import rotate
+from ..algebra.timebase import ns_to_seconds
+from ..algebra.trig_series import Harmonics, QuaternionSeries, TrigSeries
+from ..errors import ParameterError, require_int, require_real
 
 Array = NDArray[numpy.float64]
 
@@ -204,7 +204,7 @@ class NavigationMotion:
             raise ParameterError('rotation', rotation, 'a ReferenceModel')
         if not isinstance(translation, Translation):
             raise ParameterError('translation', translation, 'a Translation (see '
-                                 'quat_ref_node.core.translation)')
+                                 'quat_ref_node.core.motion.translation)')
         if not isinstance(earth_rate, (bool, numpy.bool_)):
             raise ParameterError('earth_rate', earth_rate, 'true or false')
         if not isinstance(magnetic_field, MagneticField):
@@ -302,7 +302,7 @@ class NavigationMotion:
         Stamps on the tick grid ``t0 + n dt`` give what :meth:`block` gives at tick n, bit for
         bit; stamps between ticks are evaluated at their own integer-ns time (phases exact from
         the integers, no interpolation), as
-        :meth:`~quat_ref_node.core.models.ReferenceModel.quaternion_at_stamps` does.
+        :meth:`~quat_ref_node.core.motion.models.ReferenceModel.quaternion_at_stamps` does.
 
         :param stamps_ns: the stamps, int64 ns, at or after ``t0_ns``.
         :param t0_ns: the stamp of model time 0, ns.

@@ -31,7 +31,7 @@ import numpy
 from numpy.typing import NDArray
 from scipy.special import ndtri
 
-from .errors import ParameterError, require_int
+from ..errors import ParameterError, require_int
 
 #: Version of the mapping from (seed, stream, tick) to draws; published with every model.
 GENERATOR_LAYOUT_VERSION = 1

@@ -1,0 +1,6 @@
+"""
+Estimators to judge against the truth: strapdown attitude algorithms, velocity and position.
+
+:mod:`.attitude` holds the coning and Taylor attitude updates and their bench; :mod:`.strapdown`
+the velocity and position algorithms in an Earth-fixed ENU frame.
+"""
