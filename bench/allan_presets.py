@@ -16,8 +16,8 @@ import time
 from typing import List, Tuple
 
 import numpy
-from quat_ref_node.cli.allan import (closed_form_band, measured_deviation, simulate_at_rest,
-                                     TAUS_PER_DECADE)
+from quat_ref_node.core.imu.allan_analysis import (closed_form_band, measured_deviation,
+                                                   simulate_at_rest, TAUS_PER_DECADE)
 from quat_ref_node.core.imu.allan_variance import (averaging_factors, datasheet_value,
                                                    read_noise_coefficients)
 from quat_ref_node.core.imu.error_model import preset

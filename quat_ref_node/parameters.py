@@ -22,6 +22,7 @@ from .core.errors import MAX_SEED, ParameterError, ParamsFileError, require_int,
 from .core.imu.error_spec import (AccelSpec, error_model_spec, ERROR_MODELS, ErrorModelSpec,
                                   GyroSpec, MagSpec, MAX_MARKOV_PROCESSES, TERM_MEANINGS,
                                   term_shape, term_unit)
+from .core.imu.stream import ImuStream
 from .core.motion.description import ModelDescription
 from .core.motion.models import (GRAVITY, make_model, model_parameter_names, ModelParameter,
                                  MODELS, ReferenceModel, ThreeFrequencyModel)
@@ -551,6 +552,15 @@ class GyroConfig:
         # Imported here: the pipeline needs scipy, which the quat_ref parser must not load.
         from .core.imu.error_model import ImuErrorModel
         return ImuErrorModel(self.errors, Timebase(self.dt_ns))
+
+    def imu_stream(self, t0_ns: int = 0) -> 'ImuStream':
+        """
+        Return the measured IMU of this configuration, started at ``t0_ns``.
+
+        :param t0_ns: the stamp of tick 0, ns (see :meth:`ImuStream.starting_at`).
+        """
+        return ImuStream.of(self.model, self.timebase(t0_ns), self.modelled_gravity,
+                            self.motion, self.error_model(), self.magnetometer)
 
     def timebase(self, t0_ns: int) -> Timebase:
         """

@@ -49,7 +49,7 @@ def test_quat_ref_parser_does_not_import_heavy_modules():
 #: What each room of the package may import, besides the standard library and itself: third
 #: party top-level packages, and other rooms of quat_ref_node (by their first name below it).
 ROOMS = {
-    'core': ({'numpy', 'scipy'}, set()),
+    'core': ({'numpy', 'scipy', 'allantools'}, set()),
     'parameters': ({'yaml'}, {'core', '__version__'}),
     'signals': (set(), {'core'}),
     'formats': ({'numpy', 'rosbags', 'matplotlib', 'builtin_interfaces', 'diagnostic_msgs',

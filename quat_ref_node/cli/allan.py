@@ -10,7 +10,6 @@ SP 1065), and the coefficients N, B and K read off the measured curve.
 """
 
 import argparse
-from dataclasses import dataclass, field
 import json
 import math
 import sys
@@ -23,31 +22,24 @@ from . import CommandError, EXIT_STATUS
 from .common import add_error_options, Progress
 from ..core.algebra.timebase import NS_PER_S, ns_to_seconds, seconds_to_ns
 from ..core.errors import ParameterError, require_real
+from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
+                                       realised_response, SENSOR_NAMES, SensorCurves,
+                                       simulate_at_rest, varies)
 
 Array = NDArray[numpy.float64]
 
-SENSORS = ('gyro', 'accel')
-AXES = 'xyz'
 #: Unit of each sensor's Allan deviation, and the name of what it measures.
 DEVIATION_UNITS = {'gyro': 'rad/s', 'accel': 'm/s^2'}
-SENSOR_NAMES = {'gyro': 'gyro', 'accel': 'accelerometer'}
 COEFFICIENTS = (('N', 'noise_density'), ('B', 'bias_instability'), ('K', 'random_walk'))
 DEFAULT_CONFIDENCE = 0.95
-#: Averaging times per decade, and the longest as a fraction of the record (NIST: T / 10).
-TAUS_PER_DECADE = 10
-LONGEST_TAU_FRACTION = 0.1
 #: The fewest and the most ticks analysed (memory: about 60 bytes per tick).
 MIN_TICKS = 100
 MAX_TICKS = 10_000_000
-#: Ticks computed per block of a run.
-BLOCK_TICKS = 65536
 IMU_TOPIC = '/imu/data_raw'
 TRUTH_TOPIC = '/truth/imu'
 IMU_MODEL_TOPIC = '/quat_ref/imu_model'
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 STRING_TYPE = 'std_msgs/msg/String'
-#: A run's sensor is at rest and level: specific force +g on z (docs/model.md, gravity).
-REST_GRAVITY = 9.80665
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -148,65 +140,6 @@ def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int]:
 
 # --- What is analysed.
 
-@dataclass
-class ErrorSeries:
-    """
-    The error increments to analyse, per sensor, and where they came from.
-
-    :param source: one line on the input.
-    :param dt_ns: the tick length, ns.
-    :param errors: sensor -> error increments (N, 3): rad (gyro), m/s (accelerometer).
-    :param spec: the error model, for the closed form, or None.
-    :param notes: what the reader should know (missing truth, no closed form ...).
-    """
-
-    source: str
-    dt_ns: int
-    errors: Dict[str, Array]
-    spec: Any = None
-    notes: List[str] = field(default_factory=list)
-
-
-def simulate_at_rest(spec: Any, dt_ns: int, ticks: int,
-                     progress: Optional[Progress] = None) -> Dict[str, Array]:
-    """
-    Return the error increments of an error model for a sensor at rest, level.
-
-    The exact truth of a body at rest is zero rotation and the specific force +g on z; the
-    errors are the measured increments minus the exact ones. At rest, scale factor,
-    misalignment and g-sensitivity give constant errors, which Allan variance removes.
-
-    :param spec: the :class:`~quat_ref_node.core.imu.error_model.ErrorModelSpec`.
-    :param dt_ns: the tick length, ns.
-    :param ticks: the number of ticks, from tick 1.
-    :param progress: told the ticks done.
-    """
-    from ..core.algebra.timebase import Timebase
-    from ..core.imu.error_model import ImuErrorModel
-    from ..core.motion.ticks import TickBlock
-
-    timebase = Timebase(dt_ns)
-    model = ImuErrorModel(spec, timebase)
-    errors = {sensor: numpy.empty((ticks, 3)) for sensor in SENSORS}
-    force = numpy.array([0.0, 0.0, REST_GRAVITY])
-    state = model.initial_state()
-    for first in range(1, ticks + 1, BLOCK_TICKS):
-        count = min(BLOCK_TICKS, ticks + 1 - first)
-        zeros = numpy.zeros((count, 3))
-        block = TickBlock(first=first, stamps_ns=timebase.stamps_ns(first, count),
-                          increments=zeros, rates=zeros,
-                          quaternions=numpy.tile([1.0, 0.0, 0.0, 0.0], (count, 1)),
-                          specific_force=numpy.tile(force, (count, 1)))
-        measured, state = model.apply(block, state)
-        rows = slice(first - 1, first - 1 + count)
-        errors['gyro'][rows] = measured.measured_increments - measured.true_increments
-        errors['accel'][rows] = (measured.measured_velocity_increments
-                                 - measured.true_velocity_increments)
-        if progress is not None:
-            progress.update(first - 1 + count)
-    return errors
-
-
 def series_from_run(args: argparse.Namespace) -> ErrorSeries:
     """
     Return the errors of a run of ``--error-model`` (see :func:`simulate_at_rest`).
@@ -216,7 +149,7 @@ def series_from_run(args: argparse.Namespace) -> ErrorSeries:
     spec, dt_ns, ticks = run_settings(args)
     progress = Progress(ticks, 'quat_ref allan: simulating')
     try:
-        errors = simulate_at_rest(spec, dt_ns, ticks, progress)
+        errors = simulate_at_rest(spec, dt_ns, ticks, progress.update)
     finally:
         progress.close()
     dt = ns_to_seconds(dt_ns)
@@ -330,12 +263,12 @@ def series_from_bag(args: argparse.Namespace) -> ErrorSeries:
             # The realised scale factors, misalignment and g-sensitivity times the motion are
             # deterministic: removed, the curves hold what the closed form describes.
             gyro, accel = description.realised['gyro'], description.realised['accel']
-            rates = rates - _response(gyro, true_rates) - true_forces @ numpy.transpose(
+            rates = rates - realised_response(gyro, true_rates) - true_forces @ numpy.transpose(
                 gyro.g_sensitivity)
-            forces = forces - _response(accel, true_forces)
+            forces = forces - realised_response(accel, true_forces)
             what = ('measured - truth - (T - I) truth - G f, with the realised scale factors, '
                     'misalignment T - I and g-sensitivity G')
-        elif _varies(true_rates) or _varies(true_forces):
+        elif varies(true_rates) or varies(true_forces):
             notes.append('without the error model description, scale factor and misalignment '
                          'errors times the motion stay in the curves')
     spec = None if description is None else description.spec
@@ -374,188 +307,7 @@ def _truth_at(name: str, stamps: NDArray[numpy.int64],
     return truth_rates[index], truth_forces[index]
 
 
-def _varies(values: Array) -> bool:
-    """Return True if any column of ``values`` is not constant."""
-    return bool(numpy.any(numpy.max(values, axis=0) > numpy.min(values, axis=0)))
-
-
-def _response(realised: Any, true_values: Array) -> Array:
-    """Return (T - I) u = s u + M u of a sensor's realised constants, per row."""
-    return (true_values * numpy.asarray(realised.scale_factor)
-            + true_values @ numpy.transpose(realised.misalignment))
-
-
 # --- The curves.
-
-@dataclass
-class SensorCurves:
-    """
-    One sensor's Allan deviations, per axis, and what was read off them.
-
-    :param sensor: ``'gyro'`` or ``'accel'``.
-    :param factors: the averaging factors m (tau = m dt).
-    :param taus: the averaging times, s.
-    :param measured: measured Allan deviation, (T, 3); NaN where it is zero.
-    :param coefficients: per axis, N, B and K read off the measured curve.
-    :param closed: the closed form, (T, 3), or None without a model.
-    :param band_low: the band's lower edge, (T, 3).
-    :param band_high: the band's upper edge, (T, 3).
-    :param alpha: the power-law noise type behind each edf, (T, 3).
-    :param edf: Greenhall's equivalent degrees of freedom, (T, 3).
-    :param closed_coefficients: per axis, N, B and K read off the closed form.
-    """
-
-    sensor: str
-    factors: NDArray[numpy.int64]
-    taus: Array
-    measured: Array
-    coefficients: List[Any]
-    closed: Optional[Array] = None
-    band_low: Optional[Array] = None
-    band_high: Optional[Array] = None
-    alpha: Optional[NDArray[numpy.int64]] = None
-    edf: Optional[Array] = None
-    closed_coefficients: Optional[List[Any]] = None
-
-
-def _allantools() -> Any:
-    try:
-        import allantools
-    except ImportError:
-        raise CommandError('quat_ref allan needs allantools, which has no rosdep key: install '
-                           'it with pip install allantools') from None
-    return allantools
-
-
-def measured_deviation(errors: Array, dt: float, factors: NDArray[numpy.int64],
-                       progress: Optional[Progress] = None, done: int = 0) -> Array:
-    """
-    Return the overlapping Allan deviation of the cumulative errors, per axis.
-
-    The mean error rate is removed before summing: Allan variance ignores a constant rate,
-    and the phase keeps its digits.
-
-    :param errors: error increments, (N, 3).
-    :param dt: the tick length, s.
-    :param factors: averaging factors m.
-    :param progress: told the axes done.
-    :param done: axes done before these.
-    :returns: (T, 3); NaN where the deviation is zero.
-    """
-    allantools = _allantools()
-    deviation = numpy.empty((len(factors), 3))
-    for axis in range(3):
-        column = errors[:, axis]
-        phase = numpy.concatenate([[0.0], numpy.cumsum(column - numpy.mean(column))])
-        _, values, _, _ = allantools.oadev(phase, rate=1.0 / dt, data_type='phase',
-                                           taus=factors * dt)
-        deviation[:, axis] = numpy.where(values > 0.0, values, numpy.nan)
-        if progress is not None:
-            progress.update(done + axis + 1)
-    return deviation
-
-
-def closed_form_band(terms: Any, factors: NDArray[numpy.int64], dt: float, samples: int,
-                     confidence: float) -> Tuple[Array, Array, Array, NDArray[numpy.int64],
-                                                 Array]:
-    """
-    Return the closed form and the band the measured deviation falls in with ``confidence``.
-
-    At each tau the noise type alpha comes from the closed form's slope (NIST SP 1065), the
-    equivalent degrees of freedom from Greenhall's algorithm (allantools ``edf_greenhall``,
-    overlapping Allan), and the band from the chi-square law of the measured variance:
-    ``sigma**2 chi2 / edf``. It is the set of closed-form values that
-    allantools ``confidence_interval`` of the measured deviation would contain.
-
-    :param terms: the sensor's :class:`~quat_ref_node.core.imu.error_model.SensorSpec`.
-    :param factors: averaging factors m.
-    :param dt: the tick length, s.
-    :param samples: the number of phase samples (ticks + 1).
-    :param confidence: the band's probability, in (0, 1).
-    :returns: closed form, band low, band high, alpha, edf; each (T, 3).
-    """
-    from ..core.imu.allan_variance import allan_variance, allan_variance_slope, power_law_alpha
-
-    allantools = _allantools()
-    taus = factors * dt
-    closed = numpy.sqrt(allan_variance(terms, taus, dt))
-    alpha = power_law_alpha(allan_variance_slope(terms, taus, dt))
-    edf = numpy.empty(closed.shape)
-    low, high = numpy.full(closed.shape, numpy.nan), numpy.full(closed.shape, numpy.nan)
-    for row, m in enumerate(factors):
-        for axis in range(3):
-            edf[row, axis] = allantools.edf_greenhall(
-                alpha=int(alpha[row, axis]), d=2, m=int(m), N=samples, overlapping=True,
-                modified=False)
-            if closed[row, axis] > 0.0:
-                # (lo, hi) bounds a true value from a measured one; inverted, a measured one.
-                lo, hi = allantools.confidence_interval(closed[row, axis], edf[row, axis],
-                                                        ci=confidence)
-                low[row, axis] = closed[row, axis]**2 / hi
-                high[row, axis] = closed[row, axis]**2 / lo
-    return closed, low, high, alpha, edf
-
-
-def _coefficients(taus: Array, deviation: Array) -> List[Any]:
-    from ..core.imu.allan_variance import NoiseCoefficients, read_noise_coefficients
-
-    found = []
-    for axis in range(3):
-        usable = numpy.isfinite(deviation[:, axis])
-        found.append(read_noise_coefficients(taus[usable], deviation[usable, axis])
-                     if numpy.count_nonzero(usable) >= 2
-                     else NoiseCoefficients(None, None, None))
-    return found
-
-
-def analyse(series: ErrorSeries, confidence: float) -> List[SensorCurves]:
-    """
-    Return the curves of every sensor with a non-zero error.
-
-    :param series: the errors.
-    :param confidence: the band's probability.
-    """
-    from ..core.imu.allan_variance import averaging_factors, quantization_is_dithered
-
-    dt = ns_to_seconds(series.dt_ns)
-    active = {sensor: errors for sensor, errors in series.errors.items() if _varies(errors)}
-    for sensor in SENSORS:
-        if sensor not in active:
-            series.notes.append(f'{SENSOR_NAMES[sensor]}: no error (constant): nothing to '
-                                'analyse')
-    progress = Progress(3 * len(active), 'quat_ref allan: Allan deviations (axes)')
-    curves = []
-    try:
-        for sensor, errors in active.items():
-            samples = len(errors) + 1
-            factors = averaging_factors(samples, TAUS_PER_DECADE, LONGEST_TAU_FRACTION)
-            measured = measured_deviation(errors, dt, factors, progress, 3 * len(curves))
-            taus = factors * dt
-            curve = SensorCurves(sensor, factors, taus, measured, _coefficients(taus, measured))
-            terms = None if series.spec is None else getattr(series.spec, sensor)
-            if terms is not None:
-                closed, low, high, alpha, edf = closed_form_band(terms, factors, dt, samples,
-                                                                 confidence)
-                if numpy.any(closed > 0.0):
-                    curve.closed, curve.band_low, curve.band_high = closed, low, high
-                    curve.alpha, curve.edf = alpha, edf
-                    curve.closed_coefficients = _coefficients(
-                        taus, numpy.where(closed > 0.0, closed, numpy.nan))
-                else:
-                    series.notes.append(f'{SENSOR_NAMES[sensor]}: the error model has no '
-                                        'random term: its closed form is zero')
-                undithered = [axis for axis, ok in zip(AXES, quantization_is_dithered(terms, dt))
-                              if not ok]
-                if undithered:
-                    series.notes.append(
-                        f'{SENSOR_NAMES[sensor]} {", ".join(undithered)}: less than half a '
-                        'quantum of white noise per tick: the rounding error is not white, so '
-                        'the closed form of its quantization does not hold')
-            curves.append(curve)
-    finally:
-        progress.close()
-    return curves
-
 
 # --- Output.
 
@@ -788,9 +540,10 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError('give either a BAG to analyse or --error-model PRESET to simulate '
                            'one (see quat_ref allan --help)' if args.bag is None else
                            'give either a BAG or --error-model PRESET, not both')
-    _allantools()
+    allantools_module()
     series = series_from_bag(args) if args.bag is not None else series_from_run(args)
-    curves = analyse(series, confidence)
+    curves = analyse(series, confidence,
+                     lambda axes: Progress(axes, 'quat_ref allan: Allan deviations (axes)'))
     if not curves:
         raise CommandError('neither sensor has an error to analyse: '
                            + '; '.join(series.notes))

@@ -2,7 +2,7 @@
 
 import argparse
 import sys
-from typing import IO, Iterable, Iterator, List, Sequence, Tuple, TYPE_CHECKING
+from typing import IO, Iterable, List, Tuple
 
 import numpy
 
@@ -10,11 +10,9 @@ from . import CommandError, EXIT_STATUS
 from .common import add_config_options, add_error_options, load_configured, Progress
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import require_int
-from ..core.motion.ticks import check_ticks, iter_blocks, MODEL_TIME_LIMIT_NS, TickBlock
+from ..core.imu.stream import ImuStream, StreamBlock
+from ..core.motion.ticks import check_ticks, MODEL_TIME_LIMIT_NS
 from ..formats.files import atomic_output
-
-if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
-    from ..core.imu.error_model import ImuErrorModel
 
 AXES = ('x', 'y', 'z')
 COLUMNS = ['n', 't', 'dtheta_x', 'dtheta_y', 'dtheta_z', 'qw', 'qx', 'qy', 'qz']
@@ -105,17 +103,14 @@ def run(args: argparse.Namespace) -> int:
         columns += (VELOCITY_COLUMNS + (FIELD_COLUMNS if config.magnetometer else [])
                     + STATE_COLUMNS)
     field = config.magnetometer
-    errors = config.error_model()
-    if errors is None:
-        blocks = (_rows(block, field=field) for block in iter_blocks(
-            config.model, config.timebase(0), start, count, gravity, motion=motion))
-    else:
+    # The stream's own gravity: a params file's, or --gravity, else no force columns.
+    stream = ImuStream.of(config.model, config.timebase(0), gravity, motion,
+                          config.error_model(), field)
+    if stream.error_model is not None:
         columns += (GYRO_ERROR_COLUMNS
                     + (ACCEL_ERROR_COLUMNS if gravity is not None or motion is not None else [])
                     + (MAG_ERROR_COLUMNS if field else []))
-        blocks = _measured_rows(errors, iter_blocks(config.model, config.timebase(0), 1,
-                                                    start + count - 1, gravity, motion=motion),
-                                start, field)
+    blocks = (_rows(block, field) for block in stream.blocks(start, count))
     progress = Progress(count, 'increments')
     if args.format == 'npy':
         if not args.out:
@@ -138,43 +133,32 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _rows(block: TickBlock, extra: Sequence[numpy.ndarray] = (), field: bool = False
-          ) -> Tuple[numpy.ndarray, numpy.ndarray]:
-    ticks = numpy.arange(block.first, block.first + block.count, dtype=numpy.int64)
+def _rows(block: StreamBlock, field: bool) -> Tuple[numpy.ndarray, numpy.ndarray]:
+    # One block's rows: the truth's columns, then the measurement's (with errors).
+    truth = block.truth
+    ticks = numpy.arange(truth.first, truth.first + truth.count, dtype=numpy.int64)
     # With t0 = 0 the stamp n dt_ns is an exact integer: t = n dt is rounded once.
-    times = ns_to_seconds(block.stamps_ns)
-    parts = [times[:, None], block.increments, block.quaternions]
-    if block.specific_force is not None:
-        parts.append(block.specific_force)
-    states = block.navigation
+    times = ns_to_seconds(truth.stamps_ns)
+    parts = [times[:, None], truth.increments, truth.quaternions]
+    if truth.specific_force is not None:
+        parts.append(truth.specific_force)
+    states = truth.navigation
     if states is not None:
         parts.append(states.delta_velocity)
         if field:
             parts.append(states.mean_magnetic_field)
         parts += [states.position, states.velocity]
-    return ticks, numpy.hstack(parts + list(extra))
-
-
-def _measured_rows(errors: 'ImuErrorModel', blocks: Iterable[TickBlock], start: int,
-                   field: bool) -> Iterator[Tuple[numpy.ndarray, numpy.ndarray]]:
-    # The errors of tick n depend on every tick before it (Gauss-Markov states, the quantizer's
-    # carry), so the blocks start at tick 1 and the rows before `start` are dropped.
-    state = errors.initial_state()
-    for block in blocks:
-        measured, state = errors.apply(
-            block, state, block.navigation.mean_magnetic_field if field else None)
-        extra = [measured.measured_increments, measured.gyro_bias_mean_rate,
-                 measured.gyro_saturated]
-        if block.specific_force is not None:
-            extra += [measured.measured_specific_force, measured.accel_bias_mean_force,
+    measured = block.measured
+    if measured is not None:
+        parts += [measured.measured_increments, measured.gyro_bias_mean_rate,
+                  measured.gyro_saturated]
+        if truth.specific_force is not None:
+            parts += [measured.measured_specific_force, measured.accel_bias_mean_force,
                       measured.accel_saturated]
         if field:
-            extra += [measured.measured_magnetic_field, measured.mag_bias_mean_field,
+            parts += [measured.measured_magnetic_field, measured.mag_bias_mean_field,
                       measured.mag_saturated]
-        ticks, values = _rows(block, extra, field)
-        keep = ticks >= start
-        if keep.any():
-            yield ticks[keep], values[keep]
+    return ticks, numpy.hstack(parts)
 
 
 def _write_csv(stream: IO[str], blocks: Iterable[Tuple[numpy.ndarray, numpy.ndarray]],

@@ -22,7 +22,7 @@ from pathlib import Path
 import shutil
 import sqlite3
 import struct
-from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple, TYPE_CHECKING
+from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 import zlib
 
 import numpy
@@ -39,12 +39,10 @@ from . import ros_conversion
 from .files import write_failure
 from .. import __version__
 from ..core.errors import QuatRefError
+from ..core.imu.stream import ImuStream
 from ..core.motion.description import ModelDescription
-from ..core.motion.ticks import initial_truth, iter_blocks, TickBlock
+from ..core.motion.ticks import TickBlock
 from ..parameters import GyroConfig
-
-if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
-    from ..core.imu.error_model import ImuErrorModel
 
 #: Storage formats: name -> rosbags plugin. MCAP is the default of ROS 2 Jazzy.
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
@@ -498,12 +496,13 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
                        'params file)')
     final, staging = _output_paths(out)
     description = config.description(max(config.start_time_ns, 0))
-    errors = config.error_model()
+    stream = config.imu_stream(description.t0_ns)
+    errors = stream.error_model
     writer = _staged_writer(final, staging, STORAGES[storage], description,
                             None if errors is None else errors.description().to_json())
     try:
         connections = _open_connections(writer, offered_qos(config))
-        written, interrupted = _write_messages(writer, connections, config, errors,
+        written, interrupted = _write_messages(writer, connections, config, stream,
                                                description, ticks, should_stop, progress,
                                                block_ticks)
         writer.close()
@@ -583,7 +582,7 @@ def _open_connections(writer: BagWriter, qos: Dict[str, Qos]) -> Dict[str, Conne
 
 
 def _write_messages(writer: BagWriter, connections: Dict[str, Connection], config: GyroConfig,
-                    errors: Optional['ImuErrorModel'], description: ModelDescription,
+                    stream: ImuStream, description: ModelDescription,
                     ticks: int, should_stop: Callable[[], bool],
                     progress: Callable[[int], None], block_ticks: int) -> Tuple[int, bool]:
     """
@@ -592,7 +591,7 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
     :param writer: the open writer.
     :param connections: its connections per topic key.
     :param config: the configuration (model, frames, tick length, gravity).
-    :param errors: its sensor-error pipeline (``config.error_model()``), or None.
+    :param stream: its measured IMU (``config.imu_stream(t0)``).
     :param description: the model description and its t0.
     :param ticks: the number of ticks after tick 0.
     :param should_stop: polled between blocks; True ends the ticks early.
@@ -601,13 +600,12 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
     :returns: the ticks written after tick 0, and whether a stop request ended them early.
     """
     t0_ns = description.t0_ns
-    model = config.model
     navigation = ros_conversion.NavigationOutput.of(config)
     writer.write(connections['model'], t0_ns, ros_conversion.serialized_model(description))
+    errors = stream.error_model
     if errors is not None:
         writer.write(connections['imu_model'], t0_ns,
                      ros_conversion.serialized_model(errors.description()))
-        error_state = errors.initial_state()
         variances = errors.covariance_diagonals()
     if 'tf_static' in connections:
         writer.write(connections['tf_static'], t0_ns, ros_conversion.serialized_static_tf(
@@ -621,21 +619,16 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
             clock=True, errors=rows, tf=True, navigation=navigation))
         writer.write_rows([connections[key] for key in keys], stamps_ns, list(columns))
 
-    timebase = config.timebase(t0_ns)
-    start = initial_truth(model, timebase, config.motion)
+    start = stream.initial_truth()
     write_ticks(start.stamps_ns, start.quaternions,
                 block=None if config.motion is None else start)
     written = 0
-    for block in iter_blocks(model, timebase, 1, ticks, config.modelled_gravity, block_ticks,
-                             config.motion):
+    for block in stream.blocks(1, ticks, block_ticks):
         if should_stop():
             return written, True
-        rows = None
-        if errors is not None:
-            field = block.navigation.mean_magnetic_field if config.magnetometer else None
-            measured, error_state = errors.apply(block, error_state, field)
-            rows = ros_conversion.serialized_errors(measured, config.frame_id, variances)
-        write_ticks(block.stamps_ns, block.quaternions, rows, block)
+        rows = (None if block.measured is None else
+                ros_conversion.serialized_errors(block.measured, config.frame_id, variances))
+        write_ticks(block.truth.stamps_ns, block.truth.quaternions, rows, block.truth)
         written += block.count
         progress(written)
     return written, False

@@ -53,10 +53,11 @@ from .node_support import (BackgroundSpinner, create_diagnostics, declare_table,
 from .pacing import (late_tolerance_ns, MAX_LATE_TOLERANCE_NS, Pacer, raise_thread_priority,
                      ReadAhead, restore_normal_priority, SWITCH_INTERVAL_S)
 from .ros_clock_pacing import RosClockPacer
-from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, Timebase
+from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S
 from ..core.diagnostics import gyro_statuses, GyroSettings, GyroSnapshot
 from ..core.errors import ParameterError
-from ..core.motion.ticks import compute_block, initial_truth, TickBlock
+from ..core.imu.stream import ImuStream
+from ..core.motion.ticks import TickBlock
 from ..formats.ros_conversion import (DESCRIPTION_TOPICS, diagnostic_array, ERROR_ONLY_TOPICS,
                                       message_class, NavigationOutput, published_topic_keys,
                                       serialized_errors, serialized_model, serialized_static_tf,
@@ -182,8 +183,10 @@ class VirtualGyro(Node):
             else Pacer(config.dt_ns, config.rate_multiplier if sim else 1.0))
         #: Other nodes seen publishing /clock while this one does (sim mode).
         self._other_clocks: Set[Tuple[str, str]] = set()
-        #: The sensor-error pipeline (None: the exact values), and its white-noise variances.
-        self.error_model = config.error_model()
+        #: The measured IMU, restamped at t0 when the run starts; its sensor-error pipeline
+        #: (None: the exact values) and that pipeline's white-noise variances.
+        self.stream = config.imu_stream()
+        self.error_model = self.stream.error_model
         self.variances = (None if self.error_model is None
                           else self.error_model.covariance_diagonals())
         #: The navigation topics' settings (None: the plain model's topics).
@@ -430,7 +433,7 @@ class VirtualGyro(Node):
             self._report_clock_jump()
             return
         self.t0_ns = t0_ns
-        timebase = config.timebase(t0_ns)
+        stream = self.stream.starting_at(t0_ns)
         self.topic_publishers['model'].publish(serialized_model(config.description(t0_ns)))
         if self.error_model is not None:
             self.topic_publishers['imu_model'].publish(
@@ -438,7 +441,7 @@ class VirtualGyro(Node):
         if 'tf_static' in self.topic_publishers:
             self.topic_publishers['tf_static'].publish(
                 serialized_static_tf(t0_ns, self.navigation, config.frame_id))
-        start = initial_truth(config.model, timebase, config.motion)
+        start = stream.initial_truth()
         first = self._rows(start.stamps_ns, start.quaternions,
                            None if config.motion is None else start)
         check_every = max(1, LISTENER_CHECK_NS // config.dt_ns)
@@ -451,7 +454,7 @@ class VirtualGyro(Node):
                     in_use.enter_context(self.topic_publishers[key].handle)
             if self._publish_tick(0, [(publisher, publish, rows[0].tobytes())
                                       for publisher, publish, rows in first]):
-                with ReadAhead(self._ticks(timebase), READ_AHEAD_TICKS,
+                with ReadAhead(self._ticks(stream), READ_AHEAD_TICKS,
                                'virtual_gyro blocks') as ticks:
                     for tick, messages in ticks:
                         if (not self.pacer.wait_for(tick)
@@ -564,31 +567,22 @@ class VirtualGyro(Node):
                     best_effort += 1
         return reliable, best_effort
 
-    def _ticks(self, timebase: Timebase) -> Iterator[Tuple[int, List[TickMessage]]]:
+    def _ticks(self, stream: ImuStream) -> Iterator[Tuple[int, List[TickMessage]]]:
         # Ticks 1, 2, ... with their messages in publishing order. Blocks are computed and
         # serialized at once; each tick's bytes are cut out only when it is next.
         config = self.config
         # A run forever ends at the last stamp a ROS message holds (in 2038).
-        last = (MAX_STAMP_NS - timebase.t0_ns) // config.dt_ns
+        last = stream.last_stamped_tick
         if config.duration_ticks:
             last = min(last, config.duration_ticks)
-        first = 1
-        errors = self.error_model
-        error_state = None if errors is None else errors.initial_state()
-        while first <= last:
-            count = min(FIRST_BLOCK_TICKS if first == 1 else BLOCK_TICKS, last - first + 1)
-            block = compute_block(config.model, timebase, first, count, config.modelled_gravity,
-                                  config.motion)
-            rows = None
-            if errors is not None:
-                field = block.navigation.mean_magnetic_field if config.magnetometer else None
-                measured, error_state = errors.apply(block, error_state, field)
-                rows = serialized_errors(measured, config.frame_id, self.variances)
-            columns = self._rows(block.stamps_ns, block.quaternions, block, rows)
-            for index in range(count):
-                yield first + index, [(publisher, publish, rows[index].tobytes())
-                                      for publisher, publish, rows in columns]
-            first += count
+        for block in stream.blocks(1, last, BLOCK_TICKS, first_block=FIRST_BLOCK_TICKS):
+            truth = block.truth
+            rows = (None if block.measured is None
+                    else serialized_errors(block.measured, config.frame_id, self.variances))
+            columns = self._rows(truth.stamps_ns, truth.quaternions, truth, rows)
+            for index in range(block.count):
+                yield block.first + index, [(publisher, publish, rows[index].tobytes())
+                                            for publisher, publish, rows in columns]
 
     def _rows(self, stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
               block: Optional[TickBlock],

@@ -62,8 +62,10 @@ class ModelParameter:
         return f'{self.description}, {self.unit}' if self.unit else self.description
 
 
+#: Standard gravity g0 (CGPM 1901), m/s^2: the default g, and the g of datasheet units.
+STANDARD_GRAVITY = 9.80665
 #: The magnitude g of gravity for the specific force at the pivot, m/s^2.
-GRAVITY = ModelParameter('gravity', 9.80665, 0.0, 1000.0, 'm/s^2',
+GRAVITY = ModelParameter('gravity', STANDARD_GRAVITY, 0.0, 1000.0, 'm/s^2',
                          'Gravity for the specific force at the pivot')
 
 

@@ -144,6 +144,28 @@ def compute_block(model: ReferenceModel, timebase: Timebase, first: int, count: 
                      specific_force=force)
 
 
+def block_ranges(first: int, count: int, block_size: int = DEFAULT_BLOCK,
+                 first_block: Optional[int] = None) -> Iterator[Tuple[int, int]]:
+    """
+    Yield ``(start, size)`` of consecutive blocks covering ticks ``first ... first+count-1``.
+
+    :param first: the first tick.
+    :param count: the number of ticks.
+    :param block_size: the largest block, ticks.
+    :param first_block: the largest first block, if not ``block_size``.
+    :raises ParameterError: for a block size below 1.
+    """
+    block_size = require_int('block_size', block_size, 1)
+    end = first + count
+    start = first
+    size = block_size if first_block is None else first_block
+    while start < end:
+        size = min(size, end - start)
+        yield start, size
+        start += size
+        size = block_size
+
+
 def iter_blocks(model: ReferenceModel, timebase: Timebase, first: int, count: int,
                 gravity: Optional[float] = None, block_size: int = DEFAULT_BLOCK,
                 motion: Optional[NavigationMotion] = None) -> Iterator[TickBlock]:
@@ -158,9 +180,6 @@ def iter_blocks(model: ReferenceModel, timebase: Timebase, first: int, count: in
     :param block_size: the largest block, ticks.
     :param motion: the navigation-grade motion around ``model``, or None.
     """
-    block_size = require_int('block_size', block_size, 1)
     first, count = check_ticks(first, count, timebase.dt_ns)
-    end = first + count
-    for start in range(first, end, block_size):
-        yield compute_block(model, timebase, start, min(block_size, end - start), gravity,
-                            motion)
+    for start, size in block_ranges(first, count, block_size):
+        yield compute_block(model, timebase, start, size, gravity, motion)

@@ -1,0 +1,273 @@
+"""
+The one stream of measured IMU ticks: the exact truth, block by block, through the sensor.
+
+An :class:`ImuStream` is built once from the resolved configuration. It gives the truth of tick
+0, then consecutive blocks of ticks from tick 1, each a :class:`StreamBlock`: the exact truth
+(a :class:`~quat_ref_node.core.motion.ticks.TickBlock`) and what the sensor reports of it (a
+:class:`~quat_ref_node.core.imu.error_model.MeasuredBlock`, or None for an ideal sensor).
+Between the two stand the stream's stages, in order, each carrying its own state from block to
+block; today the one stage is the sensor-error model (:class:`SensorErrors`). A stage is
+anything with ``initial_state()`` and ``apply(block, state) -> (block, state)``
+(:class:`StreamStage`), so the sensor's clock and delivery, a band-limited front end or faults
+join the list without any consumer changing. Every consumer (the node, the bag writer,
+``quat_ref increments``, ``allan``, ``bench`` and the campaign runner) reads this stream and
+keeps no tick loop of its own. Typical use::
+
+    stream = ImuStream.of(model, Timebase(dt_ns), gravity=9.80665, errors=error_model)
+    for block in stream.blocks(1, ticks):
+        use(block.truth, block.measured)
+"""
+
+from dataclasses import dataclass, replace
+from typing import Any, Iterator, Optional, Protocol, Sequence, Tuple, TYPE_CHECKING
+
+import numpy
+
+from ..algebra.rotation import IDENTITY
+from ..algebra.timebase import MAX_STAMP_NS, Timebase
+from ..errors import ParameterError
+from ..motion.models import ReferenceModel, STANDARD_GRAVITY
+from ..motion.navigation import NavigationMotion
+from ..motion.ticks import (block_ranges, check_ticks, compute_block, DEFAULT_BLOCK,
+                            initial_truth, TickBlock)
+
+if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
+    from .error_model import ImuErrorModel, MeasuredBlock
+
+
+@dataclass(frozen=True)
+class StreamBlock:
+    """
+    Consecutive ticks of the stream: their exact truth and what the sensor reports.
+
+    :param truth: the exact values of the ticks.
+    :param measured: the sensor's measurement with its injected errors, or None for an ideal
+        sensor (the measurement is the truth).
+    """
+
+    truth: TickBlock
+    measured: Optional['MeasuredBlock'] = None
+
+    @property
+    def first(self) -> int:
+        """Return the first tick index."""
+        return self.truth.first
+
+    @property
+    def count(self) -> int:
+        """Return the number of ticks."""
+        return self.truth.count
+
+
+class TruthSource(Protocol):
+    """Where the exact ticks come from: a motion, or a sensor at rest."""
+
+    timebase: Timebase
+
+    def initial(self) -> TickBlock:
+        """Return the truth of tick 0."""
+
+    def block(self, first: int, count: int) -> TickBlock:
+        """Return the exact ticks ``first ... first+count-1``."""
+
+
+class StreamStage(Protocol):
+    """One stage between the truth and what the sensor delivers, with state across blocks."""
+
+    def initial_state(self) -> Any:
+        """Return the state before tick 1."""
+
+    def apply(self, block: StreamBlock, state: Any) -> Tuple[StreamBlock, Any]:
+        """Return the block as this stage leaves it, and the state to continue with."""
+
+
+@dataclass(frozen=True)
+class MotionTruth:
+    """
+    The exact ticks of a rotation model, with navigation-grade motion around it or not.
+
+    :param model: the rotation model.
+    :param timebase: tick length and stamp origin.
+    :param gravity: g, m/s^2, for the specific force of a body pivoting in place, or None to
+        leave the force out (with navigation the motion has its own).
+    :param motion: the navigation-grade motion around ``model``, or None.
+    """
+
+    model: ReferenceModel
+    timebase: Timebase
+    gravity: Optional[float] = None
+    motion: Optional[NavigationMotion] = None
+
+    def initial(self) -> TickBlock:
+        """Return the truth of tick 0."""
+        return initial_truth(self.model, self.timebase, self.motion)
+
+    def block(self, first: int, count: int) -> TickBlock:
+        """Return the exact ticks ``first ... first+count-1``."""
+        return compute_block(self.model, self.timebase, first, count, self.gravity,
+                             self.motion)
+
+
+@dataclass(frozen=True)
+class RestTruth:
+    """
+    A sensor at rest and level: no rotation, the specific force +g on z.
+
+    :param timebase: tick length and stamp origin.
+    :param gravity: g, m/s^2.
+    """
+
+    timebase: Timebase
+    gravity: float = STANDARD_GRAVITY
+
+    def initial(self) -> TickBlock:
+        """Return the truth of tick 0: the identity attitude."""
+        return self._block(0, 1, empty=True)
+
+    def block(self, first: int, count: int) -> TickBlock:
+        """Return ticks ``first ... first+count-1`` at rest."""
+        first, count = check_ticks(first, count, self.timebase.dt_ns)
+        return self._block(first, count, empty=False)
+
+    def _block(self, first: int, count: int, empty: bool) -> TickBlock:
+        zeros = numpy.zeros((0 if empty else count, 3))
+        force = numpy.array([0.0, 0.0, self.gravity])
+        return TickBlock(first=first, stamps_ns=self.timebase.stamps_ns(first, count),
+                         increments=zeros, rates=zeros,
+                         quaternions=numpy.tile(IDENTITY, (count, 1)),
+                         specific_force=None if empty else numpy.tile(force, (count, 1)))
+
+
+@dataclass(frozen=True)
+class SensorErrors:
+    """
+    The stage of the sensor-error model: the one place its pipeline is applied.
+
+    :param model: the error pipeline at the stream's tick length.
+    :param magnetometer: the magnetometer is simulated: it measures the tick-mean field of the
+        navigation-grade motion.
+    """
+
+    model: 'ImuErrorModel'
+    magnetometer: bool = False
+
+    def initial_state(self) -> Any:
+        """Return the error model's state before tick 1."""
+        return self.model.initial_state()
+
+    def apply(self, block: StreamBlock, state: Any) -> Tuple[StreamBlock, Any]:
+        """Return the block with the sensor's measurement, and the errors' state."""
+        truth = block.truth
+        field = truth.navigation.mean_magnetic_field if self.magnetometer else None
+        measured, state = self.model.apply(truth, state, field)
+        return replace(block, measured=measured), state
+
+
+class ImuStream:
+    """
+    The measured IMU: the exact ticks of a truth source through the stream's stages.
+
+    Blocks are consecutive and bit-identical whatever partition computes them: every stage's
+    draws are keyed by tick (docs/sensor_errors.md §4).
+    """
+
+    def __init__(self, truth: TruthSource, stages: Sequence[StreamStage] = ()) -> None:
+        """
+        Build the stream.
+
+        :param truth: the exact ticks.
+        :param stages: the stages, in order, from the truth to what the sensor delivers.
+        """
+        self.truth = truth
+        self.stages = tuple(stages)
+
+    @classmethod
+    def of(cls, model: ReferenceModel, timebase: Timebase, gravity: Optional[float] = None,
+           motion: Optional[NavigationMotion] = None, errors: Optional['ImuErrorModel'] = None,
+           magnetometer: bool = False) -> 'ImuStream':
+        """
+        Return the stream of a configuration.
+
+        :param model: the rotation model.
+        :param timebase: tick length and stamp origin.
+        :param gravity: g, m/s^2, or None (see :class:`MotionTruth`).
+        :param motion: the navigation-grade motion around ``model``, or None.
+        :param errors: the sensor-error pipeline at this tick length, or None: an ideal sensor.
+        :param magnetometer: the motion's magnetometer is on (its field is measured too).
+        """
+        stages = () if errors is None else (SensorErrors(errors, magnetometer),)
+        return cls(MotionTruth(model, timebase, gravity, motion), stages)
+
+    @classmethod
+    def at_rest(cls, errors: 'ImuErrorModel', gravity: float = STANDARD_GRAVITY
+                ) -> 'ImuStream':
+        """
+        Return the stream of a sensor at rest and level (for Allan variance).
+
+        :param errors: the sensor-error pipeline; its tick length is the stream's.
+        :param gravity: g, m/s^2.
+        """
+        return cls(RestTruth(errors.timebase, gravity), (SensorErrors(errors),))
+
+    def starting_at(self, t0_ns: int) -> 'ImuStream':
+        """
+        Return the same stream with tick 0 stamped ``t0_ns`` (stamps change, values do not).
+
+        :param t0_ns: the stamp of tick 0, ns.
+        """
+        timebase = Timebase(self.timebase.dt_ns, t0_ns)
+        return ImuStream(replace(self.truth, timebase=timebase), self.stages)
+
+    @property
+    def timebase(self) -> Timebase:
+        """Return the stream's tick length and stamp origin."""
+        return self.truth.timebase
+
+    @property
+    def error_model(self) -> Optional['ImuErrorModel']:
+        """Return the sensor-error pipeline, or None for an ideal sensor."""
+        for stage in self.stages:
+            if isinstance(stage, SensorErrors):
+                return stage.model
+        return None
+
+    @property
+    def last_stamped_tick(self) -> int:
+        """Return the last tick whose stamp a ROS message holds (int32 seconds)."""
+        return (MAX_STAMP_NS - self.timebase.t0_ns) // self.timebase.dt_ns
+
+    def initial_truth(self) -> TickBlock:
+        """Return the truth of tick 0 (it covers no interval: no increments, no measurement)."""
+        return self.truth.initial()
+
+    def blocks(self, first: int = 1, count: int = 1, block_size: int = DEFAULT_BLOCK,
+               first_block: Optional[int] = None) -> Iterator[StreamBlock]:
+        """
+        Yield ticks ``first ... first+count-1`` in consecutive blocks, through every stage.
+
+        The stages carry state from tick 1 (a Gauss-Markov bias, the quantizer's carry), so
+        with any stage the ticks before ``first`` are computed too, and not yielded.
+
+        :param first: the first tick yielded (>= 1).
+        :param count: the number of ticks yielded (>= 0).
+        :param block_size: ticks per block.
+        :param first_block: the size of the first block yielded, if not ``block_size`` (the
+            node starts with a small one).
+        :raises ParameterError: for a range past the model-time limit or a bad block size.
+        """
+        first, count = check_ticks(first, count, self.timebase.dt_ns)
+        if first_block is not None and first_block < 1:
+            raise ParameterError('first_block', first_block, 'an integer >= 1')
+        states = [stage.initial_state() for stage in self.stages]
+        skipped = first - 1 if self.stages else 0
+        for start, size in block_ranges(first - skipped, skipped, block_size):
+            self._through_stages(start, size, states)
+        for start, size in block_ranges(first, count, block_size, first_block):
+            yield self._through_stages(start, size, states)
+
+    def _through_stages(self, first: int, count: int, states: list) -> StreamBlock:
+        # One block: the truth, then each stage in order, its state updated in place.
+        block = StreamBlock(self.truth.block(first, count))
+        for index, stage in enumerate(self.stages):
+            block, states[index] = stage.apply(block, states[index])
+        return block
