@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
 from .common import add_error_options, Progress
-from ..core.algebra.timebase import NS_PER_S, ns_to_seconds, seconds_to_ns
+from ..core.algebra.timebase import duration_ticks, NS_PER_S, ns_to_seconds, seconds_to_ns
 from ..core.errors import ParameterError, require_real
 from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
                                        realised_response, SENSOR_NAMES, SensorCurves,
@@ -130,7 +130,7 @@ def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int]:
     allowed = (f'a span of {MIN_TICKS} to {MAX_TICKS:,} ticks at dt = {dt:g} s, that is '
                f'{MIN_TICKS * dt:g} to {MAX_TICKS * dt:g} s (raise --dt for a longer span)')
     try:
-        ticks = round(require_real('--duration', args.duration, 0.0) * NS_PER_S / dt_ns)
+        ticks = duration_ticks(require_real('--duration', args.duration, 0.0), dt_ns)
     except ParameterError:
         raise ParameterError('--duration', args.duration, allowed) from None
     if not MIN_TICKS <= ticks <= MAX_TICKS:

@@ -10,7 +10,7 @@ from . import CommandError, EXIT_STATUS
 from .common import Progress
 from ..core.campaign.runs import (Campaign, CampaignError, CampaignSummary, parse_campaign,
                                   RunResult)
-from ..parameters import read_params_file, resolve
+from ..parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
 
 #: Largest campaign file read, bytes.
 MAX_CAMPAIGN_BYTES = 1 << 20
@@ -76,7 +76,8 @@ def load_campaign(path: str) -> Campaign:
     except (UnicodeDecodeError, yaml.YAMLError, RecursionError) as error:
         raise CampaignError('campaign file', path, f'UTF-8 YAML ({error})') from None
     return parse_campaign(document, os.path.dirname(os.path.abspath(path)),
-                          lambda params, node: read_params_file(params, node).values, resolve)
+                          lambda params, node: read_params_file(params, node).values, resolve,
+                          [row.name for row in NAVIGATION_PARAMETERS])
 
 
 def run(args: argparse.Namespace) -> int:

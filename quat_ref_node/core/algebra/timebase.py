@@ -38,6 +38,16 @@ def ns_to_seconds(ns: Union[int, NDArray[numpy.int64]]) -> Union[float, NDArray[
     return ns / NS_PER_S
 
 
+def duration_ticks(seconds: float, dt_ns: int) -> int:
+    """
+    Return how many ticks a duration holds, ``round(seconds / dt)``: how every run counts them.
+
+    :param seconds: the duration, s (>= 0).
+    :param dt_ns: the tick length, ns.
+    """
+    return round(seconds * NS_PER_S / dt_ns)
+
+
 def seconds_to_ns(name: str, seconds: float) -> int:
     """
     Convert a positive duration in seconds to integer nanoseconds, rounding to nearest.

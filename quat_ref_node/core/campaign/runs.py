@@ -26,9 +26,10 @@ import numpy
 from numpy.typing import NDArray
 
 from ..algebra.rotation import conjugate, multiply, to_rotation_vector
-from ..algebra.timebase import NS_PER_S
+from ..algebra.timebase import duration_ticks, ns_to_seconds
 from ..errors import ParameterError, QuatRefError
 from ..estimators.attitude import ALGORITHMS, INCREMENTS, Propagator
+from ..imu.stream import ImuStream
 from ..motion.ticks import DEFAULT_BLOCK, TickBlock
 from ..scoring.metrics import (attitude_error, ErrorStatistics, nees, NEES_CONFIDENCE, NEES_DOF,
                                NeesStatistics, tilt_and_yaw)
@@ -247,7 +248,8 @@ def _motion_parameter_names() -> Tuple[str, ...]:
 
 def parse_motions(entries: Any, base_dir: str,
                   read_params: Callable[[str, str], Mapping[str, Any]],
-                  check: Callable[[Mapping[str, Any]], Any]) -> List[Tuple[str, Dict]]:
+                  check: Callable[[Mapping[str, Any]], Any],
+                  navigation_names: Sequence[str] = ()) -> List[Tuple[str, Dict]]:
     """
     Return each motion's name and parameter values, checked.
 
@@ -255,12 +257,15 @@ def parse_motions(entries: Any, base_dir: str,
     :param base_dir: the folder relative params files are found in.
     :param read_params: ``(path, node_name) -> values`` of a params file.
     :param check: validates a full set of values (raises ParameterError), e.g. ``resolve``.
+    :param navigation_names: the parameters of the navigation-grade motion (Earth rate,
+        translation, lever arm, mounting, magnetometer), taken from params files and entries
+        as the model's are.
     :raises CampaignError: naming the entry.
     """
     if not isinstance(entries, list) or not entries:
         raise _entry('motions', entries, 'a non-empty list of motions (params_file: or model '
                      'options such as model: coning, alpha:, omega:, dt:)')
-    known = _motion_parameter_names()
+    known = tuple(sorted(set(_motion_parameter_names()) | set(navigation_names)))
     motions = []
     for index, raw in enumerate(entries):
         where = f'motions[{index}]'
@@ -463,7 +468,8 @@ def parse_estimators(entries: Any, base_dir: str) -> List[EstimatorSpec]:
 
 def parse_campaign(document: Any, base_dir: str,
                    read_params: Callable[[str, str], Mapping[str, Any]],
-                   check: Callable[[Mapping[str, Any]], Any]) -> Campaign:
+                   check: Callable[[Mapping[str, Any]], Any],
+                   navigation_names: Sequence[str] = ()) -> Campaign:
     """
     Validate a whole campaign document; return its runs. Nothing runs on an error.
 
@@ -471,6 +477,8 @@ def parse_campaign(document: Any, base_dir: str,
     :param base_dir: the campaign file's folder.
     :param read_params: reads a params file, see :func:`parse_motions`.
     :param check: validates a motion's values, see :func:`parse_motions`.
+    :param navigation_names: the navigation-grade motion's parameters, see
+        :func:`parse_motions`.
     :raises CampaignError: naming the first bad entry and what is allowed.
     """
     document = _mapping('campaign', document)
@@ -480,7 +488,8 @@ def parse_campaign(document: Any, base_dir: str,
     for key in CAMPAIGN_KEYS[:5]:
         if key not in document:
             raise _entry(key, None, 'an entry of the campaign file (see docs/montecarlo.md)')
-    motions = parse_motions(document['motions'], base_dir, read_params, check)
+    motions = parse_motions(document['motions'], base_dir, read_params, check,
+                            navigation_names)
     grades = parse_errors(document['errors'])
     seeds = parse_seeds(document['seeds'])
     durations = parse_durations(document['durations'])
@@ -532,9 +541,10 @@ class _User:
         self.name = name
 
     def __call__(self, first: int, stamps: NDArray[numpy.int64], dtheta: Array,
-                 dv: Optional[Array]) -> Tuple[NDArray[numpy.int64], Array, Optional[Array]]:
+                 dv: Optional[Array], mag: Optional[Array]
+                 ) -> Tuple[NDArray[numpy.int64], Array, Optional[Array]]:
         count = len(stamps)
-        output = self.step(stamps, dtheta, dv, None)
+        output = self.step(stamps, dtheta, dv, mag)
         covariances = None
         if isinstance(output, tuple):
             if len(output) != 2:
@@ -596,10 +606,12 @@ class _Checkpoints:
 def _setup(spec: RunSpec, config: Any, initial: Array, errors: Any) -> Dict[str, Any]:
     """Return what a user's factory is called with (docs/montecarlo.md)."""
     return {'initial_attitude': initial.copy(), 'dt_ns': config.dt_ns,
-            'dt': config.dt_ns / NS_PER_S, 'gravity': config.modelled_gravity,
+            'dt': ns_to_seconds(config.dt_ns), 'gravity': config.modelled_gravity,
             'seed': spec.seed, 'options': dict(spec.estimator.options),
             'gyro_noise_density': tuple(errors.gyro.noise_density),
             'accel_noise_density': tuple(errors.accel.noise_density),
+            'mag_noise_density': tuple(errors.mag.noise_density),
+            'navigation': None if config.motion is None else config.description(0).navigation,
             'motion': spec.motion, 'grade': spec.grade}
 
 
@@ -633,17 +645,16 @@ def compute_run(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any]) -> R
 def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
              row: Dict[str, Any]) -> RunResult:
     from ..imu.error_model import ErrorModelSpec, ImuErrorModel
-    from ..motion.ticks import iter_blocks
 
     config = resolve(dict(spec.motion_values))
     dt_ns = config.dt_ns
-    ticks = max(1, round(spec.duration * NS_PER_S / dt_ns))
+    ticks = max(1, duration_ticks(spec.duration, dt_ns))
     row['ticks'] = ticks
     timebase = config.timebase(0)
     errors = ErrorModelSpec.from_dict({**json.loads(spec.errors), 'seed': spec.seed})
-    imu = ImuErrorModel(errors, timebase)
-    model = config.model
-    initial = model.quaternion_at_ticks(0, 1, dt_ns)[0]
+    stream = ImuStream.of(config.model, timebase, config.modelled_gravity, config.motion,
+                          ImuErrorModel(errors, timebase), config.magnetometer)
+    initial = stream.initial_truth().quaternions[0]
     estimator = spec.estimator
     if estimator.builtin:
         builtin = _Builtin(estimator.builtin, initial, timebase.dt)
@@ -654,20 +665,18 @@ def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
     nees_statistics = NeesStatistics()
     marks = checkpoint_ticks(ticks, spec.checkpoints)
     checkpoints = _Checkpoints(marks)
-    state = imu.initial_state()
     estimates = 0
-    for block in iter_blocks(model, timebase, 1, ticks, config.modelled_gravity,
-                             spec.block_size):
-        measured, state = imu.apply(block, state)
+    for block in stream.blocks(1, ticks, spec.block_size):
+        measured = block.measured
         if estimator.builtin:
             est_ticks, quaternions, covariances = builtin(block.first,
                                                           measured.measured_increments)
         else:
             est_ticks, quaternions, covariances = user(
-                block.first, block.stamps_ns, measured.measured_increments,
-                measured.measured_velocity_increments)
+                block.first, block.truth.stamps_ns, measured.measured_increments,
+                measured.measured_velocity_increments, measured.measured_magnetic_field)
         estimates += len(est_ticks)
-        values = _score(block, est_ticks, quaternions, covariances, statistics,
+        values = _score(block.truth, est_ticks, quaternions, covariances, statistics,
                         nees_statistics, dt_ns)
         checkpoints.add(block.first + block.count - 1, est_ticks, values[0], values[1])
     angle = statistics['angle'].summary()
@@ -685,7 +694,7 @@ def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
         nees_mean=_or_nan(None if nees_summary is None else nees_summary['mean']),
         nees_count=nees_statistics.count, estimates=estimates)
     return RunResult(key=row['key'], row=row,
-                     checkpoint_times=(marks * dt_ns / NS_PER_S).tolist(),
+                     checkpoint_times=ns_to_seconds(marks * dt_ns).tolist(),
                      checkpoint_angles=checkpoints.angles.tolist(),
                      checkpoint_nees=checkpoints.nees.tolist())
 
