@@ -1,20 +1,22 @@
 """
 Speed of the IMU error model (issue 10), all measured in one run.
 
-Ticks per second of ``ImuErrorModel.apply`` on blocks of exact ticks (gyro and accelerometer,
-gravity on), for the full ``tactical`` preset (scale and misalignment, bias instability as 4
-Gauss-Markov processes per sensor, rate random walk, white noise, saturation, delta
-quantization) and for white noise plus a fixed bias alone, each against a naive per-tick
-Python loop of the same model (per-tick draws from the same counter-based streams, float
-recursions, an integer quantizer) timed on a subset of ticks and extrapolated. Only the error
-model is timed, not the exact truth. Targets: >= 300,000 ticks/s for the full preset,
->= 1,000,000 for white noise and bias. The node with the ``consumer`` model at 1 kHz (every
-tick, CPU <= 15 %) is measured by bench/node.py, beside the node without errors.
+Ticks per second of the measured-IMU stream's sensor-error stage on blocks of exact ticks
+(gyro and accelerometer, gravity on), for the full ``tactical`` preset (scale and
+misalignment, bias instability as 4 Gauss-Markov processes per sensor, rate random walk, white
+noise, saturation, delta quantization) and for white noise plus a fixed bias alone, each
+against a naive per-tick Python loop of the same model (per-tick draws from the same
+counter-based streams, float recursions, an integer quantizer) timed on a subset of ticks and
+extrapolated. Only the error model is timed (the stream reads ticks computed beforehand), not
+the exact truth. Targets: >= 300,000 ticks/s for the full preset, >= 1,000,000 for white noise
+and bias. The node with the ``consumer`` model at 1 kHz (every tick, CPU <= 15 %) is measured
+by bench/node.py, beside the node without errors.
 
 Run: .venv/bin/python bench/errors.py [--ticks N] [--naive-ticks N] [--block N]
 """
 
 import argparse
+from dataclasses import dataclass
 import math
 import os
 import platform
@@ -22,12 +24,13 @@ import time
 from typing import Dict, List, Tuple
 
 import numpy
-from quat_ref_node.core import compute_block, make_model, Timebase
+from quat_ref_node.core import compute_block, make_model, TickBlock, Timebase
 from quat_ref_node.core.imu.draws import stream_number, tick_normals
 from quat_ref_node.core.imu.error_model import (error_model_spec, ErrorModelSpec, ImuErrorModel,
                                                 preset)
 from quat_ref_node.core.imu.error_stages import (gauss_markov_constants, random_walk_constants,
                                                  SUB_LSB_BITS)
+from quat_ref_node.core.imu.stream import ImuStream, SensorErrors
 import scipy
 from tables import table
 
@@ -46,26 +49,46 @@ def specs() -> Dict[str, ErrorModelSpec]:
     return {'tactical preset (all terms)': tactical, 'white noise + fixed bias': white}
 
 
-def vectorized_seconds(model: ImuErrorModel, timebase: Timebase, ticks: int,
+@dataclass(frozen=True)
+class RecordedTruth:
+    """
+    A truth source that cuts its blocks out of ticks computed once: only the stages are timed.
+
+    :param timebase: the tick timing.
+    :param ticks: ticks 1 ... N, computed beforehand.
+    """
+
+    timebase: Timebase
+    ticks: TickBlock
+
+    def initial(self) -> TickBlock:
+        """Return nothing: the benchmark reads no tick 0."""
+        raise NotImplementedError('the benchmark starts at tick 1')
+
+    def block(self, first: int, count: int) -> TickBlock:
+        """Return ticks ``first ... first+count-1`` as views of the recorded ones."""
+        rows = slice(first - 1, first - 1 + count)
+        whole = self.ticks
+        return TickBlock(first, whole.stamps_ns[rows], whole.increments[rows],
+                         whole.rates[rows], whole.quaternions[rows],
+                         whole.specific_force[rows])
+
+
+def vectorized_seconds(model: ImuErrorModel, truth: RecordedTruth, ticks: int,
                        block: int) -> float:
     """
-    Return the seconds ``model.apply`` takes over ``ticks`` ticks in blocks (truth excluded).
+    Return the seconds the measured-IMU stream takes over ``ticks`` ticks (truth excluded).
 
-    :param model: the error model.
-    :param timebase: the tick timing.
+    :param model: the error model, the stream's one stage.
+    :param truth: the recorded exact ticks.
     :param ticks: the number of ticks.
     :param block: the block size.
     """
-    reference = make_model('three_frequency', PARAMETERS)
-    state = model.initial_state()
-    seconds = 0.0
-    for first in range(1, ticks + 1, block):
-        truth = compute_block(reference, timebase, first, min(block, ticks + 1 - first),
-                              GRAVITY)
-        start = time.perf_counter()
-        _, state = model.apply(truth, state)
-        seconds += time.perf_counter() - start
-    return seconds
+    stream = ImuStream(truth, [SensorErrors(model)])
+    start = time.perf_counter()
+    for _ in stream.blocks(1, ticks, block):
+        pass
+    return time.perf_counter() - start
 
 
 class NaiveSensor:
@@ -128,6 +151,17 @@ class NaiveSensor:
         return y
 
 
+def exact_ticks(timebase: Timebase, ticks: int) -> TickBlock:
+    """
+    Return the exact ticks 1 ... ``ticks`` of the benchmark's motion, gravity on.
+
+    :param timebase: the tick timing.
+    :param ticks: the number of ticks.
+    """
+    return compute_block(make_model('three_frequency', PARAMETERS), timebase, 1, ticks,
+                         GRAVITY)
+
+
 def naive_seconds(model: ImuErrorModel, timebase: Timebase, ticks: int
                   ) -> Tuple[float, float]:
     """
@@ -137,8 +171,7 @@ def naive_seconds(model: ImuErrorModel, timebase: Timebase, ticks: int
     :param timebase: the tick timing.
     :param ticks: the number of ticks.
     """
-    truth = compute_block(make_model('three_frequency', PARAMETERS), timebase, 1, ticks,
-                          GRAVITY)
+    truth = exact_ticks(timebase, ticks)
     dt = timebase.dt
     gyro, accel = NaiveSensor(model, 'gyro', dt), NaiveSensor(model, 'accel', dt)
     increments = truth.increments.tolist()
@@ -147,7 +180,8 @@ def naive_seconds(model: ImuErrorModel, timebase: Timebase, ticks: int
     rows = [(gyro.tick(n, increments[n - 1]), accel.tick(n, velocities[n - 1]))
             for n in range(1, ticks + 1)]
     seconds = time.perf_counter() - start
-    measured, _ = model.apply(truth, model.initial_state())
+    measured = next(ImuStream(RecordedTruth(timebase, truth), [SensorErrors(model)]).blocks(
+        1, ticks, ticks)).measured
     difference = max(
         float(numpy.max(numpy.abs(numpy.array([row[0] for row in rows])
                                   - measured.measured_increments))),
@@ -191,16 +225,17 @@ def main() -> int:
           f'only the error model is timed\n')
     rows = [('error model', 'method', 'seconds', 'ticks/s', 'vs naive', 'target')]
     notes = []
+    truth = RecordedTruth(timebase, exact_ticks(timebase, args.ticks))
     for label, spec in specs().items():
         model = ImuErrorModel(spec, timebase)
-        vectorized_seconds(model, timebase, 1000, args.block)  # warm up
-        fast = min(vectorized_seconds(model, timebase, args.ticks, args.block)
+        vectorized_seconds(model, truth, 1000, args.block)  # warm up
+        fast = min(vectorized_seconds(model, truth, args.ticks, args.block)
                    for _ in range(3))
         slow, difference = naive_seconds(model, timebase, args.naive_ticks)
         slow *= args.ticks / args.naive_ticks
         rate = args.ticks / fast
         verdict = 'met' if rate >= TARGETS[label] else 'NOT met'
-        rows.append((label, 'ImuErrorModel.apply (best of 3)', f'{fast:.3f}', f'{rate:,.0f}',
+        rows.append((label, 'ImuStream, errors stage (best of 3)', f'{fast:.3f}', f'{rate:,.0f}',
                      f'{slow / fast:.0f}x', f'{TARGETS[label]:,.0f}: {verdict}'))
         rows.append(('', f'naive loop (run {args.naive_ticks:,}, extrapolated)',
                      f'{slow:.1f}', f'{args.ticks / slow:,.0f}', '1x', ''))

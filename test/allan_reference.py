@@ -7,6 +7,7 @@ equivalent degrees of freedom and chi-square interval. Imported by
 test_sensor_errors_statistics.py and test_allan.py; not a test module itself.
 """
 
+from dataclasses import dataclass
 import math
 from typing import Callable, Sequence, Tuple
 
@@ -16,6 +17,7 @@ import numpy
 from numpy.typing import NDArray
 from quat_ref_node.core import TickBlock, Timebase
 from quat_ref_node.core.imu.error_model import ErrorModelSpec, ImuErrorModel
+from quat_ref_node.core.imu.stream import ImuStream, SensorErrors
 
 DT_NS = 10_000_000
 DT = 0.01
@@ -43,6 +45,23 @@ def zero_truth(first: int, count: int, with_force: bool, dt_ns: int = DT_NS) -> 
                      specific_force=zeros.copy() if with_force else None)
 
 
+@dataclass(frozen=True)
+class ZeroTruth:
+    """
+    The truth of a body at rest with no specific force, as a truth source of the IMU stream.
+
+    :param timebase: the tick timing.
+    :param with_force: whether the blocks carry a (zero) specific force.
+    """
+
+    timebase: Timebase
+    with_force: bool
+
+    def block(self, first: int, count: int) -> TickBlock:
+        """Return ticks ``first ... first+count-1`` at rest (:func:`zero_truth`)."""
+        return zero_truth(first, count, self.with_force, self.timebase.dt_ns)
+
+
 def simulate(spec: ErrorModelSpec, ticks: int = TICKS, with_force: bool = False,
              dt_ns: int = DT_NS):
     """
@@ -55,9 +74,8 @@ def simulate(spec: ErrorModelSpec, ticks: int = TICKS, with_force: bool = False,
     :returns: a dict of arrays by MeasuredBlock field name, and the model.
     """
     model = ImuErrorModel(spec, Timebase(dt_ns))
-    blocks = (zero_truth(first, min(BLOCK, ticks + 1 - first), with_force, dt_ns)
-              for first in range(1, ticks + 1, BLOCK))
-    outputs = list(model.run(blocks))
+    stream = ImuStream(ZeroTruth(Timebase(dt_ns), with_force), [SensorErrors(model)])
+    outputs = [block.measured for block in stream.blocks(1, ticks, BLOCK)]
     names = ('measured_increments', 'gyro_bias_mean_rate', 'gyro_bias_rate_at_end',
              'measured_velocity_increments')
     return {name: numpy.concatenate([getattr(o, name) for o in outputs])

@@ -28,7 +28,7 @@ import matplotlib.image
 import numpy
 import pytest
 from quat_ref_node.cli import main
-from quat_ref_node.core import iter_blocks, make_model, Timebase
+from quat_ref_node.core import make_model, Timebase
 from quat_ref_node.core.imu.allan_variance import (allan_variance, allan_variance_terms,
                                                    datasheet_value, gauss_markov_allan_variance,
                                                    quantization_is_dithered,
@@ -36,6 +36,7 @@ from quat_ref_node.core.imu.allan_variance import (allan_variance, allan_varianc
 from quat_ref_node.core.imu.error_model import (angle_random_walk, deg_per_hour, error_model_spec,
                                                 ImuErrorModel, micro_g, preset, PRESET_NAMES,
                                                 rate_random_walk, velocity_random_walk)
+from quat_ref_node.core.imu.stream import ImuStream
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from scipy import stats
@@ -398,8 +399,9 @@ def coning_bag(tmp_path_factory):
                'misalignment_sigma': 1e-3})
     timebase = Timebase(DT_NS)
     model = ImuErrorModel(spec, timebase)
-    blocks = list(model.run(iter_blocks(make_model('coning', {'alpha': 0.1, 'omega': 2.0}),
-                                        timebase, 1, BAG_TICKS, 9.80665)))
+    stream = ImuStream.of(make_model('coning', {'alpha': 0.1, 'omega': 2.0}), timebase, 9.80665,
+                          errors=model)
+    blocks = [block.measured for block in stream.blocks(1, BAG_TICKS)]
     arrays = {name: numpy.concatenate([getattr(block, name) for block in blocks])
               for name in ('stamps_ns', 'measured_rates', 'true_rates',
                            'measured_specific_force', 'true_specific_force')}

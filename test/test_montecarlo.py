@@ -20,7 +20,7 @@ from quat_ref_node.cli import main
 from quat_ref_node.core.campaign.runs import (CampaignError, CampaignSummary, compute_run,
                                               parse_campaign, RunResult, TIMINGS)
 from quat_ref_node.core.imu.error_model import error_model_spec, ImuErrorModel
-from quat_ref_node.core.motion.ticks import iter_blocks
+from quat_ref_node.core.imu.stream import ImuStream
 from quat_ref_node.parameters import read_params_file, resolve
 from quat_ref_node.runner.engine import EngineOptions, execute
 import yaml
@@ -148,10 +148,9 @@ def test_a_run_matches_a_tick_by_tick_loop_written_here():
                         timebase)
     ticks = 500
     truth, measured = [], []
-    for block, error_block in zip(iter_blocks(config.model, timebase, 1, ticks),
-                                  imu.run(iter_blocks(config.model, timebase, 1, ticks))):
-        truth.append(block.quaternions)
-        measured.append(error_block.measured_increments)
+    for block in ImuStream.of(config.model, timebase, errors=imu).blocks(1, ticks):
+        truth.append(block.truth.quaternions)
+        measured.append(block.measured.measured_increments)
     truth, measured = numpy.concatenate(truth), numpy.concatenate(measured)
     q = config.model.quaternion_at_ticks(0, 1, timebase.dt_ns)[0]
     angles, nees_values = [], []

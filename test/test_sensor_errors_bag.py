@@ -17,7 +17,7 @@ import numpy
 import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.core.imu.error_model import ErrorModelDescription
-from quat_ref_node.core.motion.ticks import iter_blocks
+from quat_ref_node.core.imu.stream import ImuStream
 from quat_ref_node.formats.bags import BagReader, BLOCK_TICKS, write_bag
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import Reader
@@ -118,10 +118,9 @@ def test_bag_measurement_regenerates_from_its_descriptions(cli_bag):
         [(_, imu_model)] = list(reader.messages('/quat_ref/imu_model'))
         received = {topic: list(reader.messages(topic))
                     for topic in ('/imu/data_raw', '/truth/imu', '/truth/imu_bias')}
-    errors = ErrorModelDescription.from_json(imu_model.data).build(description.t0_ns)
-    blocks = iter_blocks(description.build_model(), description.timebase(), 1, TICKS,
-                         description.gravity, block_size=37)
-    measured = list(errors.run(blocks))
+    stream = ImuStream.from_descriptions(description,
+                                         ErrorModelDescription.from_json(imu_model.data))
+    measured = [block.measured for block in stream.blocks(1, TICKS, block_size=37)]
 
     def joined(field):
         return numpy.concatenate([getattr(block, field) for block in measured])
@@ -136,7 +135,7 @@ def test_bag_measurement_regenerates_from_its_descriptions(cli_bag):
         assert numpy.array_equal(vectors(received[topic], 'linear_acceleration'),
                                  joined(forces)), topic
     assert (vectors(imu, 'angular_velocity') != joined('true_rates')).all()
-    spec = errors.spec
+    spec = stream.error_model.spec
     assert spec.gyro.quantization == spec.accel.quantization == 'delta'
     for field, sensor in (('angular_velocity_covariance', spec.gyro),
                           ('linear_acceleration_covariance', spec.accel)):

@@ -126,8 +126,12 @@ def test_white_noise_passes_the_chi_square_variance_test():
                           TIMEBASE)
     true = numpy.full((100_000, 3), [2e-5, -5e-6, -4e-5])
     starts = range(1, 100_001, 25_000)
-    outputs = model.run((at_rest(first, 25_000) for first in starts),
-                        (true[first - 1:first + 24_999] for first in starts))
+    state = model.initial_state()
+    outputs = []
+    for first in starts:
+        measured, state = model.apply(at_rest(first, 25_000), state,
+                                      true[first - 1:first + 24_999])
+        outputs.append(measured)
     noise = numpy.concatenate([measured.measured_magnetic_field - measured.true_magnetic_field
                                for measured in outputs])
     assert noise.shape == (100_000, 3)

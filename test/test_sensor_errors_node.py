@@ -18,6 +18,7 @@ import pytest
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.imu.error_model import ErrorModelDescription
 from quat_ref_node.core.imu.error_spec import error_model_spec
+from quat_ref_node.core.imu.stream import ImuStream
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.ticks import iter_blocks
 from quat_ref_node.formats.ros_conversion import TOPICS
@@ -143,10 +144,9 @@ def regenerate(model_json: str, imu_model_json: str, ticks: int, block_size: int
     :returns: the fields of the joined :class:`MeasuredBlock` by name.
     """
     description = ModelDescription.from_json(model_json)
-    errors = ErrorModelDescription.from_json(imu_model_json).build(description.t0_ns)
-    gravity = description.gravity if description.gravity > 0.0 else None
-    measured = list(errors.run(iter_blocks(description.build_model(), description.timebase(),
-                                           1, ticks, gravity, block_size)))
+    stream = ImuStream.from_descriptions(description,
+                                         ErrorModelDescription.from_json(imu_model_json))
+    measured = [block.measured for block in stream.blocks(1, ticks, block_size)]
     assert len(measured) == -(-ticks // block_size)
     fields = ('stamps_ns', 'measured_rates', 'measured_specific_force', 'true_rates',
               'true_specific_force', 'gyro_bias_mean_rate', 'accel_bias_mean_force')
@@ -451,12 +451,9 @@ def test_magnetometer_regenerated_offline_bit_identical_in_other_blocks(mag_run)
     """
     listener, _, _, _ = mag_run
     description = ModelDescription.from_json(listener.messages['model'][0].data)
-    errors = ErrorModelDescription.from_json(
-        listener.messages['imu_model'][0].data).build(description.t0_ns)
-    blocks = list(iter_blocks(description.build_model(), description.timebase(), 1, TICKS,
-                              description.gravity, OFFLINE_BLOCK, description.build_motion()))
-    measured = list(errors.run(blocks, [block.navigation.mean_magnetic_field
-                                        for block in blocks]))
+    errors = ErrorModelDescription.from_json(listener.messages['imu_model'][0].data)
+    measured = [block.measured for block in ImuStream.from_descriptions(
+        description, errors, magnetometer=True).blocks(1, TICKS, OFFLINE_BLOCK)]
     for key, name in (('mag', 'measured_magnetic_field'), ('truth_mag', 'true_magnetic_field'),
                       ('mag_bias', 'mag_bias_mean_field')):
         offline = numpy.concatenate([getattr(block, name) for block in measured])
@@ -475,9 +472,8 @@ def test_magnetometer_regenerated_offline_bit_identical_in_other_blocks(mag_run)
     for key in ('truth_mag', 'mag_bias'):
         assert not covariances(listener, key, 'magnetic_field_covariance').any(), key
     # The gyro's and accelerometer's topics are what the same errors give without a field.
-    inertial = list(errors.run(iter_blocks(description.build_model(), description.timebase(),
-                                           1, TICKS, description.gravity, OFFLINE_BLOCK,
-                                           description.build_motion())))
+    inertial = [block.measured for block in ImuStream.from_descriptions(
+        description, errors).blocks(1, TICKS, OFFLINE_BLOCK)]
     assert numpy.array_equal(listener.rates('imu'), numpy.concatenate(
         [block.measured_rates for block in inertial]))
     assert numpy.array_equal(listener.forces('imu'), numpy.concatenate(

@@ -23,8 +23,8 @@ from ..core.errors import ParameterError
 from ..core.estimators.attitude import AlgorithmResult, ALGORITHMS, evaluate, select_algorithms
 from ..core.estimators.strapdown import (evaluate_strapdown, LocalFrame, NavigationStates,
                                          select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
+from ..core.imu.stream import ImuStream
 from ..core.motion.navigation import NavigationMotion
-from ..core.motion.ticks import DEFAULT_BLOCK
 from ..formats.figures import new_figure, save_png
 
 FORMATS = ('table', 'csv', 'json')
@@ -313,20 +313,21 @@ def imu_truth(motion: NavigationMotion, dt_ns: int) -> Any:
     return truth
 
 
-def motion_increments(motion: NavigationMotion, dt_ns: int, ticks: int,
-                      progress: Progress) -> Iterator[Tuple[numpy.ndarray, numpy.ndarray]]:
+def motion_increments(config: Any, motion: NavigationMotion, ticks: int, progress: Progress
+                      ) -> Iterator[Tuple[numpy.ndarray, numpy.ndarray]]:
     """
     Yield the exact ``(increments, velocity increments)`` of ticks 1 ... ticks, block by block.
 
-    :param motion: the motion.
-    :param dt_ns: the tick length, ns.
+    :param config: the configuration (its model and tick length).
+    :param motion: the motion (:func:`bench_motion`).
     :param ticks: the last tick.
     :param progress: reports ticks done.
     """
-    for first in range(1, ticks + 1, DEFAULT_BLOCK):
-        block = motion.block(first, min(DEFAULT_BLOCK, ticks + 1 - first), dt_ns)
-        yield block.increments, block.delta_velocity
-        progress.update(first - 1 + len(block.increments))
+    stream = ImuStream.of(config.model, config.timebase(0), motion=motion)
+    for block in stream.blocks(1, ticks):
+        truth = block.truth
+        yield truth.increments, truth.navigation.delta_velocity
+        progress.update(block.first - 1 + block.count)
 
 
 def motion_title(motion: NavigationMotion) -> str:
@@ -369,7 +370,7 @@ def run_strapdown(args: argparse.Namespace) -> int:
     truth = imu_truth(motion, config.dt_ns)
     progress = Progress(ticks, f'bench --strapdown ({len(algorithms)} algorithms)')
     results = evaluate_strapdown(algorithms, truth([0]), frame, config.dt_ns,
-                                 motion_increments(motion, config.dt_ns, ticks, progress), truth)
+                                 motion_increments(config, motion, ticks, progress), truth)
     progress.close()
     duration = ns_to_seconds(ticks * config.dt_ns)
     title = f'{model_title(config)}, {duration:g} s'

@@ -32,8 +32,9 @@ from numpy.typing import ArrayLike, NDArray
 from ..algebra.rotation import from_rotation_vector, IDENTITY, multiply, normalize
 from ..algebra.timebase import ns_to_seconds, Timebase
 from ..errors import ParameterError, require_int
+from ..imu.stream import ImuStream
 from ..motion.models import ReferenceModel
-from ..motion.ticks import DEFAULT_BLOCK, iter_blocks
+from ..motion.ticks import DEFAULT_BLOCK
 from ..scoring.metrics import attitude_error, LinearFit
 
 #: An entry of a registry of algorithms, selected by name.
@@ -498,8 +499,8 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
     """
     Run every algorithm from the true attitude at tick 0 over ``ticks`` ticks; return errors.
 
-    The increments come from the model exactly
-    (:func:`quat_ref_node.core.motion.ticks.iter_blocks`), block by block, so memory stays
+    The increments come from the model exactly (the measured-IMU stream's truth,
+    :class:`quat_ref_node.core.imu.stream.ImuStream`), block by block, so memory stays
     bounded however long the run; every algorithm sees the same blocks. Ticks after the last
     complete update of an algorithm are not used by it.
 
@@ -521,14 +522,15 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
     trackers = [_Tracker(a, dt_ns, ticks // a.samples, plot_points) for a in algorithms]
     needs_rates = any(a.reads == RATES for a in algorithms)
     done = 0
-    for block in iter_blocks(model, timebase, 1, ticks, block_size=block_size):
-        rates = (rate_harmonics.evaluate_ticks(block.first, block.count, dt_ns)
+    for block in ImuStream.of(model, timebase).blocks(1, ticks, block_size):
+        truth = block.truth
+        rates = (rate_harmonics.evaluate_ticks(truth.first, truth.count, dt_ns)
                  if needs_rates else None)
         for propagator, tracker in zip(propagators, trackers):
-            samples = rates if propagator.algorithm.reads == RATES else block.increments
+            samples = rates if propagator.algorithm.reads == RATES else truth.increments
             updates = propagator.feed(samples)
-            tracker.add(updates, block.quaternions[updates.ticks - block.first])
-        done += block.count
+            tracker.add(updates, truth.quaternions[updates.ticks - truth.first])
+        done += truth.count
         if progress is not None:
             progress(done)
     return [tracker.result() for tracker in trackers]

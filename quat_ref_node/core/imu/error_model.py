@@ -11,14 +11,16 @@ and the counter-based draws (:mod:`.sensor_errors_random`) are described in
 docs/sensor_errors.md. Typical use::
 
     spec = preset('tactical', seed=7).with_terms(gyro={'noise_density': 1e-5})
-    model = ImuErrorModel(spec, timebase)
-    for measured in model.run(iter_blocks(reference, timebase, 1, count, gravity)):
-        ...
+    stream = ImuStream.of(reference, timebase, gravity, errors=ImuErrorModel(spec, timebase))
+    for block in stream.blocks(1, count):
+        block.measured ...
+
+The stream (:mod:`.stream`) is the one place that applies the pipeline.
 """
 
 from dataclasses import asdict, dataclass
 import json
-from typing import Any, Dict, Iterable, Iterator, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy
 from numpy.typing import NDArray
@@ -227,27 +229,6 @@ class ImuErrorModel:
             stage_states.append(stage_state)
         return (self._measured(block, work, magnetic_field),
                 ErrorState(next_tick=block.first + block.count, stage_states=tuple(stage_states)))
-
-    def run(self, blocks: Iterable[TickBlock],
-            magnetic_fields: Optional[Iterable[Optional[Array]]] = None
-            ) -> Iterator[MeasuredBlock]:
-        """
-        Yield the measurement of consecutive blocks from tick 1, carrying the state.
-
-        :param blocks: e.g. ``iter_blocks(model, timebase, 1, count, gravity)``.
-        :param magnetic_fields: one (N, 3) field (or None) per block, in step with ``blocks``;
-            None: no magnetometer.
-        :raises ValueError: if ``magnetic_fields`` and ``blocks`` differ in length.
-        """
-        state = self.initial_state()
-        if magnetic_fields is None:
-            for block in blocks:
-                measured, state = self.apply(block, state)
-                yield measured
-            return
-        for block, field in zip(blocks, magnetic_fields, strict=True):
-            measured, state = self.apply(block, state, field)
-            yield measured
 
     def _measured(self, block: TickBlock, work: ErrorBlock,
                   magnetic_field: Optional[Array]) -> MeasuredBlock:

@@ -26,13 +26,14 @@ import numpy
 from ..algebra.rotation import IDENTITY
 from ..algebra.timebase import MAX_STAMP_NS, Timebase
 from ..errors import ParameterError
+from ..motion.description import ModelDescription
 from ..motion.models import ReferenceModel, STANDARD_GRAVITY
 from ..motion.navigation import NavigationMotion
-from ..motion.ticks import (block_ranges, check_ticks, compute_block, DEFAULT_BLOCK,
-                            initial_truth, TickBlock)
+from ..motion.ticks import (block_ranges, check_ticks, compute_block, DEFAULT_BLOCK, initial_truth,
+                            TickBlock)
 
 if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
-    from .error_model import ImuErrorModel, MeasuredBlock
+    from .error_model import ErrorModelDescription, ImuErrorModel, MeasuredBlock
 
 
 @dataclass(frozen=True)
@@ -208,6 +209,24 @@ class ImuStream:
         :param gravity: g, m/s^2.
         """
         return cls(RestTruth(errors.timebase, gravity), (SensorErrors(errors),))
+
+    @classmethod
+    def from_descriptions(cls, model: ModelDescription,
+                          errors: Optional['ErrorModelDescription'] = None,
+                          magnetometer: bool = False) -> 'ImuStream':
+        """
+        Return the stream a run published, from its latched descriptions, bit for bit.
+
+        :param model: the model description (``quat_ref/model``, or a bag's custom data).
+        :param errors: the error model description (``quat_ref/imu_model``), or None: the
+            exact values.
+        :param magnetometer: also measure the field (the run published ``imu/mag``); the
+            gyro's and accelerometer's values do not depend on it.
+        """
+        gravity = model.gravity if model.gravity > 0.0 else None
+        motion = None if model.navigation is None else model.build_motion()
+        return cls.of(model.build_model(), model.timebase(), gravity, motion,
+                      None if errors is None else errors.build(model.t0_ns), magnetometer)
 
     def starting_at(self, t0_ns: int) -> 'ImuStream':
         """
