@@ -1,7 +1,7 @@
 """
 The block-writing adapter to rosbags' Writer, and the message counts of ``quat_ref bag``.
 
-:class:`~quat_ref_node.formats.bags.BagWriter` keeps rosbags' own bookkeeping (``counts``,
+:class:`~quat_ref_node.formats.bag_storage.BagWriter` keeps rosbags' own bookkeeping (``counts``,
 ``min_timestamp``, ``max_timestamp``) when it writes whole blocks: these tests fail if rosbags
 renames those internals or changes what they mean, by comparing with rosbags' own
 per-message writer. The count a bag reports is what a reader finds, whatever the per-tick
@@ -13,7 +13,7 @@ import sqlite3
 import numpy
 import pytest
 from quat_ref_node.core.motion.ticks import compute_block
-from quat_ref_node.formats import bags, ros_conversion
+from quat_ref_node.formats import bag_storage, bags, ros_conversion
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
@@ -78,11 +78,11 @@ def test_rosbags_writer_has_the_internals_the_adapter_relies_on(tmp_path):
     writer = Writer(tmp_path / 'fresh', version=9)
     assert writer.storage is None and writer.counts == {}
     assert writer.min_timestamp == 2**63 - 1 and writer.max_timestamp == 0
-    adapter = bags.BagWriter(tmp_path / 'adapter', version=9,
-                             storage_plugin=StoragePlugin.SQLITE3)
+    adapter = bag_storage.BagWriter(tmp_path / 'adapter', version=9,
+                                    storage_plugin=StoragePlugin.SQLITE3)
     adapter.open()
     try:
-        assert isinstance(adapter.storage, bags.Sqlite3Storage)
+        assert isinstance(adapter.storage, bag_storage.Sqlite3Storage)
         assert isinstance(adapter.storage, Sqlite3Writer)
         assert isinstance(adapter.storage.cursor, sqlite3.Cursor)
         connection = adapter.add_connection('/clock', 'rosgraph_msgs/msg/Clock',
@@ -98,7 +98,7 @@ def test_rows_give_what_per_message_writes_give(tmp_path, storage):
     ours, theirs = str(tmp_path / 'ours' / 'bag'), str(tmp_path / 'theirs' / 'bag')
     (tmp_path / 'ours').mkdir()
     (tmp_path / 'theirs').mkdir()
-    write(ours, bags.BagWriter, storage, by_rows=True)
+    write(ours, bag_storage.BagWriter, storage, by_rows=True)
     write(theirs, Writer, storage, by_rows=False)
     assert metadata(ours) == metadata(theirs)
     assert metadata(ours)['message_count'] == 1 + 4 * 12

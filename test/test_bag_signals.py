@@ -20,7 +20,8 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 import pytest
-from quat_ref_node.formats.bags import BagError, BagReader, MAGIC
+from quat_ref_node.formats.bag_storage import MAGIC
+from quat_ref_node.formats.bags import BagError, BagReader
 import yaml
 
 QUAT_REF = os.path.join(os.path.dirname(sys.executable), 'quat_ref')

@@ -15,7 +15,7 @@ import sys
 
 import pytest
 from quat_ref_node.cli import main
-from quat_ref_node.formats import bags
+from quat_ref_node.formats import bag_storage
 from quat_ref_node.formats.files import mount_point
 from wrapped_file import WrappedFile
 
@@ -103,7 +103,7 @@ def test_sqlite3_bag_on_a_full_disk(capsys, tmp_path, monkeypatch):
     """The error SQLite raises when the disk fills while inserting ticks: a clear error."""
     def insert_fails(*args, **kwargs):
         raise sqlite_full()
-    monkeypatch.setattr(bags.Sqlite3Storage, 'write_rows', insert_fails)
+    monkeypatch.setattr(bag_storage.Sqlite3Storage, 'write_rows', insert_fails)
     out = str(tmp_path / 'full')
     status, _, err = run(capsys, *BAG, '--storage', 'sqlite3', '--out', out)
     assert_no_space_error(status, err, out, tmp_path)
@@ -130,7 +130,7 @@ def test_other_storage_failures_say_what_happened(capsys, tmp_path, monkeypatch,
     """A quota, an I/O error, a read-only file system: each is named, with what to do."""
     def fails(*args, **kwargs):
         raise OSError(code, os.strerror(code))
-    monkeypatch.setattr(bags.McapStorage, 'write_rows', fails)
+    monkeypatch.setattr(bag_storage.McapStorage, 'write_rows', fails)
     out = str(tmp_path / 'failed')
     status, _, err = run(capsys, *BAG, '--out', out)
     assert status == 2 and phrase in err and 'write elsewhere' in err and out in err, err
