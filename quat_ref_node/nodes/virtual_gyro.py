@@ -10,10 +10,12 @@ the measured field, followed by ``truth/mag`` and ``truth/mag_bias``), with sens
 model description on ``quat_ref/model``, with sensor errors the error model's on
 ``quat_ref/imu_model`` (transient local, once) and, with a lever arm or a mounting and
 ``publish_tf``, the body -> IMU transform on ``/tf_static``. Ticks are computed block by
-block by the core (with the sensor-error model when it is on) and turned into messages by
-:mod:`quat_ref_node.ros_conversion`; a
-dedicated thread publishes each tick at its absolute deadline on the steady clock
-(:mod:`quat_ref_node.pacing`), while the executor serves the parameter services.
+block from the measured-IMU stream (:mod:`quat_ref_node.core.imu.stream`, with the
+sensor-error model when it is on) and turned into messages by
+:mod:`quat_ref_node.formats.ros_conversion`; a dedicated thread publishes each tick at its
+absolute deadline on the steady clock (:mod:`.pacing`), while the executor serves the
+parameter services; :mod:`.subscribers` matches the subscribers before tick 0 and waits for
+their acknowledgements at the end.
 
 Delivery: a tick is published whole or not at all, and the count says what went out. With
 ``wait_for_subscribers`` the run starts only once the subscribers are matched; in sim mode with
@@ -34,7 +36,6 @@ from numpy.typing import NDArray
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -53,6 +54,8 @@ from .node_support import (BackgroundSpinner, create_diagnostics, declare_table,
 from .pacing import (late_tolerance_ns, MAX_LATE_TOLERANCE_NS, Pacer, raise_thread_priority,
                      ReadAhead, restore_normal_priority, SWITCH_INTERVAL_S)
 from .ros_clock_pacing import RosClockPacer
+from .subscribers import (DeliveryStats, subscriber_counts, wait_for_acknowledgements,
+                          wait_for_subscribers, YIELD_S)
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S
 from ..core.diagnostics import gyro_statuses, GyroSettings, GyroSnapshot
 from ..core.errors import ParameterError
@@ -76,16 +79,6 @@ BLOCK_TICKS = 1024
 FIRST_BLOCK_TICKS = 64
 #: Ticks prepared ahead of the pacing thread (taken from the blocks in batches of an eighth).
 READ_AHEAD_TICKS = 512
-#: One wait of the middleware for acknowledgements, s: it holds the GIL, so keep it short.
-ACK_SLICE_S = 0.05
-#: A pause between attempts that lets the executor thread run (the middleware's waits hold the
-#: GIL), s.
-YIELD_S = 0.001
-#: How often a wait for subscribers says what it is waiting for, s.
-WAIT_REPORT_S = 5.0
-#: How long the subscribers must stay matched before tick 0, s: a node announces its
-#: subscriptions one by one, within milliseconds.
-SETTLE_S = 0.2
 #: How often (model time) the pacing thread looks which per-tick topics have subscribers, ns.
 LISTENER_CHECK_NS = 10_000_000
 #: How often sim mode looks for other publishers of /clock, s.
@@ -103,54 +96,6 @@ TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 TF_MISSING = ('publish_tf is true, but tf2_msgs is not installed: going on without /tf. On a '
               'ROS 2 Jazzy install: sudo apt install ros-jazzy-tf2-msgs (rosdep installs it '
               'with this package), then source /opt/ros/jazzy/setup.bash')
-
-
-class DeliveryStats:
-    """What the publishers know about delivery: back-pressure and the acknowledgements."""
-
-    def __init__(self) -> None:
-        """Start with nothing held back and nothing known about the end."""
-        self.held_back = 0
-        self.held_back_s = 0.0
-        #: True once every reliable subscriber acknowledged everything; None: not waited for.
-        self.acknowledged: Optional[bool] = None
-        self.reliable = 0
-        self.best_effort = 0
-        self.partial_tick: Optional[Tuple[int, List[str]]] = None
-        #: Since when (time.monotonic) the tick being published waits for acknowledgements.
-        self.held_since: Optional[float] = None
-
-    def summary(self, linger_s: float) -> str:
-        """
-        Return the delivery part of the summary line.
-
-        :param linger_s: how long the node waited for acknowledgements, s.
-        """
-        parts = []
-        if self.reliable:
-            if self.acknowledged:
-                parts.append(f'{self.reliable} reliable subscription(s) acknowledged every '
-                             'message')
-            elif self.acknowledged is None:
-                parts.append(f'{self.reliable} reliable subscription(s), not waited for (linger '
-                             '0 or a second signal)')
-            else:
-                parts.append(f'{self.reliable} reliable subscription(s) had not acknowledged '
-                             f'every message after {linger_s:g} s: the last ticks may be '
-                             'missing there')
-        if self.best_effort:
-            parts.append(f'{self.best_effort} best-effort subscription(s): losses there are '
-                         'not visible to the publisher')
-        if not parts:
-            parts.append('no subscriber at the end')
-        if self.held_back:
-            parts.append(f'held back {self.held_back} time(s), {self.held_back_s:.3f} s, for '
-                         'slow reliable subscribers')
-        if self.partial_tick is not None:
-            tick, sent = self.partial_tick
-            parts.append(f'tick {tick} cut short by a second signal after '
-                         f'{", ".join(sent) or "no message"}')
-        return 'delivery: ' + ', '.join(parts)
 
 
 class VirtualGyro(Node):
@@ -541,31 +486,14 @@ class VirtualGyro(Node):
         # messages even after this node is gone), at most linger seconds.
         publishers = [self.topic_publishers[key] for key in TICK_TOPICS
                       if key in self.topic_publishers]
-        self.delivery.reliable, self.delivery.best_effort = self._subscriber_counts(publishers)
+        self.delivery.reliable, self.delivery.best_effort = subscriber_counts(self, publishers)
         if not self.delivery.reliable or self.config.linger_s == 0.0:
             return
-        end = time.monotonic() + self.config.linger_s
-        waiting = list(publishers)
-        while waiting and not self._abandon.is_set() and self.context.ok():
-            if waiting[0].wait_for_all_acked(Duration(seconds=ACK_SLICE_S)):
-                waiting.pop(0)
-            elif time.monotonic() >= end:
-                break
-            time.sleep(YIELD_S)
+        acknowledged = wait_for_acknowledgements(
+            publishers, self.config.linger_s,
+            lambda: self._abandon.is_set() or not self.context.ok())
         if not self._abandon.is_set():
-            self.delivery.acknowledged = not waiting
-
-    def _subscriber_counts(self, publishers: Sequence[Publisher]) -> Tuple[int, int]:
-        # (reliable, best effort) subscriptions matched by the per-tick publishers, from the
-        # graph's QoS of each subscription.
-        reliable = best_effort = 0
-        for publisher in publishers:
-            for info in self.get_subscriptions_info_by_topic(publisher.topic_name):
-                if info.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
-                    reliable += 1
-                else:
-                    best_effort += 1
-        return reliable, best_effort
+            self.delivery.acknowledged = acknowledged
 
     def _ticks(self, stream: ImuStream) -> Iterator[Tuple[int, List[TickMessage]]]:
         # Ticks 1, 2, ... with their messages in publishing order. Blocks are computed and
@@ -613,54 +541,15 @@ class VirtualGyro(Node):
         return publisher.handle.publish_raw
 
     def _wait_for_subscribers(self) -> bool:
-        # Until the per-tick topics have subscriptions of `wanted` nodes, and every subscription
-        # discovery has reported there (with a compatible QoS) is matched by its publisher, for
-        # SETTLE_S in a row: a node's later subscriptions are announced within that time.
+        # Before tick 0, with wait_for_subscribers: False when stopped while waiting.
         wanted = self.config.wait_for_subscribers
         if not wanted:
             return True
-        reported_at = None
-        settled_at = None
-        while True:
-            missing = self._unmatched_subscriptions(wanted)
-            now = time.monotonic()
-            if missing:
-                settled_at = None
-            elif settled_at is None:
-                settled_at = now
-            elif now - settled_at >= SETTLE_S:
-                return True
-            if missing and (reported_at is None or now - reported_at >= WAIT_REPORT_S):
-                reported_at = now
-                self.get_logger().info('waiting for subscribers before tick 0: ' + missing)
-            if self._abandon.wait(0.01) or self.pacer.stopped or not self.context.ok():
-                return False
-
-    @staticmethod
-    def _can_match(publisher: Publisher, subscription: QoSProfile) -> bool:
-        # The request/offer rules that can fail between these publishers (volatile, no
-        # deadline, automatic liveliness) and a subscription: reliability and durability.
-        reliable = publisher.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-        return ((reliable or subscription.reliability != ReliabilityPolicy.RELIABLE)
-                and subscription.durability != DurabilityPolicy.TRANSIENT_LOCAL)
-
-    def _unmatched_subscriptions(self, wanted: int) -> str:
-        # What is still missing, in words; '' when nothing is.
-        nodes = set()
-        missing = []
-        for key in TICK_TOPICS:
-            publisher = self.topic_publishers.get(key)
-            if publisher is None:
-                continue
-            reported = [info for info in self.get_subscriptions_info_by_topic(
-                publisher.topic_name) if self._can_match(publisher, info.qos_profile)]
-            nodes.update((info.node_namespace, info.node_name) for info in reported)
-            matched = publisher.get_subscription_count()
-            if matched < len(reported):
-                missing.append(f'{publisher.topic_name} {matched} of {len(reported)} matched')
-        if len(nodes) < wanted:
-            missing.insert(0, f'{len(nodes)} of {wanted} subscribing node(s)')
-        return ', '.join(missing)
+        publishers = [self.topic_publishers[key] for key in TICK_TOPICS
+                      if key in self.topic_publishers]
+        return wait_for_subscribers(
+            self, publishers, wanted,
+            lambda: self._abandon.wait(0.01) or self.pacer.stopped or not self.context.ok())
 
     def _clock_went_back(self) -> bool:
         return isinstance(self.pacer, RosClockPacer) and self.pacer.jumped_back is not None
