@@ -17,7 +17,7 @@ import numpy
 import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.core.motion.description import ModelDescription
-from quat_ref_node.core.scoring.metrics import translation_truth_from_model, truth_from_model
+from quat_ref_node.core.scoring.truth import translation_truth_from_model, truth_from_model
 from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import Reader

@@ -55,10 +55,10 @@ from ..core.diagnostics import monitor_status, MonitorSettings, MonitorSnapshot
 from ..core.errors import ParameterError
 from ..core.motion.description import ModelDescription
 from ..core.scoring.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
-                                    EstimateFeed, frames_differ, JUMP_CONFIRMATIONS, REJECTIONS,
-                                    scored_frame, summary_lines, translation_truth_from_model,
-                                    TranslationTruthFunction, truth_frame_summary, TRUTH_FRAMES,
-                                    truth_from_model)
+                                    EstimateFeed, JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
+from ..core.scoring.truth import (frames_differ, scored_frame, translation_truth_from_model,
+                                  TranslationTruthFunction, truth_frame_summary, TRUTH_FRAMES,
+                                  truth_from_model)
 from ..formats import ros_conversion
 from ..formats.files import atomic_output, OutputError
 from ..parameters import check_value, ParameterSpec
