@@ -10,8 +10,9 @@ import numpy
 
 from . import CommandError, EXIT_STATUS
 from ..core.algebra.timebase import NS_PER_S, ns_to_seconds, seconds_to_ns
-from ..core.scoring.metrics import (ALIGNMENTS, chi_square_interval, DEFAULT_HORIZON_NS,
-                                    ErrorSamples, ErrorTracker, EstimateFeed, JUMP_CONFIRMATIONS,
+from ..core.scoring.attitude import ALIGNMENTS
+from ..core.scoring.metrics import (chi_square_interval, DEFAULT_HORIZON_NS, ErrorSamples,
+                                    ErrorTracker, EstimateFeed, JUMP_CONFIRMATIONS,
                                     NEES_CONFIDENCE, NEES_DOF, REJECTIONS, summary_lines)
 from ..core.scoring.truth import (scored_frame, translation_truth_from_model, truth_frame_summary,
                                   TRUTH_FRAMES, truth_from_model, truth_from_samples)

@@ -54,8 +54,9 @@ from ..core.algebra.timebase import NS_PER_S, seconds_to_ns
 from ..core.diagnostics import monitor_status, MonitorSettings, MonitorSnapshot
 from ..core.errors import ParameterError
 from ..core.motion.description import ModelDescription
-from ..core.scoring.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
-                                    EstimateFeed, JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
+from ..core.scoring.attitude import ALIGNMENTS
+from ..core.scoring.metrics import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker, EstimateFeed,
+                                    JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
 from ..core.scoring.truth import (frames_differ, scored_frame, translation_truth_from_model,
                                   TranslationTruthFunction, truth_frame_summary, TRUTH_FRAMES,
                                   truth_from_model)

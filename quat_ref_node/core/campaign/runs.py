@@ -30,8 +30,8 @@ from ..algebra.timebase import NS_PER_S
 from ..errors import ParameterError, QuatRefError
 from ..estimators.attitude import ALGORITHMS, INCREMENTS, Propagator
 from ..motion.ticks import DEFAULT_BLOCK, TickBlock
-from ..scoring.metrics import (attitude_error, ErrorStatistics, nees, NEES_CONFIDENCE, NEES_DOF,
-                               NeesStatistics, tilt_and_yaw)
+from ..scoring.attitude import attitude_error, tilt_and_yaw
+from ..scoring.metrics import ErrorStatistics, nees, NEES_CONFIDENCE, NEES_DOF, NeesStatistics
 
 Array = NDArray[numpy.float64]
 

@@ -34,7 +34,8 @@ from ..algebra.timebase import ns_to_seconds, Timebase
 from ..errors import ParameterError, require_int
 from ..motion.models import ReferenceModel
 from ..motion.ticks import DEFAULT_BLOCK, iter_blocks
-from ..scoring.metrics import attitude_error, LinearFit
+from ..scoring.attitude import attitude_error
+from ..scoring.metrics import LinearFit
 
 #: An entry of a registry of algorithms, selected by name.
 Named = TypeVar('Named')

@@ -38,7 +38,8 @@ from ..algebra.timebase import ns_to_seconds
 from ..errors import ParameterError, require_int, require_real
 from ..motion.models import GRAVITY
 from ..motion.navigation import EARTH_ROTATION_RATE
-from ..scoring.metrics import attitude_error, LinearFit
+from ..scoring.attitude import attitude_error
+from ..scoring.metrics import LinearFit
 
 Array = NDArray[numpy.float64]
 
