@@ -13,7 +13,8 @@ from derived_bags import derive_bag, estimate_messages, read_truth, TYPESTORE
 import numpy
 import pytest
 from quat_ref_node.cli import main
-from quat_ref_node.core.scoring.metrics import ErrorStatistics, ErrorTracker, REJECTIONS
+from quat_ref_node.core.scoring.error_statistics import ErrorStatistics
+from quat_ref_node.core.scoring.metrics import ErrorTracker, REJECTIONS
 from quat_ref_node.core.scoring.truth import truth_from_samples
 from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.parameters import resolve

@@ -31,7 +31,8 @@ from ..errors import ParameterError, QuatRefError
 from ..estimators.attitude import ALGORITHMS, INCREMENTS, Propagator
 from ..motion.ticks import DEFAULT_BLOCK, TickBlock
 from ..scoring.attitude import attitude_error, tilt_and_yaw
-from ..scoring.metrics import ErrorStatistics, nees, NEES_CONFIDENCE, NEES_DOF, NeesStatistics
+from ..scoring.error_statistics import ErrorStatistics
+from ..scoring.metrics import nees, NEES_CONFIDENCE, NEES_DOF, NeesStatistics
 
 Array = NDArray[numpy.float64]
 

@@ -35,7 +35,7 @@ from ..errors import ParameterError, require_int
 from ..motion.models import ReferenceModel
 from ..motion.ticks import DEFAULT_BLOCK, iter_blocks
 from ..scoring.attitude import attitude_error
-from ..scoring.metrics import LinearFit
+from ..scoring.error_statistics import LinearFit
 
 #: An entry of a registry of algorithms, selected by name.
 Named = TypeVar('Named')

@@ -39,7 +39,7 @@ from ..errors import ParameterError, require_int, require_real
 from ..motion.models import GRAVITY
 from ..motion.navigation import EARTH_ROTATION_RATE
 from ..scoring.attitude import attitude_error
-from ..scoring.metrics import LinearFit
+from ..scoring.error_statistics import LinearFit
 
 Array = NDArray[numpy.float64]
 
