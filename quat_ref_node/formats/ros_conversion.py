@@ -502,7 +502,8 @@ def estimate_sample(estimate_type: str, message: object) -> Optional[
     Return ``(stamp ns, scalar-first quaternion, rotation covariance)`` of an estimate message.
 
     Works for rclpy messages and for messages deserialized by rosbags (same field names). The
-    covariance is returned as given, unchecked (quat_ref_node.core.scoring.metrics.nees checks it).
+    covariance is returned as given, unchecked (quat_ref_node.core.scoring.consistency.nees
+    checks it).
 
     :param estimate_type: a key of :data:`ESTIMATE_TYPES`.
     :param message: the message.

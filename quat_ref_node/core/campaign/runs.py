@@ -31,8 +31,8 @@ from ..errors import ParameterError, QuatRefError
 from ..estimators.attitude import ALGORITHMS, INCREMENTS, Propagator
 from ..motion.ticks import DEFAULT_BLOCK, TickBlock
 from ..scoring.attitude import attitude_error, tilt_and_yaw
+from ..scoring.consistency import nees, NEES_CONFIDENCE, NEES_DOF, NeesStatistics
 from ..scoring.error_statistics import ErrorStatistics
-from ..scoring.metrics import nees, NEES_CONFIDENCE, NEES_DOF, NeesStatistics
 
 Array = NDArray[numpy.float64]
 
@@ -842,7 +842,7 @@ def nees_mean_bounds(runs: int, confidence: float = NEES_CONFIDENCE) -> Tuple[fl
     :param runs: the number of runs averaged, >= 1.
     :param confidence: the probability inside the bounds.
     """
-    from ..scoring.metrics import chi_square_interval
+    from ..scoring.consistency import chi_square_interval
 
     low, high = chi_square_interval(NEES_DOF * runs, confidence)
     return low / runs, high / runs
