@@ -5,7 +5,8 @@ Batches, rejections before there is a quaternion, samples held until the truth i
 """
 
 import numpy
-from quat_ref_node.core.scoring.metrics import ErrorTracker, EstimateFeed
+from quat_ref_node.core.scoring.feed import EstimateFeed
+from quat_ref_node.core.scoring.metrics import ErrorTracker
 
 T0 = 1_000_000_000
 MS = 1_000_000

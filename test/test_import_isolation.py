@@ -29,7 +29,7 @@ def test_core_does_not_import_ros():
         'import quat_ref_node.core\n'
         'import quat_ref_node.core.motion.models, quat_ref_node.core.motion.ticks\n'
         'import quat_ref_node.core.algebra.rotation, quat_ref_node.core.motion.description\n'
-        'import quat_ref_node.core.estimators.attitude, quat_ref_node.core.scoring.metrics\n'
+        'import quat_ref_node.core.estimators.attitude, quat_ref_node.core.scoring.feed\n'
         'import quat_ref_node.core.diagnostics, quat_ref_node.core.motion.navigation\n'
         'import quat_ref_node.parameters',
         {'rclpy', 'rosidl_parser', 'sensor_msgs', 'geometry_msgs', 'std_msgs',
