@@ -12,7 +12,7 @@ import pytest
 from quat_ref_node.core.diagnostics import (ERROR, gyro_statuses, GyroSettings, GyroSnapshot,
                                             monitor_status, MonitorSettings, MonitorSnapshot, OK,
                                             PHASES, WARN)
-from quat_ref_node.core.scoring.metrics import REJECTIONS
+from quat_ref_node.core.scoring.tracker import REJECTIONS
 from quat_ref_node.formats.ros_conversion import diagnostic_array
 
 S = 1_000_000_000

@@ -6,7 +6,7 @@ Batches, rejections before there is a quaternion, samples held until the truth i
 
 import numpy
 from quat_ref_node.core.scoring.feed import EstimateFeed
-from quat_ref_node.core.scoring.metrics import ErrorTracker
+from quat_ref_node.core.scoring.tracker import ErrorTracker
 
 T0 = 1_000_000_000
 MS = 1_000_000

@@ -14,7 +14,7 @@ import numpy
 import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.core.scoring.error_statistics import ErrorStatistics
-from quat_ref_node.core.scoring.metrics import ErrorTracker, REJECTIONS
+from quat_ref_node.core.scoring.tracker import ErrorTracker, REJECTIONS
 from quat_ref_node.core.scoring.truth import truth_from_samples
 from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.parameters import resolve

@@ -11,7 +11,7 @@ import pytest
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.ticks import MODEL_TIME_LIMIT_NS
-from quat_ref_node.core.scoring.metrics import (DEFAULT_HORIZON_NS, ErrorTracker,
+from quat_ref_node.core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorTracker,
                                                 JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
 from quat_ref_node.core.scoring.truth import truth_from_model
 from reference import ThreeFrequencyReference, tick_time

@@ -24,7 +24,7 @@ from quat_ref_node.core.scoring.attitude import tilt_and_yaw
 from quat_ref_node.core.scoring.consistency import NEES_EXCLUSIONS, NeesStatistics
 from quat_ref_node.core.scoring.error_statistics import ErrorStatistics
 from quat_ref_node.core.scoring.feed import EstimateFeed
-from quat_ref_node.core.scoring.metrics import ErrorTracker, summary_lines
+from quat_ref_node.core.scoring.tracker import ErrorTracker, summary_lines
 from quat_ref_node.core.scoring.truth import truth_from_samples
 from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.formats.ros_conversion import estimate_sample

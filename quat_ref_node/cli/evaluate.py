@@ -13,7 +13,7 @@ from ..core.algebra.timebase import NS_PER_S, ns_to_seconds, seconds_to_ns
 from ..core.scoring.attitude import ALIGNMENTS
 from ..core.scoring.consistency import chi_square_interval, NEES_CONFIDENCE, NEES_DOF
 from ..core.scoring.feed import EstimateFeed
-from ..core.scoring.metrics import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
+from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
                                     JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
 from ..core.scoring.truth import (scored_frame, translation_truth_from_model, truth_frame_summary,
                                   TRUTH_FRAMES, truth_from_model, truth_from_samples)

@@ -56,7 +56,7 @@ from ..core.errors import ParameterError
 from ..core.motion.description import ModelDescription
 from ..core.scoring.attitude import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
-from ..core.scoring.metrics import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
+from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
                                     JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
 from ..core.scoring.truth import (frames_differ, scored_frame, translation_truth_from_model,
                                   TranslationTruthFunction, truth_frame_summary, TRUTH_FRAMES,

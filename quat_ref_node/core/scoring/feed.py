@@ -14,7 +14,7 @@ import numpy
 from numpy.typing import NDArray
 
 from .consistency import COVARIANCE_NOT_PROVIDED
-from .metrics import ErrorSamples, ErrorTracker
+from .tracker import ErrorSamples, ErrorTracker
 
 Array = NDArray[numpy.float64]
 

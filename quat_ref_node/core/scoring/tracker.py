@@ -1,18 +1,12 @@
 """
-Attitude error of an estimator against exact truth: alignment, validation, statistics.
+Scoring a stream of estimates: validation, alignment, errors, statistics and the summary lines.
 
-Shared by the live ``truth_monitor`` node and the offline ``quat_ref evaluate``, so both report
-the same numbers for the same samples. Conventions are those of
-:mod:`quat_ref_node.core.algebra.rotation` (scalar first, body to reference).
-
-The error of an estimate ``e`` against truth ``t`` is the rotation ``conj(t) * e``: the rotation
-from the true body frame to the estimated one, expressed in the body frame. Its rotation vector
-(rad) is the error vector; its norm the error angle. The same rotation expressed in the reference
-frame, ``e * conj(t)``, splits into tilt and yaw (:func:`tilt_and_yaw`), and where the estimate
-carries a covariance its NEES is computed (:func:`nees`); docs/model.md §14 defines both. Where
-the estimate carries a position (and a body-frame velocity), their errors against the body
-point's true position and velocity are scored too, in the reference frame
-(:func:`translation_errors`).
+:class:`ErrorTracker` is shared by the live ``truth_monitor`` node and the offline
+``quat_ref evaluate``, so both report the same numbers for the same samples. It rejects the
+estimates it cannot use, by reason (:data:`REJECTIONS`), follows their stamps within a horizon,
+and keeps the statistics of the attitude error and its tilt and yaw (:mod:`.attitude`), of the
+NEES (:mod:`.consistency`) and of the position and velocity errors (:mod:`.translation`);
+:func:`summary_lines` puts its summary in words.
 """
 
 from dataclasses import dataclass
