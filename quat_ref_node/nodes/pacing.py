@@ -25,7 +25,7 @@ import threading
 import time
 from types import TracebackType
 from typing import (Callable, Deque, Dict, Generic, Iterator, List, NamedTuple, Optional, Protocol,
-                    Tuple, Type, TypeVar)
+                    runtime_checkable, Tuple, Type, TypeVar)
 
 #: A tick counts as late when it is emitted more than half a period, or 1 ms, after its deadline.
 MAX_LATE_TOLERANCE_NS = 1_000_000
@@ -208,6 +208,63 @@ class Speed(NamedTuple):
         return cls(anchor_model_ns, anchor_ns, multiplier, period_ns,
                    late_tolerance_ns(period_ns), MAX_SPIN_NS if share >= MAX_SPIN_NS
                    else int(share))
+
+
+@runtime_checkable
+class TickPacer(Protocol):
+    """
+    What the node uses of a pacer, whatever its clock: :class:`Pacer` and ``RosClockPacer``.
+
+    The node starts the pacing, waits for each tick, reads the lateness and the speed for its
+    summary and diagnostics, and stops it. The rest belongs to one clock mode and is used on
+    that class alone: ``on_overload`` of :class:`Pacer` (wall mode), ``first_stamp_ns``,
+    ``close`` and ``jumped_back`` of ``RosClockPacer`` (ros mode).
+    """
+
+    #: The lateness of the ticks emitted so far.
+    stats: LatenessStats
+
+    def clock(self) -> int:
+        """Return the steady clock, ns (the run's elapsed time, the diagnostics' now)."""
+
+    @property
+    def multiplier(self) -> float:
+        """Return the current speed relative to real time (0 = as fast as possible)."""
+
+    @property
+    def stopped(self) -> bool:
+        """Return True once :meth:`stop` was called."""
+
+    def start(self, tick: int = 0) -> int:
+        """
+        Start the pacing at ``tick``; return now on the steady clock, ns.
+
+        :param tick: the first tick.
+        """
+
+    def set_multiplier(self, multiplier: float) -> None:
+        """
+        Change the speed from now on.
+
+        :param multiplier: the new speed relative to real time; 0 = as fast as possible.
+        """
+
+    def stop(self) -> None:
+        """End every wait, now and later: :meth:`wait_for` returns False."""
+
+    def deadline_ns(self, tick: int) -> Optional[int]:
+        """
+        Return when ``tick`` is due on the steady clock, ns, or None when not known there.
+
+        :param tick: the tick index.
+        """
+
+    def wait_for(self, tick: int) -> bool:
+        """
+        Wait until ``tick`` is due and record its lateness; False once stopped.
+
+        :param tick: the tick about to be emitted.
+        """
 
 
 class Pacer:

@@ -24,7 +24,7 @@ POLL_S = 0.05
 
 class RosClockPacer:
     """
-    Deadlines of consecutive ticks on a ROS clock; the same interface as :class:`Pacer`.
+    Deadlines of consecutive ticks on a ROS clock: a :class:`TickPacer`, as :class:`Pacer` is.
 
     Lateness is measured on the ROS clock: how far it had gone past a tick's stamp when the tick
     went out (with a coarse ``/clock`` that includes the clock's own steps).

@@ -27,7 +27,7 @@ import contextlib
 import sys
 import threading
 import time
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Set, Tuple, Union
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Set, Tuple
 
 import numpy
 from numpy.typing import NDArray
@@ -51,7 +51,7 @@ from .node_support import (BackgroundSpinner, create_diagnostics, declare_table,
                            parameter_help, params_file_arguments, parse_node_arguments,
                            shutdown_ends_spinning)
 from .pacing import (late_tolerance_ns, MAX_LATE_TOLERANCE_NS, Pacer, raise_thread_priority,
-                     ReadAhead, restore_normal_priority, SWITCH_INTERVAL_S)
+                     ReadAhead, restore_normal_priority, SWITCH_INTERVAL_S, TickPacer)
 from .ros_clock_pacing import RosClockPacer
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, Timebase
 from ..core.diagnostics import gyro_statuses, GyroSettings, GyroSnapshot
@@ -176,7 +176,7 @@ class VirtualGyro(Node):
         except ParameterError:
             self.destroy_node()
             raise
-        self.pacer: Union[Pacer, RosClockPacer] = (
+        self.pacer: TickPacer = (
             RosClockPacer(self.get_clock(), config.dt_ns, config.start_time_ns)
             if config.clock_mode == 'ros'
             else Pacer(config.dt_ns, config.rate_multiplier if sim else 1.0))
