@@ -2,11 +2,26 @@
 The package's exception root, the core's errors, and the checks that raise them.
 
 Every error quat_ref_node raises on purpose derives from :class:`QuatRefError` (as evo's
-``EvoException``), one class per subsystem: :class:`ParameterError` (a value out of its
-range), :class:`DescriptionError` (a malformed model description),
-:class:`ParamsFileError` (an unusable params file), and outside the core
-``quat_ref_node.formats.bags.BagError``, ``quat_ref_node.formats.files.OutputError`` and
-``quat_ref_node.cli.CommandError``. A caller catches the root, or names the kind.
+``EvoException``), one class per subsystem. A caller catches the root, or names the kind:
+
+- ``quat_ref_node.core.errors.ParameterError`` (parameters, also a ValueError): a value out of
+  its range;
+- ``quat_ref_node.core.errors.DescriptionError`` (model descriptions, a ParameterError): a
+  malformed or too large description;
+- ``quat_ref_node.core.errors.ParamsFileError`` (params files, a ParameterError): an unusable
+  params file;
+- ``quat_ref_node.core.campaign.runs.CampaignError`` (campaigns, a ParameterError): an invalid
+  campaign file entry;
+- ``quat_ref_node.core.campaign.runs.EstimatorError`` (campaign estimators): a user's estimator
+  failed or returned arrays of the wrong shape;
+- ``quat_ref_node.formats.bags.BagError`` (bags): a bag that cannot be written or read;
+- ``quat_ref_node.formats.files.OutputError`` (output files): a file that cannot be written;
+- ``quat_ref_node.cli.CommandError`` (the quat_ref command): a subcommand cannot do what was
+  asked.
+
+``quat_ref_node.signals.Stopped`` (signals) is no error: SIGINT or SIGTERM ended a command. It
+is a BaseException, as KeyboardInterrupt is, so that neither the root nor ``except Exception``
+catches it.
 """
 
 import math
