@@ -16,8 +16,7 @@ from typing import Any, Dict, IO, Iterable, Iterator, List, Sequence, Tuple
 import numpy
 
 from . import CommandError, EXIT_STATUS
-from .common import add_config_options, load_config, Progress
-from .plot import configured_ticks, model_title
+from .common import add_config_options, configured_ticks, load_config, model_title, Progress
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import ParameterError
 from ..core.estimators.attitude import AlgorithmResult, ALGORITHMS, evaluate, select_algorithms

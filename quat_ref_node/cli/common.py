@@ -1,4 +1,4 @@
-"""Shared by the subcommands: model options, configuration, progress."""
+"""Shared by the subcommands: model options, configuration, time span and title, progress."""
 
 import argparse
 import re
@@ -6,6 +6,8 @@ import sys
 import time
 from typing import Any, Dict, FrozenSet, IO, List, Optional, Tuple
 
+from . import CommandError
+from ..core.algebra.timebase import ns_to_seconds
 from ..core.motion.models import model_parameter_names, MODELS
 from ..parameters import (ERROR_PARAMETERS, GyroConfig, ignored_parameters, read_params_file,
                           resolve, SPECS)
@@ -149,6 +151,33 @@ def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = 
     for note in notes:
         print(f'quat_ref: note: {note}', file=sys.stderr)
     return config, frozenset(name for name in values if name in SPECS)
+
+
+def configured_ticks(config: GyroConfig, duration: Optional[float], command: str) -> int:
+    """
+    Return the number of ticks to cover: ``--duration`` if given, else the params file's.
+
+    :param config: the configuration, whose duration came from ``--duration`` or the file.
+    :param duration: the ``--duration`` value, or None.
+    :param command: the subcommand and an example params file, for the message.
+    :raises CommandError: when neither sets a positive duration.
+    """
+    if config.duration_ticks < 1:
+        hint = '' if duration is None else f' (got {duration!r})'
+        raise CommandError(f'give the time span with --duration S > 0{hint}, or set duration in '
+                           f'the params file, e.g. quat_ref {command}')
+    return config.duration_ticks
+
+
+def model_title(config: GyroConfig) -> str:
+    """
+    Return ``'model (p1 = v1, ...), dt = h s'`` for figure titles and reports.
+
+    :param config: the configuration.
+    """
+    parameters = ', '.join(f'{name} = {value:g}' for name, value in
+                           config.model_parameters.items())
+    return f'{config.model_name} ({parameters}), dt = {ns_to_seconds(config.dt_ns):g} s'
 
 
 class Progress:

@@ -7,12 +7,11 @@ import numpy
 from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
-from .common import add_config_options, load_config, Progress
+from .common import add_config_options, configured_ticks, load_config, model_title, Progress
 from ..core.algebra.timebase import ns_to_seconds, Timebase
 from ..core.motion.models import ReferenceModel
 from ..core.motion.ticks import iter_blocks
 from ..formats.figures import new_figure, save_png
-from ..parameters import GyroConfig
 
 #: At most this many points per curve; longer runs draw every k-th tick.
 MAX_POINTS = 200_000
@@ -56,22 +55,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
-def configured_ticks(config: GyroConfig, duration: Optional[float], command: str) -> int:
-    """
-    Return the number of ticks to cover: ``--duration`` if given, else the params file's.
-
-    :param config: the configuration, whose duration came from ``--duration`` or the file.
-    :param duration: the ``--duration`` value, or None.
-    :param command: the subcommand and an example params file, for the message.
-    :raises CommandError: when neither sets a positive duration.
-    """
-    if config.duration_ticks < 1:
-        hint = '' if duration is None else f' (got {duration!r})'
-        raise CommandError(f'give the time span with --duration S > 0{hint}, or set duration in '
-                           f'the params file, e.g. quat_ref {command}')
-    return config.duration_ticks
-
-
 def check_plotted_ticks(ticks: int, dt_ns: int) -> None:
     """
     Refuse more than :data:`MAX_TICKS` ticks, saying how to stay within the limit.
@@ -87,17 +70,6 @@ def check_plotted_ticks(ticks: int, dt_ns: int) -> None:
             f'computes at most {MAX_TICKS:,} (its curves show {MAX_POINTS:,} of them): '
             f'shorten --duration to at most {MAX_TICKS * dt:g} s, or raise --dt to about '
             f'{ticks * dt / MAX_TICKS:.3g} s')
-
-
-def model_title(config: GyroConfig) -> str:
-    """
-    Return ``'model (p1 = v1, ...), dt = h s'`` for figure titles and reports.
-
-    :param config: the configuration.
-    """
-    parameters = ', '.join(f'{name} = {value:g}' for name, value in
-                           config.model_parameters.items())
-    return f'{config.model_name} ({parameters}), dt = {ns_to_seconds(config.dt_ns):g} s'
 
 
 def sampled_ticks(model: ReferenceModel, timebase: Timebase, ticks: int,
