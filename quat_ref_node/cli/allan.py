@@ -716,41 +716,6 @@ def report_document(series: ErrorSeries, curves: List[SensorCurves],
             'sensors': sensors, 'notes': list(series.notes)}
 
 
-AXIS_COLORS = ('tab:blue', 'tab:orange', 'tab:green')
-
-
-def draw_curves(axes: Any, curve: SensorCurves, confidence: float,
-                label_prefix: str = '') -> None:
-    """
-    Draw one sensor's measured curves, closed form and band on a log-log axes.
-
-    Axes with equal closed forms share one black curve and grey band.
-
-    :param axes: a matplotlib Axes.
-    :param curve: the curves.
-    :param confidence: the band's probability, for the legend.
-    :param label_prefix: put before every legend entry.
-    """
-    percent = f'{100.0 * confidence:g} %'
-    for axis, (name, color) in enumerate(zip(AXES, AXIS_COLORS)):
-        axes.loglog(curve.taus, curve.measured[:, axis], color=color, linewidth=1.2,
-                    label=f'{label_prefix}measured {name}')
-    if curve.closed is not None:
-        same = all(numpy.array_equal(curve.closed[:, 0], curve.closed[:, axis],
-                                     equal_nan=True) for axis in (1, 2))
-        drawn = [(0, 'black', '')] if same else [
-            (axis, color, f' {name}') for axis, (name, color) in enumerate(zip(AXES, AXIS_COLORS))]
-        for axis, color, name in drawn:
-            axes.fill_between(curve.taus, curve.band_low[:, axis], curve.band_high[:, axis],
-                              color='grey' if same else color, alpha=0.25, linewidth=0,
-                              label=f'{label_prefix}{percent} band{name}')
-            axes.loglog(curve.taus, curve.closed[:, axis], color=color, linestyle='--',
-                        linewidth=1.0, label=f'{label_prefix}closed form{name}')
-    axes.set_xlabel('tau, s')
-    axes.set_ylabel(f'Allan deviation, {DEVIATION_UNITS[curve.sensor]}')
-    axes.grid(True, which='both', linewidth=0.3)
-
-
 def plot(curves: List[SensorCurves], series: ErrorSeries, confidence: float,
          path: str) -> None:
     """
@@ -761,16 +726,10 @@ def plot(curves: List[SensorCurves], series: ErrorSeries, confidence: float,
     :param confidence: the band's probability.
     :param path: the PNG file.
     """
-    from ..formats.figures import new_figure, save_png
+    from ..formats.figures import draw_allan, save_png
 
-    figure = new_figure(8.0, 4.0 * len(curves))
-    panels = figure.subplots(len(curves), 1, squeeze=False)[:, 0]
-    for panel, curve in zip(panels, curves):
-        draw_curves(panel, curve, confidence)
-        panel.set_title(SENSOR_NAMES[curve.sensor], fontsize=10)
-        panel.legend(fontsize=7, ncol=2)
-    figure.suptitle(series.source, fontsize=8, wrap=True)
-    save_png(figure, path)
+    save_png(draw_allan(curves, series.source, confidence, AXES, DEVIATION_UNITS, SENSOR_NAMES),
+             path)
 
 
 def run(args: argparse.Namespace) -> int:

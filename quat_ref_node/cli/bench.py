@@ -24,7 +24,7 @@ from ..core.estimators.strapdown import (evaluate_strapdown, LocalFrame, Navigat
                                          select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
 from ..core.motion.navigation import NavigationMotion
 from ..core.motion.ticks import DEFAULT_BLOCK
-from ..formats.figures import new_figure, save_png
+from ..formats.figures import draw_errors, save_png
 
 FORMATS = ('table', 'csv', 'json')
 
@@ -182,30 +182,6 @@ def write_json(stream: IO[str], results: List[AlgorithmResult], header: Dict[str
         records.append(record)
     json.dump({**header, 'results': records}, stream, indent=1, allow_nan=False)
     stream.write('\n')
-
-
-def draw_errors(results: List[AlgorithmResult], title: str) -> Any:
-    """
-    Return the figure of every algorithm's error angle against time, log scale.
-
-    :param results: the results.
-    :param title: the figure title.
-    """
-    figure = new_figure(10.0, 6.0)
-    ax = figure.subplots()
-    styles = ['-', '--', '-.', ':']
-    for index, result in enumerate(results):
-        positive = result.plot_angles > 0.0
-        ax.plot(result.plot_times[positive], result.plot_angles[positive],
-                styles[index // 10 % len(styles)], linewidth=1.2,
-                label=f'{result.algorithm.name} (T = {result.update_interval:g} s)')
-    ax.set_yscale('log')
-    ax.set_xlabel('t, s')
-    ax.set_ylabel('attitude error angle, rad (largest in each window)')
-    ax.grid(True, which='both', alpha=0.35)
-    ax.legend(fontsize='small', ncol=2, loc='best')
-    ax.set_title('Attitude error against exact truth\n' + title)
-    return figure
 
 
 def strapdown_fields(result: StrapdownResult) -> Dict[str, Any]:

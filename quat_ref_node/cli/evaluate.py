@@ -6,17 +6,14 @@ import json
 import math
 from typing import Any, Dict, List, Optional, Tuple
 
-import numpy
-
 from . import CommandError, EXIT_STATUS
-from ..core.algebra.timebase import NS_PER_S, ns_to_seconds, seconds_to_ns
-from ..core.scoring.metrics import (ALIGNMENTS, chi_square_interval, DEFAULT_HORIZON_NS,
-                                    ErrorSamples, ErrorTracker, EstimateFeed, JUMP_CONFIRMATIONS,
-                                    NEES_CONFIDENCE, NEES_DOF, REJECTIONS, scored_frame,
+from ..core.algebra.timebase import NS_PER_S, seconds_to_ns
+from ..core.scoring.metrics import (ALIGNMENTS, DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
+                                    EstimateFeed, JUMP_CONFIRMATIONS, REJECTIONS, scored_frame,
                                     summary_lines, translation_truth_from_model,
                                     truth_frame_summary, TRUTH_FRAMES, truth_from_model,
                                     truth_from_samples)
-from ..formats.figures import new_figure, save_png
+from ..formats.figures import draw_estimate_errors, save_png
 from ..formats.files import atomic_output
 
 #: Estimates decoded before each vectorized evaluation.
@@ -168,8 +165,9 @@ def run(args: argparse.Namespace) -> int:
             stream.write('\n')
         print(f'report: {args.report}')
     if args.plot:
-        _plot(messages.kept, summary['t0_ns'], f'{topic.name} in {args.bag} (align {args.align})',
-              args.threshold_deg, args.plot)
+        save_png(draw_estimate_errors(messages.kept, summary['t0_ns'],
+                                      f'{topic.name} in {args.bag} (align {args.align})',
+                                      args.threshold_deg), args.plot)
         print(f'plot: {args.plot}')
     return 0 if passed else 1
 
@@ -289,56 +287,3 @@ def _notes(topic: str, messages: EstimateMessages, summary: Dict[str, Any]) -> L
                      f'than {summary["horizon_ns"] / NS_PER_S:g} s after the last accepted one '
                      '(the first: after t0); --horizon-s sets it')
     return notes
-
-
-def _plot(kept: List[ErrorSamples], t0_ns: int, title: str, threshold_deg: Optional[float],
-          path: str) -> None:
-    stamps = numpy.concatenate([s.stamps_ns for s in kept])
-    times = ns_to_seconds(stamps - t0_ns)
-    vectors = numpy.degrees(numpy.concatenate([s.vectors for s in kept]))
-    angles = numpy.degrees(numpy.concatenate([s.angles for s in kept]))
-    tilt = numpy.degrees(numpy.concatenate([s.tilt for s in kept]))
-    yaw = numpy.degrees(numpy.concatenate([s.yaw for s in kept]))
-    nees = numpy.concatenate([s.nees for s in kept])
-    with_nees = bool(numpy.isfinite(nees).any())
-    figure = new_figure(9.0, 10.5 if with_nees else 8.5)
-    axes = figure.subplots(4 if with_nees else 3, 1, sharex=True)
-    top, middle, split = axes[:3]
-    styles: Dict[str, str] = {'x': 'tab:blue', 'y': 'tab:orange', 'z': 'tab:green'}
-    for axis, (name, color) in enumerate(styles.items()):
-        top.plot(times, vectors[:, axis], color=color, linewidth=0.8, label=f'error {name}')
-    top.set_ylabel('error rotation vector (body), deg')
-    top.legend(loc='best', fontsize='small')
-    middle.plot(times, angles, color='black', linewidth=0.8, label='error angle')
-    if threshold_deg is not None:
-        middle.axhline(threshold_deg, color='tab:red', linestyle='--',
-                       label=f'threshold {threshold_deg:g} deg')
-    middle.set_ylabel('error angle, deg')
-    middle.legend(loc='best', fontsize='small')
-    # The tilt is drawn last: it is often the smaller, and would vanish under the yaw.
-    split.plot(times, yaw, color='tab:brown', linewidth=0.8, label='yaw (heading, signed)')
-    split.plot(times, tilt, color='tab:purple', linewidth=0.8, label='tilt (roll/pitch)')
-    split.set_ylabel('tilt and yaw error, deg')
-    split.legend(loc='best', fontsize='small')
-    if with_nees:
-        _plot_nees(axes[3], times, nees)
-    axes[-1].set_xlabel('model time t = stamp - t0, s')
-    for ax in axes:
-        ax.grid(True, alpha=0.4)
-    figure.suptitle(f'Attitude error against exact truth\n{title}')
-    save_png(figure, path)
-
-
-def _plot_nees(ax: Any, times: numpy.ndarray, nees: numpy.ndarray) -> None:
-    """Draw the NEES of the samples that have one, with the per-sample interval."""
-    used = numpy.isfinite(nees)
-    low, high = chi_square_interval(NEES_DOF, NEES_CONFIDENCE)
-    ax.semilogy(times[used], numpy.maximum(nees[used], 1e-6), color='tab:gray', linewidth=0.6,
-                label='NEES')
-    for bound in (low, high):
-        ax.axhline(bound, color='tab:red', linestyle='--', linewidth=0.8)
-    ax.axhline(NEES_DOF, color='black', linewidth=0.8, label=f'expected {NEES_DOF}')
-    ax.set_ylabel('NEES (log)')
-    ax.legend(loc='best', fontsize='small',
-              title=f'{100.0 * NEES_CONFIDENCE:g} % chi-square({NEES_DOF}): '
-                    f'[{low:.3g}, {high:.3g}]', title_fontsize='small')

@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     :param args: the parsed arguments.
     """
     from ..runner.engine import EngineOptions, execute
-    from ..runner.store import draw_bands, ResultStore, RUN_COLUMNS, write_table
+    from ..runner.store import ResultStore, RUN_COLUMNS, write_table
 
     if args.workers is not None and args.workers < 1:
         raise CommandError(f'--workers {args.workers}: give at least 1')
@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     write_table(table, columns, os.path.join(folder, f'summary.{extension}'), args.format)
     _print_summary(table)
     if args.plot and summary.runs:
-        from ..formats.figures import save_png
+        from ..formats.figures import draw_bands, save_png
 
         title = f'quat_ref montecarlo {os.path.basename(args.campaign)}'
         save_png(draw_bands(summary, title), args.plot)

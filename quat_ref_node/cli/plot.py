@@ -11,16 +11,13 @@ from .common import add_config_options, configured_ticks, load_config, model_tit
 from ..core.algebra.timebase import ns_to_seconds, Timebase
 from ..core.motion.models import ReferenceModel
 from ..core.motion.ticks import iter_blocks
-from ..formats.figures import new_figure, save_png
+from ..formats.figures import draw_quasi, draw_trajectories, save_png
 
 #: At most this many points per curve; longer runs draw every k-th tick.
 MAX_POINTS = 200_000
 #: At most this many ticks are computed for a figure (a few seconds); more are refused, as no
 #: figure can show them.
 MAX_TICKS = 10_000_000
-
-#: The six configuration-space trajectories of the paper: (horizontal, vertical) components.
-TRAJECTORIES = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
 
 FIGURES = ('quasi', 'trajectories')
 
@@ -126,50 +123,6 @@ def trajectory_data(model: ReferenceModel, timebase: Timebase, ticks: int,
                                        stride, progress)
     start = model.quaternion_at_ticks(0, 1, timebase.dt_ns)
     return numpy.concatenate([[0.0], times]), numpy.concatenate([start, quaternions])
-
-
-def draw_quasi(times: NDArray, increments: NDArray, title: str) -> Any:
-    """
-    Return the figure of the increments per axis against time.
-
-    :param times: tick end times, s.
-    :param increments: theta*_n, rad, (N, 3).
-    :param title: the figure title.
-    """
-    figure = new_figure(9.0, 7.0)
-    axes = figure.subplots(3, 1, sharex=True)
-    for axis, (ax, color) in enumerate(zip(axes, ('tab:blue', 'tab:orange', 'tab:green'))):
-        ax.plot(times, increments[:, axis], color=color, linewidth=0.8)
-        ax.set_ylabel(f'$\\theta^*_{axis + 1}$, rad')
-        ax.grid(True, alpha=0.4)
-    axes[-1].set_xlabel('t, s')
-    figure.suptitle('Quasi-coordinates (exact increments per tick)\n' + title)
-    return figure
-
-
-def draw_trajectories(quaternions: NDArray, title: str) -> Any:
-    """
-    Return the figure of the six configuration-space trajectories.
-
-    :param quaternions: the attitude at the tick instants, (N, 4), scalar first.
-    :param title: the figure title.
-    """
-    figure = new_figure(12.0, 8.0)
-    axes = figure.subplots(2, 3)
-    for ax, (horizontal, vertical) in zip(axes.flat, TRAJECTORIES):
-        ax.plot(quaternions[:, horizontal], quaternions[:, vertical], linewidth=0.6)
-        ax.plot(quaternions[:1, horizontal], quaternions[:1, vertical], 'o', color='tab:red',
-                markersize=4, label='t = 0')
-        ax.set_xlabel(f'$\\lambda_{horizontal}$')
-        ax.set_ylabel(f'$\\lambda_{vertical}$')
-        ax.set_title(f'$\\lambda_{vertical}(\\lambda_{horizontal})$')
-        ax.set_xlim(-1.05, 1.05)
-        ax.set_ylim(-1.05, 1.05)
-        ax.set_aspect('equal')
-        ax.grid(True, alpha=0.4)
-    axes.flat[0].legend(loc='lower left', fontsize='small')
-    figure.suptitle('Configuration-space trajectories of the attitude quaternion\n' + title)
-    return figure
 
 
 def run(args: argparse.Namespace) -> int:

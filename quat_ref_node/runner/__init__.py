@@ -3,6 +3,6 @@ The Monte Carlo campaign engine: runs distributed with Dask, results stored by r
 
 :mod:`.engine` runs :class:`~quat_ref_node.core.campaign.runs.RunSpec` s on a Dask cluster (a local
 one by default, or any scheduler) or, without Dask, on a process pool with the same results;
-:mod:`.store` keeps one file per run, writes the tables and draws the plots. Dask and pyarrow
-are imported only when a campaign runs.
+:mod:`.store` keeps one file per run and writes the tables (the plot is drawn by
+:mod:`quat_ref_node.formats.figures`). Dask and pyarrow are imported only when a campaign runs.
 """

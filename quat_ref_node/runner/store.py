@@ -1,4 +1,4 @@
-"""A campaign's results on disk: one file per run (by key), the tables and the plots."""
+"""A campaign's results on disk: one file per run (by key), and the tables."""
 
 import csv
 import json
@@ -6,8 +6,7 @@ import math
 import os
 from typing import Any, Dict, Sequence
 
-from ..core.campaign.runs import (CampaignSummary, GROUP_FIELDS, METRICS, nees_mean_bounds,
-                                  PARAMETER_FIELDS, RunResult, TIMINGS)
+from ..core.campaign.runs import METRICS, PARAMETER_FIELDS, RunResult, TIMINGS
 from ..formats.files import atomic_output, OutputError
 
 #: Table formats: Parquet (pyarrow) or CSV.
@@ -104,44 +103,3 @@ def _cell(value: Any) -> Any:
     if isinstance(value, float):
         return 'nan' if math.isnan(value) else repr(value)
     return value
-
-
-def draw_bands(summary: CampaignSummary, title: str) -> Any:
-    """
-    Return the figure: error-angle percentiles against time, and the mean NEES in its bounds.
-
-    :param summary: the campaign's completed runs.
-    :param title: the figure's title.
-    """
-    from ..formats.figures import new_figure
-
-    groups = summary.groups()
-    with_nees = {group: summary.bands(group) for group in groups}
-    has_nees = any(bands['nees_runs'].any() for bands in with_nees.values())
-    figure = new_figure(10.0, 8.0 if has_nees else 5.0)
-    axes = figure.subplots(2 if has_nees else 1, 1, squeeze=False)[:, 0]
-    for index, (group, bands) in enumerate(with_nees.items()):
-        label = ' / '.join(f'{value:g}s' if field == 'duration_s' else str(value)
-                           for field, value in zip(GROUP_FIELDS, group))
-        colour = f'C{index % 10}'
-        axes[0].plot(bands['times'], bands['p50'], color=colour, label=f'{label} (median)')
-        axes[0].fill_between(bands['times'], bands['p5'], bands['p95'], color=colour,
-                             alpha=0.2, linewidth=0)
-        if has_nees and bands['nees_runs'].any():
-            axes[1].plot(bands['times'], bands['nees_mean'], color=colour, label=label)
-            runs = int(bands['nees_runs'].max())
-            low, high = nees_mean_bounds(runs)
-            axes[1].axhspan(low, high, color=colour, alpha=0.1)
-    axes[0].set_yscale('log')
-    axes[0].set_ylabel('attitude error angle, rad\n(median, band: 5th-95th percentile)')
-    axes[0].set_title(title)
-    axes[0].grid(True, which='both', alpha=0.35)
-    axes[0].legend(fontsize='small', loc='best')
-    if has_nees:
-        axes[1].axhline(3.0, color='k', linewidth=0.8)
-        axes[1].set_yscale('log')
-        axes[1].set_ylabel('mean NEES over the runs\n(band: 95 % chi-square bounds)')
-        axes[1].grid(True, which='both', alpha=0.35)
-        axes[1].legend(fontsize='small', loc='best')
-    axes[-1].set_xlabel('t, s')
-    return figure
