@@ -1,4 +1,8 @@
-"""The core is pure numpy, and the quat_ref command loads its heavy dependencies lazily."""
+"""
+The core is pure numpy, and the quat_ref command loads its heavy dependencies lazily.
+
+Each room imports only the rooms below it, and no subcommand module imports another.
+"""
 
 import ast
 import glob
@@ -115,3 +119,46 @@ def test_formats_load_no_rclpy_and_nodes_no_cli():
         'import quat_ref_node.nodes.virtual_gyro, quat_ref_node.nodes.truth_monitor',
         {'quat_ref_node'})
     assert not [name for name in loaded if name.startswith('quat_ref_node.cli')], loaded
+
+
+#: The modules of quat_ref_node/cli that are no subcommand: what subcommands share, and ``-m``.
+CLI_SHARED = {'__init__', '__main__', 'common'}
+
+
+def cli_modules_imported(path: str) -> set:
+    """
+    Return the modules of quat_ref_node.cli that a module of it imports, by name.
+
+    :param path: the module file, in quat_ref_node/cli.
+    """
+    found = set()
+    for node in ast.walk(ast.parse(open(path, encoding='utf-8').read())):
+        if isinstance(node, ast.Import):
+            targets = [(alias.name.split('.'), []) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = ['quat_ref_node', 'cli'][:3 - node.level] if node.level else []
+            module = base + (node.module.split('.') if node.module else [])
+            targets = [(module, [alias.name for alias in node.names])]
+        else:
+            continue
+        for module, names in targets:
+            if module[:2] != ['quat_ref_node', 'cli']:
+                continue
+            found.update(module[2:3] or names)  # ``from . import x`` may name a module
+    return found
+
+
+def test_no_subcommand_module_imports_another():
+    """A cli/<subcommand>.py imports only cli/__init__.py and cli/common.py of the command."""
+    paths = glob.glob(os.path.join(PACKAGE, 'cli', '*.py'))
+    names = {os.path.splitext(os.path.basename(path))[0] for path in paths}
+    subcommands = names - CLI_SHARED
+    assert {'plot', 'bench', 'allan', 'montecarlo'} <= subcommands
+    wrong = {}
+    for path in paths:
+        name = os.path.splitext(os.path.basename(path))[0]
+        imported = cli_modules_imported(path) & (subcommands - {name})
+        if name in subcommands and imported:
+            wrong[name] = sorted(imported)
+    assert wrong == {}, ('subcommand modules import other subcommands (move what they share to '
+                         f'cli/common.py, figures to formats/): {wrong}')
