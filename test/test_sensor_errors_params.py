@@ -1,7 +1,7 @@
 """
 The sensor-error parameters: params files and ``gyro.*`` / ``accel.*`` rows into the error model.
 
-No ROS: the rows of quat_ref_node/parameters.py, :func:`read_params_file` and :func:`resolve`
+No ROS: the rows of quat_ref_node/parameters/, :func:`read_params_file` and :func:`resolve`
 give the :class:`ErrorModelSpec` the core builds from the same terms; every bad value is refused
 by name, with the value quoted; ``quat_ref increments`` refuses a bad term with exit status 2
 and writes nothing.

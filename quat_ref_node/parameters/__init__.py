@@ -1,0 +1,30 @@
+"""
+The one declarative table of parameters, shared by the node, the CLI and the bag writer.
+
+No ROS imports: the node turns each row into a ``ParameterDescriptor``; the CLI and the bag
+writer read the same ROS 2 params files with :func:`read_params_file`.
+
+:mod:`.spec` holds the row type, :mod:`.error_rows` and :mod:`.navigation_rows` the rows of the
+sensor errors and of navigation-grade truth, :mod:`.table` the table composed of them,
+:mod:`.navigation` and :mod:`.config` the validated configuration (:func:`resolve`), and
+:mod:`.params_file` the reading of params files.
+"""
+
+from .config import check_last_stamp, GyroConfig, resolve
+from .error_rows import ERROR_PARAMETERS, error_spec, ERROR_TERM_NAMES
+from .navigation import navigation_motion, navigation_settings, translation_parameters
+from .navigation_rows import NAVIGATION_PARAMETERS
+from .params_file import (flatten_parameters, ignored_parameters, MAX_PARAMS_FILE_BYTES,
+                          ParamsFileSection, QOS_OVERRIDES_PREFIX, read_params_file,
+                          ROS_NODE_PARAMETERS)
+from .spec import model_rows, ParameterSpec, require_frame_id
+from .table import check_value, DEFAULT_MODEL, defaults, PARAMETERS, SPECS
+
+__all__ = [
+    'check_last_stamp', 'check_value', 'DEFAULT_MODEL', 'defaults', 'ERROR_PARAMETERS',
+    'error_spec', 'ERROR_TERM_NAMES', 'flatten_parameters', 'GyroConfig', 'ignored_parameters',
+    'MAX_PARAMS_FILE_BYTES', 'model_rows', 'NAVIGATION_PARAMETERS', 'navigation_motion',
+    'navigation_settings', 'PARAMETERS', 'ParameterSpec', 'ParamsFileSection',
+    'QOS_OVERRIDES_PREFIX', 'read_params_file', 'require_frame_id', 'resolve',
+    'ROS_NODE_PARAMETERS', 'SPECS', 'translation_parameters',
+]

@@ -1,0 +1,206 @@
+"""The validated configuration of a virtual gyro, :class:`GyroConfig`, and :func:`resolve`."""
+
+from dataclasses import dataclass
+from typing import Any, Dict, Mapping, Optional, TYPE_CHECKING
+
+from .error_rows import error_spec
+from .navigation import navigation_motion, navigation_settings
+from .table import check_value, defaults
+from .. import __version__
+from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
+from ..core.errors import ParameterError
+from ..core.imu.error_spec import ErrorModelSpec
+from ..core.imu.stream import ImuStream
+from ..core.motion.description import ModelDescription
+from ..core.motion.models import make_model, ReferenceModel
+from ..core.motion.navigation import IDENTITY, NavigationMotion
+
+if TYPE_CHECKING:
+    from ..core.imu.error_model import ImuErrorModel
+
+
+@dataclass(frozen=True)
+class GyroConfig:
+    """
+    The validated configuration of a virtual gyro.
+
+    :param model: the reference model, built once by :func:`resolve`.
+    :param dt_ns: the tick length, ns.
+    :param start_time_ns: the stamp of tick 0, ns, or -1 for "decide at start".
+    :param gravity: g, m/s^2 (0 = not modelled).
+    :param frame_id: the IMU frame.
+    :param reference_frame_id: the truth frame.
+    :param clock_mode: ``'wall'`` or ``'sim'``.
+    :param rate_multiplier: sim-mode speed, 0 = unthrottled.
+    :param duration_ticks: the number of ticks to publish, 0 = forever.
+    :param qos_reliability: ``'reliable'`` or ``'best_effort'``.
+    :param qos_depth: the QoS depth.
+    :param wait_for_subscribers: the node waits for this many imu/data_raw subscribers.
+    :param backpressure: sim mode: hold every tick until reliable subscribers acknowledge it.
+    :param linger_s: how long the node waits at the end for acknowledgements, s.
+    :param publish_tf: the node also publishes the truth as a transform on /tf.
+    :param errors: the sensor-error model (ideal: the measurement is the exact truth).
+    :param publish_pose: the node publishes truth/pose.
+    :param motion: the navigation-grade motion (Earth rate, translation, lever arm, mounting,
+        magnetic field) around ``model``, or None when every part of it is off: the body
+        pivots in place and every value is the plain model's.
+    :param body_frame_id: the body frame (odometry, and /tf with a lever arm or mounting).
+    :param magnetometer: publish imu/mag.
+    :param publish_odometry: publish truth/odometry.
+    """
+
+    model: ReferenceModel
+    dt_ns: int
+    start_time_ns: int
+    gravity: float
+    frame_id: str
+    reference_frame_id: str
+    clock_mode: str
+    rate_multiplier: float
+    duration_ticks: int
+    qos_reliability: str
+    qos_depth: int
+    wait_for_subscribers: int = 0
+    backpressure: bool = True
+    linger_s: float = 60.0
+    publish_tf: bool = False
+    errors: ErrorModelSpec = ErrorModelSpec()
+    publish_pose: bool = True
+    motion: Optional[NavigationMotion] = None
+    body_frame_id: str = 'base_link'
+    magnetometer: bool = False
+    publish_odometry: bool = False
+
+    @property
+    def body_transform(self) -> bool:
+        """Return True when the IMU is offset or turned in the body: /tf carries the body."""
+        return self.motion is not None and (any(self.motion.lever_arm)
+                                            or tuple(self.motion.mounting) != IDENTITY)
+
+    @property
+    def model_name(self) -> str:
+        """Return the model's name."""
+        return self.model.name
+
+    @property
+    def model_parameters(self) -> Dict[str, float]:
+        """Return the model's own parameters."""
+        return self.model.parameters()
+
+    @property
+    def lossless(self) -> bool:
+        """Return True when the node holds ticks for reliable subscribers (sim mode)."""
+        return (self.backpressure and self.clock_mode == 'sim'
+                and self.qos_reliability == 'reliable')
+
+    @property
+    def modelled_gravity(self) -> Optional[float]:
+        """
+        Return g for the core's specific force, or None when gravity is 0.
+
+        None makes the messages carry exact zeros (0 g would give signed zeros).
+        """
+        return self.gravity if self.gravity > 0.0 else None
+
+    def description(self, t0_ns: int) -> ModelDescription:
+        """
+        Return the description of this configuration started at ``t0_ns``.
+
+        :param t0_ns: the stamp of tick 0, ns.
+        """
+        return ModelDescription(model=self.model_name, parameters=self.model_parameters,
+                                dt_ns=self.dt_ns, t0_ns=t0_ns, gravity=self.gravity,
+                                frame_id=self.frame_id,
+                                reference_frame_id=self.reference_frame_id,
+                                package_version=__version__,
+                                navigation=None if self.motion is None
+                                else navigation_settings(self.motion),
+                                body_frame_id=None if self.motion is None
+                                else self.body_frame_id)
+
+    def error_model(self) -> Optional['ImuErrorModel']:
+        """
+        Return the sensor-error pipeline at this tick length, or None with ``error_model: none``.
+
+        ``custom`` with every term off is a pipeline without stages: the measurement is the
+        truth, bit for bit, and the error topics and description are still published.
+        """
+        if self.errors.error_model == 'none':
+            return None
+        # Imported here: the pipeline needs scipy, which the quat_ref parser must not load.
+        from ..core.imu.error_model import ImuErrorModel
+        return ImuErrorModel(self.errors, Timebase(self.dt_ns))
+
+    def imu_stream(self, t0_ns: int = 0) -> 'ImuStream':
+        """
+        Return the measured IMU of this configuration, started at ``t0_ns``.
+
+        :param t0_ns: the stamp of tick 0, ns (see :meth:`ImuStream.starting_at`).
+        """
+        return ImuStream.of(self.model, self.timebase(t0_ns), self.modelled_gravity,
+                            self.motion, self.error_model(), self.magnetometer)
+
+    def timebase(self, t0_ns: int) -> Timebase:
+        """
+        Return the tick timing for a start at ``t0_ns``.
+
+        :param t0_ns: the stamp of tick 0, ns.
+        """
+        return Timebase(self.dt_ns, t0_ns)
+
+
+def resolve(values: Mapping[str, Any]) -> GyroConfig:
+    """
+    Validate a full set of values, cross-field rules included, into a :class:`GyroConfig`.
+
+    Missing names take their defaults.
+
+    :param values: parameter values by name.
+    :raises ParameterError: naming the first bad parameter, its value and the allowed range.
+    """
+    merged = defaults()
+    merged.update(values)
+    checked = {name: check_value(name, value) for name, value in merged.items()}
+    model = make_model(checked['model'], checked)  # cross-field: eta^2 + xi^2 = 1, ...
+    dt_ns = seconds_to_ns('dt', checked['dt'])
+    duration_ticks = round(checked['duration'] * NS_PER_S / dt_ns)
+    if checked['duration'] > 0.0 and duration_ticks < 1:
+        raise ParameterError('duration', checked['duration'], '0 (forever) or at least one '
+                             f'tick (dt = {ns_to_seconds(dt_ns)!r} s)')
+    check_last_stamp(checked['start_time_ns'], duration_ticks, dt_ns)
+    motion = navigation_motion(model, checked)
+    return GyroConfig(
+        model=model, dt_ns=dt_ns, start_time_ns=checked['start_time_ns'],
+        gravity=checked['gravity'], frame_id=checked['frame_id'],
+        reference_frame_id=checked['reference_frame_id'], clock_mode=checked['clock_mode'],
+        rate_multiplier=checked['rate_multiplier'], duration_ticks=duration_ticks,
+        qos_reliability=checked['qos_reliability'], qos_depth=checked['qos_depth'],
+        wait_for_subscribers=checked['wait_for_subscribers'],
+        backpressure=checked['backpressure'], linger_s=checked['linger'],
+        publish_tf=checked['publish_tf'], errors=error_spec(checked),
+        publish_pose=checked['publish_pose'], motion=motion,
+        body_frame_id=checked['body_frame_id'], magnetometer=checked['magnetometer'],
+        publish_odometry=checked['publish_odometry'])
+
+
+def check_last_stamp(t0_ns: int, ticks: int, dt_ns: int) -> None:
+    """
+    Refuse a run whose last stamp ``t0 + ticks dt`` would not fit a ROS message.
+
+    :param t0_ns: the stamp of tick 0 (-1: decided at start; checked then).
+    :param ticks: the number of ticks (0: forever; then only t0 is checked).
+    :param dt_ns: the tick length, ns.
+    :raises ParameterError: naming start_time_ns or duration, with the limit.
+    """
+    if t0_ns < 0:
+        return
+    last_ns = t0_ns + ticks * dt_ns
+    if last_ns <= MAX_STAMP_NS:
+        return
+    if ticks == 0 or t0_ns > MAX_STAMP_NS:
+        raise ParameterError('start_time_ns', t0_ns, f'at most {MAX_STAMP_NS} (the latest stamp '
+                             'a ROS message holds: int32 seconds)')
+    longest_s = ns_to_seconds((MAX_STAMP_NS - t0_ns) // dt_ns * dt_ns)
+    raise ParameterError('duration', ns_to_seconds(ticks * dt_ns),
+                         f'at most {longest_s!r} s from start_time_ns {t0_ns}: the last stamp '
+                         f'must fit a ROS message (at most {MAX_STAMP_NS} ns, int32 seconds)')

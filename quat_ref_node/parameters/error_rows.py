@@ -1,0 +1,135 @@
+"""
+The sensor-error terms as ROS parameters: ``gyro.<term>``, ``accel.<term>`` and ``mag.<term>``.
+
+A ROS parameter holds a number, a string or a flat array, so a vector term is a number (every
+axis) or [x, y, z], a matrix term a number (every free element) or its 9 elements row by row,
+and the Gauss-Markov list two arrays gyro.markov.sigma and gyro.markov.tau (one value per
+process, the same on every axis). Other parameters may share the mag. prefix (the field itself,
+e.g. mag.intensity): only the term rows here are error terms.
+"""
+
+from typing import Any, Callable, Dict, Mapping, Tuple
+
+from .spec import array_elements, ParameterSpec
+from ..core.errors import MAX_SEED, ParameterError
+from ..core.imu.error_spec import (AccelSpec, error_model_spec, ERROR_MODELS, ErrorModelSpec,
+                                   GyroSpec, MagSpec, MAX_MARKOV_PROCESSES, TERM_MEANINGS,
+                                   term_shape, term_unit)
+
+#: The sensors of the error model and their terms' classes.
+ERROR_SENSORS = (('gyro', GyroSpec), ('accel', AccelSpec), ('mag', MagSpec))
+MARKOV_KEYS = ('sigma', 'tau')
+_SHAPE_RULES = {
+    'vector': 'a number (every axis) or [x, y, z]',
+    'matrix': 'a number (every free element) or 9 numbers, row by row',
+    'markov': f'a number or a list of at most {MAX_MARKOV_PROCESSES}, one per process',
+}
+
+
+def _shape_rule(shape: str, term: str, modes: Tuple[str, ...]) -> str:
+    # The soft-iron matrix reads a number as s I, the quantization word is one of its modes.
+    if shape == 'choice':
+        return 'one of ' + ', '.join(modes)
+    if term == 'soft_iron':
+        return 'a number s (s I) or 9 numbers, row by row'
+    return _SHAPE_RULES[shape]
+
+
+def _term_value(shape: str, rule: str, modes: Tuple[str, ...]) -> Callable[[str, Any], Any]:
+    # The check of one term row: converts the ROS form to the error model's, which then
+    # validates the values themselves (ranges, units) with the same parameter name.
+    def convert(name: str, value: Any) -> Any:
+        if shape == 'choice':
+            if value not in modes:
+                raise ParameterError(name, value, rule)
+            return value
+        elements = array_elements(value)
+        if elements is None:
+            if isinstance(value, (bool, str)):
+                raise ParameterError(name, value, rule)
+            # A number: validated by the error model; one Gauss-Markov process is a list of 1.
+            return [value] if shape == 'markov' else value
+        if shape == 'markov':
+            if len(elements) > MAX_MARKOV_PROCESSES:
+                raise ParameterError(name, value, rule)
+            return elements
+        if len(elements) == 1:
+            return elements[0]
+        if shape == 'vector' and len(elements) == 3:
+            return elements
+        if shape == 'matrix' and len(elements) == 9:
+            return [elements[0:3], elements[3:6], elements[6:9]]
+        if (shape == 'matrix' and len(elements) == 3
+                and all(array_elements(row) for row in elements)):
+            return [array_elements(row) for row in elements]  # nested lists, from YAML as is
+        raise ParameterError(name, value, rule)
+    return convert
+
+
+def _error_term_rows() -> Tuple[ParameterSpec, ...]:
+    unset = "unset: the error_model preset's value (off with custom)"
+    rows = []
+    for sensor, kind in ERROR_SENSORS:
+        modes = kind.quantization_modes
+        for term in kind.term_names():
+            shape = term_shape(term)
+            unit = term_unit(sensor, term)
+            rule = _shape_rule(shape, term, modes)
+            check = _term_value(shape, rule, modes)
+            meaning = f'{sensor} error: {TERM_MEANINGS[term]}'
+            if shape != 'markov':
+                rows.append(ParameterSpec(
+                    f'{sensor}.{term}', None, meaning + (f', {unit}' if unit else '')
+                    + f'; {unset}.', check=check, rule=rule))
+                continue
+            sigma, tau = (f'{sensor}.markov.{key}' for key in MARKOV_KEYS)
+            rows += [
+                ParameterSpec(sigma, None, f'{meaning}: their stationary standard deviations, '
+                              f'{unit}; as many as {tau}; {unset}.', check=check, rule=rule),
+                ParameterSpec(tau, None, f'{meaning}: their correlation times, s; as many as '
+                              f'{sigma}; {unset}.', check=check, rule=rule)]
+    return tuple(rows)
+
+
+ERROR_PARAMETERS: Tuple[ParameterSpec, ...] = (
+    ParameterSpec('error_model', 'none', 'Sensor errors on top of the exact truth: none (the '
+                  'exact values), custom (only the gyro.*, accel.* and mag.* error terms '
+                  'given), or a preset to start from (its terms overridden by those given); see '
+                  'docs/sensor_errors.md.', choices=ERROR_MODELS),
+    ParameterSpec('error_seed', 0, 'Seed of every sensor-error draw: the same seed gives the '
+                  'same errors at every tick, whatever the block size or the machine.', 0,
+                  MAX_SEED),
+    *_error_term_rows(),
+)
+#: The names of the error-term rows (``gyro.noise_density``, ``mag.hard_iron``, ...).
+ERROR_TERM_NAMES = frozenset(row.name for row in ERROR_PARAMETERS
+                             if row.name not in ('error_model', 'error_seed'))
+
+
+def error_spec(checked: Mapping[str, Any]) -> ErrorModelSpec:
+    """
+    Return the error model of checked parameter values (``error_model``, the seed, the terms).
+
+    :param checked: values by parameter name, each converted by its row; term rows may be None
+        (unset) or absent; names that are not error terms are ignored.
+    :raises ParameterError: naming the term, its value and the allowed range, or
+        ``error_model`` when terms are given with ``none``.
+    """
+    terms: Dict[str, Dict[str, Any]] = {}
+    for sensor, _ in ERROR_SENSORS:
+        prefix = f'{sensor}.'
+        # mag.intensity, mag.declination and mag.inclination are the field, not error terms.
+        given = {name[len(prefix):]: value for name, value in checked.items()
+                 if name.startswith(prefix) and name in ERROR_TERM_NAMES and value is not None}
+        sigma, tau = (given.pop(f'markov.{key}', None) for key in MARKOV_KEYS)
+        if sigma is None and tau is not None:
+            raise ParameterError(f'{prefix}markov.sigma', sigma, f'as many values as '
+                                 f'{prefix}markov.tau ({len(tau)})')
+        if sigma is not None and (tau is None or len(tau) != len(sigma)):
+            raise ParameterError(f'{prefix}markov.tau', tau, f'as many values as '
+                                 f'{prefix}markov.sigma ({len(sigma)})')
+        if sigma is not None:
+            given['markov'] = list(zip(sigma, tau))
+        terms[sensor] = given
+    return error_model_spec(checked.get('error_model', 'none'), checked.get('error_seed', 0),
+                            gyro=terms['gyro'], accel=terms['accel'], mag=terms['mag'])

@@ -1,0 +1,141 @@
+"""
+ROS 2 params files as ``--params-file`` reads them, and notes on names that change nothing.
+
+No ROS imports: the CLI and the bag writer read the same params files as the nodes.
+"""
+
+from dataclasses import dataclass
+import difflib
+import os
+from typing import Any, Collection, Dict, Iterable, List, Mapping, Optional, Tuple
+
+import yaml
+
+from ..core.errors import ParamsFileError
+from ..core.motion.models import model_parameter_names, MODELS
+
+#: A params file larger than this is refused before it is parsed (a real one is < 10 kB).
+MAX_PARAMS_FILE_BYTES = 1 << 20
+#: Parameters every rclpy node declares itself; they change nothing the package computes.
+ROS_NODE_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+#: Prefix of rclpy's standard QoS override parameters.
+QOS_OVERRIDES_PREFIX = 'qos_overrides.'
+
+
+def ignored_parameters(given: Iterable[str], model: str, known: Collection[str]) -> List[str]:
+    """
+    Return a note for each given parameter that changes nothing, so typos do not pass silently.
+
+    A name is ignored when the node does not declare it (a typo: the closest known name is
+    suggested), or when it belongs to another model than ``model``.
+
+    :param given: the names set by the user (params files, ``-p``, command-line options).
+    :param model: the model in use.
+    :param known: the names the node declares (its table, and rclpy's own).
+    """
+    own = set(model_parameter_names(model))
+    others = {name: other for other in sorted(MODELS) if other != model
+              for name in model_parameter_names(other) if name not in own}
+    notes = []
+    for name in sorted(set(given)):
+        if name.startswith(QOS_OVERRIDES_PREFIX) or name in ROS_NODE_PARAMETERS:
+            continue
+        if name in others:
+            notes.append(f'{name} (a parameter of model {others[name]}, not of {model})')
+        elif name not in known:
+            close = difflib.get_close_matches(name, list(known), n=1)
+            notes.append(f'{name} (not a parameter of virtual_gyro'
+                         + (f'; did you mean {close[0]}?)' if close else ')'))
+    return notes
+
+
+def flatten_parameters(mapping: Mapping[Any, Any]) -> Dict[str, Any]:
+    """
+    Return nested ``ros__parameters`` with dotted names, as rcl reads them (``a: {b: 1}`` is a.b).
+
+    :param mapping: a ``ros__parameters`` mapping.
+    """
+    flat: Dict[str, Any] = {}
+    pending = [('', mapping)]
+    while pending:
+        prefix, level = pending.pop()
+        for name, value in level.items():
+            if isinstance(value, dict):
+                pending.append((f'{prefix}{name}.', value))
+            else:
+                flat[f'{prefix}{name}'] = value
+    return flat
+
+
+@dataclass(frozen=True)
+class ParamsFileSection:
+    """
+    What a ROS 2 params file holds for one node.
+
+    :param path: the file.
+    :param node_name: the node.
+    :param values: the merged ``ros__parameters`` of the sections that apply to the node.
+    :param matched: the keys of those sections (``/**``, the node's name, ...).
+    :param keys: every top-level key of the file.
+    """
+
+    path: str
+    node_name: str
+    values: Dict[str, Any]
+    matched: Tuple[str, ...]
+    keys: Tuple[str, ...]
+
+    def note(self) -> Optional[str]:
+        """Return a note when no section of the file applies to the node, else None."""
+        if self.matched:
+            return None
+        return (f'{self.path} has no section for node {self.node_name!r} (its sections: '
+                f'{", ".join(self.keys) or "none"}), so none of its parameters apply; name a '
+                f'section {self.node_name} or /** with ros__parameters')
+
+
+def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSection:
+    """
+    Read the parameters for ``node_name`` from a ROS 2 params file, as ``--params-file`` does.
+
+    Entries under ``/**`` apply to every node; entries under the node's own name (with or
+    without a leading slash or namespace) override them.
+
+    :param path: the YAML file (UTF-8, at most :data:`MAX_PARAMS_FILE_BYTES`).
+    :param node_name: the node whose parameters to read.
+    :raises ParameterError: if the file cannot be read or is not a ROS 2 params file.
+    """
+    try:
+        with open(path, 'rb') as stream:
+            data = stream.read(MAX_PARAMS_FILE_BYTES + 1)
+    except OSError as error:
+        raise ParamsFileError('params file', path, f'a readable file ({error.strerror})') from None
+    if len(data) > MAX_PARAMS_FILE_BYTES:
+        raise ParamsFileError('params file', path, f'a file of at most {MAX_PARAMS_FILE_BYTES} '
+                              f'bytes (it has {os.path.getsize(path)})')
+    try:
+        text = data.decode('utf-8')
+    except UnicodeDecodeError as error:
+        raise ParamsFileError('params file', path, f'UTF-8 text (byte {data[error.start]:#04x} '
+                              f'at offset {error.start} is not)') from None
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ParamsFileError('params file', path, f'valid YAML ({error})') from None
+    except RecursionError:
+        raise ParamsFileError('params file', path, 'a params file, not YAML nested too deeply to '
+                              'read (a params file is a few levels deep)') from None
+    if not isinstance(document, dict):
+        raise ParamsFileError('params file', path, 'a mapping of node names to ros__parameters')
+    values: Dict[str, Any] = {}
+    matched = [key for key in document if key == '/**'] + [
+        key for key in document
+        if isinstance(key, str) and key != '/**' and key.rsplit('/', 1)[-1] == node_name]
+    for key in matched:
+        section = document[key]
+        if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
+            raise ParamsFileError('params file', path,
+                                  f'a "ros__parameters" mapping under {key!r}')
+        values.update(flatten_parameters(section['ros__parameters']))
+    return ParamsFileSection(path, node_name, values, tuple(matched),
+                             tuple(str(key) for key in document))
