@@ -1,12 +1,13 @@
 """The parameter table, params-file loading and validation into a GyroConfig."""
 
+import dataclasses
 import glob
 import os
 
 import pytest
 from quat_ref_node.core import make_model, ParameterError
 from quat_ref_node.core.algebra.timebase import MAX_STAMP_NS
-from quat_ref_node.parameters import (check_value, defaults, ignored_parameters,
+from quat_ref_node.parameters import (check_value, defaults, GyroConfig, ignored_parameters,
                                       MAX_PARAMS_FILE_BYTES, PARAMETERS, read_params_file, resolve,
                                       SPECS)
 
@@ -214,3 +215,18 @@ def test_config_description_rebuilds_the_same_model():
     assert description.timebase().dt_ns == 100_000_000 and description.t0_ns == 1_000
     assert description.gravity == 9.81
     assert set(defaults()) == set(SPECS)
+
+
+def test_gyro_config_takes_its_defaults_from_the_table():
+    """No default in GyroConfig: a field named as a row holds that row's checked value."""
+    config = resolve({})
+    assert [field.name for field in dataclasses.fields(GyroConfig)
+            if field.default is not dataclasses.MISSING
+            or field.default_factory is not dataclasses.MISSING] == []
+    rows = [field.name for field in dataclasses.fields(GyroConfig)
+            if field.name in SPECS and field.name != 'model']
+    assert len(rows) >= 15
+    assert {name: getattr(config, name) for name in rows} == {name: SPECS[name].default
+                                                              for name in rows}
+    assert config.model_name == SPECS['model'].default
+    assert config.linger_s == SPECS['linger'].default

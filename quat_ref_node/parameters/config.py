@@ -1,6 +1,6 @@
 """The validated configuration of a virtual gyro, :class:`GyroConfig`, and :func:`resolve`."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Dict, Mapping, Optional, TYPE_CHECKING
 
 from .error_rows import error_spec
@@ -23,6 +23,9 @@ if TYPE_CHECKING:
 class GyroConfig:
     """
     The validated configuration of a virtual gyro.
+
+    The fields have no defaults: :func:`resolve` fills them from the parameter table, whose rows
+    hold the defaults (a field named as a row is that row's checked value).
 
     :param model: the reference model, built once by :func:`resolve`.
     :param dt_ns: the tick length, ns.
@@ -60,16 +63,16 @@ class GyroConfig:
     duration_ticks: int
     qos_reliability: str
     qos_depth: int
-    wait_for_subscribers: int = 0
-    backpressure: bool = True
-    linger_s: float = 60.0
-    publish_tf: bool = False
-    errors: ErrorModelSpec = ErrorModelSpec()
-    publish_pose: bool = True
-    motion: Optional[NavigationMotion] = None
-    body_frame_id: str = 'base_link'
-    magnetometer: bool = False
-    publish_odometry: bool = False
+    wait_for_subscribers: int
+    backpressure: bool
+    linger_s: float
+    publish_tf: bool
+    errors: ErrorModelSpec
+    publish_pose: bool
+    motion: Optional[NavigationMotion]
+    body_frame_id: str
+    magnetometer: bool
+    publish_odometry: bool
 
     @property
     def body_transform(self) -> bool:
@@ -168,19 +171,11 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
         raise ParameterError('duration', checked['duration'], '0 (forever) or at least one '
                              f'tick (dt = {ns_to_seconds(dt_ns)!r} s)')
     check_last_stamp(checked['start_time_ns'], duration_ticks, dt_ns)
-    motion = navigation_motion(model, checked)
-    return GyroConfig(
-        model=model, dt_ns=dt_ns, start_time_ns=checked['start_time_ns'],
-        gravity=checked['gravity'], frame_id=checked['frame_id'],
-        reference_frame_id=checked['reference_frame_id'], clock_mode=checked['clock_mode'],
-        rate_multiplier=checked['rate_multiplier'], duration_ticks=duration_ticks,
-        qos_reliability=checked['qos_reliability'], qos_depth=checked['qos_depth'],
-        wait_for_subscribers=checked['wait_for_subscribers'],
-        backpressure=checked['backpressure'], linger_s=checked['linger'],
-        publish_tf=checked['publish_tf'], errors=error_spec(checked),
-        publish_pose=checked['publish_pose'], motion=motion,
-        body_frame_id=checked['body_frame_id'], magnetometer=checked['magnetometer'],
-        publish_odometry=checked['publish_odometry'])
+    derived = {'model': model, 'dt_ns': dt_ns, 'duration_ticks': duration_ticks,
+               'linger_s': checked['linger'], 'motion': navigation_motion(model, checked),
+               'errors': error_spec(checked)}
+    return GyroConfig(**derived, **{field.name: checked[field.name] for field in fields(GyroConfig)
+                                    if field.name not in derived})
 
 
 def check_last_stamp(t0_ns: int, ticks: int, dt_ns: int) -> None:

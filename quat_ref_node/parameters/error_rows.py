@@ -110,16 +110,17 @@ def error_spec(checked: Mapping[str, Any]) -> ErrorModelSpec:
     """
     Return the error model of checked parameter values (``error_model``, the seed, the terms).
 
-    :param checked: values by parameter name, each converted by its row; term rows may be None
-        (unset) or absent; names that are not error terms are ignored.
+    :param checked: values by parameter name, each converted by its row; a row absent takes its
+        default (a term row: unset, as None); names that are not error rows are ignored.
     :raises ParameterError: naming the term, its value and the allowed range, or
         ``error_model`` when terms are given with ``none``.
     """
+    values = {**{row.name: row.default for row in ERROR_PARAMETERS}, **checked}
     terms: Dict[str, Dict[str, Any]] = {}
     for sensor, _ in ERROR_SENSORS:
         prefix = f'{sensor}.'
         # mag.intensity, mag.declination and mag.inclination are the field, not error terms.
-        given = {name[len(prefix):]: value for name, value in checked.items()
+        given = {name[len(prefix):]: value for name, value in values.items()
                  if name.startswith(prefix) and name in ERROR_TERM_NAMES and value is not None}
         sigma, tau = (given.pop(f'markov.{key}', None) for key in MARKOV_KEYS)
         if sigma is None and tau is not None:
@@ -131,5 +132,5 @@ def error_spec(checked: Mapping[str, Any]) -> ErrorModelSpec:
         if sigma is not None:
             given['markov'] = list(zip(sigma, tau))
         terms[sensor] = given
-    return error_model_spec(checked.get('error_model', 'none'), checked.get('error_seed', 0),
-                            gyro=terms['gyro'], accel=terms['accel'], mag=terms['mag'])
+    return error_model_spec(values['error_model'], values['error_seed'], gyro=terms['gyro'],
+                            accel=terms['accel'], mag=terms['mag'])

@@ -15,15 +15,16 @@ def translation_parameters(checked: Mapping[str, Any]) -> Dict[str, Any]:
     """
     Return the chosen translation preset's parameters from checked ``translation.*`` rows.
 
-    :param checked: values by parameter name, each converted by its row.
+    :param checked: values by parameter name, each converted by its row (missing: defaults).
     :raises ParameterError: naming a row given that is not a parameter of the preset, or
         translation.terms that is not whole terms.
     """
-    preset = checked.get('translation', 'none')
+    values = {**defaults(), **checked}
+    preset = values['translation']
     allowed = PRESET_PARAMETERS[preset]
-    parameters: Dict[str, Any] = {'offset': checked.get('position_offset', [0.0, 0.0, 0.0])}
+    parameters: Dict[str, Any] = {'offset': values['position_offset']}
     for name in TRANSLATION_MEANINGS:
-        value = checked.get(f'translation.{name}')
+        value = values[f'translation.{name}']
         if value is None:
             continue
         if name not in allowed:
