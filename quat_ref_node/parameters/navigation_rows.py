@@ -10,8 +10,8 @@ from typing import Any, Callable, Tuple
 
 from .spec import array_elements, ParameterSpec, require_frame_id
 from ..core.errors import ParameterError
-from ..core.motion.navigation import (DECLINATION, FIELD_INTENSITY, INCLINATION, LATITUDE,
-                                      MAX_LEVER_ARM)
+from ..core.motion.navigation import (DECLINATION, EARTH_ROTATION_RATE, FIELD_INTENSITY,
+                                      INCLINATION, LATITUDE, MAX_LEVER_ARM)
 from ..core.motion.translation import checked_vector, MAX_DISTANCE, PRESET_PARAMETERS, PRESETS
 
 #: The vector rows, name -> (meaning, low, high, unit, the elements).
@@ -84,6 +84,12 @@ def _as_text(value: Any) -> str:
     return repr(value)
 
 
+def _scientific(value: float) -> str:
+    # A constant as references print it: 8 significant digits, the exponent unpadded (e-5).
+    mantissa, exponent = f'{value:.7e}'.split('e')
+    return f'{mantissa}e{int(exponent)}'
+
+
 def _translation_rows() -> Tuple[ParameterSpec, ...]:
     rows = []
     for name, meaning in TRANSLATION_MEANINGS.items():
@@ -99,8 +105,8 @@ def _translation_rows() -> Tuple[ParameterSpec, ...]:
 NAVIGATION_PARAMETERS: Tuple[ParameterSpec, ...] = (
     ParameterSpec('earth_rate', False, 'Rotate the reference frame with the Earth: an '
                   'Earth-fixed ENU frame (x east, y north, z up) at latitude, so the gyro also '
-                  'measures the Earth rate 7.2921150e-5 rad/s and the accelerometer the '
-                  'Coriolis and centripetal terms (docs/model.md §15).'),
+                  f'measures the Earth rate {_scientific(EARTH_ROTATION_RATE)} rad/s and the '
+                  'accelerometer the Coriolis and centripetal terms (docs/model.md §15).'),
     ParameterSpec.of(LATITUDE, 'Geodetic latitude of the local tangent frame, rad, in '
                      '[-pi/2, pi/2]; used with earth_rate.'),
     ParameterSpec('translation', 'none', 'Path of the body reference point in the reference '
