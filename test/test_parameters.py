@@ -8,8 +8,8 @@ import pytest
 from quat_ref_node.core import make_model, ParameterError
 from quat_ref_node.core.algebra.timebase import MAX_STAMP_NS
 from quat_ref_node.parameters import (check_value, defaults, GyroConfig, ignored_parameters,
-                                      MAX_PARAMS_FILE_BYTES, PARAMETERS, read_params_file, resolve,
-                                      SPECS)
+                                      MAX_PARAMS_FILE_BYTES, PARAMETERS, RATE_MULTIPLIER_SIM_ONLY,
+                                      read_params_file, resolve, SPECS)
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 
@@ -230,3 +230,13 @@ def test_gyro_config_takes_its_defaults_from_the_table():
                                                               for name in rows}
     assert config.model_name == SPECS['model'].default
     assert config.linger_s == SPECS['linger'].default
+
+
+@pytest.mark.parametrize('clock_mode', ['wall', 'sim', 'ros'])
+def test_rate_multiplier_applies_only_in_sim_mode(clock_mode):
+    """Only sim mode paces at rate_multiplier and takes a new one; the others give the reason."""
+    config = resolve({'clock_mode': clock_mode, 'rate_multiplier': 4.0})
+    sim = clock_mode == 'sim'
+    assert config.pacing_multiplier == (4.0 if sim else 1.0)
+    assert config.refused_change('rate_multiplier') == (None if sim else RATE_MULTIPLIER_SIM_ONLY)
+    assert config.refused_change('linger') is None

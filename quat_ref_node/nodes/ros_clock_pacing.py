@@ -17,6 +17,7 @@ from rclpy.clock import Clock, JumpThreshold, TimeJump
 from rclpy.duration import Duration
 
 from .pacing import late_tolerance_ns, LatenessStats
+from ..parameters import RATE_MULTIPLIER_SIM_ONLY
 
 #: The longest wait between looks at the clock, s: a stop request is seen within it.
 POLL_S = 0.05
@@ -84,9 +85,9 @@ class RosClockPacer:
         Refuse a speed: the ROS clock sets it.
 
         :param multiplier: the requested speed.
-        :raises ValueError: always (the node refuses rate_multiplier outside sim mode).
+        :raises ValueError: always (:data:`~quat_ref_node.parameters.RATE_MULTIPLIER_SIM_ONLY`).
         """
-        raise ValueError('rate_multiplier applies only with clock_mode sim')
+        raise ValueError(RATE_MULTIPLIER_SIM_ONLY)
 
     def stop(self) -> None:
         """End the run: wake a waiting tick, which then returns False."""

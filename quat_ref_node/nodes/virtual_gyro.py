@@ -125,7 +125,7 @@ class VirtualGyro(Node):
         self.pacer: Union[Pacer, RosClockPacer] = (
             RosClockPacer(self.get_clock(), config.dt_ns, config.start_time_ns)
             if config.clock_mode == 'ros'
-            else Pacer(config.dt_ns, config.rate_multiplier if sim else 1.0))
+            else Pacer(config.dt_ns, config.pacing_multiplier))
         #: Other nodes seen publishing /clock while this one does (sim mode).
         self._other_clocks: Set[Tuple[str, str]] = set()
         #: The measured IMU, restamped at t0 when the run starts; its sensor-error pipeline
@@ -247,9 +247,9 @@ class VirtualGyro(Node):
     def _check_change(self, parameters: List[Parameter]) -> SetParametersResult:
         # rclpy has already refused read-only parameters; check the writable ones here.
         for parameter in parameters:
-            if parameter.name == 'rate_multiplier' and self.config.clock_mode != 'sim':
-                return SetParametersResult(
-                    successful=False, reason='rate_multiplier applies only with clock_mode sim')
+            refusal = self.config.refused_change(parameter.name)
+            if refusal is not None:
+                return SetParametersResult(successful=False, reason=refusal)
             try:
                 check_value(parameter.name, parameter.value)
             except ParameterError as error:

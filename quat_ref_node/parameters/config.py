@@ -5,7 +5,7 @@ from typing import Any, Dict, Mapping, Optional, TYPE_CHECKING
 
 from .error_rows import error_spec
 from .navigation import navigation_motion, navigation_settings
-from .table import check_value, defaults
+from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
 from .. import __version__
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
 from ..core.errors import ParameterError
@@ -34,7 +34,8 @@ class GyroConfig:
     :param frame_id: the IMU frame.
     :param reference_frame_id: the truth frame.
     :param clock_mode: ``'wall'`` or ``'sim'``.
-    :param rate_multiplier: sim-mode speed, 0 = unthrottled.
+    :param rate_multiplier: the speed relative to real time, 0 = unthrottled; it applies only
+        in sim mode (:data:`RATE_MULTIPLIER_SIM_ONLY`, :attr:`pacing_multiplier`).
     :param duration_ticks: the number of ticks to publish, 0 = forever.
     :param qos_reliability: ``'reliable'`` or ``'best_effort'``.
     :param qos_depth: the QoS depth.
@@ -89,6 +90,21 @@ class GyroConfig:
     def model_parameters(self) -> Dict[str, float]:
         """Return the model's own parameters."""
         return self.model.parameters()
+
+    @property
+    def pacing_multiplier(self) -> float:
+        """Return the speed of the steady-clock pacing: rate_multiplier in sim mode, else 1."""
+        return self.rate_multiplier if self.refused_change('rate_multiplier') is None else 1.0
+
+    def refused_change(self, name: str) -> Optional[str]:
+        """
+        Return why a running node refuses a new value of ``name``, or None if it takes it.
+
+        :param name: a writable parameter (rclpy refuses the read-only ones itself).
+        """
+        if name == 'rate_multiplier' and self.clock_mode != 'sim':
+            return RATE_MULTIPLIER_SIM_ONLY
+        return None
 
     @property
     def lossless(self) -> bool:

@@ -77,6 +77,10 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
 )
 
 SPECS: Dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
+#: rate_multiplier paces sim mode only (wall mode keeps real time, ros mode follows the ROS
+#: clock): the one statement of that rule, the reason the node gives when it refuses a change in
+#: another mode (:meth:`~quat_ref_node.parameters.GyroConfig.refused_change`).
+RATE_MULTIPLIER_SIM_ONLY = 'rate_multiplier applies only with clock_mode sim'
 
 
 def defaults() -> Dict[str, Any]:
