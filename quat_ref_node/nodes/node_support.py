@@ -60,7 +60,7 @@ def create_diagnostics(node: Node, publish: Callable[[], None]) -> Publisher:
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     """
-    Return the ROS parameter descriptor of one row of the parameter table.
+    Return the ROS parameter descriptor of one row of a node's parameter table.
 
     Float rows are dynamically typed so that ``k3: 0`` in YAML (an integer) is accepted; the
     table's own check then converts it.

@@ -81,6 +81,8 @@ OUTPUTS = {
     'diagnostics': ros_conversion.TOPICS['diagnostics'],
 }
 
+#: truth_monitor's one declarative parameter table (the virtual gyro's is
+#: :data:`quat_ref_node.parameters.PARAMETERS`).
 PARAMETERS: Tuple[ParameterSpec, ...] = (
     ParameterSpec('estimate_topic', 'estimate', "The estimator's orientation topic (a relative "
                   'name follows the namespace; remapping it works too).'),

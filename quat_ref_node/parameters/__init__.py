@@ -1,8 +1,10 @@
 """
-The one declarative table of parameters, shared by the node, the CLI and the bag writer.
+The virtual gyro's one declarative parameter table, shared by the node, the CLI and the bag writer.
 
-No ROS imports: the node turns each row into a ``ParameterDescriptor``; the CLI and the bag
-writer read the same ROS 2 params files with :func:`read_params_file`.
+Each node has its one declarative table of :class:`ParameterSpec` rows: the virtual gyro's is
+:data:`PARAMETERS`, truth_monitor's ``quat_ref_node.nodes.truth_monitor.PARAMETERS``. No ROS
+imports: the node turns each row into a ``ParameterDescriptor``; the CLI and the bag writer read
+the same ROS 2 params files with :func:`read_params_file`.
 
 :mod:`.spec` holds the row type, :mod:`.error_rows` and :mod:`.navigation_rows` the rows of the
 sensor errors and of navigation-grade truth, :mod:`.table` the table composed of them,

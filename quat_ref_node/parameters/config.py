@@ -33,7 +33,7 @@ class GyroConfig:
     :param gravity: g, m/s^2 (0 = not modelled).
     :param frame_id: the IMU frame.
     :param reference_frame_id: the truth frame.
-    :param clock_mode: ``'wall'`` or ``'sim'``.
+    :param clock_mode: ``'wall'``, ``'sim'`` or ``'ros'`` (its row says what each does).
     :param rate_multiplier: the speed relative to real time, 0 = unthrottled; it applies only
         in sim mode (:data:`RATE_MULTIPLIER_SIM_ONLY`, :attr:`pacing_multiplier`).
     :param duration_ticks: the number of ticks to publish, 0 = forever.
