@@ -19,15 +19,15 @@ from .navigation_rows import NAVIGATION_PARAMETERS
 from .params_file import (flatten_parameters, ignored_parameters, MAX_PARAMS_FILE_BYTES,
                           ParamsFileSection, QOS_OVERRIDES_PREFIX, read_params_file,
                           ROS_NODE_PARAMETERS)
-from .spec import model_rows, ParameterSpec, require_frame_id
+from .spec import frame_id_row, model_rows, ParameterSpec, require_frame_id
 from .table import (check_value, DEFAULT_MODEL, defaults, PARAMETERS, RATE_MULTIPLIER_SIM_ONLY,
                     SPECS)
 
 __all__ = [
     'check_last_stamp', 'check_value', 'DEFAULT_MODEL', 'defaults', 'ERROR_PARAMETERS',
-    'error_spec', 'ERROR_TERM_NAMES', 'flatten_parameters', 'GyroConfig', 'ignored_parameters',
-    'MAX_PARAMS_FILE_BYTES', 'model_rows', 'NAVIGATION_PARAMETERS', 'navigation_motion',
-    'navigation_settings', 'PARAMETERS', 'ParameterSpec', 'ParamsFileSection',
-    'QOS_OVERRIDES_PREFIX', 'RATE_MULTIPLIER_SIM_ONLY', 'read_params_file', 'require_frame_id',
-    'resolve', 'ROS_NODE_PARAMETERS', 'SPECS', 'translation_parameters',
+    'error_spec', 'ERROR_TERM_NAMES', 'flatten_parameters', 'frame_id_row', 'GyroConfig',
+    'ignored_parameters', 'MAX_PARAMS_FILE_BYTES', 'model_rows', 'NAVIGATION_PARAMETERS',
+    'navigation_motion', 'navigation_settings', 'PARAMETERS', 'ParameterSpec',
+    'ParamsFileSection', 'QOS_OVERRIDES_PREFIX', 'RATE_MULTIPLIER_SIM_ONLY', 'read_params_file',
+    'require_frame_id', 'resolve', 'ROS_NODE_PARAMETERS', 'SPECS', 'translation_parameters',
 ]

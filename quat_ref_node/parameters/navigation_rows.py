@@ -8,7 +8,7 @@ preset's terms are one flat array, :data:`TERM_NUMBERS` numbers per term.
 import math
 from typing import Any, Callable, Tuple
 
-from .spec import array_elements, ParameterSpec, require_frame_id
+from .spec import array_elements, frame_id_row, ParameterSpec
 from ..core.errors import ParameterError
 from ..core.motion.navigation import (DECLINATION, EARTH_ROTATION_RATE, FIELD_INTENSITY,
                                       INCLINATION, LATITUDE, MAX_LEVER_ARM)
@@ -118,10 +118,9 @@ NAVIGATION_PARAMETERS: Tuple[ParameterSpec, ...] = (
                     f'[{low!r}, {high!r}].', check=_vector_check(low, high, unit),
                     rule=f'three numbers {axes} in [{low!r}, {high!r}] {unit}')
       for name, (meaning, low, high, unit, axes) in VECTOR_ROWS.items()),
-    ParameterSpec('body_frame_id', 'base_link', 'Body frame: the child frame of truth/odometry '
-                  'and, with lever_arm or mounting_rpy, of the transform reference_frame_id -> '
-                  'body_frame_id on /tf, with body_frame_id -> frame_id on /tf_static.',
-                  check=require_frame_id, rule='a tf2 frame id (no leading "/", no spaces)'),
+    frame_id_row('body_frame_id', 'base_link', 'Body frame: the child frame of truth/odometry '
+                 'and, with lever_arm or mounting_rpy, of the transform reference_frame_id -> '
+                 'body_frame_id on /tf, with body_frame_id -> frame_id on /tf_static.'),
     ParameterSpec('magnetometer', False, 'Also publish imu/mag (sensor_msgs/MagneticField): '
                   'the exact mean over each tick, in the IMU frame, T, of the field of '
                   'mag.intensity, mag.declination and mag.inclination.'),

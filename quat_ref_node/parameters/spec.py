@@ -93,6 +93,18 @@ class ParameterSpec:
         return cls(row.name, row.default, description, row.minimum, row.maximum)
 
 
+def frame_id_row(name: str, default: str, description: str) -> ParameterSpec:
+    """
+    Return the row of a frame id parameter, checked by :func:`require_frame_id`.
+
+    :param name: the parameter's name.
+    :param default: its default frame.
+    :param description: what the frame is.
+    """
+    return ParameterSpec(name, default, description, check=require_frame_id,
+                         rule='a tf2 frame id (no leading "/", no spaces)')
+
+
 def model_rows(model: Type[ReferenceModel]) -> Tuple[ParameterSpec, ...]:
     """
     Return the node's rows of a model's parameters, each described as ``'model: meaning.'``.

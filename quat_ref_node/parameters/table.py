@@ -8,7 +8,7 @@ from typing import Any, Dict, Mapping, Tuple
 
 from .error_rows import ERROR_PARAMETERS
 from .navigation_rows import NAVIGATION_PARAMETERS
-from .spec import model_rows, ParameterSpec, require_frame_id
+from .spec import frame_id_row, model_rows, ParameterSpec
 from ..core.algebra.timebase import MAX_STAMP_NS
 from ..core.errors import ParameterError, require_int, require_real
 from ..core.motion.models import GRAVITY, MODELS, ThreeFrequencyModel
@@ -27,10 +27,8 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   'must fit a ROS message (int32 seconds, until 2038-01-19).', -1,
                   MAX_STAMP_NS),
     ParameterSpec.of(GRAVITY, f'{GRAVITY.meaning()}; 0 publishes zero linear acceleration.'),
-    ParameterSpec('frame_id', 'imu_link', 'Body (sensor) frame of the IMU messages.',
-                  check=require_frame_id, rule='a tf2 frame id (no leading "/", no spaces)'),
-    ParameterSpec('reference_frame_id', 'world', 'Reference frame of the truth messages.',
-                  check=require_frame_id, rule='a tf2 frame id (no leading "/", no spaces)'),
+    frame_id_row('frame_id', 'imu_link', 'Body (sensor) frame of the IMU messages.'),
+    frame_id_row('reference_frame_id', 'world', 'Reference frame of the truth messages.'),
     ParameterSpec('clock_mode', 'wall', 'wall: real-time pacing on a steady clock, stamps '
                   'from the system time; sim: publish /clock with model time; ros: follow the '
                   "node's ROS clock (with use_sim_time, another node's /clock, e.g. Gazebo or "
