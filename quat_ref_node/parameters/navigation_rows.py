@@ -12,7 +12,8 @@ from .spec import array_elements, frame_id_row, ParameterSpec
 from ..core.errors import ParameterError
 from ..core.motion.navigation import (DECLINATION, EARTH_ROTATION_RATE, FIELD_INTENSITY,
                                       INCLINATION, LATITUDE, MAX_LEVER_ARM)
-from ..core.motion.translation import checked_vector, MAX_DISTANCE, PRESET_PARAMETERS, PRESETS
+from ..core.motion.translation import (checked_vector, MAX_DISTANCE, MAX_HARMONICS,
+                                       PRESET_PARAMETERS, PRESETS)
 
 #: The vector rows, name -> (meaning, low, high, unit, the elements).
 VECTOR_ROWS = {
@@ -41,7 +42,7 @@ TRANSLATION_MEANINGS = {
     'amplitude': 'vibration: [ax, ay, az], m, each in [0, 1e5]',
     'terms': f'harmonics: {TERM_NUMBERS} numbers per term, frequency f (rad/s, in [0, 1e4]), '
              'then cos amplitudes x, y, z and sin amplitudes x, y, z (m), for '
-             'cos(f t) and sin(f t); at most 16 terms',
+             f'cos(f t) and sin(f t); at most {MAX_HARMONICS} terms',
 }
 #: The magnetic field rows (the only navigation rows under mag.; the mag.* error terms are the
 #: error model's).
