@@ -37,6 +37,7 @@
     <choice value="imu"/>
     <choice value="quaternion_stamped"/>
     <choice value="pose_stamped"/>
+    <choice value="pose_with_covariance_stamped"/>
     <choice value="odometry"/>
   </arg>
 
