@@ -10,6 +10,7 @@ substitutions the file uses and builds each node's command line as ``launch_ros`
 ``--ros-args``, the node name and namespace, then one ``--params-file`` per parameter source in
 order (the parameters of ``set_parameter`` first, as a ``/**`` file; consecutive ``name`` /
 ``value`` params as one ``/**`` file, each value typed by YAML; a ``from`` file as it is).
+:func:`parameters_set` tells which node parameters each argument sets.
 """
 
 import os
@@ -87,6 +88,41 @@ def grammar_errors(root: ElementTree.Element) -> List[str]:
 def arguments(root: ElementTree.Element) -> Dict[str, ElementTree.Element]:
     """Return the declared <arg> elements of the launch file by name."""
     return {arg.get('name'): arg for arg in root.iter('arg')}
+
+
+#: Where an argument is a parameter's value: ``(executable, parameter)``, executable None for every
+#: node (a ``<set_parameter>``).
+Place = Tuple[Optional[str], str]
+
+
+def parameters_set(root: ElementTree.Element) -> Tuple[Dict[str, List[Place]], List[str]]:
+    """
+    Return the node parameters each argument sets, as a parameter's whole value ``$(var NAME)``.
+
+    :param root: the parsed launch file.
+    :returns: ``{argument: [(executable, parameter), ...]}`` (executable None for a
+        ``<set_parameter>``: every node after it in its scope), and ``name=value`` of each
+        parameter whose value holds an argument within a longer text.
+    """
+    found: Dict[str, List[Place]] = {}
+    partial: List[str] = []
+    for element in root.iter():
+        if element.tag == 'set_parameter':
+            places = [(None, element)]
+        elif element.tag == 'node':
+            places = [(element.get('exec'), param) for param in element.iter('param')
+                      if 'name' in param.attrib]
+        else:
+            continue
+        for executable, param in places:
+            value = param.get('value', '')
+            whole = SUBSTITUTION.fullmatch(value)
+            if whole and whole.group(1) == 'var':
+                place = (executable, param.get('name'))
+                found.setdefault(whole.group(2).strip(), []).append(place)
+            elif any(kind == 'var' for kind, _ in SUBSTITUTION.findall(value)):
+                partial.append(f'{param.get("name")}={value}')
+    return found, partial
 
 
 def substitute(text: str, values: Mapping[str, str], share: str) -> str:
