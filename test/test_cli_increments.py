@@ -227,14 +227,14 @@ def test_out_writes_the_same_csv_and_leaves_no_temporary_file(capsys, tmp_path):
 def test_failure_while_writing_leaves_no_file(capsys, tmp_path, monkeypatch, file_format):
     """An error after the first block leaves neither the output nor a temporary file."""
     import quat_ref_node.cli.increments as increments
-    real_iter_blocks = increments.iter_blocks
+    real_blocks = increments.ImuStream.blocks
 
     def failing_blocks(*args, **kwargs):
-        blocks = real_iter_blocks(*args, **kwargs)
+        blocks = real_blocks(*args, **kwargs)
         yield next(blocks)
         raise ParameterError('test', 1, 'a failure in the second block')
 
-    monkeypatch.setattr(increments, 'iter_blocks', failing_blocks)
+    monkeypatch.setattr(increments.ImuStream, 'blocks', failing_blocks)
     old = tmp_path / 'old.csv'
     old.write_text('keep me', encoding='utf-8')
     for path in (tmp_path / 'new.out', old):
