@@ -1,7 +1,9 @@
 """
 The core is pure numpy, and the quat_ref command loads its heavy dependencies lazily.
 
-Each room imports only the rooms below it, and no subcommand module imports another.
+Each room imports only the rooms below it (inside the core too: algebra, motion, imu, scoring,
+estimators, campaign), no module is in an import cycle, and no subcommand module imports
+another.
 """
 
 import ast
@@ -65,49 +67,190 @@ ROOMS = {
     'cli': ({'numpy', 'allantools', 'yaml'},
             {'core', 'parameters', 'signals', 'formats', 'runner', '__version__'}),
 }
+#: The rooms inside the core, lowest first: each may import those before it, not after.
+CORE_LAYERS = ('algebra', 'motion', 'imu', 'scoring', 'estimators', 'campaign')
+#: What the core's own modules (beside its rooms) may import of the core.
+CORE_MODULES = {'errors': set(), 'bounded_json': {'errors'}, 'diagnostics': {'algebra', 'errors'}}
 PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                        'quat_ref_node')
 
 
-def imports_of(path: str, room: str) -> list:
-    """
-    Return ``(kind, name)`` of every import in a module: ('third', top) or ('room', first).
+def package_modules() -> dict:
+    """Return every module of quat_ref_node by dotted name, with its file, subfolders too."""
+    modules = {}
+    for path in glob.glob(os.path.join(PACKAGE, '**', '*.py'), recursive=True):
+        parts = os.path.relpath(path, os.path.dirname(PACKAGE))[:-3].split(os.sep)
+        if parts[-1] == '__init__':
+            parts = parts[:-1]
+        modules['.'.join(parts)] = path
+    return modules
 
-    :param path: the module file.
-    :param room: its room (the first name below quat_ref_node).
+
+def imports_of(name: str, path: str, modules) -> list:
     """
+    Return ``(kind, name)`` of every import of a module, at any depth of its code.
+
+    ('third', top) for a top-level package outside quat_ref_node; ('module', dotted) for a
+    module of quat_ref_node, relative imports resolved (``from . import x`` names module x
+    when it is one).
+
+    :param name: the module's dotted name.
+    :param path: its file.
+    :param modules: every module of the package, by dotted name.
+    """
+    package = name if path.endswith('__init__.py') else name.rsplit('.', 1)[0]
     found = []
     for node in ast.walk(ast.parse(open(path, encoding='utf-8').read())):
         if isinstance(node, ast.Import):
-            found += [('third', alias.name.split('.')[0]) for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0:
-            found.append(('third', node.module.split('.')[0]))
+            targets = [alias.name for alias in node.names]
+            names = [[] for _ in targets]
         elif isinstance(node, ast.ImportFrom):
-            inside_room = os.path.dirname(path) != PACKAGE
-            base = [room] if inside_room else []
-            parts = base[:len(base) - (node.level - 1)] if node.level > 1 else base
-            target = parts + (node.module.split('.') if node.module else [])
-            names = [alias.name for alias in node.names] if not target else [target[0]]
-            found += [('room', name) for name in names]
+            base = package.split('.')
+            if node.level:
+                base = base[:len(base) - (node.level - 1)]
+            else:
+                base = []
+            targets = ['.'.join(base + (node.module.split('.') if node.module else []))]
+            names = [[alias.name for alias in node.names]]
+        else:
+            continue
+        for target, imported in zip(targets, names):
+            if target.split('.')[0] != 'quat_ref_node':
+                found.append(('third', target.split('.')[0]))
+                continue
+            submodules = [f'{target}.{item}' for item in imported
+                          if f'{target}.{item}' in modules]
+            found += [('module', module) for module in submodules or [target]]
     return found
+
+
+def room_of(module: str) -> str:
+    """
+    Return a module's room: the first name below quat_ref_node (``__version__`` for the root).
+
+    :param module: its dotted name.
+    """
+    parts = module.split('.')
+    return parts[1] if len(parts) > 1 else '__version__'
 
 
 @pytest.mark.parametrize('room', sorted(ROOMS))
 def test_each_room_imports_only_what_it_may(room):
     """core: numpy/scipy; formats: no rclpy, no nodes or cli; nodes: no cli; cli: no nodes."""
     third_party, rooms = ROOMS[room]
-    folder = os.path.join(PACKAGE, room)
-    paths = (glob.glob(os.path.join(folder, '*.py')) if os.path.isdir(folder)
-             else [folder + '.py'])
-    assert paths, room
+    modules = package_modules()
+    mine = {name: path for name, path in modules.items() if room_of(name) == room}
+    assert mine, room
     wrong = []
-    for path in paths:
-        for kind, name in imports_of(path, room):
-            allowed = (name in sys.stdlib_module_names or name in third_party if kind == 'third'
-                       else name == room or name in rooms)
+    for name, path in mine.items():
+        for kind, target in imports_of(name, path, modules):
+            allowed = (target in sys.stdlib_module_names or target in third_party
+                       if kind == 'third' else room_of(target) in rooms | {room})
             if not allowed:
-                wrong.append(f'{os.path.relpath(path, PACKAGE)}: {kind} {name}')
+                wrong.append(f'{name}: {kind} {target}')
     assert wrong == [], f'{room} imports what it may not: {wrong}'
+
+
+def core_place(module: str):
+    """
+    Return where a core module stands: ('layer', index) in a room, or ('module', its name).
+
+    :param module: a dotted name below quat_ref_node.core.
+    """
+    parts = module.split('.')
+    if len(parts) == 2:
+        return ('package', '')
+    if parts[2] in CORE_LAYERS:
+        return ('layer', CORE_LAYERS.index(parts[2]))
+    return ('module', parts[2])
+
+
+def test_the_core_rooms_import_only_the_rooms_below_them():
+    """algebra <- motion <- imu <- scoring <- estimators <- campaign; errors beneath all."""
+    modules = package_modules()
+    core = {name: path for name, path in modules.items() if room_of(name) == 'core'}
+    assert {name.split('.')[2] for name in core if len(name.split('.')) > 2} >= set(
+        CORE_LAYERS) | set(CORE_MODULES)
+    wrong = []
+    for name, path in core.items():
+        kind, place = core_place(name)
+        for target_kind, target in imports_of(name, path, modules):
+            if target_kind != 'module' or room_of(target) != 'core':
+                continue
+            target_place = core_place(target)
+            if kind == 'package':
+                continue  # core/__init__.py gathers the public names
+            if target_place[0] == 'package':
+                wrong.append(f'{name} imports the core package {target}')
+            elif kind == 'layer':
+                if target_place[0] == 'layer' and target_place[1] > place:
+                    wrong.append(f'{name} imports {target}, a room above it')
+                elif target_place[0] == 'module' and target_place[1] not in CORE_MODULES:
+                    wrong.append(f'{name} imports {target}')
+            else:
+                below = CORE_MODULES.get(place, set())
+                target_name = (CORE_LAYERS[target_place[1]] if target_place[0] == 'layer'
+                               else target_place[1])
+                if target_name != place and target_name not in below:
+                    wrong.append(f'{name} imports {target}, which it may not')
+    assert wrong == [], f'core modules import above their room: {wrong}'
+
+
+def import_cycles(graph: dict) -> list:
+    """
+    Return the cycles of an import graph: its strongly connected parts of two or more modules.
+
+    :param graph: module -> the set of modules it imports.
+    """
+    index, low, stack, on_stack, parts = {}, {}, [], set(), []
+
+    def visit(module):
+        index[module] = low[module] = len(index)
+        stack.append(module)
+        on_stack.add(module)
+        for target in sorted(graph.get(module, ())):
+            if target not in index:
+                visit(target)
+                low[module] = min(low[module], low[target])
+            elif target in on_stack:
+                low[module] = min(low[module], index[target])
+        if low[module] == index[module]:
+            part = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                part.append(member)
+                if member == module:
+                    break
+            if len(part) > 1:
+                parts.append(sorted(part))
+
+    for module in sorted(graph):
+        if module not in index:
+            visit(module)
+    return parts
+
+
+def package_import_graph() -> dict:
+    """Return module -> modules of quat_ref_node it imports (packages of a module aside)."""
+    modules = package_modules()
+    return {name: {target for kind, target in imports_of(name, path, modules)
+                   if kind == 'module' and target != name
+                   and not name.startswith(target + '.')}
+            for name, path in modules.items()}
+
+
+def test_no_module_of_the_package_is_in_an_import_cycle():
+    """The import graph of every module, lazy imports too, has no cycle."""
+    cycles = import_cycles(package_import_graph())
+    assert cycles == [], f'import cycles: {cycles}'
+
+
+def test_the_cycle_check_finds_a_cycle():
+    """Two modules importing each other, and a longer loop, are found; a chain is not."""
+    assert import_cycles({'a': {'b'}, 'b': {'a'}, 'c': {'a'}}) == [['a', 'b']]
+    assert import_cycles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == [['a', 'b', 'c']]
+    assert import_cycles({'a': {'b'}, 'b': {'c'}, 'c': set()}) == []
 
 
 def test_formats_load_no_rclpy_and_nodes_no_cli():
