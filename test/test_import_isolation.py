@@ -166,7 +166,7 @@ def core_place(module: str):
 
 
 def test_the_core_rooms_import_only_the_rooms_below_them():
-    """Core rooms: algebra <- motion <- imu <- scoring <- estimators <- campaign; errors under all."""
+    """Core rooms: algebra <- motion <- imu <- scoring <- estimators <- campaign."""
     modules = package_modules()
     core = {name: path for name, path in modules.items() if room_of(name) == 'core'}
     assert {name.split('.')[2] for name in core if len(name.split('.')) > 2} >= set(
