@@ -26,12 +26,12 @@ from typing import List, Sequence, Tuple
 
 import numpy
 from quat_ref_node.core.algebra.rotation import from_rotation_vector, multiply, to_matrix
+from quat_ref_node.core.motion.models import STANDARD_GRAVITY
 from quat_ref_node.parameters import GyroConfig, read_params_file, resolve
 from tables import table
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 PRESETS = ('quat_ref.yaml', 'precession.yaml', 'coning.yaml')
-GRAVITY = 9.80665
 #: At most this many ticks per preset (the presets' own durations are shorter or equal).
 MAX_TICKS = 10_000
 
@@ -42,7 +42,8 @@ def load(name: str) -> GyroConfig:
 
     :param name: the file name under config/.
     """
-    return resolve({**read_params_file(os.path.join(CONFIG, name)).values, 'gravity': GRAVITY})
+    return resolve({**read_params_file(os.path.join(CONFIG, name)).values,
+                    'gravity': STANDARD_GRAVITY})
 
 
 def up_in_body(quaternions: numpy.ndarray) -> numpy.ndarray:
@@ -77,7 +78,7 @@ def pairing_row(name: str) -> Tuple[str, ...]:
     config = load(name)
     model, dt_ns = config.model, config.dt_ns
     count = min(config.duration_ticks or MAX_TICKS, MAX_TICKS)
-    forces = model.mean_specific_force(1, count + 1, dt_ns, GRAVITY)  # ticks 1 .. count+1
+    forces = model.mean_specific_force(1, count + 1, dt_ns, STANDARD_GRAVITY)  # ticks 1 .. count+1
     start = up_in_body(model.quaternion_at_ticks(0, count, dt_ns))
     end = up_in_body(model.quaternion_at_ticks(1, count, dt_ns))
     middle = up_in_body(model.quaternion((numpy.arange(1, count + 1) - 0.5) * dt_ns * 1e-9))
@@ -101,7 +102,7 @@ def mahony_tilt_rms(config: GyroConfig, gain: float, feed: str) -> float:
     dt = dt_ns * 1e-9
     count = min(config.duration_ticks or MAX_TICKS, MAX_TICKS)
     increments = model.increments(1, count, dt_ns)
-    forces = model.mean_specific_force(1, count, dt_ns, GRAVITY)
+    forces = model.mean_specific_force(1, count, dt_ns, STANDARD_GRAVITY)
     truth_ups = up_in_body(model.quaternion_at_ticks(1, count, dt_ns))
     estimate = model.quaternion_at_ticks(0, 1, dt_ns)[0]  # starts at the truth
     half_turns = from_rotation_vector(0.5 * increments)

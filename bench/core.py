@@ -24,10 +24,10 @@ from typing import Callable, List, Tuple
 
 import numpy
 from quat_ref_node.core import compute_block, iter_blocks, make_model, ReferenceModel, Timebase
+from quat_ref_node.core.motion.models import STANDARD_GRAVITY
 from tables import table
 
 DT_NS = 1_000_000  # 1 kHz
-GRAVITY = 9.80665
 TARGET = 3.0e6  # ticks/s
 #: The paper's Fig. 3-4 case with a general mixing (eta, xi) = (0.6, 0.8).
 PARAMETERS = {'k1': 0.015, 'k2': 0.025, 'k3': 0.03, 'eta': 0.6, 'xi': 0.8}
@@ -93,7 +93,7 @@ def consume_blocks(ticks: int) -> float:
     :param ticks: the number of ticks.
     """
     total = 0.0
-    for block in iter_blocks(build_model(), Timebase(DT_NS), 1, ticks, GRAVITY):
+    for block in iter_blocks(build_model(), Timebase(DT_NS), 1, ticks, STANDARD_GRAVITY):
         total += float(block.increments.sum() + block.quaternions[-1, 0])
     return total
 
@@ -189,7 +189,7 @@ def main() -> int:
         before, after = rss[count]
         rows.append((f'{count:,}', 'blocks of 65536', f'{seconds:.1f}',
                      f'{peak / 2**20:.1f}', f'{(after - before) / 1024:.1f}'))
-    peak = traced_peak_bytes(lambda: compute_block(model, timebase, 1, small, GRAVITY))
+    peak = traced_peak_bytes(lambda: compute_block(model, timebase, 1, small, STANDARD_GRAVITY))
     rows.append((f'{small:,}', 'one block', '', f'{peak / 2**20:.1f}', ''))
     print('Memory (traced: tracemalloc, which slows numpy; RSS: a fresh process, over its '
           'baseline):')

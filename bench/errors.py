@@ -31,11 +31,11 @@ from quat_ref_node.core.imu.error_model import (error_model_spec, ErrorModelSpec
 from quat_ref_node.core.imu.error_stages import (gauss_markov_constants, random_walk_constants,
                                                  SUB_LSB_BITS)
 from quat_ref_node.core.imu.stream import ImuStream, SensorErrors
+from quat_ref_node.core.motion.models import STANDARD_GRAVITY
 import scipy
 from tables import table
 
 DT_NS = 1_000_000  # 1 kHz
-GRAVITY = 9.80665
 TARGETS = {'tactical preset (all terms)': 3.0e5, 'white noise + fixed bias': 1.0e6}
 PARAMETERS = {'k1': 0.015, 'k2': 0.025, 'k3': 0.03, 'eta': 0.6, 'xi': 0.8}
 
@@ -159,7 +159,7 @@ def exact_ticks(timebase: Timebase, ticks: int) -> TickBlock:
     :param ticks: the number of ticks.
     """
     return compute_block(make_model('three_frequency', PARAMETERS), timebase, 1, ticks,
-                         GRAVITY)
+                         STANDARD_GRAVITY)
 
 
 def naive_seconds(model: ImuErrorModel, timebase: Timebase, ticks: int

@@ -19,12 +19,13 @@ import numpy
 from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
-from .common import add_error_options, Progress
+from .common import add_error_options, MAX_TICKS, Progress
 from ..core.algebra.timebase import duration_ticks, NS_PER_S, ns_to_seconds, seconds_to_ns
 from ..core.errors import ParameterError, require_real
 from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
                                        realised_response, SENSOR_NAMES, SensorCurves,
                                        simulate_at_rest, varies)
+from ..parameters import SPECS
 
 Array = NDArray[numpy.float64]
 
@@ -32,9 +33,8 @@ Array = NDArray[numpy.float64]
 DEVIATION_UNITS = {'gyro': 'rad/s', 'accel': 'm/s^2'}
 COEFFICIENTS = (('N', 'noise_density'), ('B', 'bias_instability'), ('K', 'random_walk'))
 DEFAULT_CONFIDENCE = 0.95
-#: The fewest and the most ticks analysed (memory: about 60 bytes per tick).
+#: The fewest ticks analysed (the most: MAX_TICKS).
 MIN_TICKS = 100
-MAX_TICKS = 10_000_000
 IMU_TOPIC = '/imu/data_raw'
 TRUTH_TOPIC = '/truth/imu'
 IMU_MODEL_TOPIC = '/quat_ref/imu_model'
@@ -102,7 +102,7 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     add_error_options(parser)
     group = parser.add_argument_group('run', 'Simulate the error model instead of reading a '
                                       'bag.')
-    group.add_argument('--dt', type=float, default=0.01, metavar='S',
+    group.add_argument('--dt', type=float, default=SPECS['dt'].default, metavar='S',
                        help='tick length, s, rounded to integer ns (default: %(default)s)')
     group.add_argument('--duration', type=float, default=3600.0, metavar='S',
                        help='simulated time, s (default: %(default)s)')
@@ -115,7 +115,7 @@ def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int]:
     :param args: the parsed arguments.
     :raises ParameterError: naming the option of a bad value.
     """
-    from ..parameters import check_value, ERROR_PARAMETERS, error_spec, SPECS
+    from ..parameters import check_value, ERROR_PARAMETERS, error_spec
 
     given = {row.name: getattr(args, row.name) for row in ERROR_PARAMETERS
              if getattr(args, row.name) is not None}

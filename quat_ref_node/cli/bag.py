@@ -8,6 +8,7 @@ import time
 from . import CommandError, EXIT_STATUS
 from .common import add_config_options, add_error_options, load_config, Progress
 from ..core.algebra.timebase import ns_to_seconds
+from ..core.motion.models import STANDARD_GRAVITY
 from ..signals import StopSignals
 
 
@@ -48,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help='storage format (default: %(default)s, as on Jazzy)')
     output.add_argument('--gravity', type=float, metavar='G',
                         help='gravity for the specific force, m/s^2; 0 = zero acceleration '
-                             '(default: the params file, else 9.80665)')
+                             f'(default: the params file, else {STANDARD_GRAVITY:g})')
     output.add_argument('--start-time-ns', type=int, metavar='NS',
                         help='stamp of model time 0, ns (default: the params file, else 0)')
     parser.set_defaults(handler=run)

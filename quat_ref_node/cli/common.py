@@ -13,6 +13,9 @@ from ..parameters import (ERROR_PARAMETERS, GyroConfig, ignored_parameters, read
                           resolve, SPECS)
 
 #: The sensor-error terms: every error row but the model's name and the seed.
+#: The most ticks a command computes and holds at once (the curves of quat_ref plot, the errors
+#: of quat_ref allan, about 60 bytes a tick): a few seconds of work; more are refused.
+MAX_TICKS = 10_000_000
 ERROR_TERMS = tuple(spec for spec in ERROR_PARAMETERS
                     if spec.name not in ('error_model', 'error_seed'))
 

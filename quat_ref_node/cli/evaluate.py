@@ -7,7 +7,7 @@ import math
 from typing import Any, Dict, List, Optional, Tuple
 
 from . import CommandError, EXIT_STATUS
-from ..core.algebra.timebase import NS_PER_S, seconds_to_ns
+from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
 from ..core.scoring.attitude import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
 from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
@@ -100,7 +100,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help='the model description topic (default: %(default)s)')
     parser.add_argument('--truth-topic', default='/truth/orientation', metavar='TOPIC',
                         help='truth used when the bag has no model (default: %(default)s)')
-    parser.add_argument('--horizon-s', type=float, default=DEFAULT_HORIZON_NS / NS_PER_S,
+    parser.add_argument('--horizon-s', type=float, default=ns_to_seconds(DEFAULT_HORIZON_NS),
                         metavar='S',
                         help='the largest step forward, s, from the last accepted estimate '
                              'stamp (the first: from t0) taken at once; a longer '
@@ -284,7 +284,8 @@ def _notes(topic: str, messages: EstimateMessages, summary: Dict[str, Any]) -> L
         notes.append(f'missing: {rejected["missing"]} message(s) of {topic}: '
                      f'{REJECTIONS["missing"]}')
     if rejected['beyond_horizon']:
+        horizon_s = ns_to_seconds(summary['horizon_ns'])
         notes.append(f'beyond_horizon: {rejected["beyond_horizon"]} estimate(s) stamped more '
-                     f'than {summary["horizon_ns"] / NS_PER_S:g} s after the last accepted one '
+                     f'than {horizon_s:g} s after the last accepted one '
                      '(the first: after t0); --horizon-s sets it')
     return notes

@@ -7,7 +7,8 @@ import numpy
 from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
-from .common import add_config_options, configured_ticks, load_config, model_title, Progress
+from .common import (add_config_options, configured_ticks, load_config, MAX_TICKS, model_title,
+                     Progress)
 from ..core.algebra.timebase import ns_to_seconds, Timebase
 from ..core.motion.models import ReferenceModel
 from ..core.motion.ticks import iter_blocks
@@ -15,9 +16,6 @@ from ..formats.figures import draw_quasi, draw_trajectories, save_png
 
 #: At most this many points per curve; longer runs draw every k-th tick.
 MAX_POINTS = 200_000
-#: At most this many ticks are computed for a figure (a few seconds); more are refused, as no
-#: figure can show them.
-MAX_TICKS = 10_000_000
 
 FIGURES = ('quasi', 'trajectories')
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import math
 from typing import List, Mapping, Optional, Sequence, Tuple
 
-from .algebra.timebase import NS_PER_S
+from .algebra.timebase import ns_to_seconds
 
 #: The levels of diagnostic_msgs/DiagnosticStatus.
 OK, WARN, ERROR = 0, 1, 2
@@ -78,10 +78,6 @@ def _worst(findings: Sequence[Tuple[int, str]]) -> Tuple[int, str]:
 
 def _ms(nanoseconds: int) -> str:
     return f'{nanoseconds / 1e6:.3f}'
-
-
-def _seconds(ns: int) -> float:
-    return ns / NS_PER_S
 
 
 @dataclass(frozen=True)
@@ -155,12 +151,12 @@ def gyro_statuses(settings: GyroSettings, now: GyroSnapshot,
 
 
 def _pacing(settings: GyroSettings, now: GyroSnapshot, before: GyroSnapshot) -> Status:
-    period_s = max(_seconds(now.steady_ns - before.steady_ns), 1e-9)
+    period_s = max(ns_to_seconds(now.steady_ns - before.steady_ns), 1e-9)
     ticks = now.ticks - before.ticks
     paced = now.paced - before.paced
     late = now.late - before.late
     late_share = late / paced if paced else 0.0
-    behind_s = _seconds(now.behind_ns)
+    behind_s = ns_to_seconds(now.behind_ns)
     findings = [(OK, '')]
     if now.phase == 'waiting':
         findings.append((OK, f'waiting for {settings.wait_for_subscribers} subscribing node(s) '
@@ -172,7 +168,7 @@ def _pacing(settings: GyroSettings, now: GyroSnapshot, before: GyroSnapshot) -> 
         findings.append((OK, 'held back by slow reliable subscribers (see delivery)'))
     elif behind_s > BEHIND_ERROR_S:
         findings.append((ERROR, f'{behind_s:.1f} s behind schedule: this machine cannot publish '
-                         f'a tick every {_seconds(settings.dt_ns):g} s'
+                         f'a tick every {ns_to_seconds(settings.dt_ns):g} s'
                          + (' at this rate_multiplier' if settings.clock_mode == 'sim' else '')
                          + '; raise dt' + (' or lower rate_multiplier'
                                            if settings.clock_mode == 'sim' else '')
@@ -280,7 +276,7 @@ def monitor_status(settings: MonitorSettings, hardware_id: str, now: MonitorSnap
     :param now: the counters now.
     :param before: the counters one period earlier (or at the start).
     """
-    period_s = max(_seconds(now.steady_ns - before.steady_ns), 1e-9)
+    period_s = max(ns_to_seconds(now.steady_ns - before.steady_ns), 1e-9)
     # Differences of totals; a new model restarts the statistics, so a total can go down.
     used = max(0, now.used - before.used)
     rejected = {reason: count - before.rejected.get(reason, 0)

@@ -27,6 +27,8 @@ from types import TracebackType
 from typing import (Callable, Deque, Dict, Generic, Iterator, List, NamedTuple, Optional, Protocol,
                     runtime_checkable, Tuple, Type, TypeVar)
 
+from ..core.algebra.timebase import ns_to_seconds
+
 #: A tick counts as late when it is emitted more than half a period, or 1 ms, after its deadline.
 MAX_LATE_TOLERANCE_NS = 1_000_000
 #: Lateness histogram resolution and range; later ticks fall into the last bin.
@@ -394,11 +396,12 @@ class Pacer:
         if timeout_ns > NEAR_NS:
             self._waker.clear()
             # A stop or a change after the clear sets the waker; one before it shows here.
-            if self._stopped or self._speed is not speed or self._waker.wait(timeout_ns / 1e9):
+            if (self._stopped or self._speed is not speed
+                    or self._waker.wait(ns_to_seconds(timeout_ns))):
                 return False
             self.margin.record(self.clock() - now - timeout_ns)
             return False
-        self._sleep(timeout_ns / 1e9)
+        self._sleep(ns_to_seconds(timeout_ns))
         self.margin.record(self.clock() - now - timeout_ns)
         return True
 
@@ -600,7 +603,7 @@ def restore_normal_priority(set_scheduler: Optional[Callable[..., None]] =
         return 'normal priority'
     set_scheduler(0, os.SCHED_OTHER, os.sched_param(0))
     return ('normal priority again: every tick has been late for '
-            f'{OVERLOAD_NS / 1e9:g} s, this machine cannot keep up with the rate, and a '
+            f'{ns_to_seconds(OVERLOAD_NS):g} s, this machine cannot keep up with the rate, and a '
             'real-time thread that never sleeps would take a core from every other thread')
 
 

@@ -17,6 +17,7 @@ from rclpy.clock import Clock, JumpThreshold, TimeJump
 from rclpy.duration import Duration
 
 from .pacing import late_tolerance_ns, LatenessStats
+from ..core.algebra.timebase import ns_to_seconds
 from ..parameters import RATE_MULTIPLIER_SIM_ONLY
 
 #: The longest wait between looks at the clock, s: a stop request is seen within it.
@@ -163,7 +164,7 @@ class RosClockPacer:
         # so sleep until the deadline, at most POLL_S.
         timeout = POLL_S
         if remaining_ns is not None and not self.ros_clock.ros_time_is_active:
-            timeout = min(POLL_S, remaining_ns / 1e9)
+            timeout = min(POLL_S, ns_to_seconds(remaining_ns))
         self._advanced.wait(timeout)
         self._advanced.clear()
 

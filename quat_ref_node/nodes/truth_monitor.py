@@ -50,7 +50,7 @@ from std_msgs.msg import Float64, String
 from .node_support import (create_diagnostics, declare_table, LATCHED, parameter_help,
                            parse_node_arguments, shutdown_ends_spinning)
 from .. import __version__
-from ..core.algebra.timebase import NS_PER_S, seconds_to_ns
+from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
 from ..core.diagnostics import monitor_status, MonitorSettings, MonitorSnapshot
 from ..core.errors import ParameterError
 from ..core.motion.description import ModelDescription
@@ -108,7 +108,7 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   choices=('best_effort', 'reliable')),
     ParameterSpec('qos_depth', 1000, 'QoS history depth of the estimate subscription.', 1,
                   100000),
-    ParameterSpec('horizon', DEFAULT_HORIZON_NS / NS_PER_S, 'Largest step forward, s, from '
+    ParameterSpec('horizon', ns_to_seconds(DEFAULT_HORIZON_NS), 'Largest step forward, s, from '
                   'the last accepted stamp (the first estimate: from t0) taken at once; a '
                   f'longer step is taken when {JUMP_CONFIRMATIONS} estimates in a row continue '
                   'it (the ones before the last are rejected as beyond_horizon), so that one '
@@ -454,10 +454,10 @@ class TruthMonitor(Node):
         snapshot = MonitorSnapshot(
             now, self.description is not None, statistics['count'], dict(tracker.rejected),
             self.gaps.lost, self.feed.held, statistics['final_rad'], statistics['rms_rad'],
-            statistics['max_rad'], (now - (self._last_estimate_ns or self._started_ns)) / NS_PER_S,
-            self.type_mismatch)
+            statistics['max_rad'],
+            ns_to_seconds(now - (self._last_estimate_ns or self._started_ns)), self.type_mismatch)
         settings = MonitorSettings(self.get_name(), self.estimate_subscription.topic_name,
-                                   self.horizon_ns / NS_PER_S, self.settings['threshold_deg'],
+                                   ns_to_seconds(self.horizon_ns), self.settings['threshold_deg'],
                                    tuple(REJECTIONS))
         status = monitor_status(settings, '' if self.description is None
                                 else self.description.frame_id, snapshot, self._diagnosed)

@@ -56,7 +56,7 @@ from .pacing import (late_tolerance_ns, MAX_LATE_TOLERANCE_NS, Pacer, raise_thre
 from .ros_clock_pacing import RosClockPacer
 from .subscribers import (DeliveryStats, subscriber_counts, wait_for_acknowledgements,
                           wait_for_subscribers, YIELD_S)
-from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S
+from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds
 from ..core.diagnostics import gyro_statuses, GyroSettings, GyroSnapshot
 from ..core.errors import ParameterError
 from ..core.imu.stream import ImuStream
@@ -310,9 +310,10 @@ class VirtualGyro(Node):
         stats = self.pacer.stats
         elapsed_s = 0.0
         if self._started_ns is not None:
-            elapsed_s = ((self._stopped_ns or self.pacer.clock()) - self._started_ns) / NS_PER_S
+            elapsed_s = ns_to_seconds((self._stopped_ns or self.pacer.clock()) - self._started_ns)
         rate = self.ticks / elapsed_s if elapsed_s > 0.0 else 0.0
-        text = (f'published {self.ticks} ticks ({self.ticks * self.config.dt_ns / NS_PER_S:g} s '
+        model_s = ns_to_seconds(self.ticks * self.config.dt_ns)
+        text = (f'published {self.ticks} ticks ({model_s:g} s '
                 f'of model time) in {elapsed_s:.3f} s ({rate:.0f} ticks/s)')
         if stats.count:
             tolerance_ms = MAX_LATE_TOLERANCE_NS / 1e6

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .models import GRAVITY, make_model, ModelParameter, ReferenceModel
 from .translation import checked_vector, make_translation, static, Translation
-from ..algebra.rotation import rotate
+from ..algebra.rotation import IDENTITY as ROTATION_IDENTITY, rotate
 from ..algebra.timebase import ns_to_seconds
 from ..algebra.trig_series import Harmonics, QuaternionSeries, TrigSeries
 from ..errors import ParameterError, require_int, require_real
@@ -48,7 +48,8 @@ MAX_LEVER_ARM = 1.0e3
 #: How far from 1 the mounting quaternion's norm may be (it is then scaled to 1).
 MOUNTING_NORM_TOLERANCE = 1e-9
 
-IDENTITY = (1.0, 0.0, 0.0, 0.0)
+#: The identity rotation as a plain tuple, as a mounting is stored and compared.
+IDENTITY = tuple(ROTATION_IDENTITY.tolist())
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from typing import Dict, Optional
 import numpy
 from numpy.typing import NDArray
 
-from ..algebra.timebase import NS_PER_S
+from ..algebra.timebase import ns_to_seconds
 
 Array = NDArray[numpy.float64]
 Stamps = NDArray[numpy.int64]
@@ -122,7 +122,7 @@ class ErrorStatistics:
             self.first_stamp_ns = int(stamps[0])
             self.max_angle = -1.0
         # Seconds since the first sample, from an exact integer difference.
-        self._fit.add((stamps - self.first_stamp_ns) / NS_PER_S, angles[:, None])
+        self._fit.add(ns_to_seconds(stamps - self.first_stamp_ns), angles[:, None])
         self.count += len(angles)
         self.sum_squares += float(numpy.dot(angles, angles))
         magnitudes = numpy.abs(angles)
@@ -152,8 +152,8 @@ class ErrorStatistics:
             self.__dict__.update(other.__dict__)
             return
         first = min(self.first_stamp_ns, other.first_stamp_ns)
-        self._fit.shift((self.first_stamp_ns - first) / NS_PER_S)
-        other._fit.shift((other.first_stamp_ns - first) / NS_PER_S)
+        self._fit.shift(ns_to_seconds(self.first_stamp_ns - first))
+        other._fit.shift(ns_to_seconds(other.first_stamp_ns - first))
         self._fit.merge(other._fit)
         self.first_stamp_ns = first
         self.count += other.count

@@ -22,7 +22,7 @@ from .error_statistics import ErrorStatistics
 from .translation import translation_errors, VectorErrorStatistics
 from .truth import FRAME_TRUTHS, TranslationTruthFunction, TruthFunction
 from ..algebra.rotation import conjugate, multiply, to_rotation_vector
-from ..algebra.timebase import NS_PER_S
+from ..algebra.timebase import NS_PER_S, ns_to_seconds
 from ..errors import ParameterError, require_int
 from ..motion.ticks import MODEL_TIME_LIMIT_NS
 
@@ -333,7 +333,7 @@ def summary_lines(summary: Dict[str, object]) -> Tuple[str, ...]:
             lines.append(
                 f'{name}: RMS {math.degrees(part["rms_rad"]):.6g} deg, {largest} '
                 f'{math.degrees(part["max_rad"]):.6g} deg at t = '
-                f'{(part["max_stamp_ns"] - t0) / NS_PER_S:.6g} s, final '
+                f'{ns_to_seconds(part["max_stamp_ns"] - t0):.6g} s, final '
                 f'{math.degrees(part["final_rad"]):.6g} deg')
         lines.append('drift rate: ' + ('n/a (one stamp)' if drift is None else
                                        f'{math.degrees(drift) * 3600.0:.6g} deg/h'))
@@ -356,7 +356,7 @@ def _translation_lines(name: str, part: Dict[str, object], unit: str,
 
     def statistics(label: str, values: Dict[str, object], largest: str) -> str:
         when = ('' if t0_ns is None else
-                f' at t = {(values["max_stamp_ns"] - t0_ns) / NS_PER_S:.6g} s')
+                f' at t = {ns_to_seconds(values["max_stamp_ns"] - t0_ns):.6g} s')
         return (f'{label}: RMS {values[f"rms_{unit}"]:.6g} {shown}, {largest} '
                 f'{values[f"max_{unit}"]:.6g} {shown}{when}, final '
                 f'{values[f"final_{unit}"]:.6g} {shown}')
