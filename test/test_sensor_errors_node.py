@@ -17,7 +17,7 @@ import numpy
 import pytest
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.imu.error_model import ErrorModelDescription
-from quat_ref_node.core.imu.error_spec import error_model_spec
+from quat_ref_node.core.imu.presets import error_model_spec
 from quat_ref_node.core.imu.stream import ImuStream
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.ticks import iter_blocks

@@ -15,7 +15,8 @@ from quat_ref_node.cli import main
 from quat_ref_node.core.algebra.timebase import Timebase
 from quat_ref_node.core.errors import MAX_SEED, ParameterError
 from quat_ref_node.core.imu.error_model import ImuErrorModel
-from quat_ref_node.core.imu.error_spec import AccelSpec, error_model_spec, GyroSpec, preset
+from quat_ref_node.core.imu.presets import error_model_spec, preset
+from quat_ref_node.core.imu.sensor_specs import AccelSpec, GyroSpec
 from quat_ref_node.parameters import read_params_file, resolve
 
 #: A params file setting terms of every shape, nested as a user writes them.

@@ -9,7 +9,7 @@ from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
 from .. import __version__
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
 from ..core.errors import ParameterError
-from ..core.imu.error_spec import ErrorModelSpec
+from ..core.imu.sensor_specs import ErrorModelSpec
 from ..core.imu.stream import ImuStream
 from ..core.motion.description import ModelDescription
 from ..core.motion.models import make_model, ReferenceModel

@@ -12,9 +12,9 @@ from typing import Any, Callable, Dict, Mapping, Tuple
 
 from .spec import array_elements, ParameterSpec
 from ..core.errors import MAX_SEED, ParameterError
-from ..core.imu.error_spec import (AccelSpec, error_model_spec, ERROR_MODELS, ErrorModelSpec,
-                                   GyroSpec, MagSpec, MAX_MARKOV_PROCESSES, TERM_MEANINGS,
-                                   term_shape, term_unit)
+from ..core.imu.error_terms import MAX_MARKOV_PROCESSES, TERM_MEANINGS, term_shape, term_unit
+from ..core.imu.presets import error_model_spec
+from ..core.imu.sensor_specs import AccelSpec, ERROR_MODELS, ErrorModelSpec, GyroSpec, MagSpec
 
 #: The sensors of the error model and their terms' classes.
 ERROR_SENSORS = (('gyro', GyroSpec), ('accel', AccelSpec), ('mag', MagSpec))

@@ -311,7 +311,8 @@ def parse_errors(entries: Any) -> List[Tuple[str, str]]:
     :param entries: the ``errors`` list of the campaign file.
     :raises CampaignError: naming the entry.
     """
-    from ..imu.error_spec import error_model_spec, ERROR_MODELS
+    from ..imu.presets import error_model_spec
+    from ..imu.sensor_specs import ERROR_MODELS
 
     if not isinstance(entries, list) or not entries:
         raise _entry('errors', entries, 'a non-empty list of error grades: ' + ', '.join(

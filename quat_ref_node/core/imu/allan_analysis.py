@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .allan_variance import (allan_variance, allan_variance_slope, averaging_factors,
                              NoiseCoefficients, power_law_alpha, quantization_is_dithered,
                              read_noise_coefficients)
-from .error_spec import INERTIAL_SENSORS
+from .sensor_specs import INERTIAL_SENSORS
 from .stream import ImuStream
 from ..algebra.timebase import ns_to_seconds, Timebase
 from ..errors import QuatRefError

@@ -39,7 +39,9 @@ from typing import Dict, Optional, Sequence, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .error_spec import FLICKER_FLOOR_FACTOR, MarkovProcess, SensorSpec, STANDARD_GRAVITY
+from .datasheet_units import FLICKER_FLOOR_FACTOR, STANDARD_GRAVITY
+from .error_terms import MarkovProcess
+from .sensor_specs import SensorSpec
 from ..errors import ParameterError
 
 Array = NDArray[numpy.float64]

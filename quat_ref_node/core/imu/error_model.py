@@ -25,16 +25,18 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 import numpy
 from numpy.typing import NDArray
 
+from .datasheet_units import (angle_random_walk, deg_per_hour, deg_per_second,
+                              ieee_bias_instability, micro_g, micro_tesla, milligauss,
+                              noise_density_of_rms, ppm, rate_random_walk, STANDARD_GRAVITY,
+                              velocity_random_walk)
 from .draws import GENERATOR_LAYOUT_VERSION
-from .error_spec import (AccelSpec, angle_random_walk, deg_per_hour, deg_per_second,
-                         error_model_spec, ERROR_MODELS, ErrorModelSpec, GyroSpec,
-                         ieee_bias_instability, INERTIAL_SENSORS, MagSpec, MarkovProcess, micro_g,
-                         micro_tesla, milligauss, noise_density_of_rms, ppm, preset, PRESET_NAMES,
-                         rate_random_walk, SENSORS, SensorSpec, SensorTerms, STANDARD_GRAVITY,
-                         Vector, velocity_random_walk)
 from .error_stages import (build_stages, DEFAULT_CHAIN, ErrorBlock, ErrorStage, realise, Realised,
                            RealisedMag, RealisedSensor, register_stage, SensorSignal, StageContext,
                            STAGES)
+from .error_terms import MarkovProcess, SensorTerms, Vector
+from .presets import error_model_spec, preset, PRESET_NAMES
+from .sensor_specs import (AccelSpec, ERROR_MODELS, ErrorModelSpec, GyroSpec, INERTIAL_SENSORS,
+                           MagSpec, SENSORS, SensorSpec)
 from ..algebra.timebase import Timebase
 from ..bounded_json import parse_description, QUOTED_PREFIX
 from ..errors import ParameterError

@@ -21,7 +21,8 @@ from numpy.typing import NDArray
 from scipy.signal import lfilter
 
 from .draws import normals, stream_number, tick_normals
-from .error_spec import IDENTITY, MagSpec, Matrix, SensorSpec, SensorTerms, Vector, ZERO_MATRIX
+from .error_terms import IDENTITY, Matrix, SensorTerms, Vector, ZERO_MATRIX
+from .sensor_specs import MagSpec, SensorSpec
 from ..errors import ParameterError
 
 Array = NDArray[numpy.float64]
