@@ -28,8 +28,8 @@ from quat_ref_node.core import compute_block, make_model, TickBlock, Timebase
 from quat_ref_node.core.imu.draws import stream_number, tick_normals
 from quat_ref_node.core.imu.error_model import (error_model_spec, ErrorModelSpec, ImuErrorModel,
                                                 preset)
-from quat_ref_node.core.imu.error_stages import (gauss_markov_constants, random_walk_constants,
-                                                 SUB_LSB_BITS)
+from quat_ref_node.core.imu.random_stages import gauss_markov_constants, random_walk_constants
+from quat_ref_node.core.imu.readout_stages import SUB_LSB_BITS
 from quat_ref_node.core.imu.stream import ImuStream, SensorErrors
 import scipy
 from tables import table

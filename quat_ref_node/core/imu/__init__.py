@@ -3,8 +3,10 @@ The measured IMU: its error model, the one stream of measured ticks, and Allan v
 
 :mod:`.datasheet_units` converts datasheet figures to SI units; :mod:`.error_terms` validates
 the error terms, :mod:`.sensor_specs` lists each sensor's and :mod:`.presets` holds the presets;
-:mod:`.error_stages` applies them, stage by stage; :mod:`.draws` gives the counter-based random
-draws keyed by seed, stream and tick; :mod:`.error_model` joins them into the per-tick pipeline
-and its description; :mod:`.allan_variance` is the error model's closed-form Allan variance.
-scipy is loaded only when errors are on.
+:mod:`.realised_constants` draws a seed's constants; :mod:`.stage_protocol` is what the stages
+share, :mod:`.deterministic_stages`, :mod:`.random_stages` and :mod:`.readout_stages` apply the
+terms and :mod:`.stage_registry` names the stages and chains them; :mod:`.draws` gives the
+counter-based random draws keyed by seed, stream and tick; :mod:`.error_model` joins them into
+the per-tick pipeline and its description, the public entry point; :mod:`.allan_variance` is
+the error model's closed-form Allan variance. scipy is loaded only when errors are on.
 """

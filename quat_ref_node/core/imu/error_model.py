@@ -6,8 +6,8 @@ increments Δθ and velocity increments Δv = f̄ Δt, and optionally the tick-m
 B̄, into what a gyro, an accelerometer and a magnetometer report, carrying its state
 (Gauss-Markov states, quantizer residuals, the next tick) from block to block, and returns
 the measurement with the truth and the injected bias side by side (:class:`MeasuredBlock`).
-The terms (:mod:`.sensor_errors_spec`), the stages that apply them (:mod:`.sensor_errors_stages`)
-and the counter-based draws (:mod:`.sensor_errors_random`) are described in
+The terms (:mod:`.error_terms`, :mod:`.sensor_specs`, :mod:`.presets`), the stages that apply
+them (:mod:`.stage_registry`) and the counter-based draws (:mod:`.draws`) are described in
 docs/sensor_errors.md. Typical use::
 
     spec = preset('tactical', seed=7).with_terms(gyro={'noise_density': 1e-5})
@@ -30,13 +30,13 @@ from .datasheet_units import (angle_random_walk, deg_per_hour, deg_per_second,
                               noise_density_of_rms, ppm, rate_random_walk, STANDARD_GRAVITY,
                               velocity_random_walk)
 from .draws import GENERATOR_LAYOUT_VERSION
-from .error_stages import (build_stages, DEFAULT_CHAIN, ErrorBlock, ErrorStage, realise, Realised,
-                           RealisedMag, RealisedSensor, register_stage, SensorSignal, StageContext,
-                           STAGES)
 from .error_terms import MarkovProcess, SensorTerms, Vector
 from .presets import error_model_spec, preset, PRESET_NAMES
+from .realised_constants import realise, Realised, RealisedMag, RealisedSensor
 from .sensor_specs import (AccelSpec, ERROR_MODELS, ErrorModelSpec, GyroSpec, INERTIAL_SENSORS,
                            MagSpec, SENSORS, SensorSpec)
+from .stage_protocol import ErrorBlock, ErrorStage, SensorSignal, StageContext
+from .stage_registry import build_stages, DEFAULT_CHAIN, register_stage, STAGES
 from ..algebra.timebase import Timebase
 from ..bounded_json import parse_description, QUOTED_PREFIX
 from ..errors import ParameterError
