@@ -12,7 +12,9 @@ import logging
 import time
 from typing import List, Tuple
 
-from quat_ref_node.core.campaign.runs import compute_run, parse_campaign
+from quat_ref_node.core.campaign.campaign_file import parse_campaign
+
+from quat_ref_node.core.campaign.computation import compute_run
 from quat_ref_node.parameters import resolve
 from quat_ref_node.runner.engine import EngineOptions, execute
 

@@ -17,8 +17,10 @@ import numpy
 import pyarrow.parquet
 import pytest
 from quat_ref_node.cli import main
-from quat_ref_node.core.campaign.runs import (CampaignError, CampaignSummary, compute_run,
-                                              parse_campaign, RunResult, TIMINGS)
+from quat_ref_node.core.campaign.campaign_file import parse_campaign
+from quat_ref_node.core.campaign.computation import compute_run
+from quat_ref_node.core.campaign.runs import CampaignError, RunResult, TIMINGS
+from quat_ref_node.core.campaign.summary import CampaignSummary
 from quat_ref_node.core.imu.error_model import error_model_spec, ImuErrorModel
 from quat_ref_node.core.imu.stream import ImuStream
 from quat_ref_node.parameters import read_params_file, resolve

@@ -15,7 +15,8 @@ import os
 import numpy
 import pytest
 from quat_ref_node.cli import main
-from quat_ref_node.core.campaign.runs import compute_run, parse_campaign
+from quat_ref_node.core.campaign.campaign_file import parse_campaign
+from quat_ref_node.core.campaign.computation import compute_run
 from quat_ref_node.parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
 import yaml
 

@@ -8,8 +8,9 @@ from typing import Any, Dict, List
 
 from . import CommandError, EXIT_STATUS
 from .common import Progress
-from ..core.campaign.runs import (Campaign, CampaignError, CampaignSummary, parse_campaign,
-                                  RunResult)
+from ..core.campaign.campaign_file import parse_campaign
+from ..core.campaign.runs import Campaign, CampaignError, RunResult
+from ..core.campaign.summary import CampaignSummary
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
 
 #: Largest campaign file read, bytes.

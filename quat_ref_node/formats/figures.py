@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from .files import atomic_output
 from ..core.algebra.timebase import ns_to_seconds
-from ..core.campaign.runs import CampaignSummary, GROUP_FIELDS, nees_mean_bounds
+from ..core.campaign.summary import CampaignSummary, GROUP_FIELDS, nees_mean_bounds
 from ..core.estimators.attitude import AlgorithmResult
 from ..core.scoring.consistency import chi_square_interval, NEES_CONFIDENCE, NEES_DOF
 from ..core.scoring.tracker import ErrorSamples

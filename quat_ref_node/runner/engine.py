@@ -10,7 +10,9 @@ import os
 import signal
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence
 
-from ..core.campaign.runs import compute_run, METRICS, RunResult, RunSpec
+from ..core.campaign.computation import compute_run
+
+from ..core.campaign.runs import METRICS, RunResult, RunSpec
 from ..parameters import resolve
 
 #: Engine names: auto is Dask when it is installed, else the process pool.

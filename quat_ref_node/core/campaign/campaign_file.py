@@ -1,0 +1,332 @@
+"""
+The campaign file: its entries checked and expanded into runs, nothing run on an error.
+
+Every entry is validated before anything runs (docs/montecarlo.md); a bad one is a
+:class:`~.runs.CampaignError` naming it (``motions[2].dt``) and what is allowed.
+"""
+
+import importlib
+import json
+import math
+import os
+import sys
+from typing import Any, Callable, Dict, List, Mapping, Sequence, Tuple
+
+import numpy
+from numpy.typing import NDArray
+
+from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, DEFAULT_CHECKPOINTS,
+                   EstimatorError, EstimatorSpec, RunSpec)
+from ..errors import ParameterError
+from ..motion.ticks import DEFAULT_BLOCK
+
+Array = NDArray[numpy.float64]
+
+#: Top-level keys of a campaign file.
+CAMPAIGN_KEYS = ('motions', 'errors', 'seeds', 'durations', 'estimators', 'block_size',
+                 'checkpoints')
+#: The motion parameters a campaign takes (from a params file or inline): the rotation, the
+#: tick and gravity; the others are the node's (QoS, frames...) and change nothing here.
+MOTION_KEYS_EXTRA = ('name', 'params_file', 'node_name')
+#: Largest campaign, in runs: a typo in a seed range should not queue a billion runs.
+MAX_RUNS = 10_000_000
+
+
+def _entry(where: str, value: Any, allowed: str) -> CampaignError:
+    return CampaignError(where, value, allowed)
+
+
+def _mapping(where: str, value: Any) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise _entry(where, value, 'a mapping')
+    return value
+
+
+def _name(where: str, value: Any) -> str:
+    if not isinstance(value, str) or not value or len(value) > 64 or value != value.strip():
+        raise _entry(where, value, 'a name of 1 to 64 characters without surrounding spaces')
+    return value
+
+
+def _unique(where: str, names: Sequence[str]) -> None:
+    for index, name in enumerate(names):
+        if name in names[:index]:
+            raise _entry(f'{where}[{index}].name', name,
+                         'a name not used by an earlier entry (give each one a name:)')
+
+
+def _motion_parameter_names() -> Tuple[str, ...]:
+    # The model's table lives beside the node's parameters; the core reads the models' rows.
+    from ..motion.models import model_parameter_names, MODELS
+    names = {name for model in MODELS for name in model_parameter_names(model)}
+    return tuple(sorted(names | {'model', 'dt', 'gravity'}))
+
+
+def parse_motions(entries: Any, base_dir: str,
+                  read_params: Callable[[str, str], Mapping[str, Any]],
+                  check: Callable[[Mapping[str, Any]], Any],
+                  navigation_names: Sequence[str] = ()) -> List[Tuple[str, Dict]]:
+    """
+    Return each motion's name and parameter values, checked.
+
+    :param entries: the ``motions`` list of the campaign file.
+    :param base_dir: the folder relative params files are found in.
+    :param read_params: ``(path, node_name) -> values`` of a params file.
+    :param check: validates a full set of values (raises ParameterError), e.g. ``resolve``.
+    :param navigation_names: the parameters of the navigation-grade motion (Earth rate,
+        translation, lever arm, mounting, magnetometer), taken from params files and entries
+        as the model's are.
+    :raises CampaignError: naming the entry.
+    """
+    if not isinstance(entries, list) or not entries:
+        raise _entry('motions', entries, 'a non-empty list of motions (params_file: or model '
+                     'options such as model: coning, alpha:, omega:, dt:)')
+    known = tuple(sorted(set(_motion_parameter_names()) | set(navigation_names)))
+    motions = []
+    for index, raw in enumerate(entries):
+        where = f'motions[{index}]'
+        entry = _mapping(where, raw)
+        for key in entry:
+            if key not in known and key not in MOTION_KEYS_EXTRA:
+                raise _entry(f'{where}.{key}', entry[key], 'one of ' + ', '.join(
+                    MOTION_KEYS_EXTRA + known))
+        values: Dict[str, Any] = {}
+        if 'params_file' in entry:
+            path = entry['params_file']
+            if not isinstance(path, str) or not path:
+                raise _entry(f'{where}.params_file', path, 'a path to a ROS 2 params file')
+            node = entry.get('node_name', 'virtual_gyro')
+            try:
+                read = read_params(os.path.join(base_dir, path), node)
+            except ParameterError as error:
+                raise _entry(f'{where}.params_file', path, error.allowed) from None
+            values.update({k: v for k, v in read.items() if k in known})
+        values.update({k: v for k, v in entry.items() if k in known})
+        if not values:
+            raise _entry(where, dict(entry), 'a params_file: or model options (model:, its '
+                         'parameters, dt:, gravity:)')
+        try:
+            check(values)
+        except ParameterError as error:
+            raise _entry(f'{where}.{error.name}', error.value, error.allowed) from None
+        default = (os.path.splitext(os.path.basename(entry['params_file']))[0]
+                   if 'params_file' in entry else str(values.get('model', 'motion')))
+        motions.append((_name(f'{where}.name', entry.get('name', default)), values))
+    _unique('motions', [name for name, _ in motions])
+    return motions
+
+
+def parse_errors(entries: Any) -> List[Tuple[str, str]]:
+    """
+    Return each error grade's name and error model (JSON of ``as_dict``, seed 0).
+
+    An entry is a preset's name (``tactical``), ``none``, or a mapping with ``error_model``
+    (a preset to start from, or ``custom``), ``gyro:`` and ``accel:`` terms and a ``name``.
+
+    :param entries: the ``errors`` list of the campaign file.
+    :raises CampaignError: naming the entry.
+    """
+    from ..imu.presets import error_model_spec
+    from ..imu.sensor_specs import ERROR_MODELS
+
+    if not isinstance(entries, list) or not entries:
+        raise _entry('errors', entries, 'a non-empty list of error grades: ' + ', '.join(
+            ERROR_MODELS) + ', or mappings with error_model:, gyro:, accel:')
+    grades = []
+    for index, raw in enumerate(entries):
+        where = f'errors[{index}]'
+        entry = {'error_model': raw} if isinstance(raw, str) else dict(_mapping(where, raw))
+        for key in entry:
+            if key not in ('name', 'error_model', 'gyro', 'accel'):
+                raise _entry(f'{where}.{key}', entry[key], 'one of name, error_model, gyro, '
+                             'accel')
+        model = entry.get('error_model', 'custom')
+        if model not in ERROR_MODELS:
+            raise _entry(f'{where}.error_model', model, 'one of ' + ', '.join(ERROR_MODELS))
+        terms = {}
+        for sensor in ('gyro', 'accel'):
+            if sensor in entry:
+                terms[sensor] = dict(_mapping(f'{where}.{sensor}', entry[sensor]))
+        try:
+            spec = error_model_spec(model, 0, terms.get('gyro'), terms.get('accel'))
+        except ParameterError as error:
+            raise _entry(f'{where}.{error.name}', error.value, error.allowed) from None
+        name = _name(f'{where}.name', entry.get('name', model))
+        grades.append((name, json.dumps(spec.as_dict(), sort_keys=True)))
+    _unique('errors', [name for name, _ in grades])
+    return grades
+
+
+def parse_seeds(value: Any) -> List[int]:
+    """
+    Return the seeds: ``{first: A, count: N}`` (A .. A+N-1), or a list of seeds.
+
+    :param value: the ``seeds`` entry of the campaign file.
+    :raises CampaignError: naming the entry.
+    """
+    from ..errors import MAX_SEED
+
+    allowed = f'{{first: A, count: N}} or a list of integers in [0, {MAX_SEED}]'
+    if isinstance(value, list) and value:
+        seeds = value
+    elif isinstance(value, Mapping) and set(value) == {'first', 'count'}:
+        first, count = value['first'], value['count']
+        for key, number in (('first', first), ('count', count)):
+            if isinstance(number, bool) or not isinstance(number, int) or number < (
+                    1 if key == 'count' else 0):
+                raise _entry(f'seeds.{key}', number, 'an integer >= ' + (
+                    '1' if key == 'count' else '0'))
+        if count > MAX_RUNS or first + count - 1 > MAX_SEED:
+            raise _entry('seeds.count', count, f'at most {MAX_RUNS}, with the last seed at '
+                         f'most {MAX_SEED}')
+        seeds = list(range(first, first + count))
+    else:
+        raise _entry('seeds', value, allowed)
+    for index, seed in enumerate(seeds):
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+            raise _entry(f'seeds[{index}]', seed, allowed)
+    if len(set(seeds)) != len(seeds):
+        raise _entry('seeds', value, 'seeds that are all different')
+    return seeds
+
+
+def parse_durations(value: Any) -> List[float]:
+    """
+    Return the durations, s: a number or a list of positive numbers.
+
+    :param value: the ``durations`` entry of the campaign file.
+    :raises CampaignError: naming the entry.
+    """
+    values = value if isinstance(value, list) else [value]
+    if not values:
+        raise _entry('durations', value, 'a positive number of seconds, or a list of them')
+    for index, duration in enumerate(values):
+        if (isinstance(duration, bool) or not isinstance(duration, (int, float))
+                or not math.isfinite(duration) or duration <= 0.0):
+            raise _entry(f'durations[{index}]', duration, 'a positive number of seconds')
+    return [float(duration) for duration in values]
+
+
+def load_factory(entry_point: str, path: str = '') -> Callable[..., Any]:
+    """
+    Import a user's estimator factory ``module:function``.
+
+    :param entry_point: ``module:function`` (the module dotted, importable).
+    :param path: a folder put first on ``sys.path`` for the import, or ``''``.
+    :raises EstimatorError: if it cannot be imported or is not callable.
+    """
+    module_name, _, function_name = entry_point.partition(':')
+    if path and path not in sys.path:
+        sys.path.insert(0, path)
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as error:  # a user's module may raise anything on import
+        raise EstimatorError(f'cannot import {module_name!r} of {entry_point!r}: '
+                             f'{type(error).__name__}: {error}') from None
+    factory = getattr(module, function_name, None)
+    if not callable(factory):
+        raise EstimatorError(f'{module_name!r} has no function {function_name!r}')
+    return factory
+
+
+def parse_estimators(entries: Any, base_dir: str) -> List[EstimatorSpec]:
+    """
+    Return the estimators: built-in names, or ``{name:, entry_point: module:function}``.
+
+    A user's entry point is imported here once, so that a missing module stops the campaign
+    before anything runs.
+
+    :param entries: the ``estimators`` list of the campaign file.
+    :param base_dir: the folder a relative ``path:`` is taken from.
+    :raises CampaignError: naming the entry.
+    """
+    allowed = ('a built-in name (' + ', '.join(BUILTIN_ESTIMATORS) + ') or a mapping with '
+               'name:, entry_point: module:function, and optionally path: and options:')
+    if not isinstance(entries, list) or not entries:
+        raise _entry('estimators', entries, 'a non-empty list of estimators: ' + allowed)
+    estimators = []
+    for index, raw in enumerate(entries):
+        where = f'estimators[{index}]'
+        if isinstance(raw, str):
+            if raw not in BUILTIN_ESTIMATORS:
+                raise _entry(where, raw, allowed)
+            estimators.append(EstimatorSpec(name=raw, builtin=raw))
+            continue
+        entry = _mapping(where, raw)
+        for key in entry:
+            if key not in ('name', 'entry_point', 'path', 'options'):
+                raise _entry(f'{where}.{key}', entry[key], 'one of name, entry_point, path, '
+                             'options')
+        point = entry.get('entry_point')
+        if not isinstance(point, str) or point.count(':') != 1 or not all(point.split(':')):
+            raise _entry(f'{where}.entry_point', point, 'module:function, e.g. '
+                         'my_estimators:make_estimator')
+        path = entry.get('path', '')
+        if not isinstance(path, str):
+            raise _entry(f'{where}.path', path, 'a folder, relative to the campaign file')
+        path = os.path.abspath(os.path.join(base_dir, path)) if path else ''
+        options = entry.get('options', {})
+        try:
+            options = json.loads(json.dumps(_mapping(f'{where}.options', options),
+                                            allow_nan=False))
+        except (TypeError, ValueError):
+            raise _entry(f'{where}.options', options, 'a mapping of JSON values') from None
+        try:
+            load_factory(point, path)
+        except EstimatorError as error:
+            raise _entry(f'{where}.entry_point', point, f'an importable factory ({error})'
+                         ) from None
+        estimators.append(EstimatorSpec(name=_name(f'{where}.name', entry.get('name', point)),
+                                        entry_point=point, path=path,
+                                        options=tuple(sorted(options.items()))))
+    _unique('estimators', [estimator.name for estimator in estimators])
+    return estimators
+
+
+def parse_campaign(document: Any, base_dir: str,
+                   read_params: Callable[[str, str], Mapping[str, Any]],
+                   check: Callable[[Mapping[str, Any]], Any],
+                   navigation_names: Sequence[str] = ()) -> Campaign:
+    """
+    Validate a whole campaign document; return its runs. Nothing runs on an error.
+
+    :param document: the parsed YAML.
+    :param base_dir: the campaign file's folder.
+    :param read_params: reads a params file, see :func:`parse_motions`.
+    :param check: validates a motion's values, see :func:`parse_motions`.
+    :param navigation_names: the navigation-grade motion's parameters, see
+        :func:`parse_motions`.
+    :raises CampaignError: naming the first bad entry and what is allowed.
+    """
+    document = _mapping('campaign', document)
+    for key in document:
+        if key not in CAMPAIGN_KEYS:
+            raise _entry(str(key), document[key], 'one of ' + ', '.join(CAMPAIGN_KEYS))
+    for key in CAMPAIGN_KEYS[:5]:
+        if key not in document:
+            raise _entry(key, None, 'an entry of the campaign file (see docs/montecarlo.md)')
+    motions = parse_motions(document['motions'], base_dir, read_params, check,
+                            navigation_names)
+    grades = parse_errors(document['errors'])
+    seeds = parse_seeds(document['seeds'])
+    durations = parse_durations(document['durations'])
+    estimators = parse_estimators(document['estimators'], base_dir)
+    block_size = document.get('block_size', DEFAULT_BLOCK)
+    if isinstance(block_size, bool) or not isinstance(block_size, int) or not (
+            1 <= block_size <= 1 << 22):
+        raise _entry('block_size', block_size, f'an integer in [1, {1 << 22}]')
+    checkpoints = document.get('checkpoints', DEFAULT_CHECKPOINTS)
+    if isinstance(checkpoints, bool) or not isinstance(checkpoints, int) or not (
+            1 <= checkpoints <= 10000):
+        raise _entry('checkpoints', checkpoints, 'an integer in [1, 10000]')
+    count = len(motions) * len(grades) * len(seeds) * len(durations) * len(estimators)
+    if count > MAX_RUNS:
+        raise _entry('seeds', document['seeds'], f'a campaign of at most {MAX_RUNS} runs (this '
+                     f'one has {count})')
+    runs = tuple(
+        RunSpec(motion=motion, motion_values=tuple(sorted(values.items())), grade=grade,
+                errors=errors, seed=seed, duration=duration, estimator=estimator,
+                block_size=block_size, checkpoints=checkpoints)
+        for motion, values in motions for grade, errors in grades for duration in durations
+        for estimator in estimators for seed in seeds)
+    return Campaign(runs=runs)

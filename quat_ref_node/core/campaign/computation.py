@@ -1,0 +1,236 @@
+"""
+One run of a campaign: the measured-IMU stream into the estimator, scored against the truth.
+
+The ticks come block by block from the stream (exact), the sensor errors from the seed
+(counter-based draws, so a tick's error does not depend on the blocks); a built-in algorithm or
+a user's step function (docs/montecarlo.md) sees the measured increments, velocity increments
+and field, and is scored against the IMU's exact attitude.
+"""
+
+import json
+import math
+import time
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple
+
+import numpy
+from numpy.typing import NDArray
+
+from .campaign_file import load_factory
+from .runs import EstimatorError, METRICS, RunResult, RunSpec
+from ..algebra.rotation import conjugate, multiply, to_rotation_vector
+from ..algebra.timebase import duration_ticks, ns_to_seconds
+from ..estimators.attitude import ALGORITHMS, Propagator
+from ..imu.stream import ImuStream
+from ..motion.ticks import TickBlock
+from ..scoring.attitude import attitude_error, tilt_and_yaw
+from ..scoring.consistency import nees, NeesStatistics
+from ..scoring.error_statistics import ErrorStatistics
+
+Array = NDArray[numpy.float64]
+
+#: ``step(stamps_ns, dtheta, dv, mag) -> quaternions or (quaternions, covariances)``.
+StepFunction = Callable[..., Any]
+
+
+class _Builtin:
+    """A built-in algorithm behind the estimator interface (estimates at its update ticks)."""
+
+    def __init__(self, name: str, initial: Array, dt: float) -> None:
+        self.propagator = Propagator(ALGORITHMS[name], initial, dt)
+
+    def __call__(self, first: int, measured: Array) -> Tuple[NDArray[numpy.int64], Array,
+                                                             Optional[Array]]:
+        updates = self.propagator.feed(measured)
+        return updates.ticks, updates.quaternions, None
+
+
+class _User:
+    """A user's step function, checked: one quaternion (and covariance) per tick."""
+
+    def __init__(self, step: StepFunction, name: str) -> None:
+        self.step = step
+        self.name = name
+
+    def __call__(self, first: int, stamps: NDArray[numpy.int64], dtheta: Array,
+                 dv: Optional[Array], mag: Optional[Array]
+                 ) -> Tuple[NDArray[numpy.int64], Array, Optional[Array]]:
+        count = len(stamps)
+        output = self.step(stamps, dtheta, dv, mag)
+        covariances = None
+        if isinstance(output, tuple):
+            if len(output) != 2:
+                raise EstimatorError(f'estimator {self.name!r} returned a tuple of '
+                                     f'{len(output)}; expected quaternions or (quaternions, '
+                                     'covariances)')
+            output, covariances = output
+        quaternions = numpy.asarray(output, dtype=float)
+        if quaternions.shape != (count, 4):
+            raise EstimatorError(f'estimator {self.name!r} returned quaternions of shape '
+                                 f'{quaternions.shape}; expected ({count}, 4), one per tick')
+        if covariances is not None:
+            covariances = numpy.asarray(covariances, dtype=float)
+            if covariances.shape != (count, 3, 3):
+                raise EstimatorError(f'estimator {self.name!r} returned covariances of shape '
+                                     f'{covariances.shape}; expected ({count}, 3, 3)')
+        ticks = numpy.arange(first, first + count, dtype=numpy.int64)
+        return ticks, quaternions, covariances
+
+
+def checkpoint_ticks(ticks: int, checkpoints: int) -> NDArray[numpy.int64]:
+    """
+    Return the checkpoint ticks of a run: ``k ticks // P`` for k = 1..P, distinct and >= 1.
+
+    :param ticks: the run's ticks.
+    :param checkpoints: P.
+    """
+    marks = numpy.arange(1, checkpoints + 1, dtype=numpy.int64) * ticks // checkpoints
+    return numpy.unique(marks[marks >= 1])
+
+
+class _Checkpoints:
+    """The error angle and NEES of the latest estimate at or before each checkpoint tick."""
+
+    def __init__(self, marks: NDArray[numpy.int64]) -> None:
+        self.marks = marks
+        self.angles = numpy.full(len(marks), numpy.nan)
+        self.nees = numpy.full(len(marks), numpy.nan)
+        self.last_angle = math.nan
+        self.last_nees = math.nan
+        self.filled = 0
+
+    def add(self, end_tick: int, ticks: NDArray[numpy.int64], angles: Array,
+            values: Array) -> None:
+        """Fill the checkpoints up to ``end_tick`` (the block's last) from its estimates."""
+        # The marks before this block were filled by the blocks before it.
+        end = int(numpy.searchsorted(self.marks, end_tick, side='right'))
+        for index in range(self.filled, end):
+            position = numpy.searchsorted(ticks, self.marks[index], side='right') - 1
+            if position >= 0:
+                self.angles[index], self.nees[index] = angles[position], values[position]
+            else:
+                self.angles[index], self.nees[index] = self.last_angle, self.last_nees
+        self.filled = end
+        if len(ticks):
+            self.last_angle, self.last_nees = float(angles[-1]), float(values[-1])
+
+
+def _setup(spec: RunSpec, config: Any, initial: Array, errors: Any) -> Dict[str, Any]:
+    """Return what a user's factory is called with (docs/montecarlo.md)."""
+    return {'initial_attitude': initial.copy(), 'dt_ns': config.dt_ns,
+            'dt': ns_to_seconds(config.dt_ns), 'gravity': config.modelled_gravity,
+            'seed': spec.seed, 'options': dict(spec.estimator.options),
+            'gyro_noise_density': tuple(errors.gyro.noise_density),
+            'accel_noise_density': tuple(errors.accel.noise_density),
+            'mag_noise_density': tuple(errors.mag.noise_density),
+            'navigation': None if config.motion is None else config.description(0).navigation,
+            'motion': spec.motion, 'grade': spec.grade}
+
+
+def compute_run(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any]) -> RunResult:
+    """
+    Compute one run from its spec alone; a failure is returned as a ``failed`` row.
+
+    The ticks come block by block from the model (exact), the sensor errors from the seed
+    (counter-based draws, so a tick's error does not depend on the blocks); the estimator
+    sees the measured increments and is scored against the exact truth.
+
+    :param spec: the run.
+    :param resolve: turns the motion's values into a configuration
+        (:func:`quat_ref_node.parameters.resolve`).
+    """
+    start = time.perf_counter()
+    row: Dict[str, Any] = {'key': spec.key(), 'motion': spec.motion, 'grade': spec.grade,
+                           'seed': spec.seed, 'duration_s': spec.duration, 'ticks': 0,
+                           'estimator': spec.estimator.name, 'status': 'ok', 'message': ''}
+    try:
+        result = _compute(spec, resolve, row)
+    except Exception as error:  # a user's estimator may raise anything: the run fails alone
+        row.update(status='failed', message=f'{type(error).__name__}: {error}')
+        row.update(dict.fromkeys(METRICS, math.nan))
+        result = RunResult(key=row['key'], row=row)
+    elapsed = time.perf_counter() - start
+    row.update(compute_s=elapsed, ticks_per_s=row['ticks'] / elapsed if elapsed > 0 else 0.0)
+    return result
+
+
+def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
+             row: Dict[str, Any]) -> RunResult:
+    from ..imu.error_model import ErrorModelSpec, ImuErrorModel
+
+    config = resolve(dict(spec.motion_values))
+    dt_ns = config.dt_ns
+    ticks = max(1, duration_ticks(spec.duration, dt_ns))
+    row['ticks'] = ticks
+    timebase = config.timebase(0)
+    errors = ErrorModelSpec.from_dict({**json.loads(spec.errors), 'seed': spec.seed})
+    stream = ImuStream.of(config.model, timebase, config.modelled_gravity, config.motion,
+                          ImuErrorModel(errors, timebase), config.magnetometer)
+    initial = stream.initial_truth().quaternions[0]
+    estimator = spec.estimator
+    if estimator.builtin:
+        builtin = _Builtin(estimator.builtin, initial, timebase.dt)
+    else:
+        factory = load_factory(estimator.entry_point, estimator.path)
+        user = _User(factory(_setup(spec, config, initial, errors)), estimator.name)
+    statistics = {part: ErrorStatistics() for part in ('angle', 'tilt', 'yaw')}
+    nees_statistics = NeesStatistics()
+    marks = checkpoint_ticks(ticks, spec.checkpoints)
+    checkpoints = _Checkpoints(marks)
+    estimates = 0
+    for block in stream.blocks(1, ticks, spec.block_size):
+        measured = block.measured
+        if estimator.builtin:
+            est_ticks, quaternions, covariances = builtin(block.first,
+                                                          measured.measured_increments)
+        else:
+            est_ticks, quaternions, covariances = user(
+                block.first, block.truth.stamps_ns, measured.measured_increments,
+                measured.measured_velocity_increments, measured.measured_magnetic_field)
+        estimates += len(est_ticks)
+        values = _score(block.truth, est_ticks, quaternions, covariances, statistics,
+                        nees_statistics, dt_ns)
+        checkpoints.add(block.first + block.count - 1, est_ticks, values[0], values[1])
+    angle = statistics['angle'].summary()
+    tilt = statistics['tilt'].split_summary() or {}
+    yaw = statistics['yaw'].split_summary() or {}
+    nees_summary = nees_statistics.summary()
+    row.update(
+        rms_rad=_or_nan(angle['rms_rad']), max_rad=_or_nan(angle['max_rad']),
+        final_rad=_or_nan(angle['final_rad']),
+        drift_rad_per_s=_or_nan(angle['drift_rate_rad_per_s']),
+        tilt_rms_rad=_or_nan(tilt.get('rms_rad')), tilt_max_rad=_or_nan(tilt.get('max_rad')),
+        tilt_final_rad=_or_nan(tilt.get('final_rad')),
+        yaw_rms_rad=_or_nan(yaw.get('rms_rad')), yaw_max_rad=_or_nan(yaw.get('max_rad')),
+        yaw_final_rad=_or_nan(yaw.get('final_rad')),
+        nees_mean=_or_nan(None if nees_summary is None else nees_summary['mean']),
+        nees_count=nees_statistics.count, estimates=estimates)
+    return RunResult(key=row['key'], row=row,
+                     checkpoint_times=ns_to_seconds(marks * dt_ns).tolist(),
+                     checkpoint_angles=checkpoints.angles.tolist(),
+                     checkpoint_nees=checkpoints.nees.tolist())
+
+
+def _or_nan(value: Optional[float]) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _score(block: TickBlock, ticks: NDArray[numpy.int64], quaternions: Array,
+           covariances: Optional[Array], statistics: Dict[str, ErrorStatistics],
+           nees_statistics: NeesStatistics, dt_ns: int) -> Tuple[Array, Array]:
+    """Add one block's estimates to the statistics; return their angles and NEES."""
+    if len(ticks) == 0:
+        return numpy.zeros(0), numpy.zeros(0)
+    truth = block.quaternions[ticks - block.first]
+    angles = numpy.linalg.norm(attitude_error(truth, quaternions), axis=1)
+    tilt, yaw = tilt_and_yaw(truth, quaternions)
+    stamps = ticks * dt_ns
+    statistics['angle'].add(stamps, angles)
+    statistics['tilt'].add(stamps, tilt)
+    statistics['yaw'].add(stamps, yaw)
+    values = numpy.full(len(ticks), numpy.nan)
+    if covariances is not None:
+        # The covariance is about the reference axes: the error there is e o conj(truth).
+        frame_errors = to_rotation_vector(multiply(quaternions, conjugate(truth)))
+        values, reasons = nees(frame_errors, covariances)
+        nees_statistics.add(values, reasons)
+    return angles, values
