@@ -24,7 +24,8 @@ import numpy
 from quat_ref_node.core.algebra.rotation import to_xyzw
 from quat_ref_node.core.motion.ticks import iter_blocks
 from quat_ref_node.formats.bags import bag_topic, offered_qos, write_bag
-from quat_ref_node.formats.ros_conversion import ORIENTATION_NOT_PROVIDED, TOPICS
+from quat_ref_node.formats.ros_conversion import ORIENTATION_NOT_PROVIDED
+from quat_ref_node.formats.topics import TOPICS
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores

@@ -13,7 +13,7 @@ import sqlite3
 import numpy
 import pytest
 from quat_ref_node.core.motion.ticks import compute_block
-from quat_ref_node.formats import bag_storage, bags, ros_conversion
+from quat_ref_node.formats import bag_storage, bags, ros_conversion, topics
 from quat_ref_node.parameters import resolve
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
@@ -57,7 +57,7 @@ def write(path: str, writer_class, storage: StoragePlugin, by_rows: bool) -> Non
     qos = bags.offered_qos(config)
     with writer_class(path, version=9, storage_plugin=storage) as writer:
         connections = {key: writer.add_connection(
-            bags.bag_topic(key), ros_conversion.TOPICS[key][1], typestore=TYPESTORE,
+            bags.bag_topic(key), topics.TOPICS[key][1], typestore=TYPESTORE,
             offered_qos_profiles=[qos[key]]) for key in bags.bag_topic_keys()}
         model = numpy.frombuffer(ros_conversion.serialized_model(config.description(T0_NS)),
                                  dtype=numpy.uint8)
@@ -127,17 +127,17 @@ def test_the_reported_count_is_what_a_reader_finds(tmp_path, storage):
 
 def test_a_new_per_tick_topic_is_in_the_bag_and_its_count(tmp_path, monkeypatch):
     """One more entry of TICK_TOPICS: a connection, its messages, and a count that includes it."""
-    serialized_ticks, tick_topics = ros_conversion.serialized_ticks, ros_conversion.TICK_TOPICS
+    serialized_ticks, tick_topics = ros_conversion.serialized_ticks, topics.TICK_TOPICS
 
     def with_a_copy_of_the_pose(*args, **kwargs):
         with monkeypatch.context() as before:  # the rows of the topics it knows
             before.setattr(ros_conversion, 'TICK_TOPICS', tick_topics)
             rows = serialized_ticks(*args, **kwargs)
         return rows + [('pose_copy', dict(rows)['pose'])]
-    monkeypatch.setitem(ros_conversion.TOPICS, 'pose_copy',
+    monkeypatch.setitem(topics.TOPICS, 'pose_copy',
                         ('truth/pose_copy', 'geometry_msgs/msg/PoseStamped'))
     monkeypatch.setattr(ros_conversion, 'TICK_TOPICS',
-                        ros_conversion.TICK_TOPICS + ('pose_copy',))
+                        topics.TICK_TOPICS + ('pose_copy',))
     monkeypatch.setattr(ros_conversion, 'serialized_ticks', with_a_copy_of_the_pose)
     result = bags.write_bag(resolve({**VALUES, 'duration': 0.2}), str(tmp_path / 'bag'))
     counts = reader_counts(result.path)

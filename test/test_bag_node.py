@@ -11,7 +11,8 @@ publish_tf, with tf2_msgs or, where it is not installed, a stand-in (tf_stand_in
 import pytest
 from quat_ref_node.formats import cdr
 from quat_ref_node.formats.bags import bag_topic, bag_topic_keys, offered_qos, write_bag
-from quat_ref_node.formats.ros_conversion import message_class, TOPICS
+from quat_ref_node.formats.ros_conversion import message_class
+from quat_ref_node.formats.topics import TOPICS
 from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import resolve
 import rclpy

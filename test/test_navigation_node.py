@@ -11,7 +11,8 @@ test_navigation_wiring.py. /tf runs with tf2_msgs or its stand-in (tf_stand_in.p
 import pytest
 from quat_ref_node.formats import cdr
 from quat_ref_node.formats.bags import bag_topic, bag_topic_keys, write_bag
-from quat_ref_node.formats.ros_conversion import message_class, NavigationOutput, TOPICS
+from quat_ref_node.formats.ros_conversion import message_class, NavigationOutput
+from quat_ref_node.formats.topics import TOPICS
 from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import resolve
 import rclpy

@@ -20,7 +20,8 @@ from typing import Dict, List
 import pytest
 from quat_ref_node.cli import main as quat_ref
 from quat_ref_node.formats.bags import bag_topic_keys, write_bag
-from quat_ref_node.formats.ros_conversion import message_class, NavigationOutput, TOPICS
+from quat_ref_node.formats.ros_conversion import message_class, NavigationOutput
+from quat_ref_node.formats.topics import TOPICS
 from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import read_params_file, resolve
 import rclpy

@@ -21,7 +21,7 @@ from quat_ref_node.core.imu.presets import error_model_spec
 from quat_ref_node.core.imu.stream import ImuStream
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.ticks import iter_blocks
-from quat_ref_node.formats.ros_conversion import TOPICS
+from quat_ref_node.formats.topics import TOPICS
 from quat_ref_node.nodes.virtual_gyro import FIRST_BLOCK_TICKS, VirtualGyro
 from quat_ref_node.parameters import read_params_file, resolve
 from rclpy.executors import SingleThreadedExecutor

@@ -16,7 +16,7 @@ from quat_ref_node.core.algebra.timebase import Timebase
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.models import make_model
-from quat_ref_node.formats.ros_conversion import TOPICS
+from quat_ref_node.formats.topics import TOPICS
 from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import PARAMETERS
 from rclpy.executors import SingleThreadedExecutor

@@ -14,8 +14,9 @@ import numpy
 from quat_ref_node.core.algebra.timebase import Timebase
 from quat_ref_node.core.motion.models import ReferenceModel
 from quat_ref_node.core.motion.ticks import iter_blocks
-from quat_ref_node.formats.ros_conversion import (DESCRIPTION_TOPICS, message_class, ns_from_time,
-                                                  quaternion_from_message, TOPICS)
+from quat_ref_node.formats.ros_conversion import (message_class, ns_from_time,
+                                                  quaternion_from_message)
+from quat_ref_node.formats.topics import DESCRIPTION_TOPICS, TOPICS
 from quat_ref_node.nodes.virtual_gyro import BLOCK_TICKS, FIRST_BLOCK_TICKS
 import rclpy
 from rclpy.context import Context
@@ -78,7 +79,7 @@ class Listener(Node):
         :param namespace: the virtual gyro's namespace.
         :param depth: the QoS depth, larger than any run; 0 = KEEP_ALL (the middleware's
             resource limits bound it).
-        :param keys: keys of :data:`quat_ref_node.formats.ros_conversion.TOPICS`.
+        :param keys: keys of :data:`quat_ref_node.formats.topics.TOPICS`.
         :param name: the node name.
         :param delay_s: time each imu/data_raw callback takes (a deliberately slow subscriber,
             such as an estimator), s.

@@ -25,6 +25,7 @@ from ..core.errors import ParameterError, require_real
 from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
                                        realised_response, SENSOR_NAMES, SensorCurves,
                                        simulate_at_rest, varies)
+from ..formats.topics import absolute_name, TOPICS
 from ..parameters import SPECS
 
 Array = NDArray[numpy.float64]
@@ -35,11 +36,9 @@ COEFFICIENTS = (('N', 'noise_density'), ('B', 'bias_instability'), ('K', 'random
 DEFAULT_CONFIDENCE = 0.95
 #: The fewest ticks analysed (the most: MAX_TICKS).
 MIN_TICKS = 100
-IMU_TOPIC = '/imu/data_raw'
-TRUTH_TOPIC = '/truth/imu'
-IMU_MODEL_TOPIC = '/quat_ref/imu_model'
-IMU_TYPE = 'sensor_msgs/msg/Imu'
-STRING_TYPE = 'std_msgs/msg/String'
+#: The bag's topics read by default, as the virtual gyro publishes them.
+IMU_TOPIC, TRUTH_TOPIC, IMU_MODEL_TOPIC = map(absolute_name, ('imu', 'truth_imu', 'imu_model'))
+IMU_TYPE, STRING_TYPE = TOPICS['imu'][1], TOPICS['imu_model'][1]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -28,9 +28,10 @@ from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosL
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.typesys import get_typestore, Stores
 
-from . import ros_conversion
+from . import ros_conversion, topics
 from .bag_storage import BagError, BagWriter
 from .files import write_failure
+from .topics import absolute_name
 from .. import __version__
 from ..core.imu.stream import ImuStream
 from ..core.motion.description import ModelDescription
@@ -54,7 +55,7 @@ def bag_topic_keys(errors: bool = False,
     Return the keys of a bag's topics, in the order their connections are created.
 
     The descriptions, the static transform, then the per-tick topics
-    (:data:`ros_conversion.TICK_TOPICS`, read at each call): what the node publishes in sim
+    (:data:`topics.TICK_TOPICS`, read at each call): what the node publishes in sim
     mode with publish_tf, so a topic added there is in every bag, with its QoS and its message
     count. A bag always holds ``/tf``, so that ``ros2 bag play`` lets RViz draw the IMU.
 
@@ -67,14 +68,13 @@ def bag_topic_keys(errors: bool = False,
 
 def bag_topic(key: str) -> str:
     """
-    Return the fully qualified name of topic ``key`` of :data:`ros_conversion.TOPICS`.
+    Return the fully qualified name of topic ``key`` of :data:`topics.TOPICS`.
 
     Bags store absolute names, as ``ros2 bag record`` does for a node in the root namespace.
 
     :param key: the topic key.
     """
-    name = ros_conversion.TOPICS[key][0]
-    return name if name.startswith('/') else '/' + name
+    return absolute_name(key)
 
 
 def offered_qos(config: GyroConfig) -> Dict[str, Qos]:
@@ -99,7 +99,7 @@ def offered_qos(config: GyroConfig) -> Dict[str, Qos]:
     qos = {key: profile(reliability, QosDurability.VOLATILE)
            for key in bag_topic_keys(config.errors.error_model != 'none',
                                      ros_conversion.NavigationOutput.of(config))}
-    for key in ros_conversion.DESCRIPTION_TOPICS + ros_conversion.STATIC_TOPICS:
+    for key in topics.DESCRIPTION_TOPICS + topics.STATIC_TOPICS:
         if key in qos:
             qos[key] = profile(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
     qos['tf'] = profile(QosReliability.RELIABLE, QosDurability.VOLATILE)
@@ -157,7 +157,7 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
 
     The bag holds ``quat_ref/model``, then what the node publishes at tick 0 (stamp t0: its
     per-tick topics but the IMU), then for each tick n = 1 ... ticks its per-tick topics at
-    ``t0 + n dt``, in the node's publishing order (:data:`ros_conversion.TICK_TOPICS`), each
+    ``t0 + n dt``, in the node's publishing order (:data:`topics.TICK_TOPICS`), each
     message logged at its own stamp. t0 is ``start_time_ns``, 0 when it is -1.
 
     :param config: the configuration (its ``duration_ticks`` is the default tick count).
@@ -258,7 +258,7 @@ def _open_connections(writer: BagWriter, qos: Dict[str, Qos]) -> Dict[str, Conne
     """
     typestore = get_typestore(Stores.ROS2_JAZZY)
     writer.open()
-    return {key: writer.add_connection(bag_topic(key), ros_conversion.TOPICS[key][1],
+    return {key: writer.add_connection(bag_topic(key), topics.TOPICS[key][1],
                                        typestore=typestore, offered_qos_profiles=[qos[key]])
             for key in qos}
 
@@ -346,7 +346,7 @@ class Topic:
 
 
 #: The type of the model description topic.
-MODEL_TYPE = ros_conversion.TOPICS['model'][1]
+MODEL_TYPE = topics.TOPICS['model'][1]
 
 #: At most this many characters of a reader's error are quoted (it may quote the data).
 QUOTED = 200

@@ -20,6 +20,8 @@ import numpy
 from numpy.typing import NDArray
 
 from . import cdr
+from .topics import (DESCRIPTION_TOPICS, ERROR_ONLY_TOPICS, MAGNETOMETER_TOPICS, STATIC_TOPICS,
+                     TICK_TOPICS)
 from ..core.algebra.rotation import from_xyzw, to_xyzw
 from ..core.algebra.timebase import NS_PER_S
 from ..core.diagnostics import Status
@@ -29,43 +31,6 @@ from ..parameters import GyroConfig
 
 if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
     from ..core.imu.error_model import ErrorModelDescription, MeasuredBlock
-
-#: Every topic the virtual gyro publishes: key -> (default name, ROS type). Names are relative,
-#: so a namespace or a remapping moves them.
-TOPICS = {
-    'imu': ('imu/data_raw', 'sensor_msgs/msg/Imu'),
-    'mag': ('imu/mag', 'sensor_msgs/msg/MagneticField'),
-    'truth_mag': ('truth/mag', 'sensor_msgs/msg/MagneticField'),
-    'mag_bias': ('truth/mag_bias', 'sensor_msgs/msg/MagneticField'),
-    'truth_imu': ('truth/imu', 'sensor_msgs/msg/Imu'),
-    'imu_bias': ('truth/imu_bias', 'sensor_msgs/msg/Imu'),
-    'orientation': ('truth/orientation', 'geometry_msgs/msg/QuaternionStamped'),
-    'pose': ('truth/pose', 'geometry_msgs/msg/PoseStamped'),
-    'odometry': ('truth/odometry', 'nav_msgs/msg/Odometry'),
-    'model': ('quat_ref/model', 'std_msgs/msg/String'),
-    'imu_model': ('quat_ref/imu_model', 'std_msgs/msg/String'),
-    'clock': ('/clock', 'rosgraph_msgs/msg/Clock'),
-    'tf': ('/tf', 'tf2_msgs/msg/TFMessage'),
-    'tf_static': ('/tf_static', 'tf2_msgs/msg/TFMessage'),
-    'diagnostics': ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
-}
-
-#: The per-tick topics, in the order the virtual gyro publishes them: /clock in sim mode only,
-#: imu/mag with magnetometer, truth/mag and truth/mag_bias with both magnetometer and sensor
-#: errors, truth/imu and truth/imu_bias only with sensor errors, truth/odometry with
-#: publish_odometry, /tf in bags and with publish_tf.
-TICK_TOPICS = ('clock', 'imu', 'mag', 'truth_mag', 'mag_bias', 'truth_imu', 'imu_bias',
-               'orientation', 'pose', 'odometry', 'tf')
-#: The latched descriptions, published once before tick 0: the model, and the error model
-#: (only with sensor errors).
-DESCRIPTION_TOPICS = ('model', 'imu_model')
-#: Published once before tick 0, after the descriptions, latched: the fixed body -> IMU
-#: transform (with /tf, when the IMU has a lever arm or a mounting).
-STATIC_TOPICS = ('tf_static',)
-#: The topics that exist only with sensor errors.
-ERROR_ONLY_TOPICS = ('imu_model', 'truth_imu', 'imu_bias', 'truth_mag', 'mag_bias')
-#: The topics that exist only with the magnetometer.
-MAGNETOMETER_TOPICS = ('mag', 'truth_mag', 'mag_bias')
 
 
 @dataclass(frozen=True)

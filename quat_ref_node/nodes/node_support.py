@@ -30,7 +30,8 @@ from rclpy.utilities import remove_ros_args
 from .. import __version__
 from ..core.diagnostics import PERIOD_S
 from ..core.errors import ParameterError
-from ..formats.ros_conversion import message_class, TOPICS
+from ..formats.ros_conversion import message_class
+from ..formats.topics import TOPICS
 from ..parameters import ParameterSpec, read_params_file
 
 HELP_WIDTH = 90

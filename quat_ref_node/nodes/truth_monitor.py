@@ -61,7 +61,7 @@ from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTrack
 from ..core.scoring.truth import (frames_differ, scored_frame, translation_truth_from_model,
                                   TranslationTruthFunction, truth_frame_summary, TRUTH_FRAMES,
                                   truth_from_model)
-from ..formats import ros_conversion
+from ..formats import ros_conversion, topics
 from ..formats.files import atomic_output, OutputError
 from ..parameters import check_value, ParameterSpec
 from ..signals import StopSignals
@@ -80,7 +80,7 @@ OUTPUTS = {
     'position_error': ('truth_monitor/position_error', 'geometry_msgs/msg/Vector3Stamped'),
     'velocity_error': ('truth_monitor/velocity_error', 'geometry_msgs/msg/Vector3Stamped'),
     'summary': ('truth_monitor/summary', 'std_msgs/msg/String'),
-    'diagnostics': ros_conversion.TOPICS['diagnostics'],
+    'diagnostics': topics.TOPICS['diagnostics'],
 }
 
 #: truth_monitor's one declarative parameter table (the virtual gyro's is
@@ -259,7 +259,7 @@ class TruthMonitor(Node):
                                  on_errors=self._publish_errors, hold_limit=PENDING_LIMIT)
         reliability = (ReliabilityPolicy.RELIABLE if self.settings['qos_reliability'] ==
                        'reliable' else ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(String, ros_conversion.TOPICS['model'][0], self._on_model,
+        self.create_subscription(String, topics.TOPICS['model'][0], self._on_model,
                                  LATCHED)
         estimate_class = ros_conversion.message_class(
             ros_conversion.ESTIMATE_TYPES[self.estimate_type][0])
@@ -338,7 +338,7 @@ class TruthMonitor(Node):
         except ParameterError as error:
             self.bad_models += 1
             self.warnings.warn(f'bad model ({error.name})', f'ignoring a bad model description on '
-                               f'{ros_conversion.TOPICS["model"][0]}: {error}')
+                               f'{topics.TOPICS["model"][0]}: {error}')
             return
         if description == self.description:
             return
@@ -434,7 +434,7 @@ class TruthMonitor(Node):
     def summary_text(self) -> str:
         """Return the summary as one log line."""
         if self.description is None:
-            lines = [f'no model description on {ros_conversion.TOPICS["model"][0]} yet; '
+            lines = [f'no model description on {topics.TOPICS["model"][0]} yet; '
                      f'{self.feed.held} estimate(s) waiting (is virtual_gyro running?)']
         else:
             lines = list(summary_lines(self.summary()))
@@ -518,7 +518,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 executor.add_node(node)
                 logger.info(f'comparing {node.estimate_subscription.topic_name} '
                             f'({node.estimate_type}, align {node.settings["align"]}) with the '
-                            f'truth of {ros_conversion.TOPICS["model"][0]}')
+                            f'truth of {topics.TOPICS["model"][0]}')
                 # Short spins: the signal handlers run between them.
                 while signals.number is None:
                     executor.spin_once(timeout_sec=0.1)

@@ -61,10 +61,11 @@ from ..core.diagnostics import gyro_statuses, GyroSettings, GyroSnapshot
 from ..core.errors import ParameterError
 from ..core.imu.stream import ImuStream
 from ..core.motion.ticks import TickBlock
-from ..formats.ros_conversion import (DESCRIPTION_TOPICS, diagnostic_array, ERROR_ONLY_TOPICS,
-                                      message_class, NavigationOutput, published_topic_keys,
-                                      serialized_errors, serialized_model, serialized_static_tf,
-                                      serialized_ticks, STATIC_TOPICS, TICK_TOPICS, TOPICS)
+from ..formats.ros_conversion import (diagnostic_array, message_class, NavigationOutput,
+                                      published_topic_keys, serialized_errors, serialized_model,
+                                      serialized_static_tf, serialized_ticks)
+from ..formats.topics import (DESCRIPTION_TOPICS, ERROR_ONLY_TOPICS, STATIC_TOPICS, TICK_TOPICS,
+                              TOPICS)
 from ..parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
                           QOS_OVERRIDES_PREFIX, read_params_file, resolve, SPECS)
 from ..signals import StopSignals
