@@ -43,6 +43,7 @@ import sys
 import time
 from typing import Dict, List, Optional, Sequence, Tuple
 
+from quat_ref_node.formats.topics import TOPICS
 from quat_ref_node.nodes.pacing import late_tolerance_ns, LatenessStats
 from tables import table
 
@@ -66,10 +67,8 @@ NODE_ROW = 'virtual_gyro (wall)'
 #: Runs a command without the privilege real-time scheduling needs, as most users run.
 WITHOUT_SYS_NICE = ('setpriv', '--bounding-set', '-sys_nice', '--inh-caps', '-sys_nice')
 #: The per-tick topics of a wall run, and of a sim run (with /clock), relative to the node.
-WALL_TOPICS = (('imu/data_raw', 'sensor_msgs/msg/Imu'),
-               ('truth/orientation', 'geometry_msgs/msg/QuaternionStamped'),
-               ('truth/pose', 'geometry_msgs/msg/PoseStamped'))
-SIM_TOPICS = (('/clock', 'rosgraph_msgs/msg/Clock'), *WALL_TOPICS)
+WALL_TOPICS = tuple(TOPICS[key] for key in ('imu', 'orientation', 'pose'))
+SIM_TOPICS = (TOPICS['clock'], *WALL_TOPICS)
 
 
 def cpu_seconds(pid: int) -> Optional[float]:
