@@ -12,8 +12,9 @@ import numpy
 import pytest
 from quat_ref_node.nodes.pacing import (late_tolerance_ns, LatenessStats, MARGIN_STEP_NS,
                                         MAX_SLEEP_NS, MAX_SPIN_NS, MAX_SPIN_SHARE, OVERLOAD_NS,
-                                        Pacer, raise_thread_priority, ReadAhead,
-                                        restore_normal_priority, WAKE_QUANTILE, WakeMargin)
+                                        Pacer, raise_thread_priority, restore_normal_priority,
+                                        WAKE_QUANTILE, WakeMargin)
+from quat_ref_node.nodes.read_ahead import ReadAhead
 
 #: prctl option that reads the calling thread's timer slack (Linux).
 PR_GET_TIMERSLACK = 30

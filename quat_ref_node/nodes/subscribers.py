@@ -11,9 +11,13 @@ import time
 from typing import Callable, List, Optional, Sequence, Tuple
 
 from rclpy.duration import Duration
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+#: What rclpy raises when the middleware refuses to publish.
+RCLError = rclpy_implementation.RCLError
 
 #: One wait of the middleware for acknowledgements, s: it holds the GIL, so keep it short.
 ACK_SLICE_S = 0.05
@@ -180,3 +184,38 @@ def wait_for_acknowledgements(publishers: Sequence[Publisher], linger_s: float,
             break
         time.sleep(YIELD_S)
     return not waiting
+
+
+def publish_held(publisher: Publisher, data: bytes, delivery: DeliveryStats,
+                 abandoned: Callable[[], bool], context_ok: Callable[[], bool]) -> bool:
+    """
+    Publish on a KEEP_ALL publisher, retrying while its history is full; count the hold-ups.
+
+    The middleware refuses a message while the history is full of messages a reliable
+    subscriber has not acknowledged (sim mode with backpressure): the message waits for room.
+
+    :param publisher: the publisher (KEEP_ALL history).
+    :param data: the message's CDR bytes.
+    :param delivery: where the hold-ups are counted.
+    :param abandoned: True once delivery is given up (a second signal).
+    :param context_ok: False once the ROS context is shut down (then the refusal is raised).
+    :returns: True when published, False when abandoned first.
+    """
+    refused_at: Optional[float] = None
+    while True:
+        try:
+            publisher.publish(data)
+            break
+        except RCLError:
+            if not context_ok():
+                raise
+            if refused_at is None:
+                refused_at = delivery.held_since = time.monotonic()
+                delivery.held_back += 1
+            if abandoned():
+                return False
+            time.sleep(YIELD_S)
+    if refused_at is not None:
+        delivery.held_back_s += time.monotonic() - refused_at
+        delivery.held_since = None
+    return True

@@ -38,7 +38,6 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -52,10 +51,11 @@ from .node_support import (BackgroundSpinner, create_diagnostics, declare_table,
                            parameter_help, params_file_arguments, parse_node_arguments,
                            shutdown_ends_spinning)
 from .pacing import (late_tolerance_ns, MAX_LATE_TOLERANCE_NS, Pacer, raise_thread_priority,
-                     ReadAhead, restore_normal_priority, SWITCH_INTERVAL_S, TickPacer)
+                     restore_normal_priority, SWITCH_INTERVAL_S, TickPacer)
+from .read_ahead import ReadAhead
 from .ros_clock_pacing import RosClockPacer
-from .subscribers import (DeliveryStats, subscriber_counts, wait_for_acknowledgements,
-                          wait_for_subscribers, YIELD_S)
+from .subscribers import (DeliveryStats, publish_held, subscriber_counts,
+                          wait_for_acknowledgements, wait_for_subscribers)
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds
 from ..core.diagnostics import gyro_statuses, GyroSettings, GyroSnapshot
 from ..core.errors import ParameterError
@@ -84,8 +84,6 @@ READ_AHEAD_TICKS = 512
 LISTENER_CHECK_NS = 10_000_000
 #: How often sim mode looks for other publishers of /clock, s.
 CLOCK_CHECK_S = 1.0
-#: What rclpy raises when the middleware refuses to publish.
-RCLError = rclpy_implementation.RCLError
 #: The QoS of /tf: what a tf2 TransformBroadcaster offers (Jazzy), which every tf2 listener
 #: matches.
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -433,29 +431,12 @@ class VirtualGyro(Node):
         return True
 
     def _publish(self, publisher: Publisher, data: bytes) -> bool:
+        # One message, held while a KEEP_ALL history is full; False once delivery is abandoned.
         if publisher.qos_profile.history != HistoryPolicy.KEEP_ALL:
             publisher.publish(data)
             return True
-        # KEEP_ALL: the middleware refuses a message while its history is full of messages a
-        # reliable subscriber has not acknowledged. Try again until there is room.
-        refused_at: Optional[float] = None
-        while True:
-            try:
-                publisher.publish(data)
-                break
-            except RCLError:
-                if not self.context.ok():
-                    raise
-                if refused_at is None:
-                    refused_at = self.delivery.held_since = time.monotonic()
-                    self.delivery.held_back += 1
-                if self._abandon.is_set():
-                    return False
-                time.sleep(YIELD_S)
-        if refused_at is not None:
-            self.delivery.held_back_s += time.monotonic() - refused_at
-            self.delivery.held_since = None
-        return True
+        return publish_held(publisher, data, self.delivery, self._abandon.is_set,
+                            self.context.ok)
 
     def publish_diagnostics(self) -> None:
         """Publish the pacing and delivery status on /diagnostics (the executor's timer)."""
