@@ -20,7 +20,7 @@ from quat_ref_node.core.estimators.attitude import (ALGORITHMS, CONING_DRIFT, cu
                                                     evaluate, GENERAL_ORDER, Propagator, RATES,
                                                     select_algorithms)
 from quat_ref_node.core.motion.models import ConingModel, make_model, PrecessionModel
-from quat_ref_node.core.scoring.attitude import attitude_error
+from quat_ref_node.core.scoring.attitude_errors import attitude_error
 from reference import hamilton
 
 RNG_SEED = 20160501

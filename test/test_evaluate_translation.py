@@ -174,7 +174,7 @@ def test_a_yaw_alignment_turns_the_estimators_frame_back(capsys, tmp_path, bags)
 
 def test_vector_statistics_merge_in_any_tree_as_one_run():
     """Three batches merged ((a b) c) and (a (b c)) equal one pass; the split is numpy's."""
-    from quat_ref_node.core.scoring.translation import VectorErrorStatistics
+    from quat_ref_node.core.scoring.translation_errors import VectorErrorStatistics
 
     generator = numpy.random.default_rng(7)
     stamps = numpy.cumsum(generator.integers(1, 10**7, 300)).astype(numpy.int64)

@@ -305,3 +305,15 @@ def test_no_subcommand_module_imports_another():
             wrong[name] = sorted(imported)
     assert wrong == {}, ('subcommand modules import other subcommands (move what they share to '
                          f'cli/common.py, figures to formats/): {wrong}')
+
+
+def test_no_two_rooms_share_a_name():
+    """Each module and folder of the package has a name of its own (``__init__`` aside)."""
+    seen = {}
+    for name in package_modules():
+        room = name.split('.')[-1]
+        if room != '__main__' and '.' in name:
+            seen.setdefault(room, []).append(name)
+    assert {'algebra', 'stream', 'bags', 'virtual_gyro'} <= set(seen)
+    shared = {name: places for name, places in seen.items() if len(places) > 1}
+    assert shared == {}, f'rooms that share a name: {shared}'

@@ -20,7 +20,7 @@ import numpy
 import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.core.errors import ParameterError
-from quat_ref_node.core.scoring.attitude import tilt_and_yaw
+from quat_ref_node.core.scoring.attitude_errors import tilt_and_yaw
 from quat_ref_node.core.scoring.consistency import NEES_EXCLUSIONS, NeesStatistics
 from quat_ref_node.core.scoring.error_statistics import ErrorStatistics
 from quat_ref_node.core.scoring.feed import EstimateFeed

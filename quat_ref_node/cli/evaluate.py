@@ -8,7 +8,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from . import CommandError, EXIT_STATUS
 from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
-from ..core.scoring.attitude import ALIGNMENTS
+from ..core.scoring.attitude_errors import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
 from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
                                     JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)

@@ -54,7 +54,7 @@ from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
 from ..core.diagnostics import monitor_status, MonitorSettings, MonitorSnapshot
 from ..core.errors import ParameterError
 from ..core.motion.description import ModelDescription
-from ..core.scoring.attitude import ALIGNMENTS
+from ..core.scoring.attitude_errors import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
 from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
                                     JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)

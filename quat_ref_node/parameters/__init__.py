@@ -8,13 +8,13 @@ the same ROS 2 params files with :func:`read_params_file`.
 
 :mod:`.spec` holds the row type, :mod:`.error_rows` and :mod:`.navigation_rows` the rows of the
 sensor errors and of navigation-grade truth, :mod:`.table` the table composed of them,
-:mod:`.navigation` and :mod:`.config` the validated configuration (:func:`resolve`), and
+:mod:`.navigation_config` and :mod:`.config` the validated configuration (:func:`resolve`), and
 :mod:`.params_file` the reading of params files.
 """
 
 from .config import check_last_stamp, GyroConfig, resolve
 from .error_rows import ERROR_PARAMETERS, error_spec, ERROR_TERM_NAMES
-from .navigation import navigation_motion, navigation_settings, translation_parameters
+from .navigation_config import navigation_motion, navigation_settings, translation_parameters
 from .navigation_rows import NAVIGATION_PARAMETERS
 from .params_file import (flatten_parameters, ignored_parameters, MAX_PARAMS_FILE_BYTES,
                           ParamsFileSection, QOS_OVERRIDES_PREFIX, read_params_file,

@@ -4,7 +4,7 @@ from dataclasses import dataclass, fields
 from typing import Any, Dict, Mapping, Optional, TYPE_CHECKING
 
 from .error_rows import error_spec
-from .navigation import navigation_motion, navigation_settings
+from .navigation_config import navigation_motion, navigation_settings
 from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
 from .. import __version__
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase

@@ -22,7 +22,7 @@ from ..algebra.timebase import duration_ticks, ns_to_seconds
 from ..estimators.attitude import ALGORITHMS, Propagator
 from ..imu.stream import ImuStream
 from ..motion.ticks import TickBlock
-from ..scoring.attitude import attitude_error, tilt_and_yaw
+from ..scoring.attitude_errors import attitude_error, tilt_and_yaw
 from ..scoring.consistency import nees, NeesStatistics
 from ..scoring.error_statistics import ErrorStatistics
 

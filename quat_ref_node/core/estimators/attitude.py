@@ -35,7 +35,7 @@ from ..errors import ParameterError, require_int
 from ..imu.stream import ImuStream
 from ..motion.models import ReferenceModel
 from ..motion.ticks import DEFAULT_BLOCK
-from ..scoring.attitude import attitude_error
+from ..scoring.attitude_errors import attitude_error
 from ..scoring.error_statistics import LinearFit
 
 #: An entry of a registry of algorithms, selected by name.

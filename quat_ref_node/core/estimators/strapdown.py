@@ -38,7 +38,7 @@ from ..algebra.timebase import ns_to_seconds
 from ..errors import ParameterError, require_int, require_real
 from ..motion.models import GRAVITY
 from ..motion.navigation import EARTH_ROTATION_RATE
-from ..scoring.attitude import attitude_error
+from ..scoring.attitude_errors import attitude_error
 from ..scoring.error_statistics import LinearFit
 
 Array = NDArray[numpy.float64]

@@ -16,10 +16,10 @@ from typing import Dict, List, Optional, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from .attitude import alignment_offset, ALIGNMENTS, attitude_error, MIN_NORM, tilt_and_yaw
+from .attitude_errors import alignment_offset, ALIGNMENTS, attitude_error, MIN_NORM, tilt_and_yaw
 from .consistency import nees, NeesStatistics
 from .error_statistics import ErrorStatistics
-from .translation import translation_errors, VectorErrorStatistics
+from .translation_errors import translation_errors, VectorErrorStatistics
 from .truth import FRAME_TRUTHS, TranslationTruthFunction, TruthFunction
 from ..algebra.rotation import conjugate, multiply, to_rotation_vector
 from ..algebra.timebase import NS_PER_S, ns_to_seconds
