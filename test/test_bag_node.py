@@ -11,21 +11,10 @@ publish_tf, with tf2_msgs or, where it is not installed, a stand-in (tf_stand_in
 import pytest
 from quat_ref_node.formats import cdr
 from quat_ref_node.formats.bags import bag_topic, bag_topic_keys, offered_qos, write_bag
-from quat_ref_node.formats.ros_conversion import message_class
-from quat_ref_node.formats.topics import TOPICS
-from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import resolve
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_test_domain import domain_id
+from raw_run import raw_run
 from rosbags.rosbag2 import Reader
-from tf_stand_in import tf2_msgs
-from virtual_gyro_listener import init_context, spin_until
 
-DOMAIN_ID = domain_id()
 
 TICKS = 300
 T0_NS = 1_700_000_000_000_000_007
@@ -37,26 +26,6 @@ LAYOUTS = {'clock': cdr.clock_layout(), 'imu': cdr.imu_layout(VALUES['frame_id']
            'orientation': cdr.quaternion_stamped_layout(VALUES['reference_frame_id']),
            'pose': cdr.pose_stamped_layout(VALUES['reference_frame_id']),
            'tf': cdr.tf_message_layout(VALUES['reference_frame_id'], VALUES['frame_id'])}
-
-
-class RawListener(Node):
-    """Keep the serialized bytes of every message on the node's topics, per topic."""
-
-    def __init__(self, context: rclpy.context.Context) -> None:
-        """
-        Subscribe with raw=True to every topic of the bag.
-
-        :param context: the rclpy context.
-        """
-        super().__init__('raw_listener', context=context)
-        self.received = {key: [] for key in bag_topic_keys()}
-        stream = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        for key in bag_topic_keys():
-            name, kind = TOPICS[key]
-            self.create_subscription(message_class(kind), name, self.received[key].append,
-                                     latched if key == 'model' else stream, raw=True)
 
 
 def unpadded(data: bytes, key: str) -> bytes:
@@ -71,33 +40,12 @@ def unpadded(data: bytes, key: str) -> bytes:
 @pytest.fixture(scope='module')
 def node_run():
     """Run the node once; return its received bytes and its publishers' offered QoS."""
-    with tf2_msgs():
-        context = init_context(DOMAIN_ID)
-        gyro = VirtualGyro(context=context, parameter_overrides=[
-            Parameter(name, value=value) for name, value in VALUES.items()])
-        listener = RawListener(context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(gyro)
-        executor.add_node(listener)
-        try:
-            assert set(gyro.topic_publishers) == set(bag_topic_keys())
-            assert spin_until(executor, lambda: all(
-                publisher.get_subscription_count()
-                for publisher in gyro.topic_publishers.values()))
-            gyro.start()
-            expected = {'model': 1, 'clock': TICKS + 1, 'imu': TICKS, 'orientation': TICKS + 1,
-                        'pose': TICKS + 1, 'tf': TICKS + 1}
-            assert spin_until(executor, lambda: gyro.finished.done() and all(
-                len(listener.received[key]) >= count for key, count in expected.items()))
-            offered = {key: listener.get_publishers_info_by_topic(bag_topic(key))
-                       for key in bag_topic_keys()}
-            yield listener.received, offered
-        finally:
-            gyro.stop()
-            executor.shutdown()
-            gyro.destroy_node()
-            listener.destroy_node()
-            rclpy.try_shutdown(context=context)
+    expected = {'model': 1, 'clock': TICKS + 1, 'imu': TICKS, 'orientation': TICKS + 1,
+                'pose': TICKS + 1, 'tf': TICKS + 1}
+    with raw_run(VALUES, bag_topic_keys(), expected) as (_, listener):
+        offered = {key: listener.get_publishers_info_by_topic(bag_topic(key))
+                   for key in bag_topic_keys()}
+        yield listener.received, offered
 
 
 @pytest.fixture(scope='module')

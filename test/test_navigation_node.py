@@ -11,21 +11,11 @@ test_navigation_wiring.py. /tf runs with tf2_msgs or its stand-in (tf_stand_in.p
 import pytest
 from quat_ref_node.formats import cdr
 from quat_ref_node.formats.bags import bag_topic, bag_topic_keys, write_bag
-from quat_ref_node.formats.ros_conversion import message_class, NavigationOutput
-from quat_ref_node.formats.topics import TOPICS
-from quat_ref_node.nodes.virtual_gyro import VirtualGyro
+from quat_ref_node.formats.ros_conversion import NavigationOutput
 from quat_ref_node.parameters import resolve
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_test_domain import domain_id
+from raw_run import raw_run
 from rosbags.rosbag2 import Reader
-from tf_stand_in import tf2_msgs
-from virtual_gyro_listener import init_context, spin_until
 
-DOMAIN_ID = domain_id()
 
 TICKS = 200
 T0_NS = 1_700_000_000_000_000_007
@@ -53,56 +43,15 @@ def unpadded(data: bytes, key: str) -> bytes:
     return bytes(result)
 
 
-class RawListener(Node):
-    """Keep the serialized bytes of every message on the node's topics, per topic."""
-
-    def __init__(self, context: rclpy.context.Context) -> None:
-        """
-        Subscribe with raw=True to every topic of the bag; latched ones transient local.
-
-        :param context: the rclpy context.
-        """
-        super().__init__('raw_navigation_listener', context=context)
-        self.received = {key: [] for key in KEYS}
-        stream = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        for key in KEYS:
-            name, kind = TOPICS[key]
-            self.create_subscription(message_class(kind), name, self.received[key].append,
-                                     latched if key in ('model', 'tf_static') else stream,
-                                     raw=True)
-
-
 @pytest.fixture(scope='module')
 def received():
     """Run the node once; return the bytes received per topic key."""
-    with tf2_msgs():
-        context = init_context(DOMAIN_ID)
-        gyro = VirtualGyro(context=context, parameter_overrides=[
-            Parameter(name, value=value) for name, value in VALUES.items()])
-        listener = RawListener(context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(gyro)
-        executor.add_node(listener)
-        try:
-            assert set(gyro.topic_publishers) == set(KEYS)
-            assert spin_until(executor, lambda: all(
-                publisher.get_subscription_count()
-                for publisher in gyro.topic_publishers.values()))
-            gyro.start()
-            expected = {'model': 1, 'tf_static': 1, 'clock': TICKS + 1, 'imu': TICKS,
-                        'mag': TICKS, 'orientation': TICKS + 1, 'pose': TICKS + 1,
-                        'odometry': TICKS + 1, 'tf': TICKS + 1}
-            assert spin_until(executor, lambda: gyro.finished.done() and all(
-                len(listener.received[key]) >= count for key, count in expected.items()))
-            yield listener.received
-        finally:
-            gyro.stop()
-            executor.shutdown()
-            gyro.destroy_node()
-            listener.destroy_node()
-            rclpy.try_shutdown(context=context)
+    expected = {'model': 1, 'tf_static': 1, 'clock': TICKS + 1, 'imu': TICKS,
+                'mag': TICKS, 'orientation': TICKS + 1, 'pose': TICKS + 1,
+                'odometry': TICKS + 1, 'tf': TICKS + 1}
+    with raw_run(VALUES, KEYS, expected) as (gyro, listener):
+        assert set(gyro.topic_publishers) == set(KEYS)
+        yield listener.received
 
 
 @pytest.fixture(scope='module')

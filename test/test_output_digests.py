@@ -20,19 +20,10 @@ from typing import Dict, List
 import pytest
 from quat_ref_node.cli import main as quat_ref
 from quat_ref_node.formats.bags import bag_topic_keys, write_bag
-from quat_ref_node.formats.ros_conversion import message_class, NavigationOutput
-from quat_ref_node.formats.topics import TOPICS
-from quat_ref_node.nodes.virtual_gyro import VirtualGyro
+from quat_ref_node.formats.ros_conversion import NavigationOutput
 from quat_ref_node.parameters import read_params_file, resolve
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_test_domain import domain_id
+from raw_run import LATCHED_KEYS, raw_run
 from rosbags.rosbag2 import Reader
-from tf_stand_in import tf2_msgs
-from virtual_gyro_listener import init_context, spin_until
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(REPOSITORY, 'config')
@@ -231,59 +222,16 @@ def check(digests: Dict[str, str]) -> None:
                     for name, digest in changed.items()))
 
 
-class RawListener(Node):
-    """Keep the serialized bytes of every message of the given topic keys."""
-
-    def __init__(self, context, keys) -> None:
-        """
-        Subscribe with raw=True to each topic; the latched ones transient local.
-
-        :param context: the rclpy context.
-        :param keys: the topic keys of :data:`TOPICS`.
-        """
-        super().__init__('digest_listener', context=context)
-        self.received: Dict[str, List[bytes]] = {key: [] for key in keys}
-        stream = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        for key in keys:
-            name, kind = TOPICS[key]
-            transient = key in ('model', 'imu_model', 'tf_static')
-            self.create_subscription(message_class(kind), name, self.received[key].append,
-                                     latched if transient else stream, raw=True)
-
-
 def published_bytes(values: Dict[str, object]) -> Dict[str, List[bytes]]:
     """Run the node once to its end; return the bytes received per topic key."""
     config = resolve(values)
     keys = bag_topic_keys(config.errors.error_model != 'none', NavigationOutput.of(config))
-    with tf2_msgs():
-        context = init_context(domain_id())
-        gyro = VirtualGyro(context=context, parameter_overrides=[
-            Parameter(name, value=value) for name, value in values.items()])
-        listener = RawListener(context, keys)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(gyro)
-        executor.add_node(listener)
-        try:
-            assert set(gyro.topic_publishers) >= set(keys) - {'model', 'imu_model'}
-            assert spin_until(executor, lambda: all(
-                publisher.get_subscription_count()
-                for publisher in gyro.topic_publishers.values()))
-            gyro.start()
-            once = ('model', 'imu_model', 'tf_static')
-            expected = {key: 1 if key in once else TICKS if key in (
-                'imu', 'mag', 'truth_imu', 'imu_bias', 'truth_mag', 'mag_bias') else TICKS + 1
-                for key in keys}
-            assert spin_until(executor, lambda: gyro.finished.done() and all(
-                len(listener.received[key]) >= count for key, count in expected.items()))
-            return listener.received
-        finally:
-            gyro.stop()
-            executor.shutdown()
-            gyro.destroy_node()
-            listener.destroy_node()
-            rclpy.try_shutdown(context=context)
+    expected = {key: 1 if key in LATCHED_KEYS else TICKS if key in (
+        'imu', 'mag', 'truth_imu', 'imu_bias', 'truth_mag', 'mag_bias') else TICKS + 1
+        for key in keys}
+    with raw_run(values, keys, expected) as (gyro, listener):
+        assert set(gyro.topic_publishers) >= set(keys) - {'model', 'imu_model'}
+        return listener.received
 
 
 @pytest.mark.parametrize('case', CASES)
