@@ -41,7 +41,7 @@ setup(
     entry_points={
         'console_scripts': [
             'quat_ref = quat_ref_node.cli:main',
-            'virtual_gyro = quat_ref_node.nodes.virtual_gyro:main',
+            'virtual_gyro = quat_ref_node.nodes.virtual_gyro_main:main',
             'truth_monitor = quat_ref_node.nodes.truth_monitor:main',
         ],
     },
