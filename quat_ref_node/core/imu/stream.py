@@ -19,7 +19,7 @@ keeps no tick loop of its own. Typical use::
 """
 
 from dataclasses import dataclass, replace
-from typing import Any, Iterator, Optional, Protocol, Sequence, Tuple, TYPE_CHECKING
+from typing import Any, Iterator, List, Optional, Protocol, Sequence, Tuple, TYPE_CHECKING
 
 import numpy
 
@@ -259,7 +259,7 @@ class ImuStream:
         """Return the truth of tick 0 (it covers no interval: no increments, no measurement)."""
         return self.truth.initial()
 
-    def blocks(self, first: int = 1, count: int = 1, block_size: int = DEFAULT_BLOCK,
+    def blocks(self, first: int, count: int, block_size: int = DEFAULT_BLOCK,
                first_block: Optional[int] = None) -> Iterator[StreamBlock]:
         """
         Yield ticks ``first ... first+count-1`` in consecutive blocks, through every stage.
@@ -284,7 +284,7 @@ class ImuStream:
         for start, size in block_ranges(first, count, block_size, first_block):
             yield self._through_stages(start, size, states)
 
-    def _through_stages(self, first: int, count: int, states: list) -> StreamBlock:
+    def _through_stages(self, first: int, count: int, states: List[Any]) -> StreamBlock:
         # One block: the truth, then each stage in order, its state updated in place.
         block = StreamBlock(self.truth.block(first, count))
         for index, stage in enumerate(self.stages):
