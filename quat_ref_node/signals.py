@@ -71,6 +71,9 @@ class StopSignals:
         self._polling = 0
         self._previous: Dict[int, Any] = {}
         self._outer: Optional[StopSignals] = None
+        #: A handler runs; a signal now only marks that it came (see :meth:`_handle`).
+        self._handling = False
+        self._again = False
 
     @classmethod
     def current(cls) -> 'StopSignals':
@@ -92,15 +95,31 @@ class StopSignals:
             signal.signal(number, handler)
 
     def _handle(self, number: int, frame: Optional[FrameType]) -> None:
-        if self.number is not None:
-            if self.on_first is not None:
-                self.on_again()
+        # Python runs a handler between two bytecodes of the main thread, inside another
+        # handler too: a callback run there would wait forever for a lock (an Event's) that the
+        # interrupted callback holds. A signal during a callback is kept for after it instead.
+        if self._handling:
+            self._again = True
             return
-        self.number = number
-        if self.on_first is not None:
-            self.on_first()
-        elif not self._polling:
-            raise Stopped(number)
+        first = self.number is None
+        if first:
+            self.number = number
+        if self.on_first is None:
+            if first and not self._polling:
+                raise Stopped(number)
+            return
+        callback = self.on_first if first else self.on_again
+        while True:
+            self._handling = True
+            try:
+                callback()
+            finally:
+                self._handling = False
+            # A signal after this look runs its own handler: no callback holds a lock then.
+            if not self._again:
+                return
+            self._again = False
+            callback = self.on_again
 
     @contextlib.contextmanager
     def polled(self) -> Iterator['StopSignals']:
