@@ -15,7 +15,8 @@ import glob
 import os
 
 import numpy
-from quat_ref_node.core import make_model, Timebase
+import pytest
+from quat_ref_node.core import make_model, ParameterError, Timebase
 from quat_ref_node.core.imu.error_model import ImuErrorModel, preset
 from quat_ref_node.core.imu.stream import ImuStream, MotionTruth, SensorErrors
 
@@ -149,3 +150,10 @@ def test_the_error_pipeline_is_applied_in_one_place():
         ('core/imu/stream.py', 'stage'),  # the stream's stages, in order
         ('core/imu/error_model.py', 'stage'),  # the pipeline's own error stages, in order
     }
+
+
+def test_a_block_size_below_one_is_refused_by_name():
+    """block_size 0 and first_block 0 are errors that name the parameter."""
+    for block_size, first_block, name in ((0, None, 'block_size'), (10, 0, 'first_block')):
+        with pytest.raises(ParameterError, match=name):
+            next(stream().blocks(1, 10, block_size, first_block))

@@ -384,9 +384,8 @@ class VirtualGyro(Node):
         with contextlib.ExitStack() as in_use:
             # Held for the run (a destruction waits for its end), so that each tick calls the
             # middleware directly: Publisher.publish enters the handle for every message.
-            for key in TICK_TOPICS:
-                if key in self.topic_publishers:
-                    in_use.enter_context(self.topic_publishers[key].handle)
+            for publisher in self._tick_publishers():
+                in_use.enter_context(publisher.handle)
             if self._publish_tick(0, [(publisher, publish, rows[0].tobytes())
                                       for publisher, publish, rows in first]):
                 with ReadAhead(self._ticks(stream), READ_AHEAD_TICKS,
@@ -454,11 +453,15 @@ class VirtualGyro(Node):
         self.diagnostics_publisher.publish(
             diagnostic_array(self.get_clock().now().nanoseconds, statuses))
 
+    def _tick_publishers(self) -> List[Publisher]:
+        # The per-tick publishers this run has, in publishing order.
+        return [self.topic_publishers[key] for key in TICK_TOPICS
+                if key in self.topic_publishers]
+
     def _deliver(self) -> None:
         # Wait until every reliable subscriber has acknowledged everything (then it keeps the
         # messages even after this node is gone), at most linger seconds.
-        publishers = [self.topic_publishers[key] for key in TICK_TOPICS
-                      if key in self.topic_publishers]
+        publishers = self._tick_publishers()
         self.delivery.reliable, self.delivery.best_effort = subscriber_counts(self, publishers)
         if not self.delivery.reliable or self.config.linger_s == 0.0:
             return
@@ -518,10 +521,8 @@ class VirtualGyro(Node):
         wanted = self.config.wait_for_subscribers
         if not wanted:
             return True
-        publishers = [self.topic_publishers[key] for key in TICK_TOPICS
-                      if key in self.topic_publishers]
         return wait_for_subscribers(
-            self, publishers, wanted,
+            self, self._tick_publishers(), wanted,
             lambda: self._abandon.wait(0.01) or self.pacer.stopped or not self.context.ok())
 
     def _clock_went_back(self) -> bool:

@@ -25,7 +25,6 @@ import numpy
 
 from ..algebra.rotation import IDENTITY
 from ..algebra.timebase import MAX_STAMP_NS, Timebase
-from ..errors import ParameterError
 from ..motion.description import ModelDescription
 from ..motion.models import ReferenceModel, STANDARD_GRAVITY
 from ..motion.navigation import NavigationMotion
@@ -275,8 +274,6 @@ class ImuStream:
         :raises ParameterError: for a range past the model-time limit or a bad block size.
         """
         first, count = check_ticks(first, count, self.timebase.dt_ns)
-        if first_block is not None and first_block < 1:
-            raise ParameterError('first_block', first_block, 'an integer >= 1')
         states = [stage.initial_state() for stage in self.stages]
         skipped = first - 1 if self.stages else 0
         for start, size in block_ranges(first - skipped, skipped, block_size):

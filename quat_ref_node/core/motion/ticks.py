@@ -153,12 +153,12 @@ def block_ranges(first: int, count: int, block_size: int = DEFAULT_BLOCK,
     :param count: the number of ticks.
     :param block_size: the largest block, ticks.
     :param first_block: the largest first block, if not ``block_size``.
-    :raises ParameterError: for a block size below 1.
+    :raises ParameterError: for a block size or first block below 1.
     """
     block_size = require_int('block_size', block_size, 1)
     end = first + count
     start = first
-    size = block_size if first_block is None else first_block
+    size = block_size if first_block is None else require_int('first_block', first_block, 1)
     while start < end:
         size = min(size, end - start)
         yield start, size
