@@ -28,16 +28,18 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- quat_ref bench, plot and evaluate draw figures -->
+  <!-- the 'plots' extra of setup.py: quat_ref plot and the plot options draw figures (a Jazzy
+       install has matplotlib through rosdep; the venv of make run has not: make extras) -->
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- quat_ref bag and evaluate write and read bags: rosdep installs rosbags with pip -->
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- quat_ref allan computes Allan deviations with allantools, which has no rosdep key:
-       install it with pip (pip install allantools; requirements.txt pins the version) -->
-  <!-- quat_ref montecarlo runs campaigns on Dask and writes Parquet: dask, distributed and
-       pyarrow have no rosdep key, install them with pip (pip install "dask[distributed]"
-       bokeh pyarrow; requirements.txt pins the versions); without Dask it uses a process
-       pool, without pyarrow give it format csv -->
+  <!-- the 'allan' extra: quat_ref allan computes Allan deviations with allantools, which has
+       no rosdep key: install it with pip (pip install allantools; requirements-extras.txt
+       pins the version) -->
+  <!-- the 'campaigns' extra: quat_ref montecarlo runs campaigns on Dask and writes Parquet:
+       dask, distributed and pyarrow have no rosdep key, install them with pip (pip install
+       "dask[distributed]" bokeh pyarrow; requirements-extras.txt pins the versions); without
+       Dask it uses a process pool, without pyarrow give it format csv -->
   <!-- ros2 launch quat_ref_node virtual_gyro.launch.xml -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

@@ -35,8 +35,13 @@ setup(
     description='Exact analytic virtual gyro: sensor_msgs/Imu increments and ground-truth '
                 'orientation from continuous reference models of rigid-body rotation.',
     license='Apache-2.0',
-    # The test tools (requirements-test.txt pins them; colcon test reads 'test' for pytest).
-    extras_require={'test': ['pytest', 'mpmath', 'sympy', 'mcap',
+    # The optional parts, named by the commands that need them when missing
+    # (requirements-extras.txt pins them for a venv: make extras); the test tools
+    # (requirements-test.txt pins them; colcon test reads 'test' for pytest).
+    extras_require={'allan': ['allantools'],
+                    'campaigns': ['dask[distributed]', 'distributed', 'bokeh', 'pyarrow'],
+                    'plots': ['matplotlib'],
+                    'test': ['pytest', 'mpmath', 'sympy', 'mcap',
                              'mcap-ros2-support', 'evo', 'rosdep']},
     entry_points={
         'console_scripts': [

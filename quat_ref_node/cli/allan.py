@@ -499,6 +499,10 @@ def run(args: argparse.Namespace) -> int:
                            'one (see quat_ref allan --help)' if args.bag is None else
                            'give either a BAG or --error-model PRESET, not both')
     allantools_module()
+    if args.plot:
+        from ..formats.figures import require_matplotlib
+
+        require_matplotlib('--plot')
     series = series_from_bag(args) if args.bag is not None else series_from_run(args)
     curves = analyse(series, confidence,
                      lambda axes: Progress(axes, 'quat_ref allan: Allan deviations (axes)'))

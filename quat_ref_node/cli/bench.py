@@ -24,7 +24,7 @@ from ..core.estimators.strapdown import (evaluate_strapdown, LocalFrame, Navigat
                                          select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
 from ..core.imu.stream import ImuStream
 from ..core.motion.navigation import NavigationMotion
-from ..formats.figures import draw_errors, save_png
+from ..formats.figures import draw_errors, require_matplotlib, save_png
 
 FORMATS = ('table', 'csv', 'json')
 
@@ -375,6 +375,8 @@ def run(args: argparse.Namespace) -> int:
     """
     if args.strapdown is not None:
         return run_strapdown(args)
+    if args.plot:
+        require_matplotlib('--plot')
     algorithms = select_algorithms('all' if args.algorithms is None else args.algorithms)
     config = load_config(args, extra={'duration': args.duration})
     ticks = configured_ticks(config, args.duration, 'bench --params config/coning.yaml')

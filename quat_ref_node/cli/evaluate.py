@@ -14,7 +14,7 @@ from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTrack
                                     JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
 from ..core.scoring.truth import (scored_frame, translation_truth_from_model, truth_frame_summary,
                                   TRUTH_FRAMES, truth_from_model, truth_from_samples)
-from ..formats.figures import draw_estimate_errors, save_png
+from ..formats.figures import draw_estimate_errors, require_matplotlib, save_png
 from ..formats.files import atomic_output
 
 #: Estimates decoded before each vectorized evaluation.
@@ -122,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
     if args.threshold_deg is not None and not args.threshold_deg >= 0.0:
         raise CommandError(f'--threshold-deg must be a number >= 0, not {args.threshold_deg}')
     horizon_ns = seconds_to_ns('--horizon-s', args.horizon_s)
+    if args.plot:
+        require_matplotlib('--plot')
     try:
         with bags.BagReader(args.bag) as reader:
             topic, estimate_type = _estimate_topic(reader, args.estimate)

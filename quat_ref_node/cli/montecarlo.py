@@ -11,6 +11,7 @@ from .common import Progress
 from ..core.campaign.campaign_file import parse_campaign
 from ..core.campaign.runs import Campaign, CampaignError, RunResult
 from ..core.campaign.summary import CampaignSummary
+from ..core.errors import import_extra
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
 
 #: Largest campaign file read, bytes.
@@ -54,6 +55,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+def require_campaign_extras(args: argparse.Namespace) -> None:
+    """
+    Check, before any run, that the options' optional modules can be imported.
+
+    The process pool and CSV need none: Dask (``--engine dask``, ``--scheduler``) and Parquet
+    (``--format parquet``) the ``campaigns`` extra, ``--plot`` the ``plots`` extra.
+
+    :param args: the parsed arguments.
+    :raises ExtraError: naming the extra that is missing.
+    """
+    if args.format == 'parquet':
+        import_extra('pyarrow', 'campaigns',
+                     '--format parquet (the default; --format csv needs none)')
+    if args.engine == 'dask' or (args.engine == 'auto' and args.scheduler):
+        import_extra('distributed', 'campaigns',
+                     '--engine dask' if args.engine == 'dask' else '--scheduler')
+    if args.plot:
+        from ..formats.figures import require_matplotlib
+
+        require_matplotlib('--plot')
+
+
 def load_campaign(path: str) -> Campaign:
     """
     Read and validate a campaign file; nothing runs when an entry is wrong.
@@ -94,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f'--workers {args.workers}: give at least 1')
     if args.runs_per_task < 1:
         raise CommandError(f'--runs-per-task {args.runs_per_task}: give at least 1')
+    require_campaign_extras(args)
     campaign = load_campaign(args.campaign)
     folder = args.out or os.path.splitext(os.path.basename(args.campaign))[0] + '_results'
     store = ResultStore(folder)

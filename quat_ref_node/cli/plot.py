@@ -12,7 +12,7 @@ from .common import (add_config_options, configured_ticks, load_config, MAX_TICK
 from ..core.algebra.timebase import ns_to_seconds, Timebase
 from ..core.motion.models import ReferenceModel
 from ..core.motion.ticks import iter_blocks
-from ..formats.figures import draw_quasi, draw_trajectories, save_png
+from ..formats.figures import draw_quasi, draw_trajectories, require_matplotlib, save_png
 
 #: At most this many points per curve; longer runs draw every k-th tick.
 MAX_POINTS = 200_000
@@ -129,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed arguments.
     """
+    require_matplotlib('the figure')
     config = load_config(args, extra={'duration': args.duration})
     ticks = configured_ticks(config, args.duration, 'plot --params config/paper_fig1_2.yaml')
     check_plotted_ticks(ticks, config.dt_ns)

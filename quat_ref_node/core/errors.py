@@ -14,8 +14,8 @@ Every error quat_ref_node raises on purpose derives from :class:`QuatRefError` (
   campaign file entry;
 - ``quat_ref_node.core.campaign.runs.EstimatorError`` (campaign estimators): a user's estimator
   failed or returned arrays of the wrong shape;
-- ``quat_ref_node.core.imu.allan_analysis.AllanError`` (Allan variance): the Allan deviation
-  cannot be measured (allantools is missing);
+- ``quat_ref_node.core.errors.ExtraError`` (the package's extras): what was asked needs an
+  extra of setup.py (allan, campaigns, plots) that is not installed;
 - ``quat_ref_node.formats.bag_storage.BagError`` (bags): a bag that cannot be written or read;
 - ``quat_ref_node.formats.files.OutputError`` (output files): a file that cannot be written;
 - ``quat_ref_node.cli.CommandError`` (the quat_ref command): a subcommand cannot do what was
@@ -26,7 +26,9 @@ is a BaseException, as KeyboardInterrupt is, so that neither the root nor ``exce
 catches it.
 """
 
+import importlib
 import math
+from types import ModuleType
 from typing import Optional
 
 import numpy
@@ -58,6 +60,27 @@ class ParameterError(QuatRefError, ValueError):
         self.value = value
         self.allowed = allowed
         super().__init__(f'parameter {name!r} = {value!r} is invalid; expected {allowed}')
+
+
+class ExtraError(QuatRefError):
+    """What was asked needs an extra of the package (setup.py extras_require) not installed."""
+
+
+def import_extra(module: str, extra: str, needed_by: str) -> ModuleType:
+    """
+    Return the imported ``module`` of the extra ``extra``, or say in one line how to install it.
+
+    :param module: the module, e.g. ``allantools``.
+    :param extra: its extra in setup.py: ``allan``, ``campaigns`` or ``plots``.
+    :param needed_by: what needs it, e.g. ``--plot``.
+    :raises ExtraError: if the module cannot be imported.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise ExtraError(f"{needed_by} needs the '{extra}' extra ({module} cannot be imported): "
+                         f"pip install 'quat_ref_node[{extra}]', or in a checkout: "
+                         'make extras') from None
 
 
 class DescriptionError(ParameterError):

@@ -16,9 +16,20 @@ from numpy.typing import NDArray
 from .files import atomic_output
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.campaign.summary import CampaignSummary, GROUP_FIELDS, nees_mean_bounds
+from ..core.errors import import_extra
 from ..core.estimators.attitude import AlgorithmResult
 from ..core.scoring.consistency import chi_square_interval, NEES_CONFIDENCE, NEES_DOF
 from ..core.scoring.tracker import ErrorSamples
+
+
+def require_matplotlib(needed_by: str) -> None:
+    """
+    Check, before any work, that matplotlib (the ``plots`` extra) can be imported.
+
+    :param needed_by: what draws, e.g. ``--plot``.
+    :raises ExtraError: naming the extra, if it cannot.
+    """
+    import_extra('matplotlib', 'plots', needed_by)
 
 
 def new_figure(width: float, height: float) -> Any:

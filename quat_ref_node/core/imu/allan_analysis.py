@@ -22,7 +22,7 @@ from .allan_variance import (allan_variance, allan_variance_slope, averaging_fac
 from .sensor_specs import INERTIAL_SENSORS
 from .stream import ImuStream
 from ..algebra.timebase import ns_to_seconds, Timebase
-from ..errors import QuatRefError
+from ..errors import import_extra
 
 Array = NDArray[numpy.float64]
 
@@ -34,10 +34,6 @@ TAUS_PER_DECADE = 10
 LONGEST_TAU_FRACTION = 0.1
 #: Ticks computed per block of a run.
 BLOCK_TICKS = 65536
-
-
-class AllanError(QuatRefError):
-    """The Allan deviation cannot be measured here (its library is missing)."""
 
 
 @dataclass
@@ -132,13 +128,8 @@ class SensorCurves:
 
 
 def allantools_module() -> Any:
-    """Return allantools; raise :class:`AllanError` saying how to install it if missing."""
-    try:
-        import allantools
-    except ImportError:
-        raise AllanError('quat_ref allan needs allantools, which has no rosdep key: install '
-                         'it with pip install allantools') from None
-    return allantools
+    """Return allantools; raise :class:`~..errors.ExtraError` naming its extra if missing."""
+    return import_extra('allantools', 'allan', 'the Allan deviation')
 
 
 def measured_deviation(errors: Array, dt: float, factors: NDArray[numpy.int64],
