@@ -1,5 +1,5 @@
 """
-Speed and memory of ``quat_ref bag`` against a naive per-message rosbags loop, in one run.
+Speed and memory of ``quat_ref bag``, and of reading its bags, against rosbags, in one run.
 
 1. ``write_bag`` (what ``quat_ref bag`` runs): core blocks, vectorized CDR, block-written MCAP
    chunks; messages per second for MCAP and SQLite, and the peak of Python + numpy
@@ -7,14 +7,21 @@ Speed and memory of ``quat_ref bag`` against a naive per-message rosbags loop, i
 2. A naive loop with rosbags: for each message, build the message object from the core's
    arrays (rosbags types), serialize it with rosbags and ``Writer.write`` it.
 
+3. Reading the bags' fixed-layout topics (every field of imu/data_raw, truth/orientation and
+   truth/pose, as ``quat_ref allan`` and ``evaluate`` read them): vectorized
+   (:mod:`quat_ref_node.formats.bag_records`), MCAP and SQLite, against rosbags' deserializer,
+   the fallback path, on the naive loop's bag.
+
 Each path is warmed up once, then timed as the best of 3 runs.
 
-Targets (issue 4): >= 300,000 messages/s, and >= 10x the naive loop.
+Targets (issue 4): >= 300,000 messages/s, and >= 10x the naive loop; (issue 19) reading
+>= 1,000,000 messages/s from MCAP.
 
 Run: .venv/bin/python bench/bag.py [--ticks 200000]
 """
 
 import argparse
+import contextlib
 import os
 import tempfile
 import time
@@ -23,7 +30,8 @@ import tracemalloc
 import numpy
 from quat_ref_node.core.algebra.rotation import to_xyzw
 from quat_ref_node.core.motion.ticks import iter_blocks
-from quat_ref_node.formats.bags import bag_topic, offered_qos, write_bag
+from quat_ref_node.formats import bag_records
+from quat_ref_node.formats.bags import bag_topic, BagReader, offered_qos, write_bag
 from quat_ref_node.formats.ros_conversion import ORIENTATION_NOT_PROVIDED
 from quat_ref_node.formats.topics import TOPICS
 from quat_ref_node.parameters import resolve
@@ -31,6 +39,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
 REPEATS = 3
+READ_TOPICS = ('/imu/data_raw', '/truth/orientation', '/truth/pose')
 CONFIG = {'k1': 0.015, 'k2': 0.025, 'k3': 0.03, 'dt': 0.001, 'gravity': 9.80665}
 
 
@@ -115,6 +124,33 @@ def naive(out: str, ticks: int) -> float:
     return time.perf_counter() - start
 
 
+@contextlib.contextmanager
+def rosbags_only():
+    """Switch the vectorized reading off: every topic is deserialized by rosbags."""
+    vectorized = bag_records.topic_rows
+    bag_records.topic_rows = lambda storage, topic: None
+    try:
+        yield
+    finally:
+        bag_records.topic_rows = vectorized
+
+
+def read(path: str) -> float:
+    """Return the seconds reading every field of :data:`READ_TOPICS` of the bag takes."""
+    with BagReader(path) as reader:
+        topics = [reader.find_topic(name) for name in READ_TOPICS]
+        start = time.perf_counter()
+        for topic in topics:
+            reader.columns(topic, list(bag_records.LAYOUTS[topic.msgtype][2]))
+        return time.perf_counter() - start
+
+
+def read_count(path: str) -> int:
+    """Return the number of messages of :data:`READ_TOPICS` in the bag."""
+    with BagReader(path) as reader:
+        return sum(reader.find_topic(name).count for name in READ_TOPICS)
+
+
 def main() -> None:
     """Measure and print."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -136,6 +172,13 @@ def main() -> None:
                       for run in range(REPEATS))
         short_peak = peak_memory(os.path.join(folder, 'short'), args.ticks // 4)
         long_peak = peak_memory(os.path.join(folder, 'long'), args.ticks)
+        read_mcap_s = min(read(os.path.join(folder, 'mcap0')) for run in range(REPEATS))
+        read_sqlite_s = min(read(os.path.join(folder, 'sqlite0')) for run in range(REPEATS))
+        naive_bag = os.path.join(folder, 'naive0')
+        with rosbags_only():
+            read_rosbags_s = min(read(naive_bag) for run in range(REPEATS))
+        read_messages, naive_read_messages = (read_count(os.path.join(folder, 'mcap0')),
+                                              read_count(naive_bag))
     # Per tick: /clock, imu/data_raw, truth/orientation, truth/pose, /tf; tick 0 has no IMU.
     messages = 5 * args.ticks + 5
     mcap_rate = messages / mcap_s
@@ -149,6 +192,15 @@ def main() -> None:
     print(f'ratio MCAP / naive:    {mcap_rate / naive_rate:.1f} x (target >= 10 x)')
     print(f'peak allocations:      {short_peak / 1e6:.1f} MB for {args.ticks // 4} ticks, '
           f'{long_peak / 1e6:.1f} MB for {args.ticks} ticks (bounded: block by block)')
+    read_rate = read_messages / read_mcap_s
+    rosbags_rate = naive_read_messages / read_rosbags_s
+    print(f'reading, MCAP:         {read_messages} messages in {read_mcap_s:.2f} s = '
+          f'{read_rate:,.0f} messages/s (target >= 1,000,000)')
+    print(f'reading, SQLite:       {read_messages} messages in {read_sqlite_s:.2f} s = '
+          f'{read_messages / read_sqlite_s:,.0f} messages/s')
+    print(f'reading with rosbags:  {naive_read_messages} messages in {read_rosbags_s:.2f} s = '
+          f'{rosbags_rate:,.0f} messages/s')
+    print(f'ratio MCAP / rosbags:  {read_rate / rosbags_rate:.1f} x')
 
 
 if __name__ == '__main__':

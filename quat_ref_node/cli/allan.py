@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
 from .common import add_error_options, MAX_TICKS, Progress
-from ..core.algebra.timebase import duration_ticks, NS_PER_S, ns_to_seconds, seconds_to_ns
+from ..core.algebra.timebase import duration_ticks, ns_to_seconds, seconds_to_ns
 from ..core.errors import ParameterError, require_real
 from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
                                        realised_response, SENSOR_NAMES, SensorCurves,
@@ -39,6 +39,8 @@ MIN_TICKS = 100
 #: The bag's topics read by default, as the virtual gyro publishes them.
 IMU_TOPIC, TRUTH_TOPIC, IMU_MODEL_TOPIC = map(absolute_name, ('imu', 'truth_imu', 'imu_model'))
 IMU_TYPE, STRING_TYPE = TOPICS['imu'][1], TOPICS['imu_model'][1]
+#: The fields of an Imu analysed: the rate and the specific force.
+RATE, FORCE = ('angular_velocity',), ('linear_acceleration',)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -161,22 +163,15 @@ def series_from_run(args: argparse.Namespace) -> ErrorSeries:
 def _imu_arrays(reader: Any, topic: Any, what: str) -> Tuple[NDArray[numpy.int64], Array, Array]:
     """Return the stamps (ns), rates and specific forces of an Imu topic, in stamp order."""
     progress = Progress(topic.count, f'quat_ref allan: reading {topic.name}')
-    stamps, rates, forces = [], [], []
     try:
-        for _, message in reader.messages(topic.name):
-            stamp = message.header.stamp
-            stamps.append(stamp.sec * NS_PER_S + stamp.nanosec)
-            rate, force = message.angular_velocity, message.linear_acceleration
-            rates.append((rate.x, rate.y, rate.z))
-            forces.append((force.x, force.y, force.z))
-            progress.update(len(stamps))
+        columns = reader.columns(topic, (RATE, FORCE), progress=progress.update)
     finally:
         progress.close()
-    if not stamps:
+    if not len(columns.stamps_ns):
         raise CommandError(f'{topic.name} in {reader.path} has no messages ({what})')
-    order = numpy.argsort(numpy.array(stamps, dtype=numpy.int64), kind='stable')
-    return (numpy.array(stamps, dtype=numpy.int64)[order], numpy.array(rates)[order],
-            numpy.array(forces)[order])
+    order = numpy.argsort(columns.stamps_ns, kind='stable')
+    return (columns.stamps_ns[order], columns.values[RATE][order],
+            columns.values[FORCE][order])
 
 
 def _imu_topic(reader: Any, name: str, option: str) -> Any:

@@ -4,7 +4,7 @@ import argparse
 from dataclasses import dataclass, field
 import json
 import math
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from . import CommandError, EXIT_STATUS
 from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             topic, estimate_type = _estimate_topic(reader, args.estimate)
             tracker, truth_source = _tracker(reader, args, horizon_ns, topic.name,
                                              estimate_type)
-            messages = _evaluate(reader, topic.name, estimate_type, tracker,
+            messages = _evaluate(reader, topic, estimate_type, tracker,
                                  keep=bool(args.plot))
     except bags.BagError as error:
         raise CommandError(str(error)) from None
@@ -235,8 +235,7 @@ def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int, topic: str,
     if truth_type is None:
         raise CommandError(f'{truth.name} is {truth.msgtype}, which carries no orientation')
     stamps, quaternions = [], []
-    for _, message in reader.messages(truth.name):
-        sample = ros_conversion.estimate_sample(truth_type, message)
+    for sample, _ in _estimates(reader, truth, truth_type):
         if sample is not None:  # an Imu without orientation has no truth to give
             stamps.append(sample[0])
             quaternions.append(sample[1])
@@ -254,10 +253,8 @@ def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int, topic: str,
             f'{args.model_topic} in the bag)')
 
 
-def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: ErrorTracker,
+def _evaluate(reader: Any, topic: Any, estimate_type: str, tracker: ErrorTracker,
               keep: bool) -> EstimateMessages:
-    from ..formats import ros_conversion
-
     messages = EstimateMessages()
     feed = EstimateFeed(tracker, BATCH, on_errors=messages.kept.append if keep else None)
 
@@ -266,12 +263,20 @@ def _evaluate(reader: Any, topic: str, estimate_type: str, tracker: ErrorTracker
         feed.reject('undecodable')
         if messages.first_undecodable is None:
             messages.first_undecodable = (timestamp, reason)
-    for _, message in reader.messages(topic, undecodable=skip):
+    for sample, translation in _estimates(reader, topic, estimate_type, skip):
         messages.read += 1
-        feed.add(ros_conversion.estimate_sample(estimate_type, message),
-                 ros_conversion.estimate_translation(estimate_type, message))
+        feed.add(sample, translation)
     feed.flush()
     return messages
+
+
+def _estimates(reader: Any, topic: Any, estimate_type: str,
+               undecodable: Optional[Callable[[int, str], None]] = None) -> List[Any]:
+    """Return the sample and the translation of each message of an estimate topic."""
+    from ..formats import ros_conversion
+
+    columns = reader.columns(topic, ros_conversion.estimate_paths(estimate_type), undecodable)
+    return ros_conversion.estimate_rows(estimate_type, columns.stamps_ns, columns.values)
 
 
 def _notes(topic: str, messages: EstimateMessages, summary: Dict[str, Any]) -> List[str]:

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 import shutil
 import sqlite3
-from typing import Callable, Dict, Iterator, Optional, Tuple
+from typing import Callable, Dict, Iterator, Optional, Sequence, Tuple
 
 import numpy
 from numpy.typing import NDArray
@@ -28,11 +28,12 @@ from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosL
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.typesys import get_typestore, Stores
 
-from . import ros_conversion, topics
+from . import bag_records, ros_conversion, topics
 from .bag_storage import BagError, BagWriter
 from .files import write_failure
 from .topics import absolute_name
 from .. import __version__
+from ..core.algebra.timebase import NS_PER_S
 from ..core.imu.stream import ImuStream
 from ..core.motion.description import ModelDescription
 from ..core.motion.ticks import TickBlock
@@ -356,6 +357,23 @@ DAMAGED = ('the bag is damaged (truncated or corrupted, e.g. by a full disk or a
            'was killed): record it again')
 
 
+@dataclass(frozen=True)
+class Columns:
+    """
+    Fields of a topic's messages as arrays, one row per message in log-time order.
+
+    :param stamps_ns: the header stamps, ns.
+    :param values: attribute path (e.g. ``('pose', 'orientation')``) -> values, (count, k):
+        a vector's x, y, z, a quaternion's x, y, z, w, an array's elements.
+    :param vectorized: True when read from the CDR rows (:mod:`.bag_records`), False when
+        deserialized by rosbags message by message.
+    """
+
+    stamps_ns: NDArray[numpy.int64]
+    values: Dict[bag_records.Path, NDArray[numpy.float64]]
+    vectorized: bool
+
+
 def _quote(error: BaseException) -> str:
     text = f'{type(error).__name__}: {error}'
     return text if len(text) <= QUOTED else text[:QUOTED] + '...'
@@ -388,6 +406,8 @@ class BagReader:
                            'folder with metadata.yaml, as ros2 bag record and quat_ref bag '
                            f'write it; if it is one, {DAMAGED}') from None
         self.path = path
+        #: The bag's file for the vectorized reading (:func:`bag_records.storage_file`), once.
+        self._storage: Optional[Tuple[Optional[Tuple[str, str]]]] = None
 
     def close(self) -> None:
         """Close the bag (a damaged file may fail to close: there is nothing to save)."""
@@ -449,6 +469,47 @@ class BagReader:
                 undecodable(timestamp, _quote(error))
                 continue
             yield timestamp, message
+
+    def columns(self, topic: Topic, paths: Sequence[bag_records.Path],
+                undecodable: Optional[Callable[[int, str], None]] = None,
+                progress: Callable[[int], None] = lambda done: None) -> Columns:
+        """
+        Return the header stamps and the fields ``paths`` of every message of ``topic``.
+
+        The package's own fixed-layout topics are read vectorized (:mod:`.bag_records`); any
+        other topic, or one that differs from those layouts, is deserialized by rosbags
+        (:meth:`messages`), with the same values to the bit.
+
+        :param topic: the topic (its type says which fields it has).
+        :param paths: the attribute paths of the fields, as in the message definition.
+        :param undecodable: as in :meth:`messages` (a vectorized topic has no undecodable
+            message: each one matched the layout).
+        :param progress: called with the number of messages read so far.
+        :raises BagError: as :meth:`messages`.
+        """
+        if self._storage is None:
+            self._storage = (bag_records.storage_file(self.path),)
+        storage = self._storage[0]
+        rows = None if storage is None else bag_records.topic_rows(storage, topic.name)
+        records = None if rows is None else bag_records.fixed_records(topic.msgtype, rows[1])
+        if records is not None:
+            fields = bag_records.LAYOUTS[topic.msgtype][2]
+            if all(path in fields for path in paths):
+                stamps = (records['stamp_sec'].astype(numpy.int64) * NS_PER_S
+                          + records['stamp_nanosec'])
+                progress(len(stamps))
+                return Columns(stamps, {path: records[fields[path]].astype(numpy.float64)
+                                        for path in paths}, True)
+        stamps, values = [], {path: [] for path in paths}
+        for _, message in self.messages(topic.name, undecodable):
+            stamps.append(ros_conversion.ns_from_time(message.header.stamp))
+            for path in paths:
+                values[path].append(ros_conversion.field_values(message, path))
+            progress(len(stamps))
+        return Columns(numpy.array(stamps, dtype=numpy.int64),
+                       {path: numpy.array(rows, dtype=numpy.float64).reshape(len(stamps), -1)
+                        if stamps else numpy.empty((0, 0)) for path, rows in values.items()},
+                       False)
 
     def model_description(self, topic: str) -> Optional[ModelDescription]:
         """

@@ -461,54 +461,117 @@ def estimate_type_of(type_name: str) -> Optional[str]:
     return next((key for key, (name, _) in ESTIMATE_TYPES.items() if name == type_name), None)
 
 
-def estimate_sample(estimate_type: str, message: object) -> Optional[
-        Tuple[int, NDArray[numpy.float64], Optional[NDArray[numpy.float64]]]]:
+#: An estimate's stamp, scalar-first quaternion and rotation covariance (or None); and its
+#: position and body-frame velocity (or None), as :class:`~..core.scoring.feed.EstimateFeed`
+#: takes them.
+EstimateSample = Tuple[int, NDArray[numpy.float64], Optional[NDArray[numpy.float64]]]
+EstimateTranslation = Tuple[NDArray[numpy.float64], Optional[NDArray[numpy.float64]]]
+
+
+def field_values(message: object, path: Tuple[str, ...]) -> Sequence[float]:
+    """
+    Return a field of a message as numbers: a vector's x, y, z, a quaternion's x, y, z, w.
+
+    :param message: the message (rclpy or rosbags).
+    :param path: the field's attribute path, e.g. ``('pose', 'pose', 'orientation')``.
+    """
+    value = functools.reduce(getattr, path, message)
+    if hasattr(value, 'x'):
+        return [value.x, value.y, value.z] + ([value.w] if hasattr(value, 'w') else [])
+    return numpy.asarray(value, dtype=float)
+
+
+def estimate_paths(estimate_type: str) -> Tuple[Tuple[str, ...], ...]:
+    """
+    Return the attribute paths of the fields an estimate is read from (orientation first).
+
+    :param estimate_type: a key of :data:`ESTIMATE_TYPES`.
+    """
+    paths = [ESTIMATE_TYPES[estimate_type][1]]
+    if estimate_type in ORIENTATION_COVARIANCES:
+        paths.append(ORIENTATION_COVARIANCES[estimate_type][0])
+    paths.extend(path for path in TRANSLATION_ESTIMATES.get(estimate_type, ()) if path)
+    return tuple(paths)
+
+
+def estimate_rows(estimate_type: str, stamps_ns: Sequence[int],
+                  values: Mapping[Tuple[str, ...], NDArray[numpy.float64]]
+                  ) -> List[Tuple[Optional[EstimateSample], Optional[EstimateTranslation]]]:
+    """
+    Return the sample and the translation of each estimate message, given as field arrays.
+
+    The covariance and the translation are returned as given, unchecked
+    (quat_ref_node.core.scoring.consistency.nees checks the covariance).
+
+    :param estimate_type: a key of :data:`ESTIMATE_TYPES`.
+    :param stamps_ns: the header stamps, ns.
+    :param values: each path of :func:`estimate_paths` -> its values, one row per message.
+    :returns: per message: the stamp, the scalar-first quaternion and the (3, 3) rotation block
+        of the covariance, rad^2 (None for a type without one; NaN if the message's array is
+        not of its type's size), or None for an Imu whose orientation is not provided
+        (orientation_covariance[0] = -1); and the position in the header frame, m, with the
+        linear velocity in the child frame, m/s (or None), or None for a type without a
+        position (:data:`TRANSLATION_ESTIMATES`).
+    """
+    count = len(stamps_ns)
+    quaternions = from_xyzw(values[ESTIMATE_TYPES[estimate_type][1]])
+    provided = numpy.ones(count, dtype=bool)
+    covariances = None
+    if estimate_type in ORIENTATION_COVARIANCES:
+        path, size, first = ORIENTATION_COVARIANCES[estimate_type]
+        flat = values[path]
+        if estimate_type == 'imu':
+            provided = flat[:, 0] != -1.0
+        if flat.shape[1] == size * size:
+            covariances = flat.reshape(count, size, size)[:, first:first + 3, first:first + 3]
+        else:
+            covariances = numpy.full((count, 3, 3), numpy.nan)
+    positions = velocities = None
+    if estimate_type in TRANSLATION_ESTIMATES:
+        position_path, velocity_path = TRANSLATION_ESTIMATES[estimate_type]
+        positions = values[position_path]
+        velocities = None if velocity_path is None else values[velocity_path]
+    rows = []
+    for row, stamp in enumerate(stamps_ns):
+        sample = None
+        if provided[row]:
+            sample = (int(stamp), quaternions[row],
+                      None if covariances is None else covariances[row].copy())
+        translation = None
+        if positions is not None:
+            translation = (positions[row], None if velocities is None else velocities[row])
+        rows.append((sample, translation))
+    return rows
+
+
+def _message_rows(estimate_type: str, message: object
+                  ) -> Tuple[Optional[EstimateSample], Optional[EstimateTranslation]]:
+    values = {path: numpy.array([field_values(message, path)], dtype=float)
+              for path in estimate_paths(estimate_type)}
+    return estimate_rows(estimate_type, [ns_from_time(message.header.stamp)], values)[0]
+
+
+def estimate_sample(estimate_type: str, message: object) -> Optional[EstimateSample]:
     """
     Return ``(stamp ns, scalar-first quaternion, rotation covariance)`` of an estimate message.
 
-    Works for rclpy messages and for messages deserialized by rosbags (same field names). The
-    covariance is returned as given, unchecked (quat_ref_node.core.scoring.consistency.nees
-    checks it).
+    Works for rclpy messages and for messages deserialized by rosbags (same field names); see
+    :func:`estimate_rows`.
 
     :param estimate_type: a key of :data:`ESTIMATE_TYPES`.
     :param message: the message.
-    :returns: None for an Imu whose orientation is not provided (orientation_covariance[0] =
-        -1); the covariance is the (3, 3) rotation block, rad^2, or None for a type without
-        one (NaN if the message's array is not of its type's size).
     """
-    if estimate_type == 'imu' and message.orientation_covariance[0] == -1.0:
-        return None
-    orientation = functools.reduce(getattr, ESTIMATE_TYPES[estimate_type][1], message)
-    covariance = None
-    if estimate_type in ORIENTATION_COVARIANCES:
-        path, size, first = ORIENTATION_COVARIANCES[estimate_type]
-        values = numpy.asarray(functools.reduce(getattr, path, message), dtype=float)
-        if values.size == size * size:
-            covariance = values.reshape(size, size)[first:first + 3, first:first + 3].copy()
-        else:
-            covariance = numpy.full((3, 3), numpy.nan)
-    return ns_from_time(message.header.stamp), quaternion_from_message(orientation), covariance
+    return _message_rows(estimate_type, message)[0]
 
 
-def estimate_translation(estimate_type: str, message: object) -> Optional[
-        Tuple[NDArray[numpy.float64], Optional[NDArray[numpy.float64]]]]:
+def estimate_translation(estimate_type: str, message: object) -> Optional[EstimateTranslation]:
     """
     Return ``(position, body-frame velocity)`` of an estimate message, as given (unchecked).
 
     :param estimate_type: a key of :data:`ESTIMATE_TYPES`.
-    :param message: the message (rclpy or rosbags).
-    :returns: None for a type without a position (:data:`TRANSLATION_ESTIMATES`); else the
-        position in the header frame, m, (3,), and the linear velocity in the child frame,
-        m/s, (3,), or None for a type without one.
+    :param message: the message (rclpy or rosbags); see :func:`estimate_rows`.
     """
-    if estimate_type not in TRANSLATION_ESTIMATES:
-        return None
-    position_path, velocity_path = TRANSLATION_ESTIMATES[estimate_type]
-
-    def vector(path: Tuple[str, ...]) -> NDArray[numpy.float64]:
-        value = functools.reduce(getattr, path, message)
-        return numpy.array([value.x, value.y, value.z], dtype=float)
-    return vector(position_path), None if velocity_path is None else vector(velocity_path)
+    return _message_rows(estimate_type, message)[1]
 
 
 def estimate_child_frame(estimate_type: str, message: object) -> Optional[str]:
