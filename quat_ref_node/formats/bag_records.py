@@ -123,8 +123,8 @@ def _u64(data: NDArray[numpy.uint8], offset: int) -> int:
     return int(data[offset:offset + 8].view('<u8')[0])
 
 
-def _summary(data: NDArray[numpy.uint8]) -> Optional[Tuple[Dict[str, int], list]]:
-    """Return the channels (topic -> id) and the chunk indexes' fields, None without a summary."""
+def _summary(data: NDArray[numpy.uint8]) -> Optional[Tuple[Dict[str, Optional[int]], list]]:
+    """Return the channels (topic -> id, None if several) and the chunk indexes, or None."""
     end = len(data) - len(MAGIC)
     if end < FOOTER.size + len(MAGIC) or bytes(data[end:]) != MAGIC:
         return None
@@ -139,7 +139,8 @@ def _summary(data: NDArray[numpy.uint8]) -> Optional[Tuple[Dict[str, int], list]
         if opcode == OP_CHANNEL:
             channel = int(data[body:body + 2].view('<u2')[0])
             topic, _ = _string(data, body + 4)
-            channels[topic] = channel
+            # A topic of several channels (publishers of different types) is left to rosbags.
+            channels[topic] = None if topic in channels else channel
         elif opcode == OP_CHUNK_INDEX:
             chunk_start = _u64(data, body + 16)
             size = int(data[body + 32:body + 36].view('<u4')[0])
@@ -177,7 +178,7 @@ def _mcap_rows(path: str, topic: str) -> Optional[Rows]:
 
 def _mcap_topic_rows(data: NDArray[numpy.uint8], topic: str) -> Optional[Rows]:
     summary = _summary(data)
-    if summary is None or topic not in summary[0]:
+    if summary is None or summary[0].get(topic) is None:
         return None
     channel, chunks = summary[0][topic], summary[1]
     blocks, times = [], []
