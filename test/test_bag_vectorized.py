@@ -141,10 +141,10 @@ def test_evaluate_reports_the_same_through_both_paths(bags, tmp_path, monkeypatc
                      for vectorized in (True, False)]
 
 
-def write_foreign_bag(path, messages, little_endian=True):
+def write_foreign_bag(path, messages, little_endian=True, storage=StoragePlugin.MCAP):
     """Write Imu messages [(stamp ns, frame_id)] with rosbags' serializer on /imu/data_raw."""
     types = TYPESTORE.types
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+    with Writer(path, version=9, storage_plugin=storage) as writer:
         connection = writer.add_connection('/imu/data_raw', 'sensor_msgs/msg/Imu',
                                            typestore=TYPESTORE)
         for index, (stamp, frame) in enumerate(messages):
@@ -166,6 +166,7 @@ def write_foreign_bag(path, messages, little_endian=True):
             writer.write(connection, stamp, data)
 
 
+@pytest.mark.parametrize('storage', [StoragePlugin.MCAP, StoragePlugin.SQLITE3])
 @pytest.mark.parametrize('frames, little_endian, vectorized', [
     (['imu_link'] * 4, True, True),  # rosbags' serializer, the package's layout: fast
     (['a_longer_frame'] * 4, True, True),  # another frame, of another length: its layout
@@ -174,11 +175,11 @@ def write_foreign_bag(path, messages, little_endian=True):
     (['imu_a', 'imu_b', 'imu_a', 'imu_b'], True, False),  # same length, other bytes
 ])
 def test_the_fast_path_refuses_what_is_not_its_layout(tmp_path, frames, little_endian,
-                                                      vectorized):
+                                                      vectorized, storage):
     """Another layout falls back to rosbags; either way the values are the messages'."""
     path = str(tmp_path / 'foreign')
     stamps = [10**9 + 10**7 * n for n in range(len(frames))]
-    write_foreign_bag(path, list(zip(stamps, frames)), little_endian)
+    write_foreign_bag(path, list(zip(stamps, frames)), little_endian, storage)
     with BagReader(path) as reader:
         topic = reader.find_topic('/imu/data_raw')
         columns = reader.columns(topic, [('angular_velocity',), ('linear_acceleration',),
