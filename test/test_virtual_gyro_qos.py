@@ -88,11 +88,60 @@ def test_a_bad_override_is_refused_with_its_name(context, policy, value, reason)
 
 
 def test_zero_depth_with_keep_last_is_refused(context):
-    """A depth that stores nothing is refused by the profile check."""
-    with pytest.raises(ParameterError, match='depth 0 with history keep_last'):
+    """A depth that stores nothing is refused with keep_last, accepted with keep_all."""
+    name = qos_override('/imu/data_raw', 'depth')
+    with pytest.raises(ParameterError, match=rf"'{name}' = 0 .*\[1, 100000\] with history "
+                       'keep_last'):
         VirtualGyro(context=context, parameter_overrides=overrides(**{
-            qos_override('/imu/data_raw', 'history'): 'keep_last',
-            qos_override('/imu/data_raw', 'depth'): 0}))
+            qos_override('/imu/data_raw', 'history'): 'keep_last', name: 0}))
+    node = VirtualGyro(context=context, parameter_overrides=overrides(**{
+        qos_override('/imu/data_raw', 'history'): 'keep_all', name: 0}))
+    try:
+        assert profile(node, 'imu').history == HistoryPolicy.KEEP_ALL
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('depth', [99999999999, 100001, -1])
+def test_a_depth_outside_qos_depths_range_is_refused_with_it(context, depth):
+    """A depth past 32 bits reached rclpy as a TypeError: now refused with the range."""
+    name = qos_override('/imu/data_raw', 'depth')
+    with pytest.raises(ParameterError) as error:
+        VirtualGyro(context=context, parameter_overrides=overrides(**{name: depth}))
+    assert str(error.value) == (f"parameter '{name}' = {depth} is invalid; expected an integer "
+                                'in [0, 100000]')
+
+
+def test_overrides_no_publisher_declares_are_named_with_those_it_takes(context):
+    """A misspelt topic or policy, or a subscription's, changes nothing: one line says so."""
+    given = {qos_override('/imu/raw', 'depth'): 5,
+             qos_override('/imu/data_raw', 'durability'): 'transient_local',
+             'qos_overrides./imu/data_raw.subscription.depth': 5,
+             qos_override('/truth/orientation', 'depth'): 5}
+    node = VirtualGyro(context=context, parameter_overrides=overrides(publish_pose=False,
+                                                                      **given))
+    try:
+        notes = [note for note in node.ignored_parameter_notes() if 'qos_overrides' in note]
+        assert notes == [
+            'ignoring qos_overrides./imu/data_raw.publisher.durability, '
+            'qos_overrides./imu/data_raw.subscription.depth, '
+            'qos_overrides./imu/raw.publisher.depth (did you mean /imu/data_raw?): no '
+            'publisher of this node declares them; it takes '
+            'qos_overrides.TOPIC.publisher.{reliability,history,depth} for TOPIC in '
+            '/imu/data_raw, /truth/orientation']
+        assert profile(node, 'orientation').depth == 5
+    finally:
+        node.destroy_node()
+
+
+def test_declared_overrides_give_no_note(context):
+    """Every override a publisher declares is used: no note."""
+    node = VirtualGyro(context=context, parameter_overrides=overrides(**{
+        qos_override('/imu/data_raw', 'depth'): 5}))
+    try:
+        assert node.ignored_parameter_notes() == []
+    finally:
+        node.destroy_node()
 
 
 def test_a_best_effort_override_still_reaches_a_best_effort_subscriber(context, executor):

@@ -33,17 +33,17 @@ import numpy
 from numpy.typing import NDArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverridingOptions
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.task import Future
 
 from .node_support import create_diagnostics, declare_table, LATCHED
 from .pacing import (late_tolerance_ns, MAX_LATE_TOLERANCE_NS, Pacer, raise_thread_priority,
                      restore_normal_priority, TickPacer)
+from .qos_overrides import check_publisher_overrides, override_name, unknown_overrides_note
 from .read_ahead import ReadAhead
 from .ros_clock_pacing import RosClockPacer
 from .subscribers import (DeliveryStats, publish_held, subscriber_counts,
@@ -56,9 +56,9 @@ from ..core.motion.ticks import TickBlock
 from ..formats.ros_conversion import (diagnostic_array, message_class, NavigationOutput,
                                       published_topic_keys, serialized_errors, serialized_model,
                                       serialized_static_tf, serialized_ticks)
-from ..formats.topics import DESCRIPTION_TOPICS, STATIC_TOPICS, TICK_TOPICS, TOPICS
+from ..formats.topics import DESCRIPTION_TOPICS, TICK_TOPICS, TOPICS
 from ..parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
-                          QOS_OVERRIDES_PREFIX, read_params_file, resolve, SPECS)
+                          read_params_file, resolve, SPECS)
 
 #: One message of a tick: its publisher, the middleware call that sends it, its CDR bytes.
 TickMessage = Tuple[Publisher, Callable[[bytes], None], bytes]
@@ -81,6 +81,10 @@ TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
 #: The QoS of /tf_static: what a tf2 StaticTransformBroadcaster offers (latched).
 TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The topics whose QoS is fixed (no QoS overrides): the latched descriptions, and /tf and
+#: /tf_static as tf2's broadcasters offer them.
+FIXED_QOS = {**{key: LATCHED for key in DESCRIPTION_TOPICS}, 'tf': TF_QOS,
+             'tf_static': TF_STATIC_QOS}
 #: The warning when publish_tf is true but tf2_msgs is missing (it is not on PyPI).
 TF_MISSING = ('publish_tf is true, but tf2_msgs is not installed: going on without /tf. On a '
               'ROS 2 Jazzy install: sudo apt install ros-jazzy-tf2-msgs (rosdep installs it '
@@ -135,9 +139,7 @@ class VirtualGyro(Node):
             self.destroy_node()
             raise
         # /tf keeps the broadcaster's profile: it is for viewers, not part of the lossless run.
-        tick_profiles = [publisher.qos_profile for key, publisher in
-                         self.topic_publishers.items()
-                         if key not in DESCRIPTION_TOPICS + STATIC_TOPICS + ('tf',)]
+        tick_profiles = [publisher.qos_profile for publisher in self._overridable()]
         if sim:  # in the executor's thread, off the ticks' path; steady, whatever /clock does
             self.create_timer(CLOCK_CHECK_S, self.check_other_clocks,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -201,28 +203,25 @@ class VirtualGyro(Node):
         # reliability, history, depth) over the profile of qos_reliability, qos_depth and
         # backpressure; the latched descriptions keep theirs.
         name, type_name = TOPICS[key]
-        fixed = {'tf': TF_QOS, 'tf_static': TF_STATIC_QOS}
-        if key in DESCRIPTION_TOPICS or key in fixed:
-            return self.create_publisher(message_class(type_name), name,
-                                         LATCHED if key in DESCRIPTION_TOPICS else fixed[key])
+        if key in FIXED_QOS:
+            return self.create_publisher(message_class(type_name), name, FIXED_QOS[key])
         config = self.config
         profile = QoSProfile(
             depth=config.qos_depth, reliability=ReliabilityPolicy.RELIABLE
             if config.qos_reliability == 'reliable' else ReliabilityPolicy.BEST_EFFORT,
             history=HistoryPolicy.KEEP_ALL if config.lossless else HistoryPolicy.KEEP_LAST)
-        try:
-            return self.create_publisher(
-                message_class(type_name), name, profile,
-                qos_overriding_options=QoSOverridingOptions.with_default_policies(
-                    callback=check_qos_profile))
-        except (InvalidQosOverridesError, InvalidParameterTypeException, RuntimeError,
-                ValueError) as error:
-            prefix = f'{QOS_OVERRIDES_PREFIX}{self.resolve_topic_name(name)}.publisher.'
-            given = {parameter: value for parameter, value in self._parameter_overrides.items()
-                     if parameter.startswith(prefix)}
-            raise ParameterError(prefix + '*', {k: v.value for k, v in given.items()},
-                                 f'reliability reliable or best_effort, history keep_last or '
-                                 f'keep_all, depth an integer >= 1 ({error})') from None
+        topic = self.resolve_topic_name(name)
+        check_publisher_overrides(topic, {
+            parameter: value.value for parameter, value in self._parameter_overrides.items()
+            if parameter.startswith(override_name(topic, ''))}, profile)
+        return self.create_publisher(
+            message_class(type_name), name, profile,
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+
+    def _overridable(self) -> List[Publisher]:
+        # The publishers that take the QoS overrides: the per-tick ones but /tf.
+        return [publisher for key, publisher in self.topic_publishers.items()
+                if key not in FIXED_QOS]
 
     def _tf_installed(self) -> bool:
         # tf2_msgs comes with a ROS 2 install, not with pip: without it, say what to install.
@@ -292,6 +291,10 @@ class VirtualGyro(Node):
         ignored = ignored_parameters(given, self.config.model_name, SPECS)
         if ignored:
             notes.append('ignoring ' + '; '.join(ignored))
+        overrides = unknown_overrides_note(
+            given, [publisher.topic_name for publisher in self._overridable()])
+        if overrides:
+            notes.append(overrides)
         return notes
 
     def summary(self) -> str:
@@ -544,15 +547,3 @@ class VirtualGyro(Node):
         if self.config.clock_mode == 'sim':
             return 0
         return self.get_clock().now().nanoseconds
-
-
-def check_qos_profile(profile: QoSProfile) -> SetParametersResult:
-    """
-    Accept a per-tick publisher's profile after the QoS overrides, or say what is wrong.
-
-    :param profile: the profile.
-    """
-    if profile.history == HistoryPolicy.KEEP_LAST and profile.depth < 1:
-        return SetParametersResult(successful=False,
-                                   reason=f'depth {profile.depth} with history keep_last')
-    return SetParametersResult(successful=True)
