@@ -189,10 +189,12 @@ def wait_for_acknowledgements(publishers: Sequence[Publisher], linger_s: float,
 def publish_held(publisher: Publisher, data: bytes, delivery: DeliveryStats,
                  abandoned: Callable[[], bool], context_ok: Callable[[], bool]) -> bool:
     """
-    Publish on a KEEP_ALL publisher, retrying while its history is full; count the hold-ups.
+    Publish on a KEEP_ALL publisher, waiting for acknowledgements while its history is full.
 
-    The middleware refuses a message while the history is full of messages a reliable
-    subscriber has not acknowledged (sim mode with backpressure): the message waits for room.
+    The middleware refuses a message once the history has stayed full for its blocking time
+    (Fast DDS: 100 ms) of messages a reliable subscriber has not acknowledged (sim mode with
+    backpressure): the message then waits for those acknowledgements, woken by them, and is
+    published again; the hold-ups are counted.
 
     :param publisher: the publisher (KEEP_ALL history).
     :param data: the message's CDR bytes.
@@ -212,9 +214,12 @@ def publish_held(publisher: Publisher, data: bytes, delivery: DeliveryStats,
             if refused_at is None:
                 refused_at = delivery.held_since = time.monotonic()
                 delivery.held_back += 1
-            if abandoned():
+            # In slices: the wait holds the GIL, and a second signal ends it.
+            while not abandoned():
+                if publisher.wait_for_all_acked(Duration(seconds=ACK_SLICE_S)):
+                    break
+            else:
                 return False
-            time.sleep(YIELD_S)
     if refused_at is not None:
         delivery.held_back_s += time.monotonic() - refused_at
         delivery.held_since = None
