@@ -108,6 +108,18 @@ def test_waiting_and_ended_runs_are_ok_and_say_so():
     assert ended.level == OK and ended.message == 'finished: 6000 ticks published'
 
 
+def test_a_long_wait_for_the_clock_is_a_warning_that_says_what_is_missing():
+    """Tick 0 waiting for a first /clock message: WARN with the node's words, then OK again."""
+    ros = GyroSettings('gyro', 'imu', 'ros', 10_000_000, 1_000_000, wait_for_subscribers=1)
+    missing = 'no publisher on /clock yet'
+    pacing, delivery = gyro_statuses(ros, GyroSnapshot(S, clock_wait=missing), GyroSnapshot(0))
+    assert pacing.level == WARN and pacing.message == missing
+    assert delivery.level == OK
+    running = GyroSnapshot(2 * S, 'running', ticks=100, clock_wait=missing)
+    pacing, _ = gyro_statuses(ros, running, GyroSnapshot(S))
+    assert pacing.level == OK and missing not in pacing.message
+
+
 def test_unpaced_ticks_are_never_late():
     """rate_multiplier 0: no tick has a deadline, so none is late and the run is OK."""
     before = GyroSnapshot(S, 'running', ticks=10)

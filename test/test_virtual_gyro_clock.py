@@ -3,13 +3,16 @@
 from typing import List, Tuple
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.nodes.virtual_gyro import VirtualGyro
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from virtual_gyro_listener import Listener, overrides, spin_until
+from virtual_gyro_listener import (DiagnosticsListener, Listener, overrides, spin_until,
+                                   status_values)
 
 DT_NS = 2_000_000
 TICKS = 40
@@ -154,3 +157,73 @@ def test_sim_mode_warns_of_another_clock_publisher(context, executor):
     node.check_other_clocks()
     node.check_other_clocks()
     assert node._other_clocks == {('/', 'clock_source')}
+
+
+class RosoutListener(Node):
+    """Keep the virtual gyro's log messages, as /rosout carries them."""
+
+    def __init__(self, context) -> None:
+        """
+        Subscribe to /rosout.
+
+        :param context: the rclpy context.
+        """
+        super().__init__('rosout_listener', context=context)
+        self.messages: List[str] = []
+        self.create_subscription(Log, '/rosout', self.keep, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE))
+
+    def keep(self, log: Log) -> None:
+        """
+        Keep a log message of the virtual gyro.
+
+        :param log: a message of /rosout.
+        """
+        if log.name == 'virtual_gyro':
+            self.messages.append(log.msg)
+
+
+def clock_warnings(listener: DiagnosticsListener) -> List[str]:
+    """
+    Return the messages of the WARN pacing statuses received so far.
+
+    :param listener: the diagnostics listener.
+    """
+    return [status.message for status in listener.statuses('virtual_gyro: pacing')
+            if status.level == DiagnosticStatus.WARN]
+
+
+@pytest.mark.parametrize('with_source', [False, True])
+def test_a_wait_for_clock_is_said_once_and_on_diagnostics_while_it_lasts(
+        context, executor, with_source):
+    """No /clock message a few seconds in: one warning naming who publishes /clock, and WARNs."""
+    sources = [ClockSource(context)] if with_source else []
+    node = VirtualGyro(context=context, parameter_overrides=overrides(
+        clock_mode='ros', use_sim_time=True, dt=DT_NS / 1e9, duration=TICKS * DT_NS / 1e9,
+        linger=0.0))
+    logs, diagnostics = RosoutListener(context), DiagnosticsListener(context)
+    for each in (*sources, node, logs, diagnostics):
+        executor.add_node(each)
+    expected = ('/clock_source publishes /clock, but no message has arrived' if with_source
+                else 'no publisher on /clock yet')
+    try:
+        assert spin_until(executor, lambda: node.diagnostics_publisher.get_subscription_count()
+                          and node.get_publishers_info_by_topic('/clock') or not with_source)
+        node.start()
+        assert spin_until(executor, lambda: len(clock_warnings(diagnostics)) >= 3)
+        assert all(expected in message and message.startswith(
+            'tick 0 waits for a first message on /clock') for message in clock_warnings(
+                diagnostics))
+        said = [message for message in logs.messages if 'tick 0 waits' in message]
+        assert len(said) == 1 and expected in said[0]
+        assert not node.finished.done() and node.t0_ns is None
+        if with_source:  # the clock arrives: the run starts, and the pacing is OK again
+            sources[0].publish_at(FIRST_NS)
+            assert spin_until(executor, lambda: node.pacer.t0_ns is not None)
+            drive(executor, sources[0], lambda: node.finished.done())
+            assert spin_until(executor, lambda: status_values(diagnostics.statuses(
+                'virtual_gyro: pacing')[-1])['phase'] == 'ended')
+            assert diagnostics.statuses('virtual_gyro: pacing')[-1].level == DiagnosticStatus.OK
+            assert len([message for message in logs.messages if 'tick 0 waits' in message]) == 1
+    finally:
+        node.stop()

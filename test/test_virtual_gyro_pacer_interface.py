@@ -19,7 +19,7 @@ from rclpy.clock import Clock, ClockType
 DT_NS = 10_000_000
 #: What the node uses of one pacer class alone, in the clock mode that has it.
 MODE_MEMBERS = {'on_overload': Pacer, 'first_stamp_ns': RosClockPacer, 'close': RosClockPacer,
-                'jumped_back': RosClockPacer}
+                'jumped_back': RosClockPacer, 'waiting_since_ns': RosClockPacer}
 
 
 def protocol_members() -> dict:

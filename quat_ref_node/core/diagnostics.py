@@ -7,8 +7,9 @@ what to do about it, and the values, as strings. No ROS here, so the rules are t
 it; :func:`quat_ref_node.formats.ros_conversion.diagnostic_array` makes the message.
 
 - ``NODE: pacing`` (virtual_gyro): WARN when more than :data:`LATE_WARN_FRACTION` of the ticks
-  of the last period were late; ERROR when the next tick is overdue by more than
-  :data:`BEHIND_ERROR_S` (the machine cannot keep up).
+  of the last period were late, and while tick 0 waits long for a clock (``clock_mode ros``
+  with ``use_sim_time`` and no ``/clock`` message yet); ERROR when the next tick is overdue by
+  more than :data:`BEHIND_ERROR_S` (the machine cannot keep up).
 - ``NODE: delivery`` (virtual_gyro): ERROR when reliable subscribers have held the publisher
   back for more than :data:`HELD_BACK_ERROR_S` without a break (a stalled subscriber, with
   backpressure).
@@ -99,6 +100,8 @@ class GyroSnapshot:
     :param held_back: how many ticks had to wait for reliable subscribers.
     :param held_back_s: how long they waited in all, s (the one waiting now excluded).
     :param subscribers: the subscriptions matched on imu/data_raw.
+    :param clock_wait: what tick 0 has long waited for instead of a clock reading (no message on
+        /clock yet, and from whom), in words; '' when it does not.
     """
 
     steady_ns: int
@@ -113,6 +116,7 @@ class GyroSnapshot:
     held_back: int = 0
     held_back_s: float = 0.0
     subscribers: int = 0
+    clock_wait: str = ''
 
 
 @dataclass(frozen=True)
@@ -158,7 +162,9 @@ def _pacing(settings: GyroSettings, now: GyroSnapshot, before: GyroSnapshot) -> 
     late_share = late / paced if paced else 0.0
     behind_s = ns_to_seconds(now.behind_ns)
     findings = [(OK, '')]
-    if now.phase == 'waiting':
+    if now.phase == 'waiting' and now.clock_wait:  # after the wait for subscribers
+        findings.append((WARN, now.clock_wait))
+    elif now.phase == 'waiting':
         findings.append((OK, f'waiting for {settings.wait_for_subscribers} subscribing node(s) '
                          'before tick 0 (wait_for_subscribers)'
                          if settings.wait_for_subscribers else 'starting'))

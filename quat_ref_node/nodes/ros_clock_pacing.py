@@ -48,6 +48,9 @@ class RosClockPacer:
         self.t0_ns: Optional[int] = None
         #: (before, after) ns when the clock went back, which ended the run.
         self.jumped_back: Optional[Tuple[int, int]] = None
+        #: Since when (steady clock, ns) :meth:`first_stamp_ns` waits for a first reading;
+        #: None when it does not wait.
+        self.waiting_since_ns: Optional[int] = None
         self._advanced = threading.Event()
         self._stopped = threading.Event()
         self._last_ns = 0
@@ -107,19 +110,25 @@ class RosClockPacer:
         """
         Wait for the clock's first reading and return t0 on its dt grid (None if stopped).
 
-        A simulated clock reads 0 until its first ``/clock`` message.
+        A simulated clock reads 0 until its first ``/clock`` message; meanwhile
+        :attr:`waiting_since_ns` says since when it waits.
         """
-        while not self.stopped:
-            now = self.now_ns()
-            if now > 0:
-                self._last_ns = now
-                if self.start_time_ns >= 0:
-                    self.t0_ns = self.start_time_ns
-                else:
-                    self.t0_ns = -(-now // self.dt_ns) * self.dt_ns
-                return self.t0_ns
-            self._wait()
-        return None
+        try:
+            while not self.stopped:
+                now = self.now_ns()
+                if now > 0:
+                    self._last_ns = now
+                    if self.start_time_ns >= 0:
+                        self.t0_ns = self.start_time_ns
+                    else:
+                        self.t0_ns = -(-now // self.dt_ns) * self.dt_ns
+                    return self.t0_ns
+                if self.waiting_since_ns is None:
+                    self.waiting_since_ns = self.clock()
+                self._wait()
+            return None
+        finally:
+            self.waiting_since_ns = None
 
     def start(self, tick: int = 0) -> int:
         """

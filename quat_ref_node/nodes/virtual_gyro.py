@@ -39,6 +39,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.task import Future
+from rclpy.time_source import CLOCK_TOPIC
 
 from .node_support import create_diagnostics, declare_table, LATCHED
 from .pacing import (late_tolerance_ns, MAX_LATE_TOLERANCE_NS, Pacer, raise_thread_priority,
@@ -72,8 +73,12 @@ FIRST_BLOCK_TICKS = 64
 READ_AHEAD_TICKS = 512
 #: How often (model time) the pacing thread looks which per-tick topics have subscribers, ns.
 LISTENER_CHECK_NS = 10_000_000
-#: How often sim mode looks for other publishers of /clock, s.
+#: How often sim mode looks for other publishers of /clock, and ros mode whether tick 0 still
+#: waits for the clock, s.
 CLOCK_CHECK_S = 1.0
+#: How long tick 0 may wait for a first /clock message before the node says so, ns: a running
+#: simulation's clock arrives within a second of the subscription.
+CLOCK_WAIT_REPORT_NS = 3 * NS_PER_S
 #: The QoS of /tf: what a tf2 TransformBroadcaster offers (Jazzy), which every tf2 listener
 #: matches.
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -140,9 +145,15 @@ class VirtualGyro(Node):
             raise
         # /tf keeps the broadcaster's profile: it is for viewers, not part of the lossless run.
         tick_profiles = [publisher.qos_profile for publisher in self._overridable()]
-        if sim:  # in the executor's thread, off the ticks' path; steady, whatever /clock does
-            self.create_timer(CLOCK_CHECK_S, self.check_other_clocks,
+        if config.clock_mode != 'wall':  # in the executor's thread, off the ticks' path;
+            # steady, whatever /clock does
+            self.create_timer(CLOCK_CHECK_S, self.check_other_clocks if sim
+                              else self.check_clock_wait,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+        #: What tick 0 has long waited for in ros mode ('' when it does not), and whether the
+        #: log said it.
+        self._clock_wait = ''
+        self._clock_wait_logged = False
         #: Sim mode with every per-tick publisher reliable and KEEP_ALL: ticks wait for room.
         self.lossless = sim and all(
             profile.history == HistoryPolicy.KEEP_ALL
@@ -197,6 +208,28 @@ class VirtualGyro(Node):
                     f'{name} publishes {publisher.topic_name} too: its time and the time of this '
                     'node interleave and jump back for every node that follows /clock; run one '
                     'clock source (another virtual_gyro: clock_mode ros with use_sim_time)')
+
+    def check_clock_wait(self) -> None:
+        """In ros mode, say once (and on /diagnostics while it lasts) that tick 0 awaits /clock."""
+        since = (self.pacer.waiting_since_ns if isinstance(self.pacer, RosClockPacer)
+                 else None)
+        if since is None or self.pacer.clock() - since < CLOCK_WAIT_REPORT_NS:
+            self._clock_wait = ''
+            return
+        topic = self.resolve_topic_name(CLOCK_TOPIC)
+        sources = sorted(info.node_namespace.rstrip('/') + '/' + info.node_name
+                         for info in self.get_publishers_info_by_topic(topic))
+        waited_s = ns_to_seconds(self.pacer.clock() - since)
+        self._clock_wait = (
+            f'tick 0 waits for a first message on {topic} (use_sim_time true), '
+            f'{waited_s:.0f} s now: ' + (
+                f'{", ".join(sources)} publish{"es" if len(sources) == 1 else ""} {topic}, but '
+                'no message has arrived (a paused simulation or bag?)' if sources else
+                f'no publisher on {topic} yet; start the simulation or ros2 bag play --clock, '
+                'or set use_sim_time false to follow the system time'))
+        if not self._clock_wait_logged:
+            self._clock_wait_logged = True
+            self.get_logger().warning(self._clock_wait)
 
     def _create_publisher(self, key: str) -> Publisher:
         # Per-tick topics take rclpy's standard QoS overrides (qos_overrides./TOPIC.publisher.
@@ -445,7 +478,8 @@ class VirtualGyro(Node):
             now, phase, self.ticks, stats.count, stats.late, stats.percentile_ns(99),
             stats.max_ns, 0 if deadline is None else max(0, now - deadline),
             0.0 if held_since is None else time.monotonic() - held_since, delivery.held_back,
-            delivery.held_back_s, self.topic_publishers['imu'].get_subscription_count())
+            delivery.held_back_s, self.topic_publishers['imu'].get_subscription_count(),
+            self._clock_wait)
         config = self.config
         settings = GyroSettings(
             self.get_name(), config.frame_id, config.clock_mode, config.dt_ns,
