@@ -27,9 +27,12 @@ published, lateness p50 <= 50 µs and p99 <= 1.5 x the floor's, CPU <= 15 % at 1
 
 Then virtual_gyro in sim mode at ``rate_multiplier 0``: ticks per second with no subscriber,
 and with a recording subscriber here (reliable, KEEP_ALL, every per-tick topic; the node's
-backpressure holds it back, so the recording is lossless).
+backpressure holds it back, so the recording is lossless), ``--sim-runs`` times: the median,
+the range and the spread (max - min) / median, and how often the node was held back. Target
+(issue 19): median >= 10,000 ticks/s, spread <= 20 %.
 
 Run: .venv/bin/python bench/node.py [--seconds 10] [--rates 1000,4000] [--busy no|yes|both]
+[--sim-runs 10] [--sim-only]
 """
 
 import argparse
@@ -37,6 +40,7 @@ import json
 import os
 import re
 import shutil
+import statistics
 import struct
 import subprocess
 import sys
@@ -56,6 +60,10 @@ FLOOR_SPIN_NS = 150_000
 TARGET_P50_NS = 50_000
 TARGET_P99_RATIO = 1.5
 CPU_BUDGETS = {1000.0: 15.0, 4000.0: 35.0}
+#: Targets of issue 19 for the lossless recorder in sim mode: median ticks/s, spread.
+TARGET_SIM_MEDIAN = 10_000.0
+TARGET_SIM_SPREAD = 0.2
+HELD = re.compile(r'held back (\d+) time\(s\), ([\d.]+) s')
 SUMMARY = re.compile(r'published (\d+) ticks .* in ([\d.]+) s \((\d+) ticks/s\)'
                      r'(?:; (\d+) late, lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, '
                      r'max ([\d.]+) ms)?')
@@ -384,9 +392,36 @@ def run_sim(context, ticks: int, record: bool) -> Dict[str, object]:
     summary = SUMMARY.search(log)
     if summary is None or int(summary.group(1)) != ticks:
         raise SystemExit('virtual_gyro sim run failed:\n' + log)
+    held = HELD.search(log)
     # Tick 0 carries the truth and /clock only.
     return {'rate': ticks / float(summary.group(2)), 'messages': messages,
-            'expected': 4 * ticks + 3}
+            'expected': 4 * ticks + 3, 'held': int(held.group(1)) if held else 0,
+            'held_s': float(held.group(2)) if held else 0.0}
+
+
+def report_recorder(ticks: int, runs: List[Dict[str, object]]) -> str:
+    """
+    Return the lines of the recorder's sim runs: each run, then median, range, spread, targets.
+
+    :param ticks: the ticks of each run.
+    :param runs: the runs' results.
+    """
+    rates = sorted(run['rate'] for run in runs)
+    median = statistics.median(rates)
+    spread = (rates[-1] - rates[0]) / median
+    lines = [f'sim mode, rate_multiplier 0, a recording subscriber here (reliable, KEEP_ALL, '
+             f'lossless), {len(runs)} runs of {ticks} ticks:']
+    lines += [f'  {run["rate"]:.0f} ticks/s, received {run["messages"]} of {run["expected"]} '
+              f'messages, held back {run["held"]} time(s), {run["held_s"]:.3f} s'
+              for run in runs]
+    checks = [(f'median >= {TARGET_SIM_MEDIAN:,.0f} ticks/s', median >= TARGET_SIM_MEDIAN),
+              (f'spread <= {TARGET_SIM_SPREAD:.0%}', spread <= TARGET_SIM_SPREAD),
+              ('every message received', all(run['messages'] == run['expected']
+                                             for run in runs))]
+    lines.append(f'  median {median:.0f} ticks/s, min {rates[0]:.0f}, max {rates[-1]:.0f}, '
+                 f'spread (max - min) / median {spread:.0%}; targets: ' + ', '.join(
+                     f'{text}: {"met" if ok else "MISSED"}' for text, ok in checks))
+    return '\n'.join(lines)
 
 
 def start_burner() -> subprocess.Popen:
@@ -468,6 +503,10 @@ def main() -> int:
                         '(default: %(default)s)')
     parser.add_argument('--sim-ticks', type=int, default=20_000,
                         help='ticks of each sim-mode run (default: %(default)s)')
+    parser.add_argument('--sim-runs', type=int, default=10,
+                        help='sim-mode runs with the recording subscriber (default: %(default)s)')
+    parser.add_argument('--sim-only', action='store_true',
+                        help='only the sim-mode runs, not the wall-clock ones')
     parser.add_argument('--child', choices=('sleep', 'spin', 'naive'), help=argparse.SUPPRESS)
     args = parser.parse_args()
     rates = [float(rate) for rate in args.rates.split(',')]
@@ -486,7 +525,8 @@ def main() -> int:
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     print(f'bench/node.py: {args.seconds:g} s per run, {os.cpu_count()} cores, load average '
           + ' '.join(f'{load:.2f}' for load in os.getloadavg()))
-    for busy in {'no': [False], 'yes': [True], 'both': [False, True]}[args.busy]:
+    conditions = {'no': [False], 'yes': [True], 'both': [False, True]}[args.busy]
+    for busy in [] if args.sim_only else conditions:
         for rate in rates:
             burner = start_burner() if busy else None
             try:
@@ -499,13 +539,11 @@ def main() -> int:
             print(f'\n{rate:g} Hz, {condition}:')
             print(report(rate, args.seconds, rows))
     print()
-    for record in (False, True):
-        sim = run_sim(context, args.sim_ticks, record)
-        text = (f'a recording subscriber here (reliable, KEEP_ALL, lossless): received '
-                f'{sim["messages"]} of {sim["expected"]} messages' if record
-                else 'no subscriber')
-        print(f'sim mode, rate_multiplier 0, {text}: {args.sim_ticks} ticks at '
-              f'{sim["rate"]:.0f} ticks/s')
+    sim = run_sim(context, args.sim_ticks, False)
+    print(f'sim mode, rate_multiplier 0, no subscriber: {args.sim_ticks} ticks at '
+          f'{sim["rate"]:.0f} ticks/s')
+    print(report_recorder(args.sim_ticks, [run_sim(context, args.sim_ticks, True)
+                                           for _ in range(args.sim_runs)]))
     print('load average ' + ' '.join(f'{load:.2f}' for load in os.getloadavg()))
     rclpy.try_shutdown(context=context)
     return 0
