@@ -87,14 +87,22 @@ def test_nested_params_file_gives_the_spec_built_from_the_same_terms(tmp_path):
 
 
 def test_a_matrix_as_nested_rows_equals_its_nine_elements(tmp_path):
-    """YAML read directly may give a matrix as 3 rows: the same as its 9 elements row by row."""
-    rows = NESTED.replace(
-        'misalignment: [0.0, 1.0e-3, -2.0e-3, 3.0e-4, 0.0, 5.0e-4, -6.0e-4, 7.0e-4, 0.0]',
-        'misalignment: [[0.0, 1.0e-3, -2.0e-3], [3.0e-4, 0.0, 5.0e-4], [-6.0e-4, 7.0e-4, 0.0]]')
-    assert rows != NESTED
-    flat = resolve(read_params_file(write(tmp_path, NESTED, 'flat.yaml')).values)
-    nested = resolve(read_params_file(write(tmp_path, rows, 'rows.yaml')).values)
+    """
+    Values given directly may hold a matrix as 3 rows: the same as its 9 elements row by row.
+
+    A params file cannot (rcl refuses a list of lists), so the rows replace the file's value.
+    """
+    values = read_params_file(write(tmp_path, NESTED, 'flat.yaml')).values
+    flat = resolve(values)
+    nine = values['gyro.misalignment']
+    assert len(nine) == 9
+    nested = resolve({**values, 'gyro.misalignment': [nine[0:3], nine[3:6], nine[6:9]]})
     assert nested.errors == flat.errors
+    with pytest.raises(ParameterError, match='a list of numbers, booleans or strings'):
+        read_params_file(write(tmp_path, NESTED.replace(
+            'misalignment: [0.0, 1.0e-3, -2.0e-3, 3.0e-4, 0.0, 5.0e-4, -6.0e-4, 7.0e-4, 0.0]',
+            'misalignment: [[0.0, 1.0e-3, -2.0e-3], [3.0e-4, 0.0, 5.0e-4], [-6.0e-4, 7.0e-4, '
+            '0.0]]'), 'rows.yaml'))
 
 
 def test_a_term_overrides_only_itself_in_a_preset(tmp_path):

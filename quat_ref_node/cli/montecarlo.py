@@ -11,7 +11,7 @@ from .common import Progress
 from ..core.campaign.campaign_file import parse_campaign
 from ..core.campaign.runs import Campaign, CampaignError, RunResult
 from ..core.campaign.summary import CampaignSummary
-from ..parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
+from ..parameters import NAVIGATION_PARAMETERS, read_params_file, read_yaml, resolve
 
 #: Largest campaign file read, bytes.
 MAX_CAMPAIGN_BYTES = 1 << 20
@@ -59,23 +59,10 @@ def load_campaign(path: str) -> Campaign:
     Read and validate a campaign file; nothing runs when an entry is wrong.
 
     :param path: the YAML file.
-    :raises CampaignError: naming the file or the entry.
+    :raises CampaignError: naming the file (and the line of a YAML error or a key given
+        twice) or the entry.
     """
-    import yaml
-
-    try:
-        with open(path, 'rb') as stream:
-            data = stream.read(MAX_CAMPAIGN_BYTES + 1)
-    except OSError as error:
-        raise CampaignError('campaign file', path, f'a readable file ({error.strerror})'
-                            ) from None
-    if len(data) > MAX_CAMPAIGN_BYTES:
-        raise CampaignError('campaign file', path, f'a file of at most {MAX_CAMPAIGN_BYTES} '
-                            'bytes')
-    try:
-        document = yaml.safe_load(data.decode('utf-8'))
-    except (UnicodeDecodeError, yaml.YAMLError, RecursionError) as error:
-        raise CampaignError('campaign file', path, f'UTF-8 YAML ({error})') from None
+    document = read_yaml(path, 'campaign file', CampaignError, MAX_CAMPAIGN_BYTES, rcl=False)
     return parse_campaign(document, os.path.dirname(os.path.abspath(path)),
                           lambda params, node: read_params_file(params, node).values, resolve,
                           [row.name for row in NAVIGATION_PARAMETERS])

@@ -9,7 +9,7 @@ the same ROS 2 params files with :func:`read_params_file`.
 :mod:`.spec` holds the row type, :mod:`.error_rows` and :mod:`.navigation_rows` the rows of the
 sensor errors and of navigation-grade truth, :mod:`.table` the table composed of them,
 :mod:`.navigation_config` and :mod:`.config` the validated configuration (:func:`resolve`), and
-:mod:`.params_file` the reading of params files.
+:mod:`.params_file` the reading of params files, :mod:`.yaml_files` of every YAML file.
 """
 
 from .config import check_last_stamp, GyroConfig, resolve
@@ -22,12 +22,14 @@ from .params_file import (flatten_parameters, ignored_parameters, MAX_PARAMS_FIL
 from .spec import frame_id_row, model_rows, ParameterSpec, require_frame_id
 from .table import (check_value, DEFAULT_MODEL, defaults, PARAMETERS, RATE_MULTIPLIER_SIM_ONLY,
                     SPECS)
+from .yaml_files import rcl_scalar, read_yaml
 
 __all__ = [
     'check_last_stamp', 'check_value', 'DEFAULT_MODEL', 'defaults', 'ERROR_PARAMETERS',
     'error_spec', 'ERROR_TERM_NAMES', 'flatten_parameters', 'frame_id_row', 'GyroConfig',
     'ignored_parameters', 'MAX_PARAMS_FILE_BYTES', 'model_rows', 'NAVIGATION_PARAMETERS',
     'navigation_motion', 'navigation_settings', 'PARAMETERS', 'ParameterSpec',
-    'ParamsFileSection', 'QOS_OVERRIDES_PREFIX', 'RATE_MULTIPLIER_SIM_ONLY', 'read_params_file',
-    'require_frame_id', 'resolve', 'ROS_NODE_PARAMETERS', 'SPECS', 'translation_parameters',
+    'ParamsFileSection', 'QOS_OVERRIDES_PREFIX', 'RATE_MULTIPLIER_SIM_ONLY', 'rcl_scalar',
+    'read_params_file', 'read_yaml', 'require_frame_id', 'resolve', 'ROS_NODE_PARAMETERS',
+    'SPECS', 'translation_parameters',
 ]

@@ -6,11 +6,9 @@ No ROS imports: the CLI and the bag writer read the same params files as the nod
 
 from dataclasses import dataclass
 import difflib
-import os
 from typing import Any, Collection, Dict, Iterable, List, Mapping, Optional, Tuple
 
-import yaml
-
+from .yaml_files import read_yaml
 from ..core.errors import ParamsFileError
 from ..core.motion.models import model_parameter_names, MODELS
 
@@ -99,32 +97,15 @@ def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSe
     Read the parameters for ``node_name`` from a ROS 2 params file, as ``--params-file`` does.
 
     Entries under ``/**`` apply to every node; entries under the node's own name (with or
-    without a leading slash or namespace) override them.
+    without a leading slash or namespace) override them. Values are typed as rcl types them
+    (:func:`~.yaml_files.rcl_scalar`: ``2.0e1`` is a double, ``'5'`` a string).
 
     :param path: the YAML file (UTF-8, at most :data:`MAX_PARAMS_FILE_BYTES`).
     :param node_name: the node whose parameters to read.
-    :raises ParameterError: if the file cannot be read or is not a ROS 2 params file.
+    :raises ParamsFileError: if the file cannot be read, is not a ROS 2 params file or gives a
+        key twice.
     """
-    try:
-        with open(path, 'rb') as stream:
-            data = stream.read(MAX_PARAMS_FILE_BYTES + 1)
-    except OSError as error:
-        raise ParamsFileError('params file', path, f'a readable file ({error.strerror})') from None
-    if len(data) > MAX_PARAMS_FILE_BYTES:
-        raise ParamsFileError('params file', path, f'a file of at most {MAX_PARAMS_FILE_BYTES} '
-                              f'bytes (it has {os.path.getsize(path)})')
-    try:
-        text = data.decode('utf-8')
-    except UnicodeDecodeError as error:
-        raise ParamsFileError('params file', path, f'UTF-8 text (byte {data[error.start]:#04x} '
-                              f'at offset {error.start} is not)') from None
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ParamsFileError('params file', path, f'valid YAML ({error})') from None
-    except RecursionError:
-        raise ParamsFileError('params file', path, 'a params file, not YAML nested too deeply to '
-                              'read (a params file is a few levels deep)') from None
+    document = read_yaml(path, 'params file', ParamsFileError, MAX_PARAMS_FILE_BYTES, rcl=True)
     if not isinstance(document, dict):
         raise ParamsFileError('params file', path, 'a mapping of node names to ros__parameters')
     values: Dict[str, Any] = {}
