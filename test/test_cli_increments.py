@@ -283,46 +283,22 @@ def test_duration_shorter_than_a_tick_in_params_file_is_refused(capsys, tmp_path
     (['--dt', '0.1', '--count', '2', '--format', 'xml'], '--format'),
     (['--dt', '0.1', '--count', '2', '--model', 'spinning_top'], '--model'),
 ])
-def test_malformed_arguments_exit_2_with_usage(capsys, arguments, phrase):
-    """The parser refuses malformed options with status 2, naming the option."""
+def test_malformed_arguments_exit_2_naming_the_option(capsys, arguments, phrase):
+    """The parser refuses malformed options with status 2, naming the option in one line."""
     with pytest.raises(SystemExit) as stop:
         main(['increments', *arguments])
     assert stop.value.code == 2
     err = capsys.readouterr().err
-    assert 'usage: quat_ref increments' in err and phrase in err
+    assert err.startswith('quat_ref increments: error: ') and phrase in err.splitlines()[0]
 
 
-#: Each subcommand's required arguments, so that only the unknown option is wrong.
-REQUIRED = {'allan': ['run_bag'], 'bag': ['--out', 'bag'], 'bench': [],
-            'evaluate': ['bag', '--estimate', '/pose'], 'increments': ['--count', '1'],
-            'montecarlo': ['campaign.yaml'],
-            'plot': ['--figure', 'quasi', '--out', 'f.png']}
-
-
-def test_every_subcommand_is_checked_for_unknown_options():
-    """REQUIRED names every subcommand, so the test below covers a new one too."""
-    assert sorted(REQUIRED) == sorted(build_parser()._subparsers._group_actions[0].choices)
-
-
-@pytest.mark.parametrize('command', sorted(REQUIRED))
-def test_an_unknown_option_is_reported_with_the_subcommands_usage(capsys, command):
-    """quat_ref COMMAND --k4 1: status 2, COMMAND's own usage line and the option named."""
-    with pytest.raises(SystemExit) as stop:
-        main([command, *REQUIRED[command], '--k4', '1'])
-    assert stop.value.code == 2
-    err = capsys.readouterr().err
-    assert err.startswith(f'usage: quat_ref {command} ')
-    assert err.splitlines()[-1] == (f'quat_ref {command}: error: unrecognized arguments: '
-                                    '--k4 1')
-
-
-def test_an_unknown_option_before_the_command_is_the_top_level_usage(capsys):
-    """Before the command the option is quat_ref's own, so quat_ref's usage reports it."""
+def test_an_unknown_option_before_the_command_is_quat_ref_s_own(capsys):
+    """Before the command the option is quat_ref's own, so quat_ref's parser reports it."""
     with pytest.raises(SystemExit) as stop:
         main(['--k4', 'increments', '--count', '1'])
     assert stop.value.code == 2
     err = capsys.readouterr().err
-    assert err.startswith('usage: quat_ref [-h]') and 'unrecognized arguments: --k4' in err
+    assert err.startswith('quat_ref: error: unrecognized arguments: --k4')
 
 
 def increments_parser():

@@ -9,6 +9,7 @@ from typing import List, Optional, Sequence, Tuple
 
 from .. import __version__
 from ..core.errors import QuatRefError
+from ..parameters.command_line import OneLineErrorParser
 
 
 def subcommand_modules() -> list:
@@ -39,19 +40,19 @@ EXIT_STATUS = ('2 for a usage or input error (the message says what to change), 
                'removed)')
 
 
-class SubcommandParser(argparse.ArgumentParser):
+class SubcommandParser(OneLineErrorParser):
     """
-    A subcommand's parser: it refuses the options it does not know with its own usage.
+    A subcommand's parser: it refuses the options it does not know with its own name.
 
     argparse hands a subcommand's unknown options up to the top-level parser, whose error then
-    shows ``usage: quat_ref COMMAND ...`` instead of the options the user was typing.
+    names ``quat_ref`` instead of the subcommand whose options the user was typing.
     """
 
     def parse_known_args(self, args: Optional[Sequence[str]] = None,
                          namespace: Optional[argparse.Namespace] = None
                          ) -> Tuple[argparse.Namespace, List[str]]:
         """
-        Parse the subcommand's arguments; exit 2 with its usage on any it does not know.
+        Parse the subcommand's arguments; exit 2 naming any it does not know.
 
         :param args: the arguments after the subcommand's name.
         :param namespace: the namespace to fill (default: a new one).
@@ -64,7 +65,7 @@ class SubcommandParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the parser of ``quat_ref`` and all its subcommands."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog='quat_ref',
         description='Exact analytic reference models of rigid-body rotation: increments, '
                     'bags, evaluation and algorithm benchmarks.',

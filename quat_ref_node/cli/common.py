@@ -8,6 +8,7 @@ from typing import Any, Dict, FrozenSet, IO, List, Optional, Tuple
 
 from . import CommandError
 from ..core.algebra.timebase import ns_to_seconds
+from ..core.errors import quoted
 from ..core.motion.models import model_parameter_names, MODELS
 from ..parameters import (ERROR_PARAMETERS, GyroConfig, ignored_parameters, read_params_file,
                           resolve, SPECS)
@@ -77,7 +78,7 @@ def term_argument(text: str) -> object:
     except ValueError:
         if len(parts) == 1:
             return parts[0]
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number or a list of numbers '
+        raise argparse.ArgumentTypeError(f'{quoted(text)} is not a number or a list of numbers '
                                          'separated by commas') from None
     return numbers[0] if len(numbers) == 1 and '[' not in text else numbers
 
@@ -166,7 +167,7 @@ def configured_ticks(config: GyroConfig, duration: Optional[float], command: str
     :raises CommandError: when neither sets a positive duration.
     """
     if config.duration_ticks < 1:
-        hint = '' if duration is None else f' (got {duration!r})'
+        hint = '' if duration is None else f' (got {quoted(duration)})'
         raise CommandError(f'give the time span with --duration S > 0{hint}, or set duration in '
                            f'the params file, e.g. quat_ref {command}')
     return config.duration_ticks

@@ -33,6 +33,32 @@ import numpy
 
 INTEGER_TYPES = (int, numpy.integer)
 REAL_TYPES = (int, float, numpy.integer, numpy.floating)
+#: The longest value a message quotes in full, characters; a longer one is cut (:func:`cut`).
+MAX_QUOTED_CHARS = 160
+
+
+def cut(text: str) -> str:
+    """
+    Return ``text`` whole up to :data:`MAX_QUOTED_CHARS`, else its start, ``...`` and its length.
+
+    :param text: a quoted value (``repr``), as a message shows it.
+    """
+    if len(text) <= MAX_QUOTED_CHARS:
+        return text
+    return f'{text[:MAX_QUOTED_CHARS]}... ({len(text)} characters)'
+
+
+def quoted(value: object) -> str:
+    """
+    Return ``repr(value)`` for a message, cut by :func:`cut`.
+
+    Every error message quotes a value through this, so that a 10,000-term list gives a
+    readable line: ``parameter 'translation.terms' = [1.0, 1.0, ...... (350000 characters)``.
+    A path is rarely that long.
+
+    :param value: the value to quote.
+    """
+    return cut(repr(value))
 
 
 class QuatRefError(Exception):
@@ -57,7 +83,8 @@ class ParameterError(QuatRefError, ValueError):
         self.name = name
         self.value = value
         self.allowed = allowed
-        super().__init__(f'parameter {name!r} = {value!r} is invalid; expected {allowed}')
+        super().__init__(f'parameter {quoted(name)} = {quoted(value)} is invalid; expected '
+                         f'{allowed}')
 
 
 class DescriptionError(ParameterError):

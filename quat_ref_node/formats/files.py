@@ -6,7 +6,7 @@ import os
 import tempfile
 from typing import IO, Iterator, Optional
 
-from ..core.errors import QuatRefError
+from ..core.errors import QuatRefError, quoted
 from ..signals import StopSignals
 
 
@@ -68,9 +68,10 @@ def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
     """
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
-        raise OutputError(f'cannot write {path!r}: folder {directory!r} does not exist')
+        raise OutputError(f'cannot write {quoted(path)}: folder {quoted(directory)} does not '
+                          'exist')
     if os.path.isdir(path):
-        raise OutputError(f'cannot write {path!r}: it is a folder; give a file name')
+        raise OutputError(f'cannot write {quoted(path)}: it is a folder; give a file name')
     signals = StopSignals.current()
     temporary = None
     try:
@@ -80,8 +81,8 @@ def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
                 handle, temporary = tempfile.mkstemp(
                     dir=directory, prefix='.' + os.path.basename(path), suffix='.part')
             except OSError as error:
-                raise OutputError(f'cannot write {path!r}: {error.strerror} in '
-                                  f'{directory!r}') from None
+                raise OutputError(f'cannot write {quoted(path)}: {error.strerror} in '
+                                  f'{quoted(directory)}') from None
         with os.fdopen(handle, 'wb' if binary else 'w', encoding=None if binary else 'utf-8',
                        newline=None if binary else '') as stream:
             signals.raise_if_stopped()
@@ -90,7 +91,7 @@ def atomic_output(path: str, binary: bool = False) -> Iterator[IO]:
         os.replace(temporary, path)
     except OSError as error:
         _remove(temporary)
-        raise OutputError(f'cannot write {path!r}: '
+        raise OutputError(f'cannot write {quoted(path)}: '
                           + write_failure(path, error.errno, error.strerror)) from None
     except BaseException:
         _remove(temporary)

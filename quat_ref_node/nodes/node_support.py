@@ -33,6 +33,7 @@ from ..core.errors import ParameterError
 from ..formats.ros_conversion import message_class
 from ..formats.topics import TOPICS
 from ..parameters import ParameterSpec, read_params_file
+from ..parameters.command_line import OneLineErrorParser
 
 HELP_WIDTH = 90
 #: The profile of ``quat_ref/model``: published once, kept for late subscribers.
@@ -131,7 +132,7 @@ def parse_node_arguments(argv: Sequence[str], prog: str, description: str,
     :param description: what the node does, one paragraph.
     :param epilog: parameters, topics and examples, preformatted.
     """
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog=prog, formatter_class=argparse.RawDescriptionHelpFormatter,
         description=textwrap.fill(description, HELP_WIDTH), epilog=epilog)
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
@@ -141,11 +142,11 @@ def parse_node_arguments(argv: Sequence[str], prog: str, description: str,
         try:
             read_params_file(path, prog)
         except ParameterError as error:
-            parser.error(f'{error}; fix the --params-file (see "{prog} --help" for examples)')
+            parser.error(f'{error}; fix the --params-file')
     try:
         arguments = remove_ros_args(args=list(argv))[1:]
     except RuntimeError as error:  # rclpy's RCLInvalidROSArgsError: e.g. a bad --params-file
-        parser.error(f'{error}; fix the --ros-args (see "{prog} --help" for examples)')
+        parser.error(f'{error}; fix the --ros-args')
     return parser.parse_args(arguments)
 
 

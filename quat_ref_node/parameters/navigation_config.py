@@ -5,7 +5,7 @@ from typing import Any, Dict, List, Mapping, Optional
 from .navigation_rows import MAGNETIC_FIELD_ROWS, TERM_NUMBERS, TRANSLATION_MEANINGS, VECTOR_ROWS
 from .table import defaults
 from ..core.algebra.rotation import from_roll_pitch_yaw
-from ..core.errors import ParameterError
+from ..core.errors import ParameterError, quoted
 from ..core.motion.models import ReferenceModel
 from ..core.motion.navigation import MagneticField, NavigationMotion
 from ..core.motion.translation import make_translation, MAX_HARMONICS, PRESET_PARAMETERS
@@ -81,7 +81,7 @@ def navigation_motion(model: ReferenceModel,
             ('reference_frame_id',) if values['publish_odometry'] else ()):
         if values['body_frame_id'] == values[other]:
             raise ParameterError('body_frame_id', values['body_frame_id'], f'a frame other '
-                                 f'than {other} ({values[other]!r}): with '
+                                 f'than {other} ({quoted(values[other])}): with '
                                  + ('lever_arm or mounting_rpy' if body_transform
                                     else 'publish_odometry')
                                  + ' it is a frame of its own')

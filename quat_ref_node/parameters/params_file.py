@@ -9,7 +9,7 @@ import difflib
 from typing import Any, Collection, Dict, Iterable, List, Mapping, Optional, Tuple
 
 from .yaml_files import read_yaml
-from ..core.errors import ParamsFileError
+from ..core.errors import ParamsFileError, quoted
 from ..core.motion.models import model_parameter_names, MODELS
 
 #: A params file larger than this is refused before it is parsed (a real one is < 10 kB).
@@ -116,7 +116,7 @@ def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSe
         section = document[key]
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
             raise ParamsFileError('params file', path,
-                                  f'a "ros__parameters" mapping under {key!r}')
+                                  f'a "ros__parameters" mapping under {quoted(key)}')
         values.update(flatten_parameters(section['ros__parameters']))
     return ParamsFileSection(path, node_name, values, tuple(matched),
                              tuple(str(key) for key in document))

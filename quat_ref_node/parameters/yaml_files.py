@@ -16,7 +16,7 @@ from typing import Any, Callable, Dict, List, NoReturn, Optional
 import yaml
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from ..core.errors import ParameterError
+from ..core.errors import ParameterError, quoted
 
 #: What raises the reader's errors: ``error(what, path, allowed)``, e.g. ParamsFileError.
 ErrorClass = Callable[[str, str, str], ParameterError]
@@ -132,8 +132,8 @@ def _check_keys_once(node: MappingNode) -> None:
         if not isinstance(key, ScalarNode):
             _problem('a key that is a list or a mapping', key)
         if key.value in first_lines:
-            _problem(f'key {key.value!r} given twice (first at line {first_lines[key.value]}); '
-                     'keep one', key)
+            _problem(f'key {quoted(key.value)} given twice (first at line '
+                     f'{first_lines[key.value]}); keep one', key)
         first_lines[key.value] = key.start_mark.line + 1
 
 
@@ -157,8 +157,8 @@ def _rcl_value(node: Node) -> Any:
                          item)
             items.append(_rcl_item(item))
             if type(items[-1]) is not type(items[0]):
-                _problem(f'a list of one type: {type(items[-1]).__name__} {item.value!r} '
-                         f'follows {type(items[0]).__name__} {node.value[0].value!r} (write '
+                _problem(f'a list of one type: {type(items[-1]).__name__} {quoted(item.value)} '
+                         f'follows {type(items[0]).__name__} {quoted(node.value[0].value)} (write '
                          '1.0, not 1, in a list of doubles)', item)
         return items
     return _rcl_item(node)
