@@ -6,6 +6,8 @@ the usage (54 lines for quat_ref increments); a value quoted in a message is cut
 length.
 """
 
+import ast
+import glob
 import os
 import subprocess
 import sys
@@ -20,6 +22,8 @@ REQUIRED = {'allan': ['run_bag'], 'bag': ['--out', 'bag'], 'bench': [],
             'montecarlo': ['campaign.yaml'],
             'plot': ['--figure', 'quasi', '--out', 'f.png']}
 NODE_COMMANDS = ('virtual_gyro', 'truth_monitor')
+PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                       'quat_ref_node')
 TIMEOUT_S = 120.0
 
 
@@ -108,6 +112,24 @@ def test_quoted_cuts_a_long_value_and_gives_its_length():
     long_list = [1.0] * 10_000
     text = quoted(long_list)
     assert text == f'{repr(long_list)[:MAX_QUOTED_CHARS]}... ({len(repr(long_list))} characters)'
+
+
+def test_every_raised_message_quotes_through_the_helper():
+    """No raise builds its message with repr or !r: each quoted value is cut by quoted()."""
+    found = []
+    for path in sorted(glob.glob(os.path.join(PACKAGE, '**', '*.py'), recursive=True)):
+        with open(path, encoding='utf-8') as stream:
+            tree = ast.parse(stream.read())
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Raise) or node.exc is None:
+                continue
+            for part in ast.walk(node.exc):
+                if (isinstance(part, ast.FormattedValue) and part.conversion == ord('r')) or (
+                        isinstance(part, ast.Call) and isinstance(part.func, ast.Name)
+                        and part.func.id == 'repr'):
+                    found.append(f'{os.path.relpath(path, PACKAGE)}:{part.lineno}: '
+                                 f'{ast.unparse(part)}')
+    assert not found, 'quote with quoted(value), not repr:\n' + '\n'.join(found)
 
 
 def test_a_10000_term_parameter_gives_a_short_line(tmp_path, capsys):

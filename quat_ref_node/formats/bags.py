@@ -33,6 +33,7 @@ from .bag_storage import BagError, BagWriter
 from .files import write_failure
 from .topics import absolute_name
 from .. import __version__
+from ..core.errors import quoted
 from ..core.imu.stream import ImuStream
 from ..core.motion.description import ModelDescription
 from ..core.motion.ticks import TickBlock
@@ -171,7 +172,7 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
         writing fails (no space left, I/O error ...), which leaves nothing behind.
     """
     if storage not in STORAGES:
-        raise BagError(f'unknown storage {storage!r}; expected one of {", ".join(STORAGES)}')
+        raise BagError(f'unknown storage {quoted(storage)}; expected one of {", ".join(STORAGES)}')
     ticks = config.duration_ticks if ticks is None else ticks
     if ticks < 1:
         raise BagError('a bag needs a duration: give --duration S (or set duration in the '

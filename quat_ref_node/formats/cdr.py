@@ -19,6 +19,7 @@ import numpy
 from numpy.typing import ArrayLike, NDArray
 
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S
+from ..core.errors import quoted
 
 #: Encapsulation header of little-endian plain CDR (``CDR_LE``), as rmw_fastrtps writes it.
 ENCAPSULATION = b'\x00\x01\x00\x00'
@@ -46,7 +47,7 @@ class CdrLayout:
         size = numpy.dtype(kind).itemsize
         self._align(size)
         if any(existing == name for existing, _, _, _ in self._fields):
-            raise ValueError(f'field {name!r} appears twice in the layout')
+            raise ValueError(f'field {quoted(name)} appears twice in the layout')
         self._fields.append((name, kind, len(self._template), count))
         self._template.extend(bytes(size * count))
 

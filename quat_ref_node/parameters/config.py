@@ -8,7 +8,7 @@ from .navigation_config import navigation_motion, navigation_settings
 from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
 from .. import __version__
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
-from ..core.errors import ParameterError
+from ..core.errors import ParameterError, quoted
 from ..core.imu.sensor_specs import ErrorModelSpec
 from ..core.imu.stream import ImuStream
 from ..core.motion.description import ModelDescription
@@ -185,7 +185,7 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
     duration_ticks = round(checked['duration'] * NS_PER_S / dt_ns)
     if checked['duration'] > 0.0 and duration_ticks < 1:
         raise ParameterError('duration', checked['duration'], '0 (forever) or at least one '
-                             f'tick (dt = {ns_to_seconds(dt_ns)!r} s)')
+                             f'tick (dt = {quoted(ns_to_seconds(dt_ns))} s)')
     check_last_stamp(checked['start_time_ns'], duration_ticks, dt_ns)
     derived = {'model': model, 'dt_ns': dt_ns, 'duration_ticks': duration_ticks,
                'linger_s': checked['linger'], 'motion': navigation_motion(model, checked),
@@ -213,5 +213,6 @@ def check_last_stamp(t0_ns: int, ticks: int, dt_ns: int) -> None:
                              'a ROS message holds: int32 seconds)')
     longest_s = ns_to_seconds((MAX_STAMP_NS - t0_ns) // dt_ns * dt_ns)
     raise ParameterError('duration', ns_to_seconds(ticks * dt_ns),
-                         f'at most {longest_s!r} s from start_time_ns {t0_ns}: the last stamp '
-                         f'must fit a ROS message (at most {MAX_STAMP_NS} ns, int32 seconds)')
+                         f'at most {quoted(longest_s)} s from start_time_ns {t0_ns}: the last '
+                         f'stamp must fit a ROS message (at most {MAX_STAMP_NS} ns, int32 '
+                         'seconds)')

@@ -7,6 +7,7 @@ import os
 from typing import Any, Dict, Sequence
 
 from ..core.campaign.runs import METRICS, PARAMETER_FIELDS, RunResult, TIMINGS
+from ..core.errors import quoted
 from ..formats.files import atomic_output, OutputError
 
 #: Table formats: Parquet (pyarrow) or CSV.
@@ -35,7 +36,7 @@ class ResultStore:
         try:
             os.makedirs(self.runs_folder, exist_ok=True)
         except OSError as error:
-            raise OutputError(f'cannot create {self.runs_folder!r}: {error.strerror}; give '
+            raise OutputError(f'cannot create {quoted(self.runs_folder)}: {error.strerror}; give '
                               '--out a folder you can write') from None
 
     def path(self, key: str) -> str:

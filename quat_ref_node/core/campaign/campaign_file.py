@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, DEFAULT_CHECKPOINTS,
                    EstimatorError, EstimatorSpec, RunSpec)
-from ..errors import ParameterError
+from ..errors import ParameterError, quoted
 from ..motion.ticks import DEFAULT_BLOCK
 
 Array = NDArray[numpy.float64]
@@ -221,11 +221,11 @@ def load_factory(entry_point: str, path: str = '') -> Callable[..., Any]:
     try:
         module = importlib.import_module(module_name)
     except Exception as error:  # a user's module may raise anything on import
-        raise EstimatorError(f'cannot import {module_name!r} of {entry_point!r}: '
+        raise EstimatorError(f'cannot import {quoted(module_name)} of {quoted(entry_point)}: '
                              f'{type(error).__name__}: {error}') from None
     factory = getattr(module, function_name, None)
     if not callable(factory):
-        raise EstimatorError(f'{module_name!r} has no function {function_name!r}')
+        raise EstimatorError(f'{quoted(module_name)} has no function {quoted(function_name)}')
     return factory
 
 

@@ -19,6 +19,7 @@ from .campaign_file import load_factory
 from .runs import EstimatorError, METRICS, RunResult, RunSpec
 from ..algebra.rotation import conjugate, multiply, to_rotation_vector
 from ..algebra.timebase import duration_ticks, ns_to_seconds
+from ..errors import quoted
 from ..estimators.attitude import ALGORITHMS, Propagator
 from ..imu.stream import ImuStream
 from ..motion.ticks import TickBlock
@@ -59,19 +60,19 @@ class _User:
         covariances = None
         if isinstance(output, tuple):
             if len(output) != 2:
-                raise EstimatorError(f'estimator {self.name!r} returned a tuple of '
+                raise EstimatorError(f'estimator {quoted(self.name)} returned a tuple of '
                                      f'{len(output)}; expected quaternions or (quaternions, '
                                      'covariances)')
             output, covariances = output
         quaternions = numpy.asarray(output, dtype=float)
         if quaternions.shape != (count, 4):
-            raise EstimatorError(f'estimator {self.name!r} returned quaternions of shape '
+            raise EstimatorError(f'estimator {quoted(self.name)} returned quaternions of shape '
                                  f'{quaternions.shape}; expected ({count}, 4), one per tick')
         if covariances is not None:
             covariances = numpy.asarray(covariances, dtype=float)
             if covariances.shape != (count, 3, 3):
-                raise EstimatorError(f'estimator {self.name!r} returned covariances of shape '
-                                     f'{covariances.shape}; expected ({count}, 3, 3)')
+                raise EstimatorError(f'estimator {quoted(self.name)} returned covariances of '
+                                     f'shape {covariances.shape}; expected ({count}, 3, 3)')
         ticks = numpy.arange(first, first + count, dtype=numpy.int64)
         return ticks, quaternions, covariances
 

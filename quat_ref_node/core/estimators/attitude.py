@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..algebra.rotation import from_rotation_vector, IDENTITY, multiply, normalize
 from ..algebra.timebase import ns_to_seconds, Timebase
-from ..errors import ParameterError, require_int
+from ..errors import ParameterError, quoted, require_int
 from ..imu.stream import ImuStream
 from ..motion.models import ReferenceModel
 from ..motion.ticks import DEFAULT_BLOCK
@@ -352,7 +352,7 @@ class Propagator:
         if algorithm.reads == RATES:
             if initial_rate is None:
                 raise ParameterError('initial_rate', None,
-                                     f'the rate at tick 0 for {algorithm.name!r}')
+                                     f'the rate at tick 0 for {quoted(algorithm.name)}')
             self._pending = numpy.asarray(initial_rate, dtype=float).reshape(1, 3)
 
     def feed(self, samples: ArrayLike) -> Updates:

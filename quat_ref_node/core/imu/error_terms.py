@@ -17,7 +17,7 @@ from typing import Any, Dict, Mapping, Tuple
 import numpy
 
 from .datasheet_units import ieee_bias_instability
-from ..errors import ParameterError, REAL_TYPES, require_real
+from ..errors import ParameterError, quoted, REAL_TYPES, require_real
 
 Vector = Tuple[float, float, float]
 Matrix = Tuple[Vector, Vector, Vector]
@@ -276,12 +276,12 @@ class SensorTerms:
                                                self.bias_instability_tau_max)):
             if not low <= high <= low * MAX_TAU_RATIO:
                 raise ParameterError(f'{sensor}.bias_instability_tau_max', high,
-                                     f'a span from tau_min = {low!r} s to at most '
+                                     f'a span from tau_min = {quoted(low)} s to at most '
                                      f'{MAX_TAU_RATIO:g} tau_min (axis {axis})')
         if self.quantization != 'none' and min(self.quantum) <= 0.0:
             raise ParameterError(f'{sensor}.quantum', self.quantum,
                                  f'a quantum > 0 on every axis with quantization '
-                                 f'{self.quantization!r}')
+                                 f'{quoted(self.quantization)}')
 
     @classmethod
     def term_names(cls) -> Tuple[str, ...]:

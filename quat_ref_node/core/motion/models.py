@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..algebra.timebase import ns_to_seconds
 from ..algebra.trig_series import Harmonics, QuaternionSeries, TrigSeries
-from ..errors import ParameterError, require_real
+from ..errors import ParameterError, quoted, require_real
 
 Array = NDArray[numpy.float64]
 
@@ -272,7 +272,7 @@ class ThreeFrequencyModel(ReferenceModel):
         if abs(self.eta ** 2 + self.xi ** 2 - 1.0) > 1e-9:
             raise ParameterError(
                 'eta, xi', (eta, xi), 'eta**2 + xi**2 = 1 within 1e-9 (the quaternion norm is 1 '
-                f'only then; here eta**2 + xi**2 = {self.eta ** 2 + self.xi ** 2!r})')
+                f'only then; here eta**2 + xi**2 = {quoted(self.eta ** 2 + self.xi ** 2)})')
         super().__init__()
 
     def base_frequencies(self) -> Tuple[float, ...]:

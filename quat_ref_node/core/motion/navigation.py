@@ -28,7 +28,7 @@ from .translation import checked_vector, make_translation, static, Translation
 from ..algebra.rotation import IDENTITY as ROTATION_IDENTITY, rotate
 from ..algebra.timebase import ns_to_seconds
 from ..algebra.trig_series import Harmonics, QuaternionSeries, TrigSeries
-from ..errors import ParameterError, require_int, require_real
+from ..errors import ParameterError, quoted, require_int, require_real
 
 Array = NDArray[numpy.float64]
 
@@ -394,8 +394,8 @@ def _entry(entry: Any, name: str, keys: Tuple[str, str]) -> Mapping[str, Any]:
     """Return ``entry``, checked to be ``{keys[0]: a name, keys[1]: {parameters}}``."""
     if not isinstance(entry, Mapping) or keys[0] not in entry or not set(entry) <= set(keys) \
             or not isinstance(entry.get(keys[1], {}), Mapping):
-        raise ParameterError(name, entry, f'a mapping {{{keys[0]!r}: name, {keys[1]!r}: '
-                             '{...}}')
+        raise ParameterError(name, entry, f'a mapping {{{quoted(keys[0])}: name, '
+                             f'{quoted(keys[1])}: {{...}}}}')
     return entry
 
 

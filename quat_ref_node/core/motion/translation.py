@@ -20,7 +20,7 @@ from typing import Any, Callable, Dict, Mapping, Sequence, Tuple
 
 from .models import MAX_RATE
 from ..algebra.trig_series import TrigSeries
-from ..errors import ParameterError, require_real
+from ..errors import ParameterError, quoted, require_real
 
 Vector = Tuple[float, float, float]
 
@@ -47,7 +47,8 @@ def checked_vector(name: str, value: Any, low: float, high: float, unit: str) ->
     """
     if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, '__len__') or \
             len(value) != 3:
-        raise ParameterError(name, value, f'three real numbers in [{low!r}, {high!r}] {unit}')
+        raise ParameterError(name, value,
+                             f'three real numbers in [{quoted(low)}, {quoted(high)}] {unit}')
     return tuple(require_real(f'{name}[{i}]', v, low, high, unit)  # type: ignore[return-value]
                  for i, v in enumerate(value))
 
@@ -131,11 +132,11 @@ def circle(radius: float = 10.0, speed: float = 1.0,
     """
     radius = require_real('radius', radius, 0.0, MAX_DISTANCE, 'm')
     if radius == 0.0:
-        raise ParameterError('radius', radius, f'a radius in (0, {MAX_DISTANCE!r}] m')
+        raise ParameterError('radius', radius, f'a radius in (0, {quoted(MAX_DISTANCE)}] m')
     speed = require_real('speed', speed, -MAX_SPEED, MAX_SPEED, 'm/s')
     if abs(speed) > MAX_RATE * radius:
-        raise ParameterError('speed', speed, f'|speed| / radius at most {MAX_RATE!r} rad/s '
-                             f'(here radius = {radius!r} m)')
+        raise ParameterError('speed', speed, f'|speed| / radius at most {quoted(MAX_RATE)} rad/s '
+                             f'(here radius = {quoted(radius)} m)')
     offset = checked_vector('offset', offset, -MAX_DISTANCE, MAX_DISTANCE, 'm')
     parts = (radius * TrigSeries.cos(0, 1), radius * TrigSeries.sin(0, 1), 0.0)
     return Translation('circle', {'radius': radius, 'speed': speed, 'offset': offset},

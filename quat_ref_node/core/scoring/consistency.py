@@ -14,7 +14,7 @@ from typing import Dict, Optional, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ParameterError
+from ..errors import ParameterError, quoted
 
 Array = NDArray[numpy.float64]
 
@@ -157,7 +157,7 @@ class NeesStatistics:
         """
         if other.confidence != self.confidence:
             raise ParameterError('confidence', other.confidence,
-                                 f'{self.confidence!r}, the confidence of the statistics it '
+                                 f'{quoted(self.confidence)}, the confidence of the statistics it '
                                  'merges with')
         result = copy.deepcopy(self)
         result.count += other.count
