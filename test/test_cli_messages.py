@@ -8,6 +8,7 @@ length.
 
 import ast
 import glob
+import json
 import os
 import subprocess
 import sys
@@ -162,3 +163,42 @@ def test_a_malformed_params_file_is_one_line(tmp_path, capsys, text):
     assert err.startswith(f"quat_ref increments: error: parameter 'params file' = '{path}' "
                           'is invalid; expected valid YAML (line ')
     assert err.rstrip().endswith('fix the file there')
+
+
+def test_plots_and_reports_name_a_bag_by_its_name_not_its_path(tmp_path, capsys, monkeypatch):
+    """quat_ref allan on /tmp/.../deep/run_bag: its table, report and plot say run_bag."""
+    import quat_ref_node.formats.figures as figures
+
+    bag = tmp_path / 'deep' / 'run_bag'
+    bag.parent.mkdir()
+    assert main(['bag', '--params', os.path.join(os.path.dirname(PACKAGE), 'config',
+                                                 'tactical_imu.yaml'),
+                 '--duration', '2', '--out', str(bag)]) == 0
+    titles = []
+    monkeypatch.setattr(figures, 'draw_allan', lambda curves, title, *rest: titles.append(title))
+    monkeypatch.setattr(figures, 'save_png', lambda figure, path: None)
+    report = tmp_path / 'report.json'
+    capsys.readouterr()
+    assert main(['allan', str(bag), '--report', str(report), '--plot', 'unused.png']) == 0
+    out = capsys.readouterr().out
+    source = json.loads(report.read_text())['source']
+    assert source.startswith('bag run_bag: ') and titles == [source]
+    assert str(tmp_path) not in out.replace(str(report), '')
+
+
+def test_a_campaign_plot_is_titled_with_the_file_name(tmp_path, capsys, monkeypatch):
+    """quat_ref montecarlo /tmp/.../deep/small.yaml --plot: the title names small.yaml."""
+    import quat_ref_node.formats.figures as figures
+
+    campaign = tmp_path / 'deep' / 'small.yaml'
+    campaign.parent.mkdir()
+    campaign.write_text('motions:\n  - {model: coning, alpha: 0.1, omega: 1.0, dt: 0.01}\n'
+                        'errors: [tactical]\nseeds: [1]\ndurations: [0.5]\n'
+                        'estimators: [rotvec2]\n')
+    titles = []
+    monkeypatch.setattr(figures, 'draw_bands', lambda summary, title: titles.append(title))
+    monkeypatch.setattr(figures, 'save_png', lambda figure, path: None)
+    assert main(['montecarlo', str(campaign), '--engine', 'processes', '--workers', '1',
+                 '--format', 'csv', '--out', str(tmp_path / 'results'),
+                 '--plot', 'unused.png']) == 0
+    assert titles == ['quat_ref montecarlo small.yaml']

@@ -25,6 +25,7 @@ from ..core.errors import ParameterError, require_real
 from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
                                        realised_response, SENSOR_NAMES, SensorCurves,
                                        simulate_at_rest, varies)
+from ..formats.files import file_name
 from ..formats.topics import absolute_name, TOPICS
 from ..parameters import SPECS
 
@@ -273,8 +274,8 @@ def series_from_bag(args: argparse.Namespace) -> ErrorSeries:
     spec = None if description is None else description.spec
     dt = ns_to_seconds(dt_ns)
     errors = {'gyro': rates * dt, 'accel': forces * dt}
-    return ErrorSeries(source=f'bag {args.bag}: {topic.name}, {len(stamps):,} samples, dt = '
-                              f'{dt:g} s ({dt * len(stamps):g} s); {what}',
+    return ErrorSeries(source=f'bag {file_name(args.bag)}: {topic.name}, {len(stamps):,} '
+                              f'samples, dt = {dt:g} s ({dt * len(stamps):g} s); {what}',
                        dt_ns=dt_ns, errors=errors, spec=spec, notes=notes)
 
 

@@ -15,7 +15,7 @@ from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTrack
 from ..core.scoring.truth import (scored_frame, translation_truth_from_model, truth_frame_summary,
                                   TRUTH_FRAMES, truth_from_model, truth_from_samples)
 from ..formats.figures import draw_estimate_errors, save_png
-from ..formats.files import atomic_output
+from ..formats.files import atomic_output, file_name
 
 #: Estimates decoded before each vectorized evaluation.
 BATCH = 10000
@@ -166,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
             stream.write('\n')
         print(f'report: {args.report}')
     if args.plot:
-        save_png(draw_estimate_errors(messages.kept, summary['t0_ns'],
-                                      f'{topic.name} in {args.bag} (align {args.align})',
+        title = f'{topic.name} in {file_name(args.bag)} (align {args.align})'
+        save_png(draw_estimate_errors(messages.kept, summary['t0_ns'], title,
                                       args.threshold_deg), args.plot)
         print(f'plot: {args.plot}')
     return 0 if passed else 1

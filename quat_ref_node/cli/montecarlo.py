@@ -11,6 +11,7 @@ from .common import Progress
 from ..core.campaign.campaign_file import parse_campaign
 from ..core.campaign.runs import Campaign, CampaignError, RunResult
 from ..core.campaign.summary import CampaignSummary
+from ..formats.files import file_name
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, read_yaml, resolve
 
 #: Largest campaign file read, bytes.
@@ -125,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot and summary.runs:
         from ..formats.figures import draw_bands, save_png
 
-        title = f'quat_ref montecarlo {os.path.basename(args.campaign)}'
+        title = f'quat_ref montecarlo {file_name(args.campaign)}'
         save_png(draw_bands(summary, title), args.plot)
         print(f'wrote {args.plot}', file=sys.stderr)
     print(f'quat_ref montecarlo: {len(todo) - len(failed)} runs computed in {elapsed:.1f} s, '

@@ -14,6 +14,17 @@ class OutputError(QuatRefError):
     """A file cannot be written; the message names it, says why and what to do."""
 
 
+def file_name(path: str) -> str:
+    """
+    Return how plots and reports name an input file or folder: its name, not its path here.
+
+    A figure or a report drawn on one machine names no folder of it (``/home/me/...``).
+
+    :param path: the file or folder, as given.
+    """
+    return os.path.basename(os.path.normpath(path))
+
+
 def mount_point(path: str) -> str:
     """
     Return the mount point of the file system that holds (or would hold) ``path``.
