@@ -7,6 +7,9 @@ package's, one by one.
 """
 
 import math
+import os
+import subprocess
+import sys
 
 import pytest
 from quat_ref_node.cli import main
@@ -30,6 +33,8 @@ SCALARS = [
     'inf', '-.inf', '+.Inf', 'Infinity', '-.nan', '+.nan', "'5'", '"true"', '!!str 5',
     '!!str true', '!!float 5', 'hello', '1 2', '1e', '0x', 'nan(12)',
 ]
+#: A node's command starts, reads its params file and exits within this, on a loaded machine.
+TIMEOUT_S = 120.0
 LISTS = ['[1, 2, 3]', '[1.0, 2e1]', '[true, no]', "[a, '5']", "[!!str 1, '2']"]
 
 
@@ -176,3 +181,18 @@ def test_malformed_yaml_is_one_line_with_the_line_and_column(tmp_path, text, whe
     message = str(error.value)
     assert where in message and message.endswith('fix the file there')
     assert '\n' not in message
+
+
+@pytest.mark.parametrize('command', ['virtual_gyro', 'truth_monitor'])
+def test_the_nodes_refuse_a_key_given_twice_before_rcl_takes_one(tmp_path, command):
+    """The nodes' commands refuse the file (rcl keeps one of the two silently): exit status 2."""
+    path = tmp_path / 'twice.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    dt: 0.01\n    dt: 0.02\n', encoding='utf-8')
+    result = subprocess.run([os.path.join(os.path.dirname(sys.executable), command),
+                             '--ros-args', '--params-file', str(path), '-p', 'duration:=0.1'],
+                            capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.splitlines()
+    assert lines[0].startswith(f"{command}: error: parameter 'params file' = '{path}' is invalid")
+    assert "line 4, column 5: key 'dt' given twice (first at line 3)" in lines[0]
+    assert lines[1:] == [f'{command}: run "{command} --help" for the options']
