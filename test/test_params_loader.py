@@ -51,18 +51,19 @@ def write(tmp_path, body: str, name: str = 'params.yaml') -> str:
     return str(path)
 
 
-def rclpy_values(path: str) -> dict:
+def rclpy_values(path: str, namespace: str = '') -> dict:
     """
     Return the parameters a node started with ``--params-file path`` gets: name -> value.
 
     :param path: the params file.
+    :param namespace: the node's namespace.
     """
     context = Context()
     rclpy.init(args=['probe', '--ros-args', '--params-file', path], context=context,
                domain_id=ros_test_domain.domain_id(),
                signal_handler_options=SignalHandlerOptions.NO)
     try:
-        node = Node('probe', context=context,
+        node = Node('probe', namespace=namespace, context=context,
                     automatically_declare_parameters_from_overrides=True)
         values = {name: parameter.value for name, parameter in node._parameters.items()}
         node.destroy_node()
@@ -134,6 +135,28 @@ def test_what_rcl_refuses_is_refused_in_one_line(tmp_path, body, phrase):
     assert phrase in message and repr(path) in message and '\n' not in message
     with pytest.raises((RuntimeError, ValueError)):  # rcl's parse error, or rclpy's: no type
         rclpy_values(path)
+
+
+def test_nested_keys_are_namespaces_of_node_names_as_in_rcl(tmp_path):
+    """robot: {probe: {ros__parameters: ...}} is the node robot/probe; /** applies to all."""
+    path = tmp_path / 'nested.yaml'
+    path.write_text('robot:\n  probe:\n    ros__parameters:\n      x: 1\n'
+                    '/**:\n  ros__parameters:\n    y: 2.5\n', encoding='utf-8')
+    section = read_params_file(str(path), 'probe')
+    assert section.values == {'x': 1, 'y': 2.5}
+    assert section.matched == ('/**', 'robot/probe') and section.keys == section.matched
+    theirs = rclpy_values(str(path), '/robot')
+    assert {name: theirs[name] for name in ('x', 'y')} == section.values
+
+
+def test_a_value_outside_ros__parameters_is_refused_as_rcl_refuses_it(tmp_path):
+    """other: 5 beside the sections: rcl stops the node; so does the package's reader."""
+    path = tmp_path / 'stray.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    y: 2\nother: 5\n', encoding='utf-8')
+    with pytest.raises(ParamsFileError, match="not a value at 'other'"):
+        read_params_file(str(path))
+    with pytest.raises(RuntimeError, match='Cannot have a value before ros__parameters'):
+        rclpy_values(str(path))
 
 
 @pytest.mark.parametrize('text, where', [

@@ -74,7 +74,7 @@ class ParamsFileSection:
     :param node_name: the node.
     :param values: the merged ``ros__parameters`` of the sections that apply to the node.
     :param matched: the keys of those sections (``/**``, the node's name, ...).
-    :param keys: every top-level key of the file.
+    :param keys: every node named in the file (nested namespaces joined by ``/``).
     """
 
     path: str
@@ -108,15 +108,38 @@ def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSe
     document = read_yaml(path, 'params file', ParamsFileError, MAX_PARAMS_FILE_BYTES, rcl=True)
     if not isinstance(document, dict):
         raise ParamsFileError('params file', path, 'a mapping of node names to ros__parameters')
+    sections = node_sections(document, path)
     values: Dict[str, Any] = {}
-    matched = [key for key in document if key == '/**'] + [
-        key for key in document
-        if isinstance(key, str) and key != '/**' and key.rsplit('/', 1)[-1] == node_name]
-    for key in matched:
-        section = document[key]
-        if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
-            raise ParamsFileError('params file', path,
-                                  f'a "ros__parameters" mapping under {quoted(key)}')
-        values.update(flatten_parameters(section['ros__parameters']))
-    return ParamsFileSection(path, node_name, values, tuple(matched),
-                             tuple(str(key) for key in document))
+    matched = [name for name in sections if name == '/**'] + [
+        name for name in sections if name != '/**' and name.rsplit('/', 1)[-1] == node_name]
+    for name in matched:
+        values.update(flatten_parameters(sections[name]))
+    return ParamsFileSection(path, node_name, values, tuple(matched), tuple(sections))
+
+
+def node_sections(document: Mapping[str, Any], path: str) -> Dict[str, Dict[str, Any]]:
+    """
+    Return each node's ``ros__parameters`` by its name, as rcl names them.
+
+    Keys nest into namespaces (``robot: {virtual_gyro: {ros__parameters: ...}}`` is the node
+    ``robot/virtual_gyro``); a value anywhere but under ``ros__parameters`` is refused, as
+    rcl refuses it.
+
+    :param document: the params file, read.
+    :param path: the file, for the message.
+    :raises ParamsFileError: naming the key without ros__parameters.
+    """
+    sections: Dict[str, Dict[str, Any]] = {}
+    pending = [('', document)]
+    while pending:
+        prefix, level = pending.pop(0)
+        for key, value in level.items():
+            name = f'{prefix}/{key}' if prefix else key
+            if key == 'ros__parameters' and prefix and isinstance(value, dict):
+                sections.setdefault(prefix, {}).update(value)
+            elif isinstance(value, dict) and key != 'ros__parameters':
+                pending.append((name, value))
+            else:
+                raise ParamsFileError('params file', path, 'node names over a "ros__parameters" '
+                                      f'mapping (not a value at {quoted(name)})')
+    return sections
