@@ -8,6 +8,7 @@ here with numpy from that chosen error, never through quat_ref_node's metrics.
 
 import json
 import math
+import os
 
 from derived_bags import derive_bag, estimate_messages, read_truth, TYPESTORE
 import numpy
@@ -162,6 +163,21 @@ def test_plot_is_a_png(capsys, tmp_path, estimate_bags):
                                   '/estimate', '--plot', plot, '--threshold-deg', 1)
     assert status == 0 and f'plot: {plot}' in out
     assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_plot_title_names_the_bag_not_its_path(capsys, tmp_path, estimate_bags, monkeypatch):
+    """The figure says which bag by its folder's name: no path of this machine in it."""
+    import quat_ref_node.cli.evaluate as evaluate
+
+    titles = []
+    monkeypatch.setattr(evaluate, 'draw_estimate_errors',
+                        lambda kept, t0_ns, title, threshold: titles.append(title))
+    monkeypatch.setattr(evaluate, 'save_png', lambda figure, path: None)
+    bag = estimate_bags[1]['odometry']
+    status, _, _ = run_evaluate(capsys, bag, '--estimate', '/estimate', '--plot',
+                                tmp_path / 'unused.png', '--threshold-deg', 1)
+    assert status == 0
+    assert titles == [f'/estimate in {os.path.basename(str(bag))} (align none)']
 
 
 def test_usage_errors_exit_2_with_a_clear_message(capsys, tmp_path, estimate_bags, truth_bag):
