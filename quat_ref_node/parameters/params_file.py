@@ -6,12 +6,10 @@ No ROS imports: the CLI and the bag writer read the same params files as the nod
 
 from dataclasses import dataclass
 import difflib
-import os
 from typing import Any, Collection, Dict, Iterable, List, Mapping, Optional, Tuple
 
-import yaml
-
-from ..core.errors import ParamsFileError
+from .yaml_files import read_yaml
+from ..core.errors import ParamsFileError, quoted
 from ..core.motion.models import model_parameter_names, MODELS
 
 #: A params file larger than this is refused before it is parsed (a real one is < 10 kB).
@@ -76,7 +74,7 @@ class ParamsFileSection:
     :param node_name: the node.
     :param values: the merged ``ros__parameters`` of the sections that apply to the node.
     :param matched: the keys of those sections (``/**``, the node's name, ...).
-    :param keys: every top-level key of the file.
+    :param keys: every node named in the file (nested namespaces joined by ``/``).
     """
 
     path: str
@@ -99,43 +97,49 @@ def read_params_file(path: str, node_name: str = 'virtual_gyro') -> ParamsFileSe
     Read the parameters for ``node_name`` from a ROS 2 params file, as ``--params-file`` does.
 
     Entries under ``/**`` apply to every node; entries under the node's own name (with or
-    without a leading slash or namespace) override them.
+    without a leading slash or namespace) override them. Values are typed as rcl types them
+    (:func:`~.yaml_files.rcl_scalar`: ``2.0e1`` is a double, ``'5'`` a string).
 
     :param path: the YAML file (UTF-8, at most :data:`MAX_PARAMS_FILE_BYTES`).
     :param node_name: the node whose parameters to read.
-    :raises ParameterError: if the file cannot be read or is not a ROS 2 params file.
+    :raises ParamsFileError: if the file cannot be read, is not a ROS 2 params file or gives a
+        key twice.
     """
-    try:
-        with open(path, 'rb') as stream:
-            data = stream.read(MAX_PARAMS_FILE_BYTES + 1)
-    except OSError as error:
-        raise ParamsFileError('params file', path, f'a readable file ({error.strerror})') from None
-    if len(data) > MAX_PARAMS_FILE_BYTES:
-        raise ParamsFileError('params file', path, f'a file of at most {MAX_PARAMS_FILE_BYTES} '
-                              f'bytes (it has {os.path.getsize(path)})')
-    try:
-        text = data.decode('utf-8')
-    except UnicodeDecodeError as error:
-        raise ParamsFileError('params file', path, f'UTF-8 text (byte {data[error.start]:#04x} '
-                              f'at offset {error.start} is not)') from None
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ParamsFileError('params file', path, f'valid YAML ({error})') from None
-    except RecursionError:
-        raise ParamsFileError('params file', path, 'a params file, not YAML nested too deeply to '
-                              'read (a params file is a few levels deep)') from None
+    document = read_yaml(path, 'params file', ParamsFileError, MAX_PARAMS_FILE_BYTES, rcl=True)
     if not isinstance(document, dict):
         raise ParamsFileError('params file', path, 'a mapping of node names to ros__parameters')
+    sections = node_sections(document, path)
     values: Dict[str, Any] = {}
-    matched = [key for key in document if key == '/**'] + [
-        key for key in document
-        if isinstance(key, str) and key != '/**' and key.rsplit('/', 1)[-1] == node_name]
-    for key in matched:
-        section = document[key]
-        if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
-            raise ParamsFileError('params file', path,
-                                  f'a "ros__parameters" mapping under {key!r}')
-        values.update(flatten_parameters(section['ros__parameters']))
-    return ParamsFileSection(path, node_name, values, tuple(matched),
-                             tuple(str(key) for key in document))
+    matched = [name for name in sections if name == '/**'] + [
+        name for name in sections if name != '/**' and name.rsplit('/', 1)[-1] == node_name]
+    for name in matched:
+        values.update(flatten_parameters(sections[name]))
+    return ParamsFileSection(path, node_name, values, tuple(matched), tuple(sections))
+
+
+def node_sections(document: Mapping[str, Any], path: str) -> Dict[str, Dict[str, Any]]:
+    """
+    Return each node's ``ros__parameters`` by its name, as rcl names them.
+
+    Keys nest into namespaces (``robot: {virtual_gyro: {ros__parameters: ...}}`` is the node
+    ``robot/virtual_gyro``); a value anywhere but under ``ros__parameters`` is refused, as
+    rcl refuses it.
+
+    :param document: the params file, read.
+    :param path: the file, for the message.
+    :raises ParamsFileError: naming the key without ros__parameters.
+    """
+    sections: Dict[str, Dict[str, Any]] = {}
+    pending = [('', document)]
+    while pending:
+        prefix, level = pending.pop(0)
+        for key, value in level.items():
+            name = f'{prefix}/{key}' if prefix else key
+            if key == 'ros__parameters' and prefix and isinstance(value, dict):
+                sections.setdefault(prefix, {}).update(value)
+            elif isinstance(value, dict) and key != 'ros__parameters':
+                pending.append((name, value))
+            else:
+                raise ParamsFileError('params file', path, 'node names over a "ros__parameters" '
+                                      f'mapping (not a value at {quoted(name)})')
+    return sections
