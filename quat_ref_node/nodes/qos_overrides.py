@@ -57,7 +57,7 @@ def check_publisher_overrides(topic: str, given: Mapping[str, Any], profile: QoS
                           profile.history.name.lower()) == 'keep_last'
     if keep_last and given.get(depth, profile.depth) < 1:
         raise ParameterError(depth, given.get(depth, profile.depth),
-                             f'an integer in [1, {POLICY_SPECS["depth"].maximum!r}] with history '
+                             f'an integer in [1, {POLICY_SPECS["depth"].maximum}] with history '
                              'keep_last (0 keeps nothing; it is for keep_all)')
 
 
