@@ -5,6 +5,11 @@ References: the quaternions of docs/model.md §4 and §5 written in mpmath, diff
 numerically (``mpmath.diff``) and integrated by Gauss-Legendre quadrature
 (``test/reference.py``); the closed-form rates and increments of docs/model.md §4 and §5;
 scipy ODE integration of ``dL/dt = L o (0, omega) / 2``.
+
+Quaternions, rates and increments are held to a few ulp of their scale at every time, up to
+tick 987 654 and t = 9876.5 s (measured at most 1 ulp): the float64 phase ``f t`` would lose
+about 1e-11 there, which the naive route shown in
+test_naive_phase_misses_the_bound_at_late_ticks does.
 """
 
 import math
@@ -19,6 +24,9 @@ from quat_ref_node.parameters import resolve
 from reference import hamilton, ThreeFrequencyReference
 from scipy.integrate import solve_ivp
 
+EPS = numpy.finfo(float).eps
+#: A few ulp of the values' scale: what exact phases leave (measured at most 1 ulp).
+FULL_PRECISION = 4 * EPS
 DT_NS = 10_000_000  # 10 ms
 TIMES = numpy.array([0.0, 0.37, 1.5, 12.25, 333.0, 9876.5])
 TICKS = [1, 2, 77, 12_345, 987_654]
@@ -90,9 +98,10 @@ def test_quaternion_matches_the_formula_and_is_unit(cls, params, reference_cls):
     model = cls(**params)
     reference = reference_cls(**params)
     expected = numpy.array([_as_float(reference.quaternion(mpmath.mpf(t))) for t in TIMES])
-    numpy.testing.assert_allclose(model.quaternion(TIMES), expected, rtol=0, atol=1e-12)
+    numpy.testing.assert_allclose(model.quaternion(TIMES), expected, rtol=0,
+                                  atol=FULL_PRECISION)
     numpy.testing.assert_allclose(numpy.linalg.norm(model.quaternion(TIMES), axis=1), 1.0,
-                                  rtol=0, atol=1e-14)
+                                  rtol=0, atol=FULL_PRECISION)
 
 
 @pytest.mark.parametrize('cls, params, reference_cls', CASES)
@@ -104,23 +113,45 @@ def test_rate_matches_numerical_differentiation(cls, params, reference_cls):
                             for t in TIMES])
     scale = max(1.0, float(numpy.max(numpy.abs(expected))))
     numpy.testing.assert_allclose(model.angular_velocity(TIMES), expected, rtol=0,
-                                  atol=1e-11 * scale)
+                                  atol=FULL_PRECISION * scale)
 
 
 @pytest.mark.parametrize('cls, params, reference_cls', CASES)
 def test_increments_match_quadrature(cls, params, reference_cls):
-    """Increments equal 30-digit Gauss-Legendre quadrature of the differentiated rate."""
+    """Increments equal 30-digit Gauss-Legendre quadrature to a few ulp, at any tick."""
     model = cls(**params)
     reference = reference_cls(**params)
-    fastest = float(numpy.max(model.rate_harmonics().frequencies))
     for n in TICKS:
         expected = _as_float(reference.increment(n, DT_NS))
         got = model.increments(n, 1, DT_NS)[0]
-        # float64 time carries a phase error of about 1e-16 f t: the only loss allowed.
-        phase = fastest * n * DT_NS * 1e-9
         scale = max(1e-3, numpy.max(numpy.abs(expected)))
-        numpy.testing.assert_allclose(got, expected, rtol=0,
-                                      atol=scale * (1e-13 + 4e-16 * phase))
+        numpy.testing.assert_allclose(got, expected, rtol=0, atol=FULL_PRECISION * scale)
+
+
+def test_naive_phase_misses_the_bound_at_late_ticks():
+    """
+    docs/model.md §4's increments with a float64 phase fail the bound the model meets.
+
+    At tick 987 654 and Omega = -35 rad/s the midpoint phase Omega (n - 1/2) h is about 3.5e5
+    rad, rounded to 6e-11 rad: a thousand times the bound of test_increments_match_quadrature.
+    """
+    alpha, omega = 2.9, -35.0
+    model = ConingModel(alpha, omega)
+    reference = ConingReference(alpha, omega)
+    h = DT_NS * 1e-9
+    amplitude = 2.0 * math.sin(alpha) * math.sin(omega * h / 2)
+    naive_errors, exact_errors = [], []
+    for n in TICKS[-1:] + [TICKS[-1] - 1, TICKS[-1] - 2, TICKS[-1] - 3]:
+        expected = _as_float(reference.increment(n, DT_NS))
+        phase = omega * ((n - 0.5) * h)
+        naive = numpy.array([-2.0 * omega * h * math.sin(alpha / 2) ** 2,
+                             -amplitude * math.sin(phase), amplitude * math.cos(phase)])
+        scale = numpy.max(numpy.abs(expected))
+        naive_errors.append(numpy.max(numpy.abs(naive - expected)) / scale)
+        exact_errors.append(numpy.max(numpy.abs(model.increments(n, 1, DT_NS)[0] - expected))
+                            / scale)
+    assert max(exact_errors) <= FULL_PRECISION
+    assert max(naive_errors) > 1000 * FULL_PRECISION
 
 
 def test_coning_closed_forms():
@@ -181,10 +212,10 @@ def test_coning_is_precession_with_opposite_rates():
         coning = ConingModel(alpha, omega)
         precession = PrecessionModel(omega, -omega, alpha)
         numpy.testing.assert_allclose(precession.quaternion(TIMES), coning.quaternion(TIMES),
-                                      rtol=0, atol=1e-13)
+                                      rtol=0, atol=FULL_PRECISION)
         numpy.testing.assert_allclose(precession.angular_velocity(TIMES),
                                       coning.angular_velocity(TIMES), rtol=0,
-                                      atol=1e-13 * abs(omega))
+                                      atol=FULL_PRECISION * abs(omega))
         numpy.testing.assert_allclose(precession.increments(5, 1000, DT_NS),
                                       coning.increments(5, 1000, DT_NS), rtol=0, atol=1e-16)
 
