@@ -152,29 +152,29 @@ def test_bad_tick_arguments_raise_parameter_error(call, name):
 
 
 def test_last_tick_before_the_model_time_limit_is_still_exact():
-    """At the largest allowed tick (t = 4.6e9 s) the values are right, not int64 garbage."""
+    """
+    At the largest allowed tick (t = 4.6e9 s) the values are eq. 4's to a few ulp.
+
+    The reference is 30-digit mpmath at the exact tick times: quaternions, quadrature of the
+    differentiated rate and of the rotated gravity (a float64 phase f t would be off by 1e-6
+    rad there).
+    """
     m = model()
+    reference = ThreeFrequencyReference(**PARAMETERS)
     dt_ns = 10**10
     assert (LAST_TICK_AT_10_S + 1) * dt_ns >= 2**62 > LAST_TICK_AT_10_S * dt_ns
-    block = compute_block(m, Timebase(dt_ns), LAST_TICK_AT_10_S - 99, 100, GRAVITY)
-    times = numpy.arange(LAST_TICK_AT_10_S - 99, LAST_TICK_AT_10_S + 1) * 10.0
-    bound = resolution(PARAMETERS, times[-1])
-    assert numpy.max(numpy.abs(block.quaternions - m.quaternion(times))) < bound
-    increments = numpy.array([quad_increment(m, t - 10.0, t) for t in times[-3:]])
-    assert numpy.max(numpy.abs(block.increments[-3:] - increments)) < 10.0 * bound
-
-
-def quad_increment(m, start: float, end: float) -> numpy.ndarray:
-    """
-    Return the integral of the model's rate over [start, end] by 16-point Gauss-Legendre.
-
-    :param m: the model.
-    :param start: the start time, s.
-    :param end: the end time, s.
-    """
-    nodes, weights = numpy.polynomial.legendre.leggauss(16)
-    times = 0.5 * (end - start) * nodes + 0.5 * (start + end)
-    return 0.5 * (end - start) * weights @ m.angular_velocity(times)
+    first = LAST_TICK_AT_10_S - 99
+    block = compute_block(m, Timebase(dt_ns), first, 100, GRAVITY)
+    for row in (0, 98, 99):
+        n = first + row
+        quaternion = [float(x) for x in reference.quaternion(tick_time(n, dt_ns))]
+        increment = numpy.array([float(x) for x in reference.increment(n, dt_ns)])
+        force = [float(x) for x in reference.mean_specific_force(n, dt_ns, GRAVITY)]
+        numpy.testing.assert_allclose(block.quaternions[row], quaternion, rtol=0, atol=4 * EPS)
+        numpy.testing.assert_allclose(block.increments[row], increment, rtol=0,
+                                      atol=4 * EPS * numpy.max(numpy.abs(increment)))
+        numpy.testing.assert_allclose(block.specific_force[row], force, rtol=0,
+                                      atol=4 * EPS * GRAVITY)
 
 
 def test_seconds_to_ns_rounds_to_nearest_and_model_time_inverts_stamps():
