@@ -4,7 +4,9 @@ Attitude algorithms against textbook results and independent computations.
 * Pure coning at small alpha: the measured drift of the 1-, 2-, 3- and 4-sample rotation-vector
   algorithms is ``k alpha^2 Omega (Omega T)^p`` (docs/model.md §12) within 2 %.
 * Error orders: halving the tick scales the error by ``2^order`` (Taylor updates: the orders of
-  the truncated series; every algorithm: its documented general-motion order).
+  the truncated series; every algorithm: the general-motion order derived by
+  local_error_series.py from the exact power series of one update's attitude error, which the
+  documented ``GENERAL_ORDER`` must equal).
 * The vectorized updates equal naive per-update loops written from docs/model.md §12's
   formulas with ``test/reference.py``'s Hamilton product; the statistics equal numpy.polyfit
   on full series.
@@ -12,6 +14,8 @@ Attitude algorithms against textbook results and independent computations.
 
 import math
 
+from local_error_series import (fixed_axis_rate, generic_rate, local_order,
+                                ROTATION_VECTOR_COEFFICIENTS, STEPS, TERMS)
 import numpy
 import pytest
 from quat_ref_node.core.algebra.timebase import Timebase
@@ -84,14 +88,12 @@ def _naive_rotation_vector(increments, coefficients, initial):
     return numpy.array(out)
 
 
-@pytest.mark.parametrize('name, coefficients', [
-    ('rotvec1', []), ('rotvec2', [2 / 3]), ('rotvec3', [9 / 20, 27 / 20]),
-    ('rotvec4', [54 / 105, 92 / 105, 214 / 105]),
-    ('rotvec5', [250 / 504, 525 / 504, 650 / 504, 1375 / 504])])
-def test_rotation_vector_updates_equal_a_naive_loop(name, coefficients):
+@pytest.mark.parametrize('name', sorted(ROTATION_VECTOR_COEFFICIENTS))
+def test_rotation_vector_updates_equal_a_naive_loop(name):
     """The vectorized N-sample updates equal docs/model.md §12's formula, update by update."""
     model, dt_ns = GENERAL[0], 50_000_000
     updates, _ = _run(model, dt_ns, 600, name)
+    coefficients = [float(c) for c in ROTATION_VECTOR_COEFFICIENTS[name]]
     expected = _naive_rotation_vector(model.increments(1, 600, dt_ns), coefficients,
                                       model.quaternion_at_ticks(0, 1, dt_ns)[0])
     numpy.testing.assert_allclose(updates.quaternions, expected, rtol=0, atol=1e-13)
@@ -222,14 +224,49 @@ def test_rotation_vector_algorithms_are_exact_for_a_fixed_axis(name):
     assert numpy.max(angles) < 1e-13
 
 
+def derived_general_order(name: str) -> int:
+    """
+    Return the global order of algorithm ``name`` under a generic smooth motion.
+
+    One update leaves an attitude error of order L in T (local_error_series.py: the exact
+    power series of ``conj(truth) o step`` for a generic polynomial rate); a fixed time takes
+    1 / T updates, so the error there is O(T^(L - 1)). Two generic rates must agree.
+    """
+    orders = {local_order(name, generic_rate(seed)) for seed in (7, 8)}
+    assert len(orders) == 1, (name, orders)
+    return orders.pop() - 1
+
+
+def test_the_local_error_series_know_the_fixed_axis_cases():
+    """
+    For a rate of fixed direction the series give the textbook results.
+
+    The rotation vectors are exact (no power of T is left); the Taylor update of order m
+    leaves the first odd power above m in the angle, ``theta^(m+2)`` or ``theta^(m+1)``
+    (test_taylor_orders_match_theory's global orders plus one); Euler leaves theta^2, RK4
+    theta^5.
+    """
+    rate = fixed_axis_rate(7)
+    expected = {**{name: TERMS for name in ROTATION_VECTOR_COEFFICIENTS}, 'rotvec_prev': TERMS,
+                'taylor1': 3, 'taylor2': 3, 'taylor3': 5, 'taylor4': 5, 'euler_rate': 2,
+                'rk4_rate': 5}
+    assert set(expected) == set(STEPS) == set(ALGORITHMS)
+    assert {name: local_order(name, rate) for name in STEPS} == expected
+
+
 @pytest.mark.parametrize('name', list(ALGORITHMS))
-def test_general_motion_orders_match_the_documentation(name):
-    """Halving h divides each algorithm's error by 2^GENERAL_ORDER on two generic motions."""
+def test_general_motion_orders_match_the_theory(name):
+    """
+    Halving h divides each algorithm's error by 2^order, the order derived from its series.
+
+    The documented ``GENERAL_ORDER`` (in ``error_order`` and the bench) is that order too.
+    """
+    order = derived_general_order(name)
+    assert GENERAL_ORDER[name] == order
     for model in GENERAL:
         errors = numpy.array([_final_errors(model, dt_ns, 20.0, name)[1]
                               for dt_ns in (20_000_000, 10_000_000)])
-        assert math.log2(errors[0] / errors[1]) == pytest.approx(GENERAL_ORDER[name],
-                                                                 abs=0.15)
+        assert math.log2(errors[0] / errors[1]) == pytest.approx(order, abs=0.15)
 
 
 def test_attitude_error_is_the_body_frame_rotation_vector():
