@@ -20,10 +20,12 @@ from quat_ref_node.core.motion.translation import (circle, figure_eight, harmoni
                                                    vibration)
 from reference import conj, hamilton, precision, ThreeFrequencyReference, tick_time
 from scipy.integrate import solve_ivp
+import sympy
 
 #: The Earth's rotation rate (WGS-84), rad/s, as the test's own constant.
 OMEGA_E = 7.2921150e-5
 DT_NS = 10_000_000
+EPS = numpy.finfo(float).eps
 #: A unit mounting quaternion (IMU to body) with no special structure.
 MOUNTING = tuple(numpy.array([0.9, 0.1, -0.3, 0.2]) / numpy.linalg.norm([0.9, 0.1, -0.3, 0.2]))
 LEVER_ARM = (0.4, -0.25, 0.15)
@@ -348,23 +350,44 @@ def test_default_field_is_mid_latitude():
         == (0.0, True, True)
 
 
+def _exact(value: float) -> sympy.Rational:
+    """Return a float's exact binary value, so sympy works with the model's own numbers."""
+    return sympy.Rational(value)
+
+
+TIME = sympy.Symbol('t', real=True)
+
+
 @pytest.mark.parametrize('translation, position', [
     (figure_eight(8.0, 3.0, 0.4, (1.0, 2.0, 3.0)),
-     lambda t: (1.0 + 8.0 * numpy.sin(0.4 * t), 2.0 + 3.0 * numpy.sin(0.8 * t), 3.0 + 0 * t)),
+     (1 + 8 * sympy.sin(_exact(0.4) * TIME), 2 + 3 * sympy.sin(_exact(0.8) * TIME),
+      sympy.Integer(3))),
     (vibration((1e-3, 2e-3, 0.0), (50.0, 70.0, 0.0), (0.0, 0.0, -1.0)),
-     lambda t: (1e-3 * numpy.sin(50.0 * t), 2e-3 * numpy.sin(70.0 * t), -1.0 + 0 * t)),
+     (_exact(1e-3) * sympy.sin(50 * TIME), _exact(2e-3) * sympy.sin(70 * TIME),
+      sympy.Integer(-1))),
     (harmonics([{'frequency': 0.5, 'cos': [1.0, 0.0, 2.0], 'sin': [0.0, 3.0, 0.0]},
                 {'frequency': 0.0, 'cos': [4.0, 0.0, 0.0], 'sin': [9.0, 9.0, 9.0]}]),
-     lambda t: (numpy.cos(0.5 * t) + 4.0, 3.0 * numpy.sin(0.5 * t), 2.0 * numpy.cos(0.5 * t))),
+     (sympy.cos(TIME / 2) + 4, 3 * sympy.sin(TIME / 2), 2 * sympy.cos(TIME / 2))),
 ])
 def test_presets_follow_their_closed_forms(translation, position):
-    """Position at tick ends and velocity (central differences of the closed form)."""
+    """
+    Position and velocity at tick ends within 4 ulp of the closed form and its derivative.
+
+    The velocity reference is sympy's derivative of the closed-form position, both evaluated
+    in 30-digit mpmath at the exact tick times, from t = 0 and from t = 1e7 s (where a float64
+    phase would be off by about 1e-9 rad).
+    """
     navigation = NavigationMotion(ConingModel(0.2, 1.0), translation)
-    block = navigation.block(0, 400, DT_NS)
-    t = numpy.arange(400) * DT_NS * 1e-9
-    assert numpy.allclose(block.position, numpy.stack(position(t), axis=1), rtol=0,
-                          atol=1e-13)
-    h = 1e-5
-    velocity = (numpy.stack(position(t + h), axis=1)
-                - numpy.stack(position(t - h), axis=1)) / (2 * h)
-    assert numpy.allclose(block.velocity, velocity, rtol=0, atol=1e-7)
+    velocity = [sympy.diff(component, TIME) for component in position]
+    closed_forms = {'position': sympy.lambdify(TIME, position, 'mpmath'),
+                    'velocity': sympy.lambdify(TIME, velocity, 'mpmath')}
+    for first in (0, 10**9):
+        block = navigation.block(first, 400, DT_NS)
+        ticks = range(first, first + 400)
+        with precision(tick_time(ticks[-1], DT_NS)):
+            for name, closed_form in closed_forms.items():
+                expected = numpy.array([[float(v) for v in closed_form(tick_time(n, DT_NS))]
+                                        for n in ticks])
+                scale = numpy.max(numpy.abs(expected))
+                numpy.testing.assert_allclose(getattr(block, name), expected, rtol=0,
+                                              atol=4 * EPS * scale, err_msg=(name, first))
