@@ -3,7 +3,8 @@ Test helper: simulations of the error model at rest and independent Allan-varian
 
 The closed forms are written here from IEEE 952 and docs/sensor_errors.md (the Gauss-Markov one
 in 40-digit mpmath), never taken from the package; the bounds are allantools' Greenhall
-equivalent degrees of freedom and chi-square interval. Imported by
+equivalent degrees of freedom and the chi-square interval of statistics_bounds.py, at the
+confidence the calling test's family of checks gives each. Imported by
 test_sensor_errors_statistics.py and test_allan.py; not a test module itself.
 """
 
@@ -18,12 +19,12 @@ from numpy.typing import NDArray
 from quat_ref_node.core import TickBlock, Timebase
 from quat_ref_node.core.imu.error_model import ErrorModelSpec, ImuErrorModel
 from quat_ref_node.core.imu.stream import ImuStream, SensorErrors
+from statistics_bounds import deviation_interval
 
 DT_NS = 10_000_000
 DT = 0.01
 #: 360 001 angle samples (one hour at 100 Hz): 99 % half-widths about 2.5 % (white, m = 100).
 TICKS = 360_000
-CONFIDENCE = 0.99
 BLOCK = 65_536
 #: IEEE 952: bias instability B = F / sqrt(2 ln 2 / pi).
 IEEE_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
@@ -92,8 +93,20 @@ def angle(increments: NDArray[numpy.float64], axis: int) -> NDArray[numpy.float6
     return numpy.concatenate([[0.0], numpy.cumsum(increments[:, axis])])
 
 
+def greenhall_edf(m: int, alpha: int, samples: int) -> float:
+    """
+    Return the equivalent degrees of freedom of an overlapping Allan variance (Greenhall).
+
+    :param m: its averaging factor.
+    :param alpha: the power-law noise type (see :func:`bounds`).
+    :param samples: the number of phase samples.
+    """
+    return allantools.edf_greenhall(alpha=alpha, d=2, m=m, N=samples, overlapping=True,
+                                    modified=False)
+
+
 def bounds(deviation: float, m: int, alpha: int, samples: int,
-           confidence: float = CONFIDENCE) -> Tuple[float, float]:
+           confidence: float) -> Tuple[float, float]:
     """
     Return the Greenhall confidence interval of an overlapping Allan deviation.
 
@@ -104,13 +117,12 @@ def bounds(deviation: float, m: int, alpha: int, samples: int,
     :param samples: the number of phase samples.
     :param confidence: the interval's probability.
     """
-    edf = allantools.edf_greenhall(alpha=alpha, d=2, m=m, N=samples, overlapping=True,
-                                   modified=False)
-    return allantools.confidence_interval(deviation, edf, ci=confidence)
+    return deviation_interval(deviation, greenhall_edf(m, alpha, samples), confidence)
 
 
 def assert_adev_within_bounds(phase, theory: Callable[[float], float],
-                              checks: Sequence[Tuple[int, int]], dt: float = DT):
+                              checks: Sequence[Tuple[int, int]], confidence: float,
+                              dt: float = DT):
     """
     Assert the overlapping Allan deviation lies within its Greenhall interval of the theory.
 
@@ -118,17 +130,18 @@ def assert_adev_within_bounds(phase, theory: Callable[[float], float],
     :param theory: tau -> closed-form Allan variance.
     :param checks: pairs (m, alpha): averaging factor and the power-law noise type that sets
         the equivalent degrees of freedom (0 white FM, -1 flicker FM, -2 random-walk FM).
+    :param confidence: each check's probability (statistics_bounds.check_confidence).
     :param dt: the sample spacing, s.
     """
     taus = [m * dt for m, _ in checks]
     used, devs, _, _ = allantools.oadev(phase, rate=1.0 / dt, data_type='phase', taus=taus)
     assert numpy.allclose(used, taus)
     for (m, alpha), tau, dev in zip(checks, used, devs):
-        low, high = bounds(dev, m, alpha, len(phase))
+        low, high = bounds(dev, m, alpha, len(phase), confidence)
         expected = math.sqrt(theory(tau))
         assert low <= expected <= high, (
-            f'tau = {tau:g} s: ADEV {dev:.5g}, closed form {expected:.5g}, 99 % interval '
-            f'[{low:.5g}, {high:.5g}]')
+            f'tau = {tau:g} s: ADEV {dev:.5g}, closed form {expected:.5g}, '
+            f'{100 * confidence:.4g} % interval [{low:.5g}, {high:.5g}]')
 
 
 def gauss_markov_avar(sigma: float, tau_c: float, tau: float) -> float:

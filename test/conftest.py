@@ -12,6 +12,7 @@ import os
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 import ros_test_domain
+from statistics_bounds import DEFAULT_SEEDS, seed_offsets
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(ros_test_domain.claim())
@@ -35,3 +36,16 @@ def executor(context):
     for node in executor.get_nodes():
         node.destroy_node()
     executor.shutdown()
+
+
+def pytest_addoption(parser):
+    """Add --statistics-seeds: how many seeds each statistical test runs with."""
+    parser.addoption('--statistics-seeds', type=int, default=DEFAULT_SEEDS,
+                     help='seeds per statistical test (statistics_bounds.py)')
+
+
+def pytest_generate_tests(metafunc):
+    """Run each test that takes ``seed_offset`` once per seed (statistics_bounds.py)."""
+    if 'seed_offset' in metafunc.fixturenames:
+        metafunc.parametrize('seed_offset', seed_offsets(
+            metafunc.config.getoption('--statistics-seeds')), scope='module')

@@ -3,14 +3,18 @@ The closed-form Allan variance (quat_ref_node.core.imu.allan_variance) and ``qua
 
 - The closed forms equal the independent references of allan_reference.py (IEEE 952 forms
   written there, the Gauss-Markov one in 40-digit mpmath) to 1e-12 from tau = 1e-4 s to 1e8 s,
-  and each term lies within the Greenhall 99 % interval of a seeded simulation of that term
-  alone (100 000 ticks at 0.01 s: half-widths about 0.7 % at tau = dt, 8 % at m = 1000 for
-  white noise). The ``rate`` quantization form is shown necessary too: without it the closed
-  form falls outside the interval.
+  and each term lies within the chi-square interval (Greenhall's equivalent degrees of
+  freedom) of a seeded simulation of that term alone (100 000 ticks at 0.01 s: 99 %
+  half-widths about 0.7 % at tau = dt, 8 % at m = 1000 for white noise). The ``rate``
+  quantization form is shown necessary too: without it the closed form falls outside the
+  interval.
 - Each preset's gyro: the mean of the three axes' Allan variances (3 times the degrees of
-  freedom of one axis) of a seeded run, 100 000 ticks at 0.01 s and 200 000 at 50 s, within
-  the 99 % interval of its closed form from tau = 0.01 s to 1e5 s; N, B and K read back within
-  the tolerances stated at PRESET_TOLERANCES.
+  freedom of one axis) of a seeded run, 100 000 ticks at 0.01 s and 200 000 at 250 s,
+  within the interval of its closed form from tau = 0.01 s to 1e5 s; N, B and K read back
+  within the band the coefficient reader gives on the closed form, widened by the chi-square
+  interval of the points it read (:func:`read_back_band`).
+- Each statistical test bounds its family false-alarm rate and runs with several seeds
+  (statistics_bounds.py).
 - The coefficient reader on exact synthetic curves, and the datasheet units.
 - The command on a run and on a bag (written here with rosbags' own types), its numbers against
   an independent computation of the same errors, its band against the chi-square law, and exit
@@ -22,7 +26,8 @@ import math
 import os
 
 from allan_reference import (angle, assert_adev_within_bounds, bounds, DT, DT_NS,
-                             gauss_markov_avar, IEEE_FACTOR, sensor_avar, simulate)
+                             gauss_markov_avar, greenhall_edf, IEEE_FACTOR, sensor_avar,
+                             simulate)
 import allantools
 import matplotlib.image
 import numpy
@@ -40,6 +45,7 @@ from quat_ref_node.core.imu.stream import ImuStream
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from scipy import stats
+from statistics_bounds import check_confidence, deviation_interval, deviation_ratio_interval
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
@@ -110,29 +116,32 @@ TERM_CASES = {
 
 
 @pytest.mark.parametrize('case', sorted(TERM_CASES))
-def test_each_term_lies_within_the_bounds_of_its_simulation(case):
-    """The closed form of one term in the 99 % interval of a simulation of it alone."""
+def test_each_term_lies_within_the_bounds_of_its_simulation(case, seed_offset):
+    """The closed form of one term in the interval of a simulation of it alone."""
     terms, checks, axis = TERM_CASES[case]
-    spec = error_model_spec('custom', 31 + sorted(TERM_CASES).index(case), gyro=terms)
+    spec = error_model_spec('custom', 31 + sorted(TERM_CASES).index(case) + seed_offset,
+                            gyro=terms)
     values, _ = simulate(spec, ticks=TERM_TICKS)
     assert_adev_within_bounds(angle(values['measured_increments'], axis),
-                              lambda tau: allan_variance(spec.gyro, [tau], DT)[0, axis], checks)
+                              lambda tau: allan_variance(spec.gyro, [tau], DT)[0, axis], checks,
+                              check_confidence(len(checks)))
 
 
-def test_rate_quantization_adds_a_white_rate_error_of_variance_q2_over_12():
+def test_rate_quantization_adds_a_white_rate_error_of_variance_q2_over_12(seed_offset):
     """
     Rate quantum q_r: the rounding error of each published rate is uniform over one quantum.
 
     Dithered by white noise (here sigma = q_r per sample) it is independent from tick to tick,
     a white rate error of variance q_r**2 / 12: averaged over the m = tau / dt ticks of tau its
     Allan variance is (q_r**2 / 12) dt / tau. Without that term the closed form is outside the
-    99 % interval at tau = dt; with less than half a quantum of noise the error is not white
-    any more, which quantization_is_dithered says.
+    interval at tau = dt; with less than half a quantum of noise the error is not white any
+    more, which quantization_is_dithered says.
     """
     quantum = 1.0e-3
     density = quantum * math.sqrt(DT)  # sigma = density / sqrt(dt) = q_r per sample
-    spec = error_model_spec('custom', 37, gyro={'noise_density': density,
-                                                'quantization': 'rate', 'quantum': quantum})
+    spec = error_model_spec('custom', 37 + seed_offset, gyro={
+        'noise_density': density, 'quantization': 'rate', 'quantum': quantum})
+    confidence = check_confidence(3)
     values, _ = simulate(spec, ticks=TERM_TICKS)
     increments = values['measured_increments']
     counts = increments / (quantum * DT)
@@ -140,18 +149,18 @@ def test_rate_quantization_adds_a_white_rate_error_of_variance_q2_over_12():
     assert quantization_is_dithered(spec.gyro, DT) == (True, True, True)
     phase = angle(increments, 2)
     assert_adev_within_bounds(phase, lambda tau: allan_variance(spec.gyro, [tau], DT)[0, 2],
-                              [(1, 0), (10, 0), (100, 0)])
+                              [(1, 0), (10, 0), (100, 0)], confidence)
     assert allan_variance(spec.gyro, [DT], DT)[0, 2] == pytest.approx(
         density**2 / DT + quantum**2 / 12.0)
     _, devs, _, _ = allantools.oadev(phase, rate=1.0 / DT, taus=[DT])
-    low, _ = bounds(devs[0], 1, 0, len(phase))
+    low, _ = bounds(devs[0], 1, 0, len(phase), confidence)
     assert density / math.sqrt(DT) < low
     sparse = spec.with_terms(gyro={'noise_density': density / 4.0})
     assert quantization_is_dithered(sparse.gyro, DT) == (False, False, False)
     values, _ = simulate(sparse, ticks=TERM_TICKS)
     phase = angle(values['measured_increments'], 0)
     _, devs, _, _ = allantools.oadev(phase, rate=1.0 / DT, taus=[DT])
-    low, high = bounds(devs[0], 1, 0, len(phase))
+    low, high = bounds(devs[0], 1, 0, len(phase), confidence)
     assert not low <= math.sqrt(allan_variance(sparse.gyro, [DT], DT)[0, 0]) <= high
 
 
@@ -170,11 +179,13 @@ def test_ramp_allan_deviation_is_r_tau_over_root_2_to_rounding():
 # --- The presets.
 
 SHORT = (DT_NS, 100_000)  # dt = 0.01 s, 1000 s
-LONG = (50 * 10**9, 200_000)  # dt = 50 s, 1e7 s: the edf at long tau depends on T / tau
+#: dt = 250 s, 5e7 s: the edf at long tau depends on T / tau. At dt = 50 s (1e7 s) the random
+#: walk's +1/2 slope was too rough to read for 3 seeds in 20 (tactical); here 40 of 40.
+LONG = (250 * 10**9, 200_000)
 
 
-#: The averaging factors checked against the bounds: tau = 0.01, 1 s; 100 s ... 1e5 s.
-CHECKED = {'short': (1, 100), 'long': (2, 20, 200, 2000)}
+#: The averaging factors checked against the bounds: tau = 0.01, 1 s; 250 s ... 1e5 s.
+CHECKED = {'short': (1, 100), 'long': (1, 4, 40, 400)}
 
 
 def _alpha(terms, tau: float, dt: float) -> int:
@@ -185,12 +196,12 @@ def _alpha(terms, tau: float, dt: float) -> int:
 
 
 @pytest.fixture(scope='module')
-def preset_runs():
+def preset_runs(seed_offset):
     """Per preset and run: (gyro terms, dt, m, axis-mean Allan variance, phase samples)."""
     runs = {}
     for name in PRESET_NAMES:
         for label, (dt_ns, ticks) in (('short', SHORT), ('long', LONG)):
-            spec = preset(name, seed=41)
+            spec = preset(name, seed=41 + seed_offset)
             dt = dt_ns * 1e-9
             if not all(quantization_is_dithered(spec.gyro, dt)):
                 # The consumer's 16-bit rate register at 0.1 Hz: not a white rounding error.
@@ -210,49 +221,87 @@ def preset_runs():
 
 @pytest.mark.parametrize('name', PRESET_NAMES)
 def test_preset_curves_lie_within_the_bounds_of_their_closed_forms(preset_runs, name):
-    """Axis-mean ADEV in the 99 % interval (3 axes: 3 times the edf) at 0.01 s ... 1e5 s."""
+    """Axis-mean ADEV in its interval (3 axes: 3 times the edf) at 0.01 s ... 1e5 s."""
+    confidence = check_confidence(sum(len(checked) for checked in CHECKED.values()))
     for label, checked in CHECKED.items():
         terms, dt, factors, variance, samples = preset_runs[name, label]
         for m in checked:
             row = int(numpy.flatnonzero(factors == m)[0])
             tau = m * dt
             alpha = _alpha(terms, tau, dt)
-            edf = 3.0 * allantools.edf_greenhall(alpha=alpha, d=2, m=m, N=samples,
-                                                 overlapping=True, modified=False)
-            low, high = allantools.confidence_interval(math.sqrt(variance[row]), edf, ci=0.99)
+            edf = 3.0 * greenhall_edf(m, alpha, samples)
+            low, high = deviation_interval(math.sqrt(variance[row]), edf, confidence)
             expected = math.sqrt(allan_variance(terms, [tau], dt)[0, 0])
             assert low <= expected <= high, (name, tau, expected, low, high)
 
 
-#: Read-back tolerances, relative to the preset's N, B = F / 0.6643 and K. consumer B: its N
-#: and K slopes meet before the flicker floor shows, so the minimum is the rounded bottom
-#: between them, 26 % above B in the closed form itself; navigation has no random walk.
-PRESET_TOLERANCES = {
-    'consumer': {'N': (0.98, 1.02), 'B': (1.10, 1.40), 'K': (0.75, 1.25)},
-    'tactical': {'N': (0.98, 1.02), 'B': (0.85, 1.15), 'K': (0.75, 1.25)},
-    'navigation': {'N': (0.98, 1.02), 'B': (0.85, 1.15), 'K': None},
-}
+#: The coefficients read back, by symbol: the reader's attribute and the run they are read on.
+READ_BACK = {'N': ('noise_density', 'short'), 'B': ('bias_instability', 'long'),
+             'K': ('random_walk', 'long')}
+
+
+def figure(terms, symbol: str) -> float:
+    """
+    Return a preset's datasheet figure: N, B = F / 0.6643 or K, axis x.
+
+    :param terms: the sensor's spec.
+    :param symbol: 'N', 'B' or 'K'.
+    """
+    return {'N': terms.noise_density[0], 'B': terms.bias_instability[0] / IEEE_FACTOR,
+            'K': terms.random_walk[0]}[symbol]
+
+
+def read_back_band(symbol: str, run, found, confidence: float):
+    """
+    Return the band of a coefficient read off a simulated axis-mean curve, relative to B, N, K.
+
+    The reader takes N and K as a weighted mean of log deviations over a run of points (a
+    line of fixed slope) and B as the lowest point of the flat run: each lies between the
+    smallest and the largest ratio of measured to closed-form deviation over the points read,
+    times what the reader gives on the closed form itself (consumer B: 26 % above B, as N and
+    K round the bottom). Each ratio lies within the chi-square interval of its point, the
+    widest being that of the fewest degrees of freedom among the points of either run (the
+    closed form's or the simulation's).
+
+    :param symbol: 'N', 'B' or 'K'.
+    :param run: the preset run's (terms, dt, factors, variance, samples).
+    :param found: the coefficient read off the simulated curve.
+    :param confidence: the check's probability.
+    :returns: ``(low, high)`` for found / figure.
+    """
+    terms, dt, factors, _, samples = run
+    taus = factors * dt
+    closed = numpy.sqrt([sensor_avar(terms, tau, True, dt) for tau in taus])
+    exact = getattr(read_noise_coefficients(taus, closed), READ_BACK[symbol][0])
+    read = ((taus >= exact.tau_min) & (taus <= exact.tau_max)) | (
+        (taus >= found.tau_min) & (taus <= found.tau_max))
+    edf = min(3.0 * greenhall_edf(int(m), _alpha(terms, m * dt, dt), samples)
+              for m in factors[read])
+    low, high = deviation_ratio_interval(edf, confidence)
+    ratio = exact.value / figure(terms, symbol)
+    return ratio * low, ratio * high
 
 
 @pytest.mark.parametrize('name', PRESET_NAMES)
 def test_noise_coefficients_read_back_near_the_preset_figures(preset_runs, name):
-    """N from the 0.01 s run (its -1/2 slope at 1 s), B and K from the 50 s run."""
+    """N from the 0.01 s run (its -1/2 slope at 1 s), B and K from the 250 s run, in band."""
     terms = preset(name).gyro
-    figures = {'N': terms.noise_density[0], 'B': terms.bias_instability[0] / IEEE_FACTOR,
-               'K': terms.random_walk[0]}
+    figures = {symbol: figure(terms, symbol) for symbol in READ_BACK}
     found = {}
-    for label, names in (('short', ('N',)), ('long', ('B', 'K'))):
+    for symbol, (attribute, label) in READ_BACK.items():
         _, dt, factors, variance, _ = preset_runs[name, label]
         coefficients = read_noise_coefficients(factors * dt, numpy.sqrt(variance))
-        for symbol in names:
-            found[symbol] = getattr(coefficients, {'N': 'noise_density', 'B': 'bias_instability',
-                                                   'K': 'random_walk'}[symbol])
-    for symbol, tolerance in PRESET_TOLERANCES[name].items():
-        if tolerance is None:
-            assert found[symbol] is None, (name, symbol, found[symbol])
+        found[symbol] = getattr(coefficients, attribute)
+    confidence = check_confidence(sum(1 for value in figures.values() if value))
+    for symbol, coefficient in found.items():
+        if not figures[symbol]:
+            assert coefficient is None, (name, symbol, coefficient)  # navigation has no K
             continue
-        ratio = found[symbol].value / figures[symbol]
-        assert tolerance[0] <= ratio <= tolerance[1], (name, symbol, ratio, found[symbol])
+        assert coefficient is not None, (name, symbol, 'no run of its slope found')
+        low, high = read_back_band(symbol, preset_runs[name, READ_BACK[symbol][1]],
+                                   coefficient, confidence)
+        ratio = coefficient.value / figures[symbol]
+        assert low <= ratio <= high, (name, symbol, ratio, low, high, coefficient)
     assert found['N'].tau_min <= 1.0 <= found['N'].tau_max
 
 

@@ -22,6 +22,7 @@ from quat_ref_node.core.imu.error_model import (AccelSpec, error_model_spec, Err
                                                 white_covariance)
 from scipy import stats
 from scipy.special import ndtri
+from statistics_bounds import check_confidence, correlation_bound, normal_quantile
 
 DT_NS = 10_000_000
 DT = 0.01
@@ -194,18 +195,20 @@ def test_calibration_constants_follow_the_documented_layout():
     numpy.testing.assert_allclose(transfer, expected, rtol=0, atol=1e-16)
 
 
-def test_drawn_constants_have_their_distribution_over_seeds():
+def test_drawn_constants_have_their_distribution_over_seeds(seed_offset):
     """Turn-on biases and initial GM states over 400 seeds are N(0, sigma**2) (stationary)."""
     turn_on, initial = [], []
-    for seed in range(400):
+    for seed in range(seed_offset, seed_offset + 400):
         spec = error_model_spec('custom', seed, accel={'turn_on_bias_sigma': 0.02,
                                                        'markov': [(0.5, 3.0)]})
         realised = ImuErrorModel(spec, TIMEBASE).realised['accel']
         turn_on.extend(numpy.array(realised.turn_on_bias) / 0.02)
         initial.extend(numpy.array(realised.markov_initial[0]) / 0.5)
-    assert stats.kstest(turn_on, 'norm').pvalue > 0.001
-    assert stats.kstest(initial, 'norm').pvalue > 0.001
-    assert abs(numpy.corrcoef(turn_on, initial)[0, 1]) < 0.1
+    confidence = check_confidence(3)
+    assert stats.kstest(turn_on, 'norm').pvalue > 1 - confidence
+    assert stats.kstest(initial, 'norm').pvalue > 1 - confidence
+    correlation = numpy.corrcoef(turn_on, initial)[0, 1]
+    assert abs(correlation) < correlation_bound(len(turn_on), confidence)
 
 
 def test_bit_identical_for_any_block_partition_and_one_tick_per_block():
@@ -369,22 +372,25 @@ def test_saturation_clamps_to_the_range_and_flags_the_tick():
     assert not numpy.any(joined(outputs, 'gyro_bias_mean_rate'))
 
 
-def test_covariance_diagonals_are_the_white_variance_and_match_the_data():
+def test_covariance_diagonals_are_the_white_variance_and_match_the_data(seed_offset):
     """N**2/dt + q**2/(6 dt**2) (delta) or + q_r**2/12 (rate), and the sample variance agrees."""
     quantum = 1e-6
     density = quantum / math.sqrt(DT)  # white noise of one LSB per tick
     for mode, lsb, extra in (('delta', quantum, quantum**2 / (6 * DT**2)),
                              ('rate', quantum / DT, (quantum / DT)**2 / 12)):
-        spec = error_model_spec('custom', 6, gyro={'noise_density': density,
-                                                   'quantization': mode, 'quantum': lsb})
+        spec = error_model_spec('custom', 6 + seed_offset, gyro={
+            'noise_density': density, 'quantization': mode, 'quantum': lsb})
         expected = density**2 / DT + extra
         model = ImuErrorModel(spec, TIMEBASE)
         assert model.covariance_diagonals()['gyro'] == pytest.approx((expected,) * 3,
                                                                      rel=1e-15)
         assert white_covariance(spec.gyro, DT) == model.covariance_diagonals()['gyro']
         measured, _ = model.apply(constant_block(1, 100_000, 0.0), model.initial_state())
-        # Sample variance of 3e5 values: relative standard error sqrt(2 / 3e5) = 0.26 %.
-        assert numpy.var(measured.measured_rates) == pytest.approx(expected, rel=0.012)
+        # Sample variance of 3e5 values: relative standard error sqrt(2 / 3e5) = 0.26 % (the
+        # rounding's uniform part only lowers the kurtosis, so the normal's error bounds it).
+        samples = measured.measured_rates.size
+        assert numpy.var(measured.measured_rates) == pytest.approx(
+            expected, rel=normal_quantile(check_confidence(2)) * math.sqrt(2 / samples))
 
 
 def test_blocks_must_continue_the_state():

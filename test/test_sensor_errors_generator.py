@@ -6,6 +6,7 @@ import numpy
 from quat_ref_node.core.imu.draws import (normals, normals_from_words, raw_words, SENSOR_CODES,
                                           stream_number, TERM_CODES, tick_normals)
 from scipy import stats
+from statistics_bounds import check_confidence, correlation_bound
 
 SEED = 10
 #: Words 15, 16, 17 (tick 5 of a 3-word stream) of the gyro white-noise stream, seed 10.
@@ -59,15 +60,17 @@ def test_extreme_words_give_finite_symmetric_normals():
     assert -8.3 < extremes[0] < -8.0 and extremes[1] == -extremes[0]
 
 
-def test_streams_are_distinct_and_their_normals_standard():
+def test_streams_are_distinct_and_their_normals_standard(seed_offset):
     """Every (sensor, term, index) has its own stream; draws are N(0, 1) and uncorrelated."""
     numbers = [stream_number(sensor, term, index) for sensor, term, index
                in itertools.product(SENSOR_CODES, TERM_CODES, range(4))]
     assert len(set(numbers)) == len(numbers)
-    a = normals(SEED, numbers[0], 0, 100_000)
-    b = normals(SEED, numbers[1], 0, 100_000)
-    assert stats.kstest(a, 'norm').pvalue > 0.001
-    assert stats.kstest(b, 'norm').pvalue > 0.001
+    seed = SEED + seed_offset
+    a = normals(seed, numbers[0], 0, 100_000)
+    b = normals(seed, numbers[1], 0, 100_000)
+    confidence = check_confidence(3)
+    assert stats.kstest(a, 'norm').pvalue > 1 - confidence
+    assert stats.kstest(b, 'norm').pvalue > 1 - confidence
     # Correlation of independent samples: standard error 1 / sqrt(n) = 0.003.
-    assert abs(numpy.corrcoef(a, b)[0, 1]) < 0.013
-    assert not numpy.array_equal(normals(SEED + 1, numbers[0], 0, 10), a[:10])
+    assert abs(numpy.corrcoef(a, b)[0, 1]) < correlation_bound(len(a), confidence)
+    assert not numpy.array_equal(normals(seed + 1, numbers[0], 0, 10), a[:10])

@@ -23,6 +23,7 @@ from quat_ref_node.core.imu.error_model import (error_model_spec, ErrorModelDesc
 from quat_ref_node.parameters import ERROR_PARAMETERS, error_spec, read_params_file, resolve
 from scipy import stats
 from scipy.special import ndtri
+from statistics_bounds import check_confidence, correlation_bound, FAMILY_FALSE_ALARM
 
 DT_NS = 10_000_000
 DT = 0.01
@@ -119,11 +120,11 @@ def drawn(seed: int, term_code: int, count: int):
     return [float(ndtri(((int(w) >> 12) + 0.5) / 2**52)) for w in words]
 
 
-def test_white_noise_passes_the_chi_square_variance_test():
+def test_white_noise_passes_the_chi_square_variance_test(seed_offset):
     """Sum of (m - B)**2 / (N**2 / dt) over 3 x 100 000 ticks is chi-square, 300 000 d.o.f."""
     density = 3e-8
-    model = ImuErrorModel(error_model_spec('custom', 31, mag={'noise_density': density}),
-                          TIMEBASE)
+    model = ImuErrorModel(error_model_spec('custom', 31 + seed_offset,
+                                           mag={'noise_density': density}), TIMEBASE)
     true = numpy.full((100_000, 3), [2e-5, -5e-6, -4e-5])
     starts = range(1, 100_001, 25_000)
     state = model.initial_state()
@@ -137,7 +138,7 @@ def test_white_noise_passes_the_chi_square_variance_test():
     assert noise.shape == (100_000, 3)
     statistic = numpy.sum(noise**2) / (density**2 / DT)
     p = stats.chi2.cdf(statistic, 300_000)
-    assert 0.005 < p < 0.995, (statistic, p)
+    assert FAMILY_FALSE_ALARM / 2 < p < 1 - FAMILY_FALSE_ALARM / 2, (statistic, p)
     assert model.covariance_diagonals()['mag'] == pytest.approx((density**2 / DT,) * 3,
                                                                 rel=1e-15)
 
@@ -248,18 +249,20 @@ def test_without_a_field_the_magnetometer_is_not_simulated():
     assert error.value.name == 'magnetic_field'
 
 
-def test_drawn_soft_and_hard_iron_have_their_distribution_over_seeds():
+def test_drawn_soft_and_hard_iron_have_their_distribution_over_seeds(seed_offset):
     """Over 300 seeds S - soft_iron and the turn-on offset are N(0, sigma**2), uncorrelated."""
     soft, hard = [], []
-    for seed in range(300):
+    for seed in range(seed_offset, seed_offset + 300):
         spec = error_model_spec('custom', seed, mag={'soft_iron_sigma': 0.02,
                                                      'hard_iron_sigma': 3e-6})
         realised = ImuErrorModel(spec, TIMEBASE).realised['mag']
         soft.extend(((numpy.array(realised.soft_iron) - numpy.eye(3)) / 0.02).ravel())
         hard.extend(numpy.array(realised.hard_iron_turn_on) / 3e-6)
-    assert stats.kstest(soft, 'norm').pvalue > 0.001
-    assert stats.kstest(hard, 'norm').pvalue > 0.001
-    assert abs(numpy.corrcoef(soft[::9], hard[::3])[0, 1]) < 0.2  # S_xx and h_x of each seed
+    confidence = check_confidence(3)
+    assert stats.kstest(soft, 'norm').pvalue > 1 - confidence
+    assert stats.kstest(hard, 'norm').pvalue > 1 - confidence
+    correlation = numpy.corrcoef(soft[::9], hard[::3])[0, 1]  # S_xx and h_x of each seed
+    assert abs(correlation) < correlation_bound(len(hard[::3]), confidence)
 
 
 def test_presets_carry_the_documented_magnetometer_figures():

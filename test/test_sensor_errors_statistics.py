@@ -2,81 +2,86 @@
 The IMU error model's statistics against independent closed forms.
 
 Allan deviations (allantools ``oadev`` of the cumulative angle) of every random term and of
-every preset lie within the Greenhall 99 % confidence interval (``edf_greenhall`` +
-``confidence_interval``) of the IEEE 952 closed forms; the innovations of the published bias
-truth are N(0, 1) for the exact discretisation and not for a "hold" one; the white term passes
-a chi-square variance test. Seeds are fixed; each closed form is written here or in
-allan_reference.py, not taken from the model.
+every preset lie within the chi-square interval (Greenhall's equivalent degrees of freedom) of
+the IEEE 952 closed forms; the innovations of the published bias truth are N(0, 1) for the
+exact discretisation and not for a "hold" one; the white term passes a chi-square variance
+test. Each test is a family of checks whose false-alarm rate is bounded
+(statistics_bounds.py) and runs with several seeds (its base seed + ``seed_offset``); each
+closed form is written here or in allan_reference.py, not taken from the model.
 """
 
 import math
 
-from allan_reference import (angle, assert_adev_within_bounds, CONFIDENCE, DT, flicker_avar,
+from allan_reference import (angle, assert_adev_within_bounds, bounds, DT, flicker_avar,
                              gauss_markov_avar, sensor_avar, simulate, TICKS)
 import allantools
 import mpmath
 import numpy
 from quat_ref_node.core.imu.error_model import error_model_spec, preset
 from scipy import stats
+from statistics_bounds import (check_confidence, correlation_bound, FAMILY_FALSE_ALARM,
+                               normal_quantile)
 
 
-def test_white_noise_allan_deviation_is_n_over_root_tau():
+def test_white_noise_allan_deviation_is_n_over_root_tau(seed_offset):
     """White noise of density N: ADEV**2 = N**2 / tau, for tau = 0.01 ... 10 s."""
     density = 1.0e-3
-    values, _ = simulate(error_model_spec('custom', 11, gyro={'noise_density': density}))
+    values, _ = simulate(error_model_spec('custom', 11 + seed_offset,
+                                          gyro={'noise_density': density}))
     assert_adev_within_bounds(angle(values['measured_increments'], 0),
                               lambda tau: density**2 / tau,
-                              [(1, 0), (10, 0), (100, 0), (1000, 0)])
+                              [(1, 0), (10, 0), (100, 0), (1000, 0)], check_confidence(4))
 
 
-def test_white_noise_passes_the_chi_square_variance_test():
+def test_white_noise_passes_the_chi_square_variance_test(seed_offset):
     """Sum of y**2 / (N**2 dt) over 3 x 100 000 ticks is chi-square with 300 000 d.o.f."""
     density = 2.0e-4
-    values, _ = simulate(error_model_spec('custom', 12, gyro={'noise_density': density}),
-                         ticks=100_000)
+    spec = error_model_spec('custom', 12 + seed_offset, gyro={'noise_density': density})
+    values, _ = simulate(spec, ticks=100_000)
     statistic = numpy.sum(values['measured_increments']**2) / (density**2 * DT)
     p = stats.chi2.cdf(statistic, 300_000)
-    assert 0.005 < p < 0.995, (statistic, p)
+    assert FAMILY_FALSE_ALARM / 2 < p < 1 - FAMILY_FALSE_ALARM / 2, (statistic, p)
 
 
-def test_rate_random_walk_allan_deviation_is_k_squared_tau_over_3():
+def test_rate_random_walk_allan_deviation_is_k_squared_tau_over_3(seed_offset):
     """Rate random walk K alone: ADEV**2 = K**2 tau / 3 at every tau = m dt (exact integral)."""
     k = 1.0e-4
-    values, _ = simulate(error_model_spec('custom', 13, gyro={'random_walk': k}))
+    values, _ = simulate(error_model_spec('custom', 13 + seed_offset, gyro={'random_walk': k}))
     assert_adev_within_bounds(angle(values['measured_increments'], 1),
                               lambda tau: k**2 * tau / 3.0,
-                              [(1, -2), (10, -2), (100, -2), (1000, -2)])
+                              [(1, -2), (10, -2), (100, -2), (1000, -2)], check_confidence(4))
 
 
-def test_gauss_markov_allan_deviation_follows_its_closed_form():
+def test_gauss_markov_allan_deviation_follows_its_closed_form(seed_offset):
     """One Gauss-Markov bias (sigma, tau_c = 1 s) below, at and far above tau_c."""
     sigma, tau_c = 1.0e-3, 1.0
-    values, _ = simulate(error_model_spec('custom', 14, gyro={'markov': [(sigma, tau_c)]}))
+    values, _ = simulate(error_model_spec('custom', 14 + seed_offset,
+                                          gyro={'markov': [(sigma, tau_c)]}))
     assert_adev_within_bounds(angle(values['measured_increments'], 2),
                               lambda tau: gauss_markov_avar(sigma, tau_c, tau),
-                              [(10, -2), (100, -2), (3000, 0)])
+                              [(10, -2), (100, -2), (3000, 0)], check_confidence(3))
 
 
-def test_bias_instability_allan_deviation_is_the_decade_sum_and_flat_at_f():
+def test_bias_instability_allan_deviation_is_the_decade_sum_and_flat_at_f(seed_offset):
     """Bias instability F over [0.1, 100] s: the decade GM sum, flat near F in [1, 10] s."""
     floor, low, high = 1.0e-4, 0.1, 100.0
     for span_low, span_high in [(low, high), (1.0, 1.0e6)]:
         for tau in numpy.geomspace(10 * span_low, span_high / 10, 60):
             ratio = math.sqrt(flicker_avar(floor, span_low, span_high, tau)) / floor
             assert 0.977 <= ratio <= 1.010, (span_low, span_high, tau, ratio)
-    values, _ = simulate(error_model_spec('custom', 15, gyro={
+    values, _ = simulate(error_model_spec('custom', 15 + seed_offset, gyro={
         'bias_instability': floor, 'bias_instability_tau_min': low,
         'bias_instability_tau_max': high}))
     assert_adev_within_bounds(angle(values['measured_increments'], 0),
                               lambda tau: flicker_avar(floor, low, high, tau),
-                              [(100, -1), (1000, -1)])
+                              [(100, -1), (1000, -1)], check_confidence(2))
 
 
-def test_delta_quantization_adds_white_phase_noise_3_q2_over_tau2():
+def test_delta_quantization_adds_white_phase_noise_3_q2_over_tau2(seed_offset):
     """Delta quantum q under white noise of 2 q per tick: ADEV**2 = N**2/tau + q**2/(4 tau**2)."""
     quantum = 1.0e-6
     density = 2.0 * quantum / math.sqrt(DT)
-    values, _ = simulate(error_model_spec('custom', 16, gyro={
+    values, _ = simulate(error_model_spec('custom', 16 + seed_offset, gyro={
         'noise_density': density, 'quantization': 'delta', 'quantum': quantum}))
     increments = values['measured_increments']
     counts = numpy.rint(increments / quantum)
@@ -84,11 +89,10 @@ def test_delta_quantization_adds_white_phase_noise_3_q2_over_tau2():
     q_rms = quantum / math.sqrt(12.0)  # Q: the angle rounding error's standard deviation
     assert_adev_within_bounds(angle(increments, 0),
                               lambda tau: density**2 / tau + 3.0 * q_rms**2 / tau**2,
-                              [(1, 0), (2, 0), (4, 0)])
-    # Without the quantization term the closed form is outside the interval at m = 1.
+                              [(1, 0), (2, 0), (4, 0)], check_confidence(3))
+    # Without the quantization term the closed form (3 % lower) is outside the interval at m = 1.
     used, devs, _, _ = allantools.oadev(angle(increments, 0), rate=1.0 / DT, taus=[DT])
-    edf = allantools.edf_greenhall(alpha=0, d=2, m=1, N=TICKS + 1, overlapping=True)
-    low, _ = allantools.confidence_interval(devs[0], edf, ci=CONFIDENCE)
+    low, _ = bounds(devs[0], 1, 0, TICKS + 1, check_confidence(3))
     assert density / math.sqrt(DT) < low
 
 
@@ -102,16 +106,16 @@ def test_rate_ramp_allan_deviation_is_r_tau_over_root_2():
     numpy.testing.assert_allclose(devs, ramp * numpy.array(used) / math.sqrt(2.0), rtol=1e-6)
 
 
-def test_accelerometer_terms_follow_the_same_closed_forms():
+def test_accelerometer_terms_follow_the_same_closed_forms(seed_offset):
     """Accelerometer white noise plus acceleration random walk: N**2/tau + K**2 tau/3."""
     density, k = 1.0e-3, 2.0e-4
-    values, _ = simulate(error_model_spec('custom', 18, accel={'noise_density': density,
-                                                               'random_walk': k}),
-                         with_force=True)
+    spec = error_model_spec('custom', 18 + seed_offset,
+                            accel={'noise_density': density, 'random_walk': k})
+    values, _ = simulate(spec, with_force=True)
     assert not numpy.any(values['measured_increments'])  # the gyro has no error term
     assert_adev_within_bounds(angle(values['measured_velocity_increments'], 0),
                               lambda tau: density**2 / tau + k**2 * tau / 3.0,
-                              [(1, 0), (100, 0), (1000, -2)])
+                              [(1, 0), (100, 0), (1000, -2)], check_confidence(3))
 
 
 def gm_discretisation(sigma: float, tau: float, dt: float):
@@ -160,46 +164,55 @@ def innovations(beta, increments, beta0, decay, carry, q11, q12, q22):
     return z1, z2
 
 
-def test_gauss_markov_innovations_of_the_bias_truth_are_standard_normal():
-    """KS: the published bias's innovations are N(0, 1); a 'hold' discretisation fails z2."""
+def test_gauss_markov_innovations_of_the_bias_truth_are_standard_normal(seed_offset):
+    """
+    KS: the published bias's innovations are N(0, 1); a 'hold' discretisation fails z2.
+
+    13 checks share the family's false-alarm rate: per axis the two KS tests, the
+    correlation of z1 and z2 (Fisher's bound) and the lag-1 regression of the bias (within
+    z standard errors ``sqrt((1 - a**2) / n)``); then the hold's z1.
+    """
     sigma, tau, ticks = 2.0e-3, 0.05, 20_000  # dt / tau = 0.2
-    spec = error_model_spec('custom', 19, gyro={'markov': [{'sigma': sigma, 'tau': tau}]})
+    spec = error_model_spec('custom', 19 + seed_offset,
+                            gyro={'markov': [{'sigma': sigma, 'tau': tau}]})
     values, model = simulate(spec, ticks=ticks)
     constants = gm_discretisation(sigma, tau, DT)
     beta0 = model.description().realised['gyro'].markov_initial[0]
+    confidence = check_confidence(13)
     for axis in range(3):
         beta = values['gyro_bias_rate_at_end'][:, axis]
         increments = values['gyro_bias_mean_rate'][:, axis] * DT
         z1, z2 = innovations(beta, increments, beta0[axis], *constants)
-        assert stats.kstest(z1, 'norm').pvalue > 0.001
-        assert stats.kstest(z2, 'norm').pvalue > 0.001
-        assert abs(numpy.corrcoef(z1, z2)[0, 1]) < 0.03
-        # Lag-1 regression of the bias: a within 4 standard errors sqrt((1 - a**2) / n).
+        assert stats.kstest(z1, 'norm').pvalue > 1 - confidence
+        assert stats.kstest(z2, 'norm').pvalue > 1 - confidence
+        assert abs(numpy.corrcoef(z1, z2)[0, 1]) < correlation_bound(ticks, confidence)
         decay = constants[0]
         estimate = numpy.dot(beta[1:], beta[:-1]) / numpy.dot(beta[:-1], beta[:-1])
-        assert abs(estimate - decay) < 4.0 * math.sqrt((1.0 - decay**2) / ticks)
+        assert abs(estimate - decay) < (normal_quantile(confidence)
+                                        * math.sqrt((1.0 - decay**2) / ticks))
     # The same bias held constant over each tick: beta is right, its integral is not.
     decay, _, q11, _, _ = constants
-    rng = numpy.random.default_rng(20)
+    rng = numpy.random.default_rng(20 + seed_offset)
     held = numpy.empty(ticks)
     previous = beta0[0]
     for n, noise in enumerate(rng.standard_normal(ticks) * math.sqrt(q11)):
         held[n] = previous = decay * previous + noise
     hold_increments = DT * numpy.concatenate([[beta0[0]], held[:-1]])
     z1, z2 = innovations(held, hold_increments, beta0[0], *constants)
-    assert stats.kstest(z1, 'norm').pvalue > 0.001
+    assert stats.kstest(z1, 'norm').pvalue > 1 - confidence
     assert stats.kstest(z2, 'norm').pvalue < 1e-10
 
 
-def test_rate_random_walk_innovations_are_standard_normal_and_hold_fails():
+def test_rate_random_walk_innovations_are_standard_normal_and_hold_fails(seed_offset):
     """RRW: Q = K**2 [[dt, dt**2/2], [dt**2/2, dt**3/3]] whitens the bias truth; hold does not."""
     k, ticks = 1.0e-3, 20_000
-    values, _ = simulate(error_model_spec('custom', 21, gyro={'random_walk': k}), ticks=ticks)
+    values, _ = simulate(error_model_spec('custom', 21 + seed_offset, gyro={'random_walk': k}),
+                         ticks=ticks)
     constants = (1.0, DT, k**2 * DT, k**2 * DT**2 / 2.0, k**2 * DT**3 / 3.0)
     beta = values['gyro_bias_rate_at_end'][:, 1]
     z1, z2 = innovations(beta, values['gyro_bias_mean_rate'][:, 1] * DT, 0.0, *constants)
-    assert stats.kstest(z1, 'norm').pvalue > 0.001
-    assert stats.kstest(z2, 'norm').pvalue > 0.001
+    assert stats.kstest(z1, 'norm').pvalue > 1 - check_confidence(2)
+    assert stats.kstest(z2, 'norm').pvalue > 1 - check_confidence(2)
     hold = DT * numpy.concatenate([[0.0], beta[:-1]])
     assert stats.kstest(innovations(beta, hold, 0.0, *constants)[1], 'norm').pvalue < 1e-10
 
@@ -224,15 +237,20 @@ def test_preset_table_matches_the_closed_forms():
             assert abs(value - float(printed)) <= half_unit, (name, tau, value, printed)
 
 
-def test_preset_allan_deviations_are_within_bounds():
+def test_preset_allan_deviations_are_within_bounds(seed_offset):
     """Each preset, simulated for an hour at 100 Hz, matches its closed forms (both sensors)."""
-    for name in ('consumer', 'tactical', 'navigation'):
-        spec = preset(name, seed=22)
+    specs = [preset(name, seed=22 + seed_offset)
+             for name in ('consumer', 'tactical', 'navigation')]
+    gyro_checks, accel_checks = [(1, 0), (100, 0), (1000, 0)], [(1, 0), (100, 0)]
+    checks = sum(len(gyro_checks) + (len(accel_checks) if any(spec.accel.noise_density) else 0)
+                 for spec in specs)
+    confidence = check_confidence(checks)
+    for spec in specs:
         values, _ = simulate(spec, with_force=True)
         assert_adev_within_bounds(angle(values['measured_increments'], 0),
-                                  lambda tau: sensor_avar(spec.gyro, tau, True),
-                                  [(1, 0), (100, 0), (1000, 0)])
+                                  lambda tau: sensor_avar(spec.gyro, tau, True), gyro_checks,
+                                  confidence)
         if any(spec.accel.noise_density):
             assert_adev_within_bounds(angle(values['measured_velocity_increments'], 1),
                                       lambda tau: sensor_avar(spec.accel, tau, True),
-                                      [(1, 0), (100, 0)])
+                                      accel_checks, confidence)
