@@ -4,9 +4,9 @@ Test helper: the acceptance bands of the statistical tests, and the seeds they r
 Each statistical test is one family of checks on seeded random draws. The family may fail,
 without a fault, with probability at most :data:`FAMILY_FALSE_ALARM`: its k checks each take
 the Šidák confidence ``(1 - FAMILY_FALSE_ALARM)**(1 / k)`` (exact for independent checks,
-and within 1 % of Bonferroni's bound, which holds for any dependence, at these rates). About
-twenty families run per seed, so a change of the random stream turns the suite red with
-probability about 2 %% of that, unless something is wrong.
+and within 1 % of Bonferroni's bound, which holds for any dependence, at these rates). The
+suite has 27 such families, each run with two seeds: a change of the random stream turns it
+red with probability at most 54 * 1e-4, about 0.5 %, unless something is wrong.
 
 Every statistical test takes the fixture argument ``seed_offset`` (added by conftest.py) and
 draws with ``its base seed + seed_offset``. By default two offsets run, 0 and 1000;
@@ -20,7 +20,7 @@ from typing import List, Tuple
 from scipy import stats
 
 #: The probability that one statistical test fails although the model is right.
-FAMILY_FALSE_ALARM = 1e-3
+FAMILY_FALSE_ALARM = 1e-4
 #: Seeds of one test differ by this much, so the sweeps of two tests do not meet.
 SEED_STRIDE = 1000
 #: Seeds each statistical test runs with, unless --statistics-seeds says otherwise.
