@@ -30,6 +30,9 @@ CAMPAIGN_KEYS = ('motions', 'errors', 'seeds', 'durations', 'estimators', 'block
 MOTION_KEYS_EXTRA = ('name', 'params_file', 'node_name')
 #: Largest campaign, in runs: a typo in a seed range should not queue a billion runs.
 MAX_RUNS = 10_000_000
+#: Longest run, s (about 32 years): its last stamp, about duration x 1e9 ns, fits int64 at
+#: any tick.
+MAX_DURATION_S = 1.0e9
 
 
 def _entry(where: str, value: Any, allowed: str) -> CampaignError:
@@ -192,7 +195,7 @@ def parse_seeds(value: Any) -> List[int]:
 
 def parse_durations(value: Any) -> List[float]:
     """
-    Return the durations, s: a number or a list of positive numbers.
+    Return the durations, s: a number or a list of positive numbers, each listed once.
 
     :param value: the ``durations`` entry of the campaign file.
     :raises CampaignError: naming the entry.
@@ -202,8 +205,13 @@ def parse_durations(value: Any) -> List[float]:
         raise _entry('durations', value, 'a positive number of seconds, or a list of them')
     for index, duration in enumerate(values):
         if (isinstance(duration, bool) or not isinstance(duration, (int, float))
-                or not math.isfinite(duration) or duration <= 0.0):
-            raise _entry(f'durations[{index}]', duration, 'a positive number of seconds')
+                or not math.isfinite(duration) or not 0.0 < duration <= MAX_DURATION_S):
+            raise _entry(f'durations[{index}]', duration, 'a positive number of seconds, at '
+                         f'most {MAX_DURATION_S:g}')
+        if float(duration) in values[:index]:
+            # Its runs would have the keys of the earlier one's: computed twice, reported once.
+            raise _entry(f'durations[{index}]', duration, 'a duration listed once (it equals '
+                         f'durations[{values.index(duration)}])')
     return [float(duration) for duration in values]
 
 

@@ -30,6 +30,11 @@ Array = NDArray[numpy.float64]
 
 #: ``step(stamps_ns, dtheta, dv, mag) -> quaternions or (quaternions, covariances)``.
 StepFunction = Callable[..., Any]
+#: numpy dtype kinds of a user's outputs taken as numbers: integers and floats.
+REAL_KINDS = 'iuf'
+#: Largest departure of an estimate's norm from 1: the attitude is a unit quaternion, and
+#: one of another norm is a mistake (float32 rounding is 1e-7).
+UNIT_TOLERANCE = 1e-6
 
 
 class _Builtin:
@@ -45,7 +50,7 @@ class _Builtin:
 
 
 class _User:
-    """A user's step function, checked: one quaternion (and covariance) per tick."""
+    """A user's step function, checked: one real unit quaternion (and covariance) per tick."""
 
     def __init__(self, step: StepFunction, name: str) -> None:
         self.step = step
@@ -63,17 +68,40 @@ class _User:
                                      f'{len(output)}; expected quaternions or (quaternions, '
                                      'covariances)')
             output, covariances = output
-        quaternions = numpy.asarray(output, dtype=float)
-        if quaternions.shape != (count, 4):
-            raise EstimatorError(f'estimator {self.name!r} returned quaternions of shape '
-                                 f'{quaternions.shape}; expected ({count}, 4), one per tick')
+        quaternions = self._real('quaternions', output, (count, 4), 'one per tick')
+        self._check_unit(first, quaternions)
         if covariances is not None:
-            covariances = numpy.asarray(covariances, dtype=float)
-            if covariances.shape != (count, 3, 3):
-                raise EstimatorError(f'estimator {self.name!r} returned covariances of shape '
-                                     f'{covariances.shape}; expected ({count}, 3, 3)')
+            covariances = self._real('covariances', covariances, (count, 3, 3), '')
         ticks = numpy.arange(first, first + count, dtype=numpy.int64)
         return ticks, quaternions, covariances
+
+    def _real(self, what: str, output: Any, shape: Tuple[int, ...], per: str) -> Array:
+        """Return an output as float64, refusing other shapes and complex or other values."""
+        values = numpy.asarray(output)
+        if values.dtype.kind not in REAL_KINDS:
+            # A cast would drop imaginary parts (or fail on objects) without a word.
+            raise EstimatorError(f'estimator {self.name!r} returned {what} of dtype '
+                                 f'{values.dtype}; expected real numbers (float or integer)')
+        if values.shape != shape:
+            shown = ', '.join(map(str, shape))
+            raise EstimatorError(f'estimator {self.name!r} returned {what} of shape '
+                                 f'{values.shape}; expected ({shown})' + (f', {per}' if per
+                                                                          else ''))
+        return values.astype(float, copy=False)
+
+    def _check_unit(self, first: int, quaternions: Array) -> None:
+        """Refuse a block with a quaternion that is not finite or not of unit norm."""
+        with numpy.errstate(all='ignore'):
+            deviations = numpy.abs(numpy.linalg.norm(quaternions, axis=1) - 1.0)
+        bad = ~(deviations <= UNIT_TOLERANCE)  # NaN compares false: bad too
+        if not bad.any():
+            return
+        index = int(numpy.argmax(bad))
+        others = int(bad.sum()) - 1
+        raise EstimatorError(
+            f'estimator {self.name!r} returned {quaternions[index].tolist()!r} at tick '
+            f'{first + index}' + (f' (and {others} more in its block)' if others else '')
+            + f'; expected finite unit quaternions, | |q| - 1 | <= {UNIT_TOLERANCE:g}')
 
 
 def checkpoint_ticks(ticks: int, checkpoints: int) -> NDArray[numpy.int64]:

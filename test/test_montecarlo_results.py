@@ -1,0 +1,134 @@
+"""
+Tests that a campaign's data is never wrong: estimates, its entries.
+
+A user's estimator that returns NaN, zero, non-unit or complex quaternions fails its run (no
+placeholder reaches a table); a duration listed twice is refused by name.
+"""
+
+import math
+import os
+
+import numpy
+import pytest
+from quat_ref_node.cli import main
+from quat_ref_node.core.campaign.campaign_file import parse_campaign
+from quat_ref_node.core.campaign.computation import compute_run
+from quat_ref_node.core.campaign.runs import CampaignError
+from quat_ref_node.parameters import read_params_file, resolve
+import yaml
+
+REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TESTS = os.path.dirname(os.path.abspath(__file__))
+CONING = {'name': 'coning', 'model': 'coning', 'alpha': 0.02, 'omega': 30.0, 'dt': 0.002}
+#: What the bad estimator returns for each ``options.kind``, from a block's true-ish attitudes.
+BAD_OUTPUTS = {
+    'nan': lambda q: numpy.full_like(q, numpy.nan),
+    'zero': numpy.zeros_like,
+    'nan_on_some_ticks': lambda q: numpy.where(numpy.arange(len(q))[:, None] % 7 == 3,
+                                               numpy.nan, q),
+    'infinite': lambda q: numpy.where(numpy.arange(len(q))[:, None] == 5, numpy.inf, q),
+    'twice_unit': lambda q: 2.0 * q,
+    'complex': lambda q: q + 0.5j,
+}
+
+#: A run's error scores, NaN in a failed run's row.
+SCORES = ('rms_rad', 'max_rad', 'final_rad', 'drift_rad_per_s', 'tilt_rms_rad', 'yaw_rms_rad')
+
+
+def bad_estimator(setup):
+    """Return a step that holds the initial attitude, spoiled as ``options.kind`` says."""
+    spoil = BAD_OUTPUTS[setup['options']['kind']]
+
+    def step(stamps_ns, dtheta, dv, mag):
+        return spoil(numpy.tile(setup['initial_attitude'], (len(stamps_ns), 1)))
+    return step
+
+
+def bad(kind: str) -> dict:
+    """Return the campaign entry of the bad estimator of one kind."""
+    return {'name': kind, 'entry_point': 'test_montecarlo_results:bad_estimator',
+            'path': TESTS, 'options': {'kind': kind}}
+
+
+def campaign_document(seeds: int = 2, estimators=('rotvec2',), duration: float = 0.5) -> dict:
+    """Return a small campaign: one motion, one grade, ``seeds`` seeds."""
+    return {'motions': [dict(CONING)], 'errors': ['tactical'],
+            'seeds': {'first': 0, 'count': seeds}, 'durations': [duration],
+            'estimators': list(estimators), 'block_size': 100, 'checkpoints': 10}
+
+
+def parse(document: dict):
+    """Return the campaign of a document."""
+    return parse_campaign(document, REPOSITORY,
+                          lambda path, node: read_params_file(path, node).values, resolve)
+
+
+def write(tmp_path, document: dict) -> str:
+    """Write a campaign file; return its path."""
+    path = tmp_path / 'campaign.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return str(path)
+
+
+def montecarlo(campaign: str, out, *options: str) -> int:
+    """Run the command on a one-worker process pool with CSV tables; return its status."""
+    return main(['montecarlo', campaign, '--out', str(out), '--engine', 'processes',
+                 '--workers', '1', '--format', 'csv', *options])
+
+
+def csv_rows(path) -> list:
+    """Return the rows of a CSV table as dicts."""
+    import csv
+    with open(path, newline='') as stream:
+        return list(csv.DictReader(stream))
+
+
+# --- estimates -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize('kind', sorted(BAD_OUTPUTS))
+def test_a_non_finite_non_unit_or_complex_estimate_fails_its_run(kind):
+    """The run fails naming the estimator and the tick; no metric is a number."""
+    spec = parse(campaign_document(seeds=1, estimators=[bad(kind)])).runs[0]
+    result = compute_run(spec, resolve)
+    assert result.row['status'] == 'failed', result.row
+    message = result.row['message']
+    assert f'estimator {kind!r}' in message and 'expected' in message
+    assert '\n' not in message
+    if kind != 'complex':
+        assert 'tick' in message
+    assert all(math.isnan(result.row[name]) for name in SCORES)
+
+
+def test_no_placeholder_of_a_bad_estimator_reaches_the_tables(tmp_path, capsys):
+    """Exit 2, the bad runs listed as failed; the summary is the good estimator's alone."""
+    document = campaign_document(estimators=['rotvec2', bad('nan'), bad('zero'),
+                                             bad('nan_on_some_ticks')])
+    out = tmp_path / 'results'
+    assert montecarlo(write(tmp_path, document), out) == 2
+    error = capsys.readouterr().err
+    assert error.count('run failed:') == 6
+    rows = csv_rows(out / 'runs.csv')
+    assert {(row['estimator'], row['status']) for row in rows} == {
+        ('rotvec2', 'ok'), ('nan', 'failed'), ('zero', 'failed'),
+        ('nan_on_some_ticks', 'failed')}
+    assert all(float(row['max_rad']) >= 0.0 for row in rows if row['status'] == 'ok')
+    assert all(row['max_rad'] == 'nan' for row in rows if row['status'] == 'failed')
+    summary = csv_rows(out / 'summary.csv')
+    assert [row['estimator'] for row in summary] == ['rotvec2']
+    assert float(summary[0]['max_rad_mean']) > 0.0
+
+
+# --- entries -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize('durations, entry, allowed', [
+    ([1.0, 1.0], 'durations[1]', 'listed once'),
+    ([2.0, 1.0, 2], 'durations[2]', 'listed once'),
+    ([1.0, 2.0e9], 'durations[1]', 'at most 1e+09')])
+def test_a_duration_listed_twice_or_beyond_int64_stamps_is_refused_by_name(
+        durations, entry, allowed):
+    """Two equal durations would compute the same runs twice and report them once."""
+    document = campaign_document()
+    document['durations'] = durations
+    with pytest.raises(CampaignError) as caught:
+        parse(document)
+    assert caught.value.name == entry and allowed in str(caught.value)
