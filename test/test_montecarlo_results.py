@@ -1,10 +1,12 @@
 """
-Tests that a campaign's data is never wrong: estimates, its entries.
+Tests that a campaign's data is never wrong: estimates, result files, its entries.
 
 A user's estimator that returns NaN, zero, non-unit or complex quaternions fails its run (no
-placeholder reaches a table); a duration listed twice is refused by name.
+placeholder reaches a table); a result file that is damaged, empty, edited or another run's is
+computed again with a one-line note; a duration listed twice is refused by name.
 """
 
+import json
 import math
 import os
 
@@ -15,6 +17,7 @@ from quat_ref_node.core.campaign.campaign_file import parse_campaign
 from quat_ref_node.core.campaign.computation import compute_run
 from quat_ref_node.core.campaign.runs import CampaignError
 from quat_ref_node.parameters import read_params_file, resolve
+from quat_ref_node.runner.store import ResultStore
 import yaml
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -116,6 +119,87 @@ def test_no_placeholder_of_a_bad_estimator_reaches_the_tables(tmp_path, capsys):
     summary = csv_rows(out / 'summary.csv')
     assert [row['estimator'] for row in summary] == ['rotvec2']
     assert float(summary[0]['max_rad_mean']) > 0.0
+
+
+# --- result files --------------------------------------------------------------------------
+
+def edit_rms(text: str) -> str:
+    """Return a result file's text with its run's RMS error replaced by 123."""
+    data = json.loads(text)
+    data['result']['row']['rms_rad'] = 123.0
+    return json.dumps(data)
+
+
+def another_seed(text: str) -> str:
+    """Return a result file's text with its run's seed changed."""
+    data = json.loads(text)
+    data['result']['row']['seed'] = 99
+    return json.dumps(data)
+
+
+#: Ways a result file is spoiled: from its text and another run's file's text.
+SPOILS = {
+    'empty': lambda text, other: '',
+    'truncated': lambda text, other: text[:len(text) // 2],
+    'garbage': lambda text, other: '\xff\x00 not JSON',
+    'edited_rms': lambda text, other: edit_rms(text),
+    'edited_seed': lambda text, other: another_seed(text),
+    'another_runs': lambda text, other: other,
+    'without_key_version_checksum': lambda text, other: json.dumps(json.loads(text)['result']),
+    'another_version': lambda text, other: text.replace('"format_version": 1',
+                                                        '"format_version": 2'),
+}
+
+
+def test_each_spoiled_result_file_is_computed_again_with_a_one_line_note(tmp_path, capsys):
+    """Each spoiled file is named once (then counted); the rerun restores the tables."""
+    campaign = write(tmp_path, campaign_document(seeds=12))
+    out = tmp_path / 'results'
+    assert montecarlo(campaign, out) == 0
+    before = untimed(out / 'runs.csv')
+    files = [out / 'runs' / f'{row["key"]}.json' for row in before]
+    texts = [path.read_text() for path in files]
+    spoils = list(SPOILS.values()) + [SPOILS['truncated']] * 4
+    for index, (path, spoil) in enumerate(zip(files, spoils)):
+        path.write_text(spoil(texts[index], texts[index - 1]), encoding='utf-8')
+    capsys.readouterr()
+    assert montecarlo(campaign, out) == 0
+    error = capsys.readouterr().err.splitlines()
+    for index, path in enumerate(files):
+        notes = [line for line in error if str(path) in line]
+        assert len(notes) == (index < 10), (path, error)
+        assert all('computing it again' in line for line in notes)
+    assert 'quat_ref montecarlo: 2 more result files do not hold their runs; computing them ' \
+        'again' in error
+    assert any('12 runs, 0 already in' in line for line in error)
+    assert untimed(out / 'runs.csv') == before
+    assert montecarlo(campaign, out) == 0
+    assert '12 runs, 12 already in' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('kind', sorted(SPOILS))
+def test_the_store_says_why_a_file_does_not_hold_its_run(tmp_path, kind):
+    """One reason on one line; the intact file is read back as it was written."""
+    runs = parse(campaign_document(seeds=2, duration=0.05)).runs
+    results = [compute_run(spec, resolve) for spec in runs]
+    store = ResultStore(str(tmp_path))
+    for result in results:
+        store.save(result)
+    assert store.read(results[0].key)[0].as_dict() == results[0].as_dict()
+    path = store.path(results[0].key)
+    with open(path) as stream, open(store.path(results[1].key)) as other:
+        spoiled = SPOILS[kind](stream.read(), other.read())
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write(spoiled)
+    result, reason = store.read(results[0].key)
+    assert result is None and reason and '\n' not in reason and len(reason) < 200, reason
+    assert store.read('0' * 24) == (None, '')
+
+
+def untimed(path) -> list:
+    """Return the rows of a runs table in CSV, without the timings."""
+    return [{k: v for k, v in row.items() if k not in ('compute_s', 'ticks_per_s')}
+            for row in csv_rows(path)]
 
 
 # --- entries -------------------------------------------------------------------------------

@@ -93,8 +93,8 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_computes_only_the_missing_runs(tmp_pat
     kept = {}
     for name in names:
         with open(os.path.join(runs, name), encoding='utf-8') as stream:
-            data = json.load(stream)  # a half-written file would not parse
-        assert data['row']['status'] == 'ok' and f'{data["row"]["key"]}.json' == name
+            row = json.load(stream)['result']['row']  # a half-written file would not parse
+        assert row['status'] == 'ok' and f'{row["key"]}.json' == name
         kept[name] = os.stat(os.path.join(runs, name)).st_mtime_ns
     assert 0 < len(kept) < RUNS, f'{len(kept)} of {RUNS} runs done: the signal came too late'
 

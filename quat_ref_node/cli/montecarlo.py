@@ -4,17 +4,19 @@ import argparse
 import os
 import sys
 import time
-from typing import Any, Dict, List
+from typing import Any, Callable, Dict, List, Sequence, Tuple
 
 from . import CommandError, EXIT_STATUS
 from .common import Progress
 from ..core.campaign.campaign_file import parse_campaign
-from ..core.campaign.runs import Campaign, CampaignError, RunResult
+from ..core.campaign.runs import Campaign, CampaignError, RunResult, RunSpec
 from ..core.campaign.summary import CampaignSummary
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
 
 #: Largest campaign file read, bytes.
 MAX_CAMPAIGN_BYTES = 1 << 20
+#: Result files that do not hold their run named one by one; the others are counted.
+NAMED_UNUSABLE_FILES = 10
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -97,11 +99,12 @@ def run(args: argparse.Namespace) -> int:
     campaign = load_campaign(args.campaign)
     folder = args.out or os.path.splitext(os.path.basename(args.campaign))[0] + '_results'
     store = ResultStore(folder)
-    keys = [spec.key() for spec in campaign.runs]
-    todo = [spec for spec, key in zip(campaign.runs, keys) if not store.has(key)]
-    reused = len(keys) - len(todo)
-    print(f'quat_ref montecarlo: {len(keys)} runs, {reused} already in {folder}, '
-          f'{len(todo)} to compute', file=sys.stderr)
+
+    def note(message: str) -> None:
+        print(f'quat_ref montecarlo: {message}', file=sys.stderr)
+
+    keys, todo, known = _plan(campaign.runs, store, folder, note)
+    reused = len(known)
     failed: Dict[str, RunResult] = {}
     progress = Progress(len(todo), 'montecarlo runs', min_seconds=0.0)
     done = [0]
@@ -111,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
         done[0] += 1
         if result.ok:
             store.save(result)
+            known[result.key] = result
             failed.pop(result.key, None)
         else:
             failed[result.key] = result
@@ -118,17 +122,15 @@ def run(args: argparse.Namespace) -> int:
                   f'{result.row["message"]}', file=sys.stderr)
         progress.update(done[0])
 
-    def note(message: str) -> None:
-        print(f'quat_ref montecarlo: {message}', file=sys.stderr)
-
     execute(todo, EngineOptions(engine=args.engine, scheduler=args.scheduler,
                                 workers=args.workers, runs_per_task=args.runs_per_task),
             on_result, note)
     progress.close()
     elapsed = time.monotonic() - start
-    results = [store.load(key) if store.has(key) else failed.get(key) for key in keys]
-    rows = [result.row for result in results if result is not None]
-    summary = CampaignSummary(result for result in results if result is not None)
+    known.update(failed)
+    results = [known[key] for key in keys if key in known]
+    rows = [result.row for result in results]
+    summary = CampaignSummary(results)
     extension = 'parquet' if args.format == 'parquet' else 'csv'
     write_table(rows, RUN_COLUMNS, os.path.join(folder, f'runs.{extension}'), args.format)
     table = summary.table()
@@ -148,6 +150,37 @@ def run(args: argparse.Namespace) -> int:
                            'others are stored: fix the estimator and run the campaign again to '
                            'compute only the failed ones')
     return 0
+
+
+def _plan(runs: Sequence[RunSpec], store: Any, folder: str, note: Callable[[str], None]
+          ) -> Tuple[List[str], List[RunSpec], Dict[str, RunResult]]:
+    """
+    Return every run's key, the runs to compute and the stored results; say how many.
+
+    A result file that does not hold its run (damaged, edited, another run's) is noted and
+    its run computed again.
+    """
+    keys: List[str] = []
+    todo: List[RunSpec] = []
+    known: Dict[str, RunResult] = {}
+    unusable = 0
+    for spec in runs:
+        key = spec.key()
+        keys.append(key)
+        stored, reason = store.read(key)
+        if stored is not None:
+            known[key] = stored
+            continue
+        todo.append(spec)
+        if reason:
+            unusable += 1
+            if unusable <= NAMED_UNUSABLE_FILES:
+                note(f'{store.path(key)} {reason}; computing it again')
+    if unusable > NAMED_UNUSABLE_FILES:
+        note(f'{unusable - NAMED_UNUSABLE_FILES} more result files do not hold their runs; '
+             'computing them again')
+    note(f'{len(keys)} runs, {len(known)} already in {folder}, {len(todo)} to compute')
+    return keys, todo, known
 
 
 def _describe(row: Dict[str, Any]) -> str:

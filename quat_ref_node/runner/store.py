@@ -1,26 +1,39 @@
-"""A campaign's results on disk: one file per run (by key), and the tables."""
+"""A campaign's results on disk: one file per run (by key), checked when read, and the tables."""
 
 import csv
+import hashlib
 import json
 import math
 import os
-from typing import Any, Dict, Sequence
+from typing import Any, Dict, Optional, Sequence, Tuple
 
+from ..core.bounded_json import parse_description
 from ..core.campaign.runs import METRICS, PARAMETER_FIELDS, RunResult, TIMINGS
+from ..core.errors import DescriptionError
 from ..formats.files import atomic_output, OutputError
 
 #: Table formats: Parquet (pyarrow) or CSV.
 FORMATS = ('parquet', 'csv')
 #: The columns of the runs table, in order.
 RUN_COLUMNS = PARAMETER_FIELDS + METRICS + TIMINGS
+#: The ``format`` and ``format_version`` of a result file: a change of its layout is a new
+#: version, and files of another are computed again.
+RESULT_FILE_FORMAT = 'quat_ref_run_result'
+RESULT_FILE_VERSION = 1
+#: Largest result file read, bytes (10000 checkpoints of two floats take about 0.5 MB).
+MAX_RESULT_FILE_BYTES = 1 << 23
+#: Deepest nesting of a result file: the file, its result, the row or a list.
+MAX_RESULT_FILE_DEPTH = 3
 
 
 class ResultStore:
     """
     A results folder: ``runs/KEY.json`` per completed run, written atomically.
 
-    A run is computed again only when its file is missing, so a campaign stopped or
-    extended is resumed by running it again; failed runs are not stored (they are retried).
+    A run is computed again only when its file is missing or does not hold it, so a campaign
+    stopped or extended is resumed by running it again; failed runs are not stored (they are
+    retried). A file holds its format and version, the run's key and a checksum of the result:
+    one damaged, edited or copied from another run is not taken for the run.
     """
 
     def __init__(self, folder: str) -> None:
@@ -46,31 +59,59 @@ class ResultStore:
         """
         return os.path.join(self.runs_folder, f'{key}.json')
 
-    def has(self, key: str) -> bool:
+    def read(self, key: str) -> Tuple[Optional[RunResult], str]:
         """
-        Return True when the run's result is stored.
+        Return a run's stored result, or None and why the file does not hold it.
 
         :param key: the run's key.
+        :returns: the result and ``''``; None and ``''`` when there is no file; None and the
+            reason when the file is unreadable, of another format or version, another run's,
+            or its checksum does not match.
         """
-        return os.path.isfile(self.path(key))
-
-    def load(self, key: str) -> RunResult:
-        """
-        Return a stored result.
-
-        :param key: the run's key.
-        """
-        with open(self.path(key), encoding='utf-8') as stream:
-            return RunResult.from_dict(json.load(stream))
+        path = self.path(key)
+        try:
+            with open(path, encoding='utf-8') as stream:
+                text = stream.read(MAX_RESULT_FILE_BYTES + 1)
+        except FileNotFoundError:
+            return None, ''
+        except (OSError, UnicodeDecodeError) as error:
+            return None, f'cannot be read ({getattr(error, "strerror", None) or error})'
+        try:
+            data = parse_description(text, 'result file', RESULT_FILE_FORMAT,
+                                     RESULT_FILE_VERSION, MAX_RESULT_FILE_BYTES,
+                                     MAX_RESULT_FILE_DEPTH)
+        except DescriptionError as error:
+            return None, f'is not a usable result file ({error.name}: expected {error.allowed})'
+        result = data.get('result')
+        if data.get('key') != key or not isinstance(result, dict) or result.get('key') != key:
+            return None, f'holds the result of another run (key {str(data.get("key"))[:40]!r})'
+        if data.get('checksum') != _checksum(result):
+            return None, 'does not match its checksum (edited or damaged)'
+        try:
+            loaded = RunResult.from_dict(result)
+        except (KeyError, TypeError, AttributeError):
+            return None, 'does not hold a run result'
+        if not loaded.ok:
+            return None, 'holds a failed run'
+        return loaded, ''
 
     def save(self, result: RunResult) -> None:
         """
-        Store a completed run's result (floats round-trip exactly).
+        Store a completed run's result (floats round-trip exactly) with its key and checksum.
 
         :param result: the result, ``ok``.
         """
+        data = result.as_dict()
+        document = {'format': RESULT_FILE_FORMAT, 'format_version': RESULT_FILE_VERSION,
+                    'key': result.key, 'checksum': _checksum(data), 'result': data}
         with atomic_output(self.path(result.key)) as stream:
-            json.dump(result.as_dict(), stream, allow_nan=False)
+            json.dump(document, stream, allow_nan=False)
+
+
+def _checksum(data: Dict[str, Any]) -> str:
+    """Return the SHA-256 of a result's canonical JSON text (floats by their repr)."""
+    text = json.dumps(data, sort_keys=True, separators=(',', ':'), allow_nan=False)
+    return 'sha256:' + hashlib.sha256(text.encode('utf-8')).hexdigest()
 
 
 def write_table(rows: Sequence[Dict[str, Any]], columns: Sequence[str], path: str,
