@@ -1,14 +1,17 @@
 """
-Tests that a campaign's data is never wrong: estimates, result files, its entries.
+Tests that a campaign's data is never wrong: estimates, result files, its size, its entries.
 
 A user's estimator that returns NaN, zero, non-unit or complex quaternions fails its run (no
 placeholder reaches a table); a result file that is damaged, empty, edited or another run's is
-computed again with a one-line note; a duration listed twice is refused by name.
+computed again with a one-line note; a campaign is expanded lazily, and one of more runs or
+ticks than the limits is refused before anything runs unless the options allow it; a duration
+listed twice is refused by name.
 """
 
 import json
 import math
 import os
+import tracemalloc
 
 import numpy
 import pytest
@@ -200,6 +203,82 @@ def untimed(path) -> list:
     """Return the rows of a runs table in CSV, without the timings."""
     return [{k: v for k, v in row.items() if k not in ('compute_s', 'ticks_per_s')}
             for row in csv_rows(path)]
+
+
+# --- size ----------------------------------------------------------------------------------
+
+def test_a_large_campaign_is_expanded_lazily():
+    """Four hundred thousand runs are counted, indexed and iterated without being held."""
+    document = campaign_document(seeds=200_000)
+    document['durations'] = [0.5, 1.0]
+    small = list(parse(campaign_document(seeds=3) | {'durations': [0.5, 1.0]}).runs)
+    tracemalloc.start()
+    try:
+        runs = parse(document).runs
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert len(runs) == 400_000
+    assert peak < 20 << 20, f'{peak} bytes held for {len(runs)} runs'
+    # The order is the eager one's: durations, then seeds innermost.
+    assert [(run.duration, run.seed) for run in small] == [
+        (0.5, 0), (0.5, 1), (0.5, 2), (1.0, 0), (1.0, 1), (1.0, 2)]
+    assert [runs[index].key() for index in (0, 1, 200_000)] == [
+        small[0].key(), small[1].key(), small[3].key()]
+    assert runs[-1].seed == 199_999 and runs[-1].duration == 1.0
+    assert [run.key() for run, _ in zip(runs, range(3))] == [run.key() for run in small[:3]]
+
+
+def test_a_campaign_beyond_the_run_limit_is_refused_before_anything_runs(tmp_path, capsys):
+    """Ten million seeds: refused at once naming --max-runs; nothing written."""
+    campaign = write(tmp_path, campaign_document(seeds=10_000_000))
+    out = tmp_path / 'results'
+    assert montecarlo(campaign, out) == 2
+    error = capsys.readouterr().err
+    assert error.count('\n') == 1, error
+    assert '10000000 runs' in error and '--max-runs' in error and '100000' in error
+    assert not out.exists()
+
+
+def test_the_run_limit_is_an_option_and_the_plan_is_printed_first(tmp_path, capsys):
+    """Three runs over --max-runs 2 are refused; with --max-runs 3 the plan says the ticks."""
+    campaign = write(tmp_path, campaign_document(seeds=3))
+    out = tmp_path / 'results'
+    assert montecarlo(campaign, out, '--max-runs', '2') == 2
+    error = capsys.readouterr().err
+    assert '3 runs' in error and '--max-runs 2' in error
+    assert not out.exists()
+    assert montecarlo(campaign, out, '--max-runs', '3') == 0
+    plan = capsys.readouterr().err.splitlines()[0]
+    assert plan.startswith('quat_ref montecarlo: 3 runs, 0 already in')
+    assert '750 ticks' in plan  # 3 runs of 0.5 s at 2 ms
+
+
+def test_runs_of_a_trillion_ticks_are_refused_unless_allowed(tmp_path, capsys):
+    """A tick of 1e-6 s for 1e6 s: refused naming --max-ticks and the ticks, at once."""
+    document = campaign_document(seeds=1, duration=1.0e6)
+    document['motions'][0]['dt'] = 1.0e-6
+    campaign = write(tmp_path, document)
+    out = tmp_path / 'results'
+    assert montecarlo(campaign, out) == 2
+    error = capsys.readouterr().err
+    assert error.count('\n') == 1 and '1000000000000 ticks' in error
+    assert '--max-ticks' in error
+    assert not out.exists()
+    short = write(tmp_path, campaign_document(seeds=2))
+    assert montecarlo(short, out, '--max-ticks', '499') == 2
+    assert '500 ticks' in capsys.readouterr().err
+    assert montecarlo(short, out, '--max-ticks', '500') == 0
+
+
+@pytest.mark.parametrize('option, value', [('--max-runs', '0'), ('--max-ticks', '-1'),
+                                           ('--max-runs', '20000000')])
+def test_a_limit_out_of_range_is_refused(tmp_path, capsys, option, value):
+    """The option is named with its range."""
+    campaign = write(tmp_path, campaign_document(seeds=1))
+    assert montecarlo(campaign, tmp_path / 'results', option, value) == 2
+    error = capsys.readouterr().err
+    assert option in error and value in error
 
 
 # --- entries -------------------------------------------------------------------------------

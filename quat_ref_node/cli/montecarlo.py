@@ -4,17 +4,22 @@ import argparse
 import os
 import sys
 import time
-from typing import Any, Callable, Dict, List, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Tuple
 
 from . import CommandError, EXIT_STATUS
 from .common import Progress
-from ..core.campaign.campaign_file import parse_campaign
-from ..core.campaign.runs import Campaign, CampaignError, RunResult, RunSpec
+from ..core.campaign.campaign_file import MAX_RUNS, parse_campaign
+from ..core.campaign.runs import Campaign, CampaignError, RunGrid, RunResult, RunSpec
 from ..core.campaign.summary import CampaignSummary
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
 
 #: Largest campaign file read, bytes.
 MAX_CAMPAIGN_BYTES = 1 << 20
+#: Largest campaign run without --max-runs: a typo in a seed range should ask first.
+DEFAULT_MAX_RUNS = 100_000
+#: Most ticks of all the runs together without --max-ticks: hours of one worker (1e5 to 1e6
+#: ticks/s), where a dt or duration off by a factor 1000 would take months.
+DEFAULT_MAX_TICKS = 1_000_000_000
 #: Result files that do not hold their run named one by one; the others are counted.
 NAMED_UNUSABLE_FILES = 10
 
@@ -51,6 +56,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              '%(default)s)')
     parser.add_argument('--runs-per-task', type=int, default=1, metavar='N',
                         help='runs per task: more for many short runs (default: %(default)s)')
+    parser.add_argument('--max-runs', type=int, default=DEFAULT_MAX_RUNS, metavar='N',
+                        help='refuse a campaign of more runs, before anything runs (default: '
+                             f'%(default)s; at most {MAX_RUNS})')
+    parser.add_argument('--max-ticks', type=int, default=DEFAULT_MAX_TICKS, metavar='N',
+                        help='refuse a campaign of more ticks, all its runs together, before '
+                             'anything runs (default: %(default)s)')
     parser.add_argument('--plot', metavar='FILE.png',
                         help='also draw error percentiles and the mean NEES against time')
     parser.set_defaults(handler=run)
@@ -96,7 +107,12 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f'--workers {args.workers}: give at least 1')
     if args.runs_per_task < 1:
         raise CommandError(f'--runs-per-task {args.runs_per_task}: give at least 1')
+    if not 1 <= args.max_runs <= MAX_RUNS:
+        raise CommandError(f'--max-runs {args.max_runs}: give 1 .. {MAX_RUNS}')
+    if args.max_ticks < 1:
+        raise CommandError(f'--max-ticks {args.max_ticks}: give at least 1')
     campaign = load_campaign(args.campaign)
+    _check_size(campaign.runs, args)
     folder = args.out or os.path.splitext(os.path.basename(args.campaign))[0] + '_results'
     store = ResultStore(folder)
 
@@ -152,10 +168,10 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plan(runs: Sequence[RunSpec], store: Any, folder: str, note: Callable[[str], None]
+def _plan(runs: RunGrid, store: Any, folder: str, note: Callable[[str], None]
           ) -> Tuple[List[str], List[RunSpec], Dict[str, RunResult]]:
     """
-    Return every run's key, the runs to compute and the stored results; say how many.
+    Return every run's key, the runs to compute and the stored results; say what it takes.
 
     A result file that does not hold its run (damaged, edited, another run's) is noted and
     its run computed again.
@@ -163,8 +179,8 @@ def _plan(runs: Sequence[RunSpec], store: Any, folder: str, note: Callable[[str]
     keys: List[str] = []
     todo: List[RunSpec] = []
     known: Dict[str, RunResult] = {}
-    unusable = 0
-    for spec in runs:
+    todo_ticks = unusable = 0
+    for index, spec in enumerate(runs):
         key = spec.key()
         keys.append(key)
         stored, reason = store.read(key)
@@ -172,6 +188,7 @@ def _plan(runs: Sequence[RunSpec], store: Any, folder: str, note: Callable[[str]
             known[key] = stored
             continue
         todo.append(spec)
+        todo_ticks += runs.ticks_at(index)
         if reason:
             unusable += 1
             if unusable <= NAMED_UNUSABLE_FILES:
@@ -179,8 +196,24 @@ def _plan(runs: Sequence[RunSpec], store: Any, folder: str, note: Callable[[str]
     if unusable > NAMED_UNUSABLE_FILES:
         note(f'{unusable - NAMED_UNUSABLE_FILES} more result files do not hold their runs; '
              'computing them again')
-    note(f'{len(keys)} runs, {len(known)} already in {folder}, {len(todo)} to compute')
+    note(f'{len(keys)} runs, {len(known)} already in {folder}, {len(todo)} to compute: '
+         f'{todo_ticks} ticks')
     return keys, todo, known
+
+
+def _check_size(runs: RunGrid, args: argparse.Namespace) -> None:
+    """Refuse a campaign of more runs or ticks than the options allow, before it runs."""
+    count = len(runs)
+    if count > args.max_runs:
+        raise CommandError(f'{args.campaign} has {count} runs, more than --max-runs '
+                           f'{args.max_runs}: give --max-runs {count} to run them (at most '
+                           f'{MAX_RUNS}), or fewer seeds')
+    ticks = runs.ticks()
+    if ticks > args.max_ticks:
+        raise CommandError(f'{args.campaign} has {ticks} ticks in all ({count} runs, the '
+                           f'longest of {runs.longest_ticks()} ticks), more than --max-ticks '
+                           f'{args.max_ticks}: give --max-ticks {ticks} to compute them, or '
+                           'shorter durations or a longer dt')
 
 
 def _describe(row: Dict[str, Any]) -> str:

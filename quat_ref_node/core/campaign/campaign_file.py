@@ -15,8 +15,8 @@ from typing import Any, Callable, Dict, List, Mapping, Sequence, Tuple
 import numpy
 from numpy.typing import NDArray
 
-from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, DEFAULT_CHECKPOINTS,
-                   EstimatorError, EstimatorSpec, RunSpec)
+from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, CampaignMotion,
+                   DEFAULT_CHECKPOINTS, EstimatorError, EstimatorSpec, RunGrid)
 from ..errors import ParameterError
 from ..motion.ticks import DEFAULT_BLOCK
 
@@ -68,14 +68,15 @@ def _motion_parameter_names() -> Tuple[str, ...]:
 def parse_motions(entries: Any, base_dir: str,
                   read_params: Callable[[str, str], Mapping[str, Any]],
                   check: Callable[[Mapping[str, Any]], Any],
-                  navigation_names: Sequence[str] = ()) -> List[Tuple[str, Dict]]:
+                  navigation_names: Sequence[str] = ()) -> List[CampaignMotion]:
     """
-    Return each motion's name and parameter values, checked.
+    Return each motion's name, parameter values and tick, checked.
 
     :param entries: the ``motions`` list of the campaign file.
     :param base_dir: the folder relative params files are found in.
     :param read_params: ``(path, node_name) -> values`` of a params file.
-    :param check: validates a full set of values (raises ParameterError), e.g. ``resolve``.
+    :param check: validates a full set of values (raises ParameterError) and returns their
+        configuration, which has ``dt_ns``: ``resolve``.
     :param navigation_names: the parameters of the navigation-grade motion (Earth rate,
         translation, lever arm, mounting, magnetometer), taken from params files and entries
         as the model's are.
@@ -109,13 +110,15 @@ def parse_motions(entries: Any, base_dir: str,
             raise _entry(where, dict(entry), 'a params_file: or model options (model:, its '
                          'parameters, dt:, gravity:)')
         try:
-            check(values)
+            config = check(values)
         except ParameterError as error:
             raise _entry(f'{where}.{error.name}', error.value, error.allowed) from None
         default = (os.path.splitext(os.path.basename(entry['params_file']))[0]
                    if 'params_file' in entry else str(values.get('model', 'motion')))
-        motions.append((_name(f'{where}.name', entry.get('name', default)), values))
-    _unique('motions', [name for name, _ in motions])
+        motions.append(CampaignMotion(name=_name(f'{where}.name', entry.get('name', default)),
+                                      values=tuple(sorted(values.items())),
+                                      dt_ns=config.dt_ns))
+    _unique('motions', [motion.name for motion in motions])
     return motions
 
 
@@ -160,9 +163,9 @@ def parse_errors(entries: Any) -> List[Tuple[str, str]]:
     return grades
 
 
-def parse_seeds(value: Any) -> List[int]:
+def parse_seeds(value: Any) -> Sequence[int]:
     """
-    Return the seeds: ``{first: A, count: N}`` (A .. A+N-1), or a list of seeds.
+    Return the seeds: ``{first: A, count: N}`` (A .. A+N-1, a range), or a list of seeds.
 
     :param value: the ``seeds`` entry of the campaign file.
     :raises CampaignError: naming the entry.
@@ -182,7 +185,7 @@ def parse_seeds(value: Any) -> List[int]:
         if count > MAX_RUNS or first + count - 1 > MAX_SEED:
             raise _entry('seeds.count', count, f'at most {MAX_RUNS}, with the last seed at '
                          f'most {MAX_SEED}')
-        seeds = list(range(first, first + count))
+        return range(first, first + count)
     else:
         raise _entry('seeds', value, allowed)
     for index, seed in enumerate(seeds):
@@ -190,7 +193,7 @@ def parse_seeds(value: Any) -> List[int]:
             raise _entry(f'seeds[{index}]', seed, allowed)
     if len(set(seeds)) != len(seeds):
         raise _entry('seeds', value, 'seeds that are all different')
-    return seeds
+    return tuple(seeds)
 
 
 def parse_durations(value: Any) -> List[float]:
@@ -327,14 +330,8 @@ def parse_campaign(document: Any, base_dir: str,
     if isinstance(checkpoints, bool) or not isinstance(checkpoints, int) or not (
             1 <= checkpoints <= 10000):
         raise _entry('checkpoints', checkpoints, 'an integer in [1, 10000]')
-    count = len(motions) * len(grades) * len(seeds) * len(durations) * len(estimators)
-    if count > MAX_RUNS:
+    runs = RunGrid(motions, grades, durations, estimators, seeds, block_size, checkpoints)
+    if len(runs) > MAX_RUNS:
         raise _entry('seeds', document['seeds'], f'a campaign of at most {MAX_RUNS} runs (this '
-                     f'one has {count})')
-    runs = tuple(
-        RunSpec(motion=motion, motion_values=tuple(sorted(values.items())), grade=grade,
-                errors=errors, seed=seed, duration=duration, estimator=estimator,
-                block_size=block_size, checkpoints=checkpoints)
-        for motion, values in motions for grade, errors in grades for duration in durations
-        for estimator in estimators for seed in seeds)
+                     f'one has {len(runs)})')
     return Campaign(runs=runs)

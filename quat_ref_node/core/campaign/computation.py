@@ -16,9 +16,9 @@ import numpy
 from numpy.typing import NDArray
 
 from .campaign_file import load_factory
-from .runs import EstimatorError, METRICS, RunResult, RunSpec
+from .runs import EstimatorError, METRICS, run_ticks, RunResult, RunSpec
 from ..algebra.rotation import conjugate, multiply, to_rotation_vector
-from ..algebra.timebase import duration_ticks, ns_to_seconds
+from ..algebra.timebase import ns_to_seconds
 from ..estimators.attitude import ALGORITHMS, Propagator
 from ..imu.stream import ImuStream
 from ..motion.ticks import TickBlock
@@ -187,7 +187,7 @@ def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
 
     config = resolve(dict(spec.motion_values))
     dt_ns = config.dt_ns
-    ticks = max(1, duration_ticks(spec.duration, dt_ns))
+    ticks = run_ticks(spec.duration, dt_ns)
     row['ticks'] = ticks
     timebase = config.timebase(0)
     errors = ErrorModelSpec.from_dict({**json.loads(spec.errors), 'seed': spec.seed})

@@ -14,15 +14,18 @@ Everything here is pure numpy; the engine that distributes the runs and the file
 file, the estimator interface, the result columns).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 import hashlib
+import itertools
 import json
 import math
-from typing import Any, Dict, List, Mapping, Tuple
+from typing import Any, Dict, Iterator, List, Mapping, Tuple, Union
 
 import numpy
 from numpy.typing import NDArray
 
+from ..algebra.timebase import duration_ticks
 from ..errors import ParameterError, QuatRefError
 from ..estimators.attitude import ALGORITHMS, INCREMENTS
 from ..motion.ticks import DEFAULT_BLOCK
@@ -182,6 +185,118 @@ def _finite_or_none(value: Any) -> Any:
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
+def run_ticks(duration: float, dt_ns: int) -> int:
+    """
+    Return the ticks of a run: its duration's, and at least one.
+
+    :param duration: the run's simulated time, s.
+    :param dt_ns: the motion's tick, ns.
+    """
+    return max(1, duration_ticks(duration, dt_ns))
+
+
+@dataclass(frozen=True)
+class CampaignMotion:
+    """
+    One motion of a campaign.
+
+    :param name: its name in the campaign.
+    :param values: its parameter values, sorted by name (a run's ``motion_values``).
+    :param dt_ns: its tick, ns (to count a run's ticks before it runs).
+    """
+
+    name: str
+    values: Tuple[Tuple[str, Any], ...]
+    dt_ns: int
+
+
+class RunGrid(Sequence[RunSpec]):
+    """
+    The runs of a campaign, each made when asked for: a product held as its factors.
+
+    The order is motions outermost, then grades, durations, estimators, seeds; ``grid[i]``
+    is the i-th run of that order without making the others, so a campaign of millions of
+    runs is counted, priced and refused before it takes any memory.
+    """
+
+    def __init__(self, motions: Sequence, grades: Sequence, durations: Sequence,
+                 estimators: Sequence, seeds: Sequence, block_size: int,
+                 checkpoints: int) -> None:
+        """
+        Hold the factors.
+
+        :param motions: the :class:`CampaignMotion` s.
+        :param grades: each grade's name and error model (JSON, seed 0).
+        :param durations: the durations, s.
+        :param estimators: the :class:`EstimatorSpec` s.
+        :param seeds: the seeds (a range is kept as one).
+        :param block_size: ticks per block.
+        :param checkpoints: time points kept per run.
+        """
+        self.motions = tuple(motions)
+        self.grades = tuple(grades)
+        self.durations = tuple(durations)
+        self.estimators = tuple(estimators)
+        self.seeds = seeds
+        self.block_size = block_size
+        self.checkpoints = checkpoints
+        # Innermost last: an index is these digits, in this mixed radix.
+        self._factors = (self.motions, self.grades, self.durations, self.estimators,
+                         self.seeds)
+
+    def __len__(self) -> int:
+        """Return the number of runs."""
+        return math.prod(len(factor) for factor in self._factors)
+
+    def __getitem__(self, index: Union[int, slice]) -> Any:
+        """
+        Return a run (or a list of them, for a slice).
+
+        :param index: its position in the campaign's order.
+        """
+        if isinstance(index, slice):
+            return [self[position] for position in range(len(self))[index]]
+        position = range(len(self))[index]  # IndexError out of range, negative from the end
+        digits = []
+        for factor in reversed(self._factors):
+            position, digit = divmod(position, len(factor))
+            digits.append(factor[digit])
+        return self._run(*reversed(digits))
+
+    def __iter__(self) -> Iterator[RunSpec]:
+        """Return the runs in order, one at a time."""
+        return itertools.starmap(self._run, itertools.product(*self._factors))
+
+    def _run(self, motion: CampaignMotion, grade: Tuple[str, str], duration: float,
+             estimator: EstimatorSpec, seed: int) -> RunSpec:
+        return RunSpec(motion=motion.name, motion_values=motion.values, grade=grade[0],
+                       errors=grade[1], seed=seed, duration=duration, estimator=estimator,
+                       block_size=self.block_size, checkpoints=self.checkpoints)
+
+    def ticks_at(self, index: int) -> int:
+        """
+        Return the ticks of the run at a position, without making it.
+
+        :param index: its position in the campaign's order.
+        """
+        position = range(len(self))[index] // (len(self.estimators) * len(self.seeds))
+        duration = self.durations[position % len(self.durations)]
+        motion = self.motions[position // (len(self.durations) * len(self.grades))]
+        return run_ticks(duration, motion.dt_ns)
+
+    def ticks(self) -> int:
+        """Return the ticks of all the runs together."""
+        per_motion_and_duration = len(self.grades) * len(self.estimators) * len(self.seeds)
+        return per_motion_and_duration * sum(run_ticks(duration, motion.dt_ns)
+                                             for motion in self.motions
+                                             for duration in self.durations)
+
+    def longest_ticks(self) -> int:
+        """Return the ticks of the longest run."""
+        return max(run_ticks(duration, motion.dt_ns) for motion in self.motions
+                   for duration in self.durations)
+
+
 @dataclass(frozen=True)
 class Campaign:
     """
@@ -190,4 +305,4 @@ class Campaign:
     :param runs: every run, motions outermost, then grades, durations, estimators, seeds.
     """
 
-    runs: Tuple[RunSpec, ...]
+    runs: RunGrid
