@@ -8,6 +8,7 @@ ticks than the limits is refused before anything runs unless the options allow i
 listed twice is refused by name.
 """
 
+import hashlib
 import json
 import math
 import os
@@ -227,6 +228,17 @@ def test_a_large_campaign_is_expanded_lazily():
         small[0].key(), small[1].key(), small[3].key()]
     assert runs[-1].seed == 199_999 and runs[-1].duration == 1.0
     assert [run.key() for run, _ in zip(runs, range(3))] == [run.key() for run in small[:3]]
+
+
+def test_a_run_key_is_the_hash_of_its_parameters_canonical_json():
+    """Keys made field by field are the hash of json.dumps of all the parameters at once."""
+    document = campaign_document(seeds=2, estimators=['rotvec2', bad('nan')])
+    white = {'name': 'white', 'error_model': 'custom', 'gyro': {'noise_density': 2.0e-4}}
+    document['errors'] = ['tactical', 'none', white]
+    document['durations'] = [0.5, 1.25]
+    for run in parse(document).runs:
+        text = json.dumps(run.parameters(), sort_keys=True, separators=(',', ':'))
+        assert run.key() == hashlib.sha256(text.encode('utf-8')).hexdigest()[:24]
 
 
 def test_a_campaign_beyond_the_run_limit_is_refused_before_anything_runs(tmp_path, capsys):

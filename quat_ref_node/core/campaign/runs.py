@@ -16,6 +16,7 @@ file, the estimator interface, the result columns).
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+import functools
 import hashlib
 import itertools
 import json
@@ -102,23 +103,43 @@ class RunSpec:
     block_size: int = DEFAULT_BLOCK
     checkpoints: int = DEFAULT_CHECKPOINTS
 
-    def parameters(self) -> Dict[str, Any]:
-        """Return what the key is computed from, as JSON values."""
-        return {'result_version': RESULT_VERSION, 'motion': self.motion,
-                'motion_values': dict(self.motion_values), 'grade': self.grade,
-                'errors': json.loads(self.errors), 'seed': self.seed,
-                'duration': self.duration, 'estimator': self.estimator.as_dict(),
-                'block_size': self.block_size, 'checkpoints': self.checkpoints}
+    def parameters(self, errors: bool = True) -> Dict[str, Any]:
+        """
+        Return what the key is computed from, as JSON values.
+
+        :param errors: include the error model (``errors``).
+        """
+        values = {'result_version': RESULT_VERSION, 'motion': self.motion,
+                  'motion_values': dict(self.motion_values), 'grade': self.grade,
+                  'seed': self.seed, 'duration': self.duration,
+                  'estimator': self.estimator.as_dict(), 'block_size': self.block_size,
+                  'checkpoints': self.checkpoints}
+        if errors:
+            values['errors'] = json.loads(self.errors)
+        return values
 
     def key(self) -> str:
         """Return the run's key: a hash of its parameters (the name of its result)."""
-        text = json.dumps(self.parameters(), sort_keys=True, separators=(',', ':'))
+        # The text json.dumps(self.parameters(), sort_keys=True, separators=(',', ':')) gives,
+        # field by field: the error model's part, the longest, is made once per grade.
+        parts = {name: _key_text(value) for name, value in self.parameters(errors=False).items()}
+        parts['errors'] = _errors_key_text(self.errors)
+        text = '{' + ','.join(f'{_key_text(name)}:{parts[name]}' for name in sorted(parts)) + '}'
         return hashlib.sha256(text.encode('utf-8')).hexdigest()[:24]
 
     def label(self) -> str:
         """Return a short description for messages."""
         return (f'motion={self.motion} grade={self.grade} seed={self.seed} '
                 f'duration={self.duration:g} estimator={self.estimator.name}')
+
+
+def _key_text(value: Any) -> str:
+    return json.dumps(value, sort_keys=True, separators=(',', ':'))
+
+
+@functools.lru_cache(maxsize=256)
+def _errors_key_text(errors: str) -> str:
+    return _key_text(json.loads(errors))
 
 
 #: The scalar fields of a run's row, after its parameters, in order.
