@@ -4,12 +4,12 @@ import argparse
 import os
 import sys
 import time
-from typing import Any, Dict, List
+from typing import Any, Callable, Dict, List, Tuple
 
 from . import CommandError, EXIT_STATUS
 from .common import Progress
-from ..core.campaign.campaign_file import parse_campaign
-from ..core.campaign.runs import Campaign, CampaignError, RunResult
+from ..core.campaign.campaign_file import MAX_RUNS, parse_campaign
+from ..core.campaign.runs import Campaign, CampaignError, RunGrid, RunResult, RunSpec
 from ..core.campaign.summary import CampaignSummary
 from ..core.errors import import_extra
 from ..formats.files import file_name
@@ -17,6 +17,13 @@ from ..parameters import NAVIGATION_PARAMETERS, read_params_file, read_yaml, res
 
 #: Largest campaign file read, bytes.
 MAX_CAMPAIGN_BYTES = 1 << 20
+#: Largest campaign run without --max-runs: a typo in a seed range should ask first.
+DEFAULT_MAX_RUNS = 100_000
+#: Most ticks of all the runs together without --max-ticks: hours of one worker (1e5 to 1e6
+#: ticks/s), where a dt or duration off by a factor 1000 would take months.
+DEFAULT_MAX_TICKS = 1_000_000_000
+#: Result files that do not hold their run named one by one; the others are counted.
+NAMED_UNUSABLE_FILES = 10
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -51,6 +58,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              '%(default)s)')
     parser.add_argument('--runs-per-task', type=int, default=1, metavar='N',
                         help='runs per task: more for many short runs (default: %(default)s)')
+    parser.add_argument('--max-runs', type=int, default=DEFAULT_MAX_RUNS, metavar='N',
+                        help='refuse a campaign of more runs, before anything runs (default: '
+                             f'%(default)s; at most {MAX_RUNS})')
+    parser.add_argument('--max-ticks', type=int, default=DEFAULT_MAX_TICKS, metavar='N',
+                        help='refuse a campaign of more ticks, all its runs together, before '
+                             'anything runs (default: %(default)s)')
     parser.add_argument('--plot', metavar='FILE.png',
                         help='also draw error percentiles and the mean NEES against time')
     parser.set_defaults(handler=run)
@@ -106,14 +119,20 @@ def run(args: argparse.Namespace) -> int:
     if args.runs_per_task < 1:
         raise CommandError(f'--runs-per-task {args.runs_per_task}: give at least 1')
     require_campaign_extras(args)
+    if not 1 <= args.max_runs <= MAX_RUNS:
+        raise CommandError(f'--max-runs {args.max_runs}: give 1 .. {MAX_RUNS}')
+    if args.max_ticks < 1:
+        raise CommandError(f'--max-ticks {args.max_ticks}: give at least 1')
     campaign = load_campaign(args.campaign)
+    _check_size(campaign.runs, args)
     folder = args.out or os.path.splitext(os.path.basename(args.campaign))[0] + '_results'
     store = ResultStore(folder)
-    keys = [spec.key() for spec in campaign.runs]
-    todo = [spec for spec, key in zip(campaign.runs, keys) if not store.has(key)]
-    reused = len(keys) - len(todo)
-    print(f'quat_ref montecarlo: {len(keys)} runs, {reused} already in {folder}, '
-          f'{len(todo)} to compute', file=sys.stderr)
+
+    def note(message: str) -> None:
+        print(f'quat_ref montecarlo: {message}', file=sys.stderr)
+
+    keys, todo, known = _plan(campaign.runs, store, folder, note)
+    reused = len(known)
     failed: Dict[str, RunResult] = {}
     progress = Progress(len(todo), 'montecarlo runs', min_seconds=0.0)
     done = [0]
@@ -123,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
         done[0] += 1
         if result.ok:
             store.save(result)
+            known[result.key] = result
             failed.pop(result.key, None)
         else:
             failed[result.key] = result
@@ -130,17 +150,15 @@ def run(args: argparse.Namespace) -> int:
                   f'{result.row["message"]}', file=sys.stderr)
         progress.update(done[0])
 
-    def note(message: str) -> None:
-        print(f'quat_ref montecarlo: {message}', file=sys.stderr)
-
     execute(todo, EngineOptions(engine=args.engine, scheduler=args.scheduler,
                                 workers=args.workers, runs_per_task=args.runs_per_task),
             on_result, note)
     progress.close()
     elapsed = time.monotonic() - start
-    results = [store.load(key) if store.has(key) else failed.get(key) for key in keys]
-    rows = [result.row for result in results if result is not None]
-    summary = CampaignSummary(result for result in results if result is not None)
+    known.update(failed)
+    results = [known[key] for key in keys if key in known]
+    rows = [result.row for result in results]
+    summary = CampaignSummary(results)
     extension = 'parquet' if args.format == 'parquet' else 'csv'
     write_table(rows, RUN_COLUMNS, os.path.join(folder, f'runs.{extension}'), args.format)
     table = summary.table()
@@ -160,6 +178,54 @@ def run(args: argparse.Namespace) -> int:
                            'others are stored: fix the estimator and run the campaign again to '
                            'compute only the failed ones')
     return 0
+
+
+def _plan(runs: RunGrid, store: Any, folder: str, note: Callable[[str], None]
+          ) -> Tuple[List[str], List[RunSpec], Dict[str, RunResult]]:
+    """
+    Return every run's key, the runs to compute and the stored results; say what it takes.
+
+    A result file that does not hold its run (damaged, edited, another run's) is noted and
+    its run computed again.
+    """
+    keys: List[str] = []
+    todo: List[RunSpec] = []
+    known: Dict[str, RunResult] = {}
+    todo_ticks = unusable = 0
+    for index, spec in enumerate(runs):
+        key = spec.key()
+        keys.append(key)
+        stored, reason = store.read(key)
+        if stored is not None:
+            known[key] = stored
+            continue
+        todo.append(spec)
+        todo_ticks += runs.ticks_at(index)
+        if reason:
+            unusable += 1
+            if unusable <= NAMED_UNUSABLE_FILES:
+                note(f'{store.path(key)} {reason}; computing it again')
+    if unusable > NAMED_UNUSABLE_FILES:
+        note(f'{unusable - NAMED_UNUSABLE_FILES} more result files do not hold their runs; '
+             'computing them again')
+    note(f'{len(keys)} runs, {len(known)} already in {folder}, {len(todo)} to compute: '
+         f'{todo_ticks} ticks')
+    return keys, todo, known
+
+
+def _check_size(runs: RunGrid, args: argparse.Namespace) -> None:
+    """Refuse a campaign of more runs or ticks than the options allow, before it runs."""
+    count = len(runs)
+    if count > args.max_runs:
+        raise CommandError(f'{args.campaign} has {count} runs, more than --max-runs '
+                           f'{args.max_runs}: give --max-runs {count} to run them (at most '
+                           f'{MAX_RUNS}), or fewer seeds')
+    ticks = runs.ticks()
+    if ticks > args.max_ticks:
+        raise CommandError(f'{args.campaign} has {ticks} ticks in all ({count} runs, the '
+                           f'longest of {runs.longest_ticks()} ticks), more than --max-ticks '
+                           f'{args.max_ticks}: give --max-ticks {ticks} to compute them, or '
+                           'shorter durations or a longer dt')
 
 
 def _describe(row: Dict[str, Any]) -> str:

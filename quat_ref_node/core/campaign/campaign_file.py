@@ -15,8 +15,8 @@ from typing import Any, Callable, Dict, List, Mapping, Sequence, Tuple
 import numpy
 from numpy.typing import NDArray
 
-from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, DEFAULT_CHECKPOINTS,
-                   EstimatorError, EstimatorSpec, RunSpec)
+from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, CampaignMotion,
+                   DEFAULT_CHECKPOINTS, EstimatorError, EstimatorSpec, RunGrid)
 from ..errors import ParameterError, quoted
 from ..motion.ticks import DEFAULT_BLOCK
 
@@ -30,6 +30,9 @@ CAMPAIGN_KEYS = ('motions', 'errors', 'seeds', 'durations', 'estimators', 'block
 MOTION_KEYS_EXTRA = ('name', 'params_file', 'node_name')
 #: Largest campaign, in runs: a typo in a seed range should not queue a billion runs.
 MAX_RUNS = 10_000_000
+#: Longest run, s (about 32 years): its last stamp, about duration x 1e9 ns, fits int64 at
+#: any tick.
+MAX_DURATION_S = 1.0e9
 
 
 def _entry(where: str, value: Any, allowed: str) -> CampaignError:
@@ -65,14 +68,15 @@ def _motion_parameter_names() -> Tuple[str, ...]:
 def parse_motions(entries: Any, base_dir: str,
                   read_params: Callable[[str, str], Mapping[str, Any]],
                   check: Callable[[Mapping[str, Any]], Any],
-                  navigation_names: Sequence[str] = ()) -> List[Tuple[str, Dict]]:
+                  navigation_names: Sequence[str] = ()) -> List[CampaignMotion]:
     """
-    Return each motion's name and parameter values, checked.
+    Return each motion's name, parameter values and tick, checked.
 
     :param entries: the ``motions`` list of the campaign file.
     :param base_dir: the folder relative params files are found in.
     :param read_params: ``(path, node_name) -> values`` of a params file.
-    :param check: validates a full set of values (raises ParameterError), e.g. ``resolve``.
+    :param check: validates a full set of values (raises ParameterError) and returns their
+        configuration, which has ``dt_ns``: ``resolve``.
     :param navigation_names: the parameters of the navigation-grade motion (Earth rate,
         translation, lever arm, mounting, magnetometer), taken from params files and entries
         as the model's are.
@@ -106,13 +110,15 @@ def parse_motions(entries: Any, base_dir: str,
             raise _entry(where, dict(entry), 'a params_file: or model options (model:, its '
                          'parameters, dt:, gravity:)')
         try:
-            check(values)
+            config = check(values)
         except ParameterError as error:
             raise _entry(f'{where}.{error.name}', error.value, error.allowed) from None
         default = (os.path.splitext(os.path.basename(entry['params_file']))[0]
                    if 'params_file' in entry else str(values.get('model', 'motion')))
-        motions.append((_name(f'{where}.name', entry.get('name', default)), values))
-    _unique('motions', [name for name, _ in motions])
+        motions.append(CampaignMotion(name=_name(f'{where}.name', entry.get('name', default)),
+                                      values=tuple(sorted(values.items())),
+                                      dt_ns=config.dt_ns))
+    _unique('motions', [motion.name for motion in motions])
     return motions
 
 
@@ -157,9 +163,9 @@ def parse_errors(entries: Any) -> List[Tuple[str, str]]:
     return grades
 
 
-def parse_seeds(value: Any) -> List[int]:
+def parse_seeds(value: Any) -> Sequence[int]:
     """
-    Return the seeds: ``{first: A, count: N}`` (A .. A+N-1), or a list of seeds.
+    Return the seeds: ``{first: A, count: N}`` (A .. A+N-1, a range), or a list of seeds.
 
     :param value: the ``seeds`` entry of the campaign file.
     :raises CampaignError: naming the entry.
@@ -179,7 +185,7 @@ def parse_seeds(value: Any) -> List[int]:
         if count > MAX_RUNS or first + count - 1 > MAX_SEED:
             raise _entry('seeds.count', count, f'at most {MAX_RUNS}, with the last seed at '
                          f'most {MAX_SEED}')
-        seeds = list(range(first, first + count))
+        return range(first, first + count)
     else:
         raise _entry('seeds', value, allowed)
     for index, seed in enumerate(seeds):
@@ -187,12 +193,12 @@ def parse_seeds(value: Any) -> List[int]:
             raise _entry(f'seeds[{index}]', seed, allowed)
     if len(set(seeds)) != len(seeds):
         raise _entry('seeds', value, 'seeds that are all different')
-    return seeds
+    return tuple(seeds)
 
 
 def parse_durations(value: Any) -> List[float]:
     """
-    Return the durations, s: a number or a list of positive numbers.
+    Return the durations, s: a number or a list of positive numbers, each listed once.
 
     :param value: the ``durations`` entry of the campaign file.
     :raises CampaignError: naming the entry.
@@ -202,8 +208,13 @@ def parse_durations(value: Any) -> List[float]:
         raise _entry('durations', value, 'a positive number of seconds, or a list of them')
     for index, duration in enumerate(values):
         if (isinstance(duration, bool) or not isinstance(duration, (int, float))
-                or not math.isfinite(duration) or duration <= 0.0):
-            raise _entry(f'durations[{index}]', duration, 'a positive number of seconds')
+                or not math.isfinite(duration) or not 0.0 < duration <= MAX_DURATION_S):
+            raise _entry(f'durations[{index}]', duration, 'a positive number of seconds, at '
+                         f'most {MAX_DURATION_S:g}')
+        if float(duration) in values[:index]:
+            # Its runs would have the keys of the earlier one's: computed twice, reported once.
+            raise _entry(f'durations[{index}]', duration, 'a duration listed once (it equals '
+                         f'durations[{values.index(duration)}])')
     return [float(duration) for duration in values]
 
 
@@ -319,14 +330,8 @@ def parse_campaign(document: Any, base_dir: str,
     if isinstance(checkpoints, bool) or not isinstance(checkpoints, int) or not (
             1 <= checkpoints <= 10000):
         raise _entry('checkpoints', checkpoints, 'an integer in [1, 10000]')
-    count = len(motions) * len(grades) * len(seeds) * len(durations) * len(estimators)
-    if count > MAX_RUNS:
+    runs = RunGrid(motions, grades, durations, estimators, seeds, block_size, checkpoints)
+    if len(runs) > MAX_RUNS:
         raise _entry('seeds', document['seeds'], f'a campaign of at most {MAX_RUNS} runs (this '
-                     f'one has {count})')
-    runs = tuple(
-        RunSpec(motion=motion, motion_values=tuple(sorted(values.items())), grade=grade,
-                errors=errors, seed=seed, duration=duration, estimator=estimator,
-                block_size=block_size, checkpoints=checkpoints)
-        for motion, values in motions for grade, errors in grades for duration in durations
-        for estimator in estimators for seed in seeds)
+                     f'one has {len(runs)})')
     return Campaign(runs=runs)
