@@ -314,6 +314,83 @@ def test_a_failing_user_estimator_fails_its_run_only_and_is_retried_next_time(tm
     assert '6 runs, 5 already in' in capsys.readouterr().err
 
 
+#: A user's module of estimators that end their run in ways no ``except Exception`` sees.
+RUDE_ESTIMATORS = """
+import numpy
+
+
+def _rude(error):
+    def factory(setup):
+        def step(stamps_ns, dtheta, dv, mag):
+            if setup['seed'] == 11:
+                raise error
+            return numpy.tile([1.0, 0.0, 0.0, 0.0], (len(stamps_ns), 1))
+        return step
+    return factory
+
+
+exits = _rude(SystemExit(0))
+interrupts = _rude(KeyboardInterrupt())
+"""
+
+
+def rude_campaign(folder, factory: str) -> str:
+    """Write the rude estimators and a campaign of seeds 10, 11, 12 on one; return its path."""
+    (folder / 'rude_estimators.py').write_text(RUDE_ESTIMATORS)
+    document = campaign_document(seeds=3, duration=0.2, estimators=[
+        {'name': 'rude', 'entry_point': f'rude_estimators:{factory}', 'path': str(folder)}])
+    document['errors'] = ['tactical']
+    path = folder / 'campaign.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return str(path)
+
+
+@pytest.mark.parametrize('factory, message', [('exits', 'SystemExit: 0'),
+                                              ('interrupts', 'KeyboardInterrupt')])
+def test_an_estimator_exiting_or_interrupting_fails_its_run_on_the_pool(tmp_path, capsys,
+                                                                        factory, message):
+    """SystemExit(0) is no success, KeyboardInterrupt no Ctrl-C: the run fails, exit 2."""
+    out = tmp_path / 'results'
+    assert main(['montecarlo', rude_campaign(tmp_path, factory), '--out', str(out),
+                 '--engine', 'processes', '--workers', '2', '--format', 'csv']) == 2
+    error = capsys.readouterr().err
+    assert (f'run failed: motion=coning grade=tactical seed=11 duration=0.2 s estimator=rude: '
+            f'{message}\n' in error), error
+    assert '1 of 3 runs failed' in error
+    assert len(os.listdir(out / 'runs')) == 2
+    rows = (out / 'runs.csv').read_text().splitlines()
+    assert len(rows) == 4 and sum(',failed,' in row for row in rows) == 1
+
+
+@pytest.mark.parametrize('factory, message', [('exits', 'SystemExit: 0'),
+                                              ('interrupts', 'KeyboardInterrupt')])
+def test_an_estimator_exiting_or_interrupting_fails_its_run_on_dask(tmp_path, capfd, cluster,
+                                                                    factory, message):
+    """On a Dask worker too: the run fails at once, no worker dies, no traceback is printed."""
+    runs = parse_campaign(yaml.safe_load(open(rude_campaign(tmp_path, factory))),
+                          str(tmp_path), lambda path, node: {}, resolve).runs
+    results = collect(runs, EngineOptions(scheduler=cluster.scheduler_address))
+    failed = [result.row for result in results.values() if not result.ok]
+    assert [(row['seed'], row['message']) for row in failed] == [(11, message)]
+    assert len(results) == 3
+    assert 'Traceback' not in capfd.readouterr().err
+
+
+def test_a_run_the_engine_never_reported_is_failed(monkeypatch):
+    """An engine that ends without a run's result: the run is handed over as failed."""
+    from quat_ref_node.runner import engine
+
+    runs = parse(campaign_document(seeds=2, duration=0.2, estimators=['rotvec2']))
+
+    def nothing(tasks, options, note):
+        yield from ()
+    monkeypatch.setattr(engine, '_execute_pool', nothing)
+    results = collect(runs, EngineOptions(engine='processes'))
+    assert sorted(results) == sorted(run.key() for run in runs)
+    assert {result.row['message'] for result in results.values()} == {
+        'the engine returned no result for this run'}
+
+
 def test_the_command_on_a_local_cluster_writes_parquet_and_a_rerun_computes_nothing(
         tmp_path, capsys):
     """Default engine (a LocalCluster of 2), Parquet tables, a plot; the rerun reuses all."""

@@ -47,9 +47,19 @@ def run_batch(specs: Sequence[RunSpec]) -> List[Dict[str, Any]]:
     """
     Compute runs on a worker; return their results as plain values (what travels back).
 
+    An estimator's ``SystemExit`` or ``KeyboardInterrupt`` fails its run: a worker ignores the
+    stop signals, so neither is the user's, and neither may end the worker or the command.
+
     :param specs: the runs.
     """
-    return [compute_run(spec, resolve).as_dict() for spec in specs]
+    results = []
+    for spec in specs:
+        try:
+            result = compute_run(spec, resolve)
+        except (KeyboardInterrupt, SystemExit) as error:
+            result = _failed(spec, _describe(error))
+        results.append(result.as_dict())
+    return results
 
 
 def batches(specs: Sequence[RunSpec], size: int) -> List[List[RunSpec]]:
@@ -67,17 +77,23 @@ def _task_key(batch: Sequence[RunSpec]) -> str:
     return f'quat_ref-runs-{digest[:24]}'
 
 
+def _failed(spec: RunSpec, message: str) -> RunResult:
+    """Return a ``failed`` result for a run that ended without its own result."""
+    row = {'key': spec.key(), 'motion': spec.motion, 'grade': spec.grade,
+           'seed': spec.seed, 'duration_s': spec.duration, 'ticks': 0,
+           'estimator': spec.estimator.name, 'status': 'failed',
+           'message': message, 'compute_s': 0.0,
+           'ticks_per_s': 0.0, **dict.fromkeys(METRICS, float('nan'))}
+    return RunResult(key=row['key'], row=row)
+
+
+def _describe(error: BaseException) -> str:
+    return f'{type(error).__name__}: {error}' if str(error) else type(error).__name__
+
+
 def _lost(batch: Sequence[RunSpec], error: BaseException) -> List[RunResult]:
     """Return ``failed`` results for the runs of a task the engine itself lost."""
-    results = []
-    for spec in batch:
-        row = {'key': spec.key(), 'motion': spec.motion, 'grade': spec.grade,
-               'seed': spec.seed, 'duration_s': spec.duration, 'ticks': 0,
-               'estimator': spec.estimator.name, 'status': 'failed',
-               'message': f'{type(error).__name__}: {error}', 'compute_s': 0.0,
-               'ticks_per_s': 0.0, **dict.fromkeys(METRICS, float('nan'))}
-        results.append(RunResult(key=row['key'], row=row))
-    return results
+    return [_failed(spec, _describe(error)) for spec in batch]
 
 
 def dask_available() -> bool:
@@ -115,10 +131,18 @@ def execute(specs: Sequence[RunSpec], options: EngineOptions,
     run = _execute_dask if engine == 'dask' else _execute_pool
     # Closed here, not when garbage collected: a stop signal raised in on_result shuts the
     # workers down while the command's signal handlers still guard the clean-up.
+    reported = set()
     with contextlib.closing(run(tasks, options, note)) as arrivals:
         for results in arrivals:
             for result in results:
+                reported.add(result.key)
                 on_result(result)
+    # Whatever ended a task without its results (a worker's exit, a lost future), its runs
+    # fail: the command never counts a run it did not see as done.
+    for spec in specs:
+        if spec.key() not in reported:
+            reported.add(spec.key())
+            on_result(_failed(spec, 'the engine returned no result for this run'))
     return engine
 
 
