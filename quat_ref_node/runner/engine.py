@@ -172,6 +172,7 @@ def _execute_pool(tasks: List[List[RunSpec]], options: EngineOptions,
     executor = ProcessPoolExecutor(max_workers=workers,
                                    mp_context=multiprocessing.get_context('spawn'),
                                    initializer=_ignore_interrupts)
+    finished = False
     try:
         futures = {executor.submit(run_batch, batch): batch for batch in tasks}
         for future in pool_completed(futures):
@@ -181,8 +182,20 @@ def _execute_pool(tasks: List[List[RunSpec]], options: EngineOptions,
             except Exception as error:  # a worker process that died: its runs are lost
                 results = _lost(batch, error)
             yield results
+        finished = True
     finally:
+        if not finished:
+            # A stop signal: the runs in progress are computed next time, and a stuck
+            # estimator would never return, so the workers end now instead of after them.
+            _kill_workers(executor)
         executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _kill_workers(executor: ProcessPoolExecutor) -> None:
+    # The pool names no public way to end its processes before Python 3.14's
+    # terminate_workers(); its process table is the one record of them.
+    for process in list(executor._processes.values()):
+        process.kill()
 
 
 def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
