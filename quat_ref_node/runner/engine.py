@@ -17,6 +17,9 @@ from ..parameters import resolve
 
 #: Engine names: auto is Dask when it is installed, else the process pool.
 ENGINES = ('auto', 'dask', 'processes')
+#: A pool worker's environment, as a Dask nanny's: numpy's linear algebra on one thread, so
+#: that its sums (numpy.dot of 1e4 values and more) add in the same order on every engine.
+SINGLE_THREADED = {'OMP_NUM_THREADS': '1', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
 
 
 @dataclass(frozen=True)
@@ -174,7 +177,8 @@ def _execute_pool(tasks: List[List[RunSpec]], options: EngineOptions,
                                    initializer=_ignore_interrupts)
     finished = False
     try:
-        futures = {executor.submit(run_batch, batch): batch for batch in tasks}
+        with _environment(SINGLE_THREADED):  # the workers start at the first submissions
+            futures = {executor.submit(run_batch, batch): batch for batch in tasks}
         for future in pool_completed(futures):
             batch = futures[future]
             try:
@@ -189,6 +193,21 @@ def _execute_pool(tasks: List[List[RunSpec]], options: EngineOptions,
             # estimator would never return, so the workers end now instead of after them.
             _kill_workers(executor)
         executor.shutdown(wait=True, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _environment(values: Dict[str, str]) -> Iterator[None]:
+    """Set environment variables for the processes started in the block; restore them."""
+    previous = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in previous.items():
+            if value is None:
+                del os.environ[name]
+            else:
+                os.environ[name] = value
 
 
 def _kill_workers(executor: ProcessPoolExecutor) -> None:
