@@ -12,6 +12,7 @@ from ..core.campaign.campaign_file import parse_campaign
 from ..core.campaign.runs import Campaign, CampaignError, RunResult
 from ..core.campaign.summary import CampaignSummary
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
+from ..runner import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT
 
 #: Largest campaign file read, bytes.
 MAX_CAMPAIGN_BYTES = 1 << 20
@@ -42,6 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help='tables runs.* and summary.* (default: %(default)s)')
     parser.add_argument('--scheduler', metavar='tcp://HOST:PORT',
                         help='run on this Dask scheduler instead of a local cluster')
+    parser.add_argument('--connect-timeout', type=float, default=CONNECT_TIMEOUT, metavar='S',
+                        help='seconds to reach the scheduler and hear its handshake (default: '
+                             '%(default)s)')
     parser.add_argument('--workers', type=int, metavar='N',
                         help='local worker processes (default: one per CPU)')
     parser.add_argument('--engine', choices=('auto', 'dask', 'processes'), default='auto',
@@ -87,13 +91,18 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed arguments.
     """
-    from ..runner.engine import EngineOptions, execute
+    from ..runner.engine import EngineOptions, execute, scheduler_endpoint
     from ..runner.store import ResultStore, RUN_COLUMNS, write_table
 
     if args.workers is not None and args.workers < 1:
         raise CommandError(f'--workers {args.workers}: give at least 1')
     if args.runs_per_task < 1:
         raise CommandError(f'--runs-per-task {args.runs_per_task}: give at least 1')
+    if not 0.0 < args.connect_timeout <= MAX_CONNECT_TIMEOUT:
+        raise CommandError(f'--connect-timeout {args.connect_timeout}: give seconds in (0, '
+                           f'{MAX_CONNECT_TIMEOUT:g}]')
+    if args.scheduler is not None:
+        scheduler_endpoint(args.scheduler)
     campaign = load_campaign(args.campaign)
     folder = args.out or os.path.splitext(os.path.basename(args.campaign))[0] + '_results'
     store = ResultStore(folder)
@@ -122,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
         print(f'quat_ref montecarlo: {message}', file=sys.stderr)
 
     execute(todo, EngineOptions(engine=args.engine, scheduler=args.scheduler,
-                                workers=args.workers, runs_per_task=args.runs_per_task),
+                                workers=args.workers, runs_per_task=args.runs_per_task,
+                                connect_timeout=args.connect_timeout),
             on_result, note)
     progress.close()
     elapsed = time.monotonic() - start

@@ -14,6 +14,8 @@ Every error quat_ref_node raises on purpose derives from :class:`QuatRefError` (
   campaign file entry;
 - ``quat_ref_node.core.campaign.runs.EstimatorError`` (campaign estimators): a user's estimator
   failed or returned arrays of the wrong shape;
+- ``quat_ref_node.runner.engine.EngineError`` (campaign engines): a Dask scheduler that is
+  no address, cannot be reached or does not answer as one;
 - ``quat_ref_node.core.imu.allan_analysis.AllanError`` (Allan variance): the Allan deviation
   cannot be measured (allantools is missing);
 - ``quat_ref_node.formats.bag_storage.BagError`` (bags): a bag that cannot be written or read;

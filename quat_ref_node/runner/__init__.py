@@ -6,3 +6,7 @@ one by default, or any scheduler) or, without Dask, on a process pool with the s
 :mod:`.store` keeps one file per run and writes the tables (the plot is drawn by
 :mod:`quat_ref_node.formats.figures`). Dask and pyarrow are imported only when a campaign runs.
 """
+
+#: Seconds to reach a Dask scheduler and read its handshake: the default and the largest.
+CONNECT_TIMEOUT = 5.0
+MAX_CONNECT_TIMEOUT = 600.0

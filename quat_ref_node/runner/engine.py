@@ -1,5 +1,6 @@
 """Run campaign runs on Dask (a LocalCluster by default, or a scheduler) or a process pool."""
 
+import asyncio
 from concurrent.futures import as_completed as pool_completed, ProcessPoolExecutor
 import contextlib
 from dataclasses import dataclass
@@ -8,15 +9,28 @@ import logging
 import multiprocessing
 import os
 import signal
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence
+import socket
+import struct
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
+import urllib.parse
 
+from . import CONNECT_TIMEOUT
 from ..core.campaign.computation import compute_run
 
 from ..core.campaign.runs import METRICS, RunResult, RunSpec
+from ..core.errors import QuatRefError
 from ..parameters import resolve
 
 #: Engine names: auto is Dask when it is installed, else the process pool.
 ENGINES = ('auto', 'dask', 'processes')
+#: Largest handshake read from a scheduler before Dask connects: a real one is about 200 bytes.
+MAX_HANDSHAKE_BYTES = 1 << 16
+
+
+class EngineError(QuatRefError):
+    """A Dask scheduler that is no ``tcp://HOST:PORT``, cannot be reached or is no scheduler."""
+
+
 #: A pool worker's environment, as a Dask nanny's: numpy's linear algebra on one thread, so
 #: that its sums (numpy.dot of 1e4 values and more) add in the same order on every engine.
 SINGLE_THREADED = {'OMP_NUM_THREADS': '1', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
@@ -32,12 +46,79 @@ class EngineOptions:
         cluster.
     :param workers: local worker processes (default: one per CPU this process may use).
     :param runs_per_task: runs computed by one task (fewer, longer tasks for short runs).
+    :param connect_timeout: seconds to reach the scheduler and to hear its handshake.
     """
 
     engine: str = 'auto'
     scheduler: Optional[str] = None
     workers: Optional[int] = None
     runs_per_task: int = 1
+    connect_timeout: float = CONNECT_TIMEOUT
+
+
+def scheduler_endpoint(address: str) -> Tuple[str, int]:
+    """
+    Return the host and port of a ``tcp://HOST:PORT`` address.
+
+    :param address: the scheduler's address, as ``--scheduler`` takes it.
+    :raises EngineError: naming the address and the form expected.
+    """
+    quoted = repr(address if len(address) <= 80 else address[:77] + '...')
+    expected = f'--scheduler {quoted} is invalid; expected tcp://HOST:PORT, PORT in [1, 65535]'
+    try:
+        parts = urllib.parse.urlsplit(address)
+        port = parts.port
+    except ValueError:
+        raise EngineError(expected) from None
+    if (parts.scheme != 'tcp' or not parts.hostname or port is None or port == 0
+            or parts.path or parts.query or parts.fragment or parts.username):
+        raise EngineError(expected)
+    return parts.hostname, port
+
+
+def check_scheduler(address: str, timeout: float) -> None:
+    """
+    Connect to a scheduler and read its handshake within ``timeout``, before Dask does.
+
+    A Dask server speaks first: an 8-byte length, then that many bytes. Dask would allocate
+    whatever length a peer sends; here a length above :data:`MAX_HANDSHAKE_BYTES` means the
+    peer is no scheduler, and nothing is allocated from it.
+
+    :param address: ``tcp://HOST:PORT``.
+    :param timeout: seconds for the connection and for the handshake each.
+    :raises EngineError: for an invalid address, a refused or timed out connection, or a peer
+        that does not answer as a Dask scheduler.
+    """
+    host, port = scheduler_endpoint(address)
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as connection:
+            header = _receive(connection, 8, address)
+            (length,) = struct.unpack('<Q', header)
+            if not 0 < length <= MAX_HANDSHAKE_BYTES:
+                raise EngineError(f'the peer at --scheduler {address} is no Dask scheduler: it '
+                                  f'announced {length} bytes, a handshake has at most '
+                                  f'{MAX_HANDSHAKE_BYTES}')
+            _receive(connection, length, address)
+    except socket.timeout:
+        raise EngineError(f'--scheduler {address}: no Dask scheduler answered within '
+                          f'{timeout:g} s (--connect-timeout)') from None
+    except OSError as error:
+        raise EngineError(f'--scheduler {address}: cannot connect '
+                          f'({error.strerror or error})') from None
+    except UnicodeError:  # a host name the resolver cannot encode (a label over 63 letters)
+        raise EngineError(f'--scheduler {address}: cannot connect (not a host name)') from None
+
+
+def _receive(connection: socket.socket, count: int, address: str) -> bytes:
+    """Return exactly ``count`` bytes, or raise EngineError when the peer closes first."""
+    data = bytearray()
+    while len(data) < count:
+        chunk = connection.recv(count - len(data))
+        if not chunk:
+            raise EngineError(f'the peer at --scheduler {address} is no Dask scheduler: it '
+                              'closed the connection before a handshake')
+        data.extend(chunk)
+    return bytes(data)
 
 
 def local_workers() -> int:
@@ -223,7 +304,12 @@ def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
 
     cluster = None
     if options.scheduler:
-        client = Client(options.scheduler, timeout='30s')
+        check_scheduler(options.scheduler, options.connect_timeout)
+        try:
+            client = Client(options.scheduler, timeout=options.connect_timeout)
+        except (OSError, asyncio.TimeoutError) as error:
+            raise EngineError(f'--scheduler {options.scheduler}: the Dask client could not '
+                              f'connect within {options.connect_timeout:g} s ({error})') from None
         note(f'computing on the Dask cluster at {options.scheduler}')
     else:
         workers = options.workers or local_workers()
