@@ -1,6 +1,10 @@
 """
 Benchmark of ``quat_ref montecarlo``'s engine: runs/s and ticks/s on 1 and 2 Dask workers.
 
+Start-up: the command's wall time for a one-run campaign of 100 ticks, its interpreter, the
+cluster or pool, the run and the tables included, at most 2 s on each engine (the median of
+a few runs, each into a fresh results folder).
+
 Targets: 2 workers at least 1.7 times the throughput of 1 (on 2 free cores), and a
 scheduling overhead per run of at most 5 % of a 1e5-tick run: the wall time per run on one
 worker, against the compute time the worker measured for the runs themselves. (A run computed
@@ -9,6 +13,11 @@ as many as the machine has, so the two compute times differ by that, not by sche
 """
 
 import logging
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from typing import List, Tuple
 
@@ -20,6 +29,9 @@ from quat_ref_node.runner.engine import EngineOptions, execute
 
 TICKS = 100_000
 RUNS = 8
+#: The command of this interpreter's environment.
+QUAT_REF = os.path.join(os.path.dirname(sys.executable), 'quat_ref')
+STARTS = 3
 
 
 def campaign(seeds: int):
@@ -55,8 +67,33 @@ def on_cluster(runs, workers: int) -> Tuple[float, float]:
         cluster.close()
 
 
+def start_up(engine: str) -> float:
+    """
+    Return the median wall time of the command for one run of 100 ticks on ``engine``.
+
+    :param engine: ``dask`` or ``processes``.
+    """
+    with tempfile.TemporaryDirectory() as folder:
+        campaign = os.path.join(folder, 'one.yaml')
+        with open(campaign, 'w', encoding='utf-8') as stream:
+            stream.write('motions: [{name: coning, model: coning, alpha: 0.01, omega: 30.0, '
+                         'dt: 0.01}]\nerrors: [tactical]\nseeds: [0]\ndurations: [1.0]\n'
+                         'estimators: [rotvec2]\n')
+        walls = []
+        for start in range(STARTS):
+            command = [QUAT_REF, 'montecarlo', campaign, '--engine', engine, '--out',
+                       os.path.join(folder, f'results_{start}')]
+            began = time.perf_counter()
+            subprocess.run(command, check=True, capture_output=True)
+            walls.append(time.perf_counter() - began)
+    return statistics.median(walls)
+
+
 def main() -> None:
-    """Print runs/s and ticks/s for 1 and 2 workers, the speed-up and the overhead per run."""
+    """Print the start-up, runs/s and ticks/s for 1 and 2 workers, speed-up and overhead."""
+    for engine in ('dask', 'processes'):
+        print(f'start-up on {engine}: one run of 100 ticks in {start_up(engine):.2f} s '
+              f'(median of {STARTS}; target <= 2 s)')
     runs = campaign(RUNS)
     compute_run(runs[0], resolve)
     start = time.perf_counter()

@@ -391,6 +391,19 @@ def test_a_run_the_engine_never_reported_is_failed(monkeypatch):
         'the engine returned no result for this run'}
 
 
+@pytest.mark.parametrize('engine, started', [('dask', 'local Dask cluster of 1 workers'),
+                                             ('processes', 'local process pool of 1 workers')])
+def test_a_one_run_campaign_starts_one_worker(tmp_path, capsys, engine, started):
+    """No worker without a task to run: each costs an interpreter and its imports."""
+    document = campaign_document(seeds=1, duration=0.2, estimators=['rotvec2'])
+    document['errors'] = ['none']
+    path = tmp_path / 'campaign.yaml'
+    path.write_text(yaml.safe_dump(document))
+    assert main(['montecarlo', str(path), '--out', str(tmp_path / 'results'), '--engine',
+                 engine, '--workers', '2', '--format', 'csv']) == 0
+    assert started in capsys.readouterr().err
+
+
 def test_the_command_on_a_local_cluster_writes_parquet_and_a_rerun_computes_nothing(
         tmp_path, capsys):
     """Default engine (a LocalCluster of 2), Parquet tables, a plot; the rerun reuses all."""

@@ -312,7 +312,8 @@ def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
                               f'connect within {options.connect_timeout:g} s ({error})') from None
         note(f'computing on the Dask cluster at {options.scheduler}')
     else:
-        workers = options.workers or local_workers()
+        # No worker without a task: each one started costs an interpreter and its imports.
+        workers = min(options.workers or local_workers(), len(tasks))
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=':0' if _has_dashboard() else None,
                                silence_logs=logging.ERROR, preload=[__name__])
