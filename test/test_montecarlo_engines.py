@@ -1,6 +1,8 @@
 """
 ``quat_ref montecarlo`` gives the same bytes on the process pool and on 1 or 2 Dask workers.
 
+Its own process leaves the heavy imports of a run to the workers (a start of seconds).
+
 Each engine runs in a command of its own, as a user runs it: a process that never imported
 Dask (whose import sets one thread for the linear algebra in the environment its children
 inherit) starts the pool. The runs have 5e4 ticks in one block, so the sums of the error
@@ -8,6 +10,7 @@ statistics (numpy.dot) are long enough to be split among the linear algebra's th
 """
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -63,3 +66,31 @@ def test_the_pool_and_one_or_two_dask_workers_write_the_same_bytes(tmp_path):
                      for field in row if row[field] != other[field]]
         assert not differing, (name, differing)
         assert summaries[name] == summaries['pool'], name
+
+
+#: Runs the command in this interpreter and prints the heavy modules its process imported.
+IMPORTED = """
+import json, sys
+from quat_ref_node.cli import main
+status = main(sys.argv[1:])
+print(json.dumps([status, sorted(name for name in ('scipy.signal', 'scipy.stats')
+                                  if name in sys.modules)]))
+"""
+
+
+def test_the_command_process_does_not_import_what_only_the_workers_need(tmp_path):
+    """scipy.stats (seconds of imports) is needed nowhere; scipy.signal only on the workers."""
+    document = {'motions': [{'name': 'coning', 'model': 'coning', 'alpha': 0.02,
+                             'omega': 30.0, 'dt': 0.01}],
+                'errors': ['tactical'], 'seeds': [0, 1], 'durations': [1.0],
+                'estimators': ['rotvec2']}
+    campaign = str(tmp_path / 'campaign.yaml')
+    with open(campaign, 'w', encoding='utf-8') as stream:
+        yaml.safe_dump(document, stream)
+    completed = subprocess.run(
+        [sys.executable, '-c', IMPORTED, 'montecarlo', campaign, '--out',
+         str(tmp_path / 'results'), '--engine', 'processes', '--workers', '1'],
+        capture_output=True, text=True, timeout=600)
+    assert completed.returncode == 0, completed.stderr
+    status, imported = json.loads(completed.stdout.splitlines()[-1])
+    assert status == 0 and imported == [], (imported, completed.stderr)

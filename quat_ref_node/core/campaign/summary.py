@@ -1,7 +1,7 @@
 """Summaries of a campaign's results that merge in any order: means, intervals, percentiles."""
 
 import math
-from typing import Any, Dict, Iterable, List, Tuple
+from typing import Any, Callable, Dict, Iterable, List, Tuple
 
 import numpy
 from numpy.typing import NDArray
@@ -69,7 +69,8 @@ class CampaignSummary:
         The interval is that of the mean; the percentiles :data:`PERCENTILES`; NaN where no
         run of the group has the metric.
         """
-        from scipy.stats import t as student_t
+        # Student's quantile alone: scipy.stats would add seconds to every command's start.
+        from scipy.special import stdtrit
 
         rows = []
         for group, results in self.groups().items():
@@ -78,7 +79,7 @@ class CampaignSummary:
             for metric in SUMMARY_METRICS:
                 values = numpy.array([r.row[metric] for r in results], dtype=float)
                 values = values[numpy.isfinite(values)]
-                described = describe(values, student_t)
+                described = describe(values, stdtrit)
                 row.update({f'{metric}_{name}': value for name, value in described.items()})
             rows.append(row)
         return rows
@@ -105,7 +106,7 @@ class CampaignSummary:
         return bands
 
 
-def describe(values: Array, student_t: Any) -> Dict[str, float]:
+def describe(values: Array, t_quantile: Callable[[float, float], Any]) -> Dict[str, float]:
     """
     Return mean, the bounds of its two-sided confidence interval, std and percentiles.
 
@@ -113,7 +114,8 @@ def describe(values: Array, student_t: Any) -> Dict[str, float]:
     (NaN bounds with fewer than two values).
 
     :param values: finite values.
-    :param student_t: ``scipy.stats.t``.
+    :param t_quantile: Student's t quantile of (degrees of freedom, probability),
+        ``scipy.special.stdtrit`` (as ``scipy.stats.t.ppf`` computes it).
     """
     count = len(values)
     nan = math.nan
@@ -122,7 +124,7 @@ def describe(values: Array, student_t: Any) -> Dict[str, float]:
                 **{f'p{level:g}': nan for level in PERCENTILES}}
     mean = float(numpy.mean(values))
     std = float(numpy.std(values, ddof=1)) if count > 1 else nan
-    half = (float(student_t.ppf(0.5 + 0.5 * MEAN_CONFIDENCE, count - 1)) * std / math.sqrt(count)
+    half = (float(t_quantile(count - 1, 0.5 + 0.5 * MEAN_CONFIDENCE)) * std / math.sqrt(count)
             if count > 1 else nan)
     result = {'mean': mean, 'ci_low': mean - half, 'ci_high': mean + half, 'std': std}
     result.update({f'p{level:g}': float(numpy.percentile(values, level))
