@@ -14,6 +14,7 @@ from ..core.campaign.summary import CampaignSummary
 from ..core.errors import import_extra
 from ..formats.files import file_name
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, read_yaml, resolve
+from ..runner import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT
 
 #: Largest campaign file read, bytes.
 MAX_CAMPAIGN_BYTES = 1 << 20
@@ -51,6 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help='tables runs.* and summary.* (default: %(default)s)')
     parser.add_argument('--scheduler', metavar='tcp://HOST:PORT',
                         help='run on this Dask scheduler instead of a local cluster')
+    parser.add_argument('--connect-timeout', type=float, default=CONNECT_TIMEOUT, metavar='S',
+                        help='seconds to reach the scheduler and hear its handshake (default: '
+                             '%(default)s)')
     parser.add_argument('--workers', type=int, metavar='N',
                         help='local worker processes (default: one per CPU)')
     parser.add_argument('--engine', choices=('auto', 'dask', 'processes'), default='auto',
@@ -111,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed arguments.
     """
-    from ..runner.engine import EngineOptions, execute
+    from ..runner.engine import EngineOptions, execute, scheduler_endpoint
     from ..runner.store import ResultStore, RUN_COLUMNS, write_table
 
     if args.workers is not None and args.workers < 1:
@@ -123,6 +127,11 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f'--max-runs {args.max_runs}: give 1 .. {MAX_RUNS}')
     if args.max_ticks < 1:
         raise CommandError(f'--max-ticks {args.max_ticks}: give at least 1')
+    if not 0.0 < args.connect_timeout <= MAX_CONNECT_TIMEOUT:
+        raise CommandError(f'--connect-timeout {args.connect_timeout}: give seconds in (0, '
+                           f'{MAX_CONNECT_TIMEOUT:g}]')
+    if args.scheduler is not None:
+        scheduler_endpoint(args.scheduler)
     campaign = load_campaign(args.campaign)
     _check_size(campaign.runs, args)
     folder = args.out or os.path.splitext(os.path.basename(args.campaign))[0] + '_results'
@@ -151,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
         progress.update(done[0])
 
     execute(todo, EngineOptions(engine=args.engine, scheduler=args.scheduler,
-                                workers=args.workers, runs_per_task=args.runs_per_task),
+                                workers=args.workers, runs_per_task=args.runs_per_task,
+                                connect_timeout=args.connect_timeout),
             on_result, note)
     progress.close()
     elapsed = time.monotonic() - start

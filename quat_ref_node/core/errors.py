@@ -16,6 +16,8 @@ Every error quat_ref_node raises on purpose derives from :class:`QuatRefError` (
   failed or returned arrays of the wrong shape;
 - ``quat_ref_node.core.errors.ExtraError`` (the package's extras): what was asked needs an
   extra of setup.py (allan, campaigns, plots) that is not installed;
+- ``quat_ref_node.runner.engine.EngineError`` (campaign engines): a Dask scheduler that is
+  no address, cannot be reached or does not answer as one;
 - ``quat_ref_node.formats.bag_storage.BagError`` (bags): a bag that cannot be written or read;
 - ``quat_ref_node.formats.files.OutputError`` (output files): a file that cannot be written;
 - ``quat_ref_node.cli.CommandError`` (the quat_ref command): a subcommand cannot do what was

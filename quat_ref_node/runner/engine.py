@@ -1,5 +1,6 @@
 """Run campaign runs on Dask (a LocalCluster by default, or a scheduler) or a process pool."""
 
+import asyncio
 from concurrent.futures import as_completed as pool_completed, ProcessPoolExecutor
 import contextlib
 from dataclasses import dataclass
@@ -8,15 +9,31 @@ import logging
 import multiprocessing
 import os
 import signal
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence
+import socket
+import struct
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
+import urllib.parse
 
+from . import CONNECT_TIMEOUT
 from ..core.campaign.computation import compute_run
 
 from ..core.campaign.runs import METRICS, RunResult, RunSpec
+from ..core.errors import QuatRefError
 from ..parameters import resolve
 
 #: Engine names: auto is Dask when it is installed, else the process pool.
 ENGINES = ('auto', 'dask', 'processes')
+#: Largest handshake read from a scheduler before Dask connects: a real one is about 200 bytes.
+MAX_HANDSHAKE_BYTES = 1 << 16
+
+
+class EngineError(QuatRefError):
+    """A Dask scheduler that is no ``tcp://HOST:PORT``, cannot be reached or is no scheduler."""
+
+
+#: A pool worker's environment, as a Dask nanny's: numpy's linear algebra on one thread, so
+#: that its sums (numpy.dot of 1e4 values and more) add in the same order on every engine.
+SINGLE_THREADED = {'OMP_NUM_THREADS': '1', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
 
 
 @dataclass(frozen=True)
@@ -29,12 +46,79 @@ class EngineOptions:
         cluster.
     :param workers: local worker processes (default: one per CPU this process may use).
     :param runs_per_task: runs computed by one task (fewer, longer tasks for short runs).
+    :param connect_timeout: seconds to reach the scheduler and to hear its handshake.
     """
 
     engine: str = 'auto'
     scheduler: Optional[str] = None
     workers: Optional[int] = None
     runs_per_task: int = 1
+    connect_timeout: float = CONNECT_TIMEOUT
+
+
+def scheduler_endpoint(address: str) -> Tuple[str, int]:
+    """
+    Return the host and port of a ``tcp://HOST:PORT`` address.
+
+    :param address: the scheduler's address, as ``--scheduler`` takes it.
+    :raises EngineError: naming the address and the form expected.
+    """
+    quoted = repr(address if len(address) <= 80 else address[:77] + '...')
+    expected = f'--scheduler {quoted} is invalid; expected tcp://HOST:PORT, PORT in [1, 65535]'
+    try:
+        parts = urllib.parse.urlsplit(address)
+        port = parts.port
+    except ValueError:
+        raise EngineError(expected) from None
+    if (parts.scheme != 'tcp' or not parts.hostname or port is None or port == 0
+            or parts.path or parts.query or parts.fragment or parts.username):
+        raise EngineError(expected)
+    return parts.hostname, port
+
+
+def check_scheduler(address: str, timeout: float) -> None:
+    """
+    Connect to a scheduler and read its handshake within ``timeout``, before Dask does.
+
+    A Dask server speaks first: an 8-byte length, then that many bytes. Dask would allocate
+    whatever length a peer sends; here a length above :data:`MAX_HANDSHAKE_BYTES` means the
+    peer is no scheduler, and nothing is allocated from it.
+
+    :param address: ``tcp://HOST:PORT``.
+    :param timeout: seconds for the connection and for the handshake each.
+    :raises EngineError: for an invalid address, a refused or timed out connection, or a peer
+        that does not answer as a Dask scheduler.
+    """
+    host, port = scheduler_endpoint(address)
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as connection:
+            header = _receive(connection, 8, address)
+            (length,) = struct.unpack('<Q', header)
+            if not 0 < length <= MAX_HANDSHAKE_BYTES:
+                raise EngineError(f'the peer at --scheduler {address} is no Dask scheduler: it '
+                                  f'announced {length} bytes, a handshake has at most '
+                                  f'{MAX_HANDSHAKE_BYTES}')
+            _receive(connection, length, address)
+    except socket.timeout:
+        raise EngineError(f'--scheduler {address}: no Dask scheduler answered within '
+                          f'{timeout:g} s (--connect-timeout)') from None
+    except OSError as error:
+        raise EngineError(f'--scheduler {address}: cannot connect '
+                          f'({error.strerror or error})') from None
+    except UnicodeError:  # a host name the resolver cannot encode (a label over 63 letters)
+        raise EngineError(f'--scheduler {address}: cannot connect (not a host name)') from None
+
+
+def _receive(connection: socket.socket, count: int, address: str) -> bytes:
+    """Return exactly ``count`` bytes, or raise EngineError when the peer closes first."""
+    data = bytearray()
+    while len(data) < count:
+        chunk = connection.recv(count - len(data))
+        if not chunk:
+            raise EngineError(f'the peer at --scheduler {address} is no Dask scheduler: it '
+                              'closed the connection before a handshake')
+        data.extend(chunk)
+    return bytes(data)
 
 
 def local_workers() -> int:
@@ -47,9 +131,19 @@ def run_batch(specs: Sequence[RunSpec]) -> List[Dict[str, Any]]:
     """
     Compute runs on a worker; return their results as plain values (what travels back).
 
+    An estimator's ``SystemExit`` or ``KeyboardInterrupt`` fails its run: a worker ignores the
+    stop signals, so neither is the user's, and neither may end the worker or the command.
+
     :param specs: the runs.
     """
-    return [compute_run(spec, resolve).as_dict() for spec in specs]
+    results = []
+    for spec in specs:
+        try:
+            result = compute_run(spec, resolve)
+        except (KeyboardInterrupt, SystemExit) as error:
+            result = _failed(spec, _describe(error))
+        results.append(result.as_dict())
+    return results
 
 
 def batches(specs: Sequence[RunSpec], size: int) -> List[List[RunSpec]]:
@@ -67,17 +161,23 @@ def _task_key(batch: Sequence[RunSpec]) -> str:
     return f'quat_ref-runs-{digest[:24]}'
 
 
+def _failed(spec: RunSpec, message: str) -> RunResult:
+    """Return a ``failed`` result for a run that ended without its own result."""
+    row = {'key': spec.key(), 'motion': spec.motion, 'grade': spec.grade,
+           'seed': spec.seed, 'duration_s': spec.duration, 'ticks': 0,
+           'estimator': spec.estimator.name, 'status': 'failed',
+           'message': message, 'compute_s': 0.0,
+           'ticks_per_s': 0.0, **dict.fromkeys(METRICS, float('nan'))}
+    return RunResult(key=row['key'], row=row)
+
+
+def _describe(error: BaseException) -> str:
+    return f'{type(error).__name__}: {error}' if str(error) else type(error).__name__
+
+
 def _lost(batch: Sequence[RunSpec], error: BaseException) -> List[RunResult]:
     """Return ``failed`` results for the runs of a task the engine itself lost."""
-    results = []
-    for spec in batch:
-        row = {'key': spec.key(), 'motion': spec.motion, 'grade': spec.grade,
-               'seed': spec.seed, 'duration_s': spec.duration, 'ticks': 0,
-               'estimator': spec.estimator.name, 'status': 'failed',
-               'message': f'{type(error).__name__}: {error}', 'compute_s': 0.0,
-               'ticks_per_s': 0.0, **dict.fromkeys(METRICS, float('nan'))}
-        results.append(RunResult(key=row['key'], row=row))
-    return results
+    return [_failed(spec, _describe(error)) for spec in batch]
 
 
 def dask_available() -> bool:
@@ -108,17 +208,26 @@ def execute(specs: Sequence[RunSpec], options: EngineOptions,
         engine = 'dask' if dask_available() or options.scheduler else 'processes'
         if engine == 'processes':
             note('dask.distributed is not installed: using a local process pool (the same '
-                 'results; pip install "dask[distributed]" for clusters and the dashboard)')
+                 "results; pip install 'quat_ref_node[campaigns]' for clusters and the "
+                 'dashboard)')
     tasks = batches(specs, options.runs_per_task)
     if not tasks:
         return engine
     run = _execute_dask if engine == 'dask' else _execute_pool
     # Closed here, not when garbage collected: a stop signal raised in on_result shuts the
     # workers down while the command's signal handlers still guard the clean-up.
+    reported = set()
     with contextlib.closing(run(tasks, options, note)) as arrivals:
         for results in arrivals:
             for result in results:
+                reported.add(result.key)
                 on_result(result)
+    # Whatever ended a task without its results (a worker's exit, a lost future), its runs
+    # fail: the command never counts a run it did not see as done.
+    for spec in specs:
+        if spec.key() not in reported:
+            reported.add(spec.key())
+            on_result(_failed(spec, 'the engine returned no result for this run'))
     return engine
 
 
@@ -148,8 +257,10 @@ def _execute_pool(tasks: List[List[RunSpec]], options: EngineOptions,
     executor = ProcessPoolExecutor(max_workers=workers,
                                    mp_context=multiprocessing.get_context('spawn'),
                                    initializer=_ignore_interrupts)
+    finished = False
     try:
-        futures = {executor.submit(run_batch, batch): batch for batch in tasks}
+        with _environment(SINGLE_THREADED):  # the workers start at the first submissions
+            futures = {executor.submit(run_batch, batch): batch for batch in tasks}
         for future in pool_completed(futures):
             batch = futures[future]
             try:
@@ -157,8 +268,35 @@ def _execute_pool(tasks: List[List[RunSpec]], options: EngineOptions,
             except Exception as error:  # a worker process that died: its runs are lost
                 results = _lost(batch, error)
             yield results
+        finished = True
     finally:
+        if not finished:
+            # A stop signal: the runs in progress are computed next time, and a stuck
+            # estimator would never return, so the workers end now instead of after them.
+            _kill_workers(executor)
         executor.shutdown(wait=True, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _environment(values: Dict[str, str]) -> Iterator[None]:
+    """Set environment variables for the processes started in the block; restore them."""
+    previous = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in previous.items():
+            if value is None:
+                del os.environ[name]
+            else:
+                os.environ[name] = value
+
+
+def _kill_workers(executor: ProcessPoolExecutor) -> None:
+    # The pool names no public way to end its processes before Python 3.14's
+    # terminate_workers(); its process table is the one record of them.
+    for process in list(executor._processes.values()):
+        process.kill()
 
 
 def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
@@ -167,10 +305,16 @@ def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
 
     cluster = None
     if options.scheduler:
-        client = Client(options.scheduler, timeout='30s')
+        check_scheduler(options.scheduler, options.connect_timeout)
+        try:
+            client = Client(options.scheduler, timeout=options.connect_timeout)
+        except (OSError, asyncio.TimeoutError) as error:
+            raise EngineError(f'--scheduler {options.scheduler}: the Dask client could not '
+                              f'connect within {options.connect_timeout:g} s ({error})') from None
         note(f'computing on the Dask cluster at {options.scheduler}')
     else:
-        workers = options.workers or local_workers()
+        # No worker without a task: each one started costs an interpreter and its imports.
+        workers = min(options.workers or local_workers(), len(tasks))
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=':0' if _has_dashboard() else None,
                                silence_logs=logging.ERROR, preload=[__name__])
