@@ -15,7 +15,7 @@ PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
 	  $$p -c 'import sys; sys.exit(sys.version_info[:2] not in ((3, 11), (3, 12)))' \
 	  2>/dev/null && { echo $$p; break; }; done)
 
-.PHONY: run test bench venv test-venv clean
+.PHONY: run test bench stress venv test-venv clean
 
 venv: $(STAMP)
 
@@ -42,6 +42,12 @@ run: $(STAMP)
 
 test: $(TEST_STAMP)
 	$(VENV)/bin/python -m pytest
+
+# Not part of test: the modules that start ROS nodes or processes, N runs together (every
+# other one under a CPU burner), and each test's failure count (tools/stress.py --help).
+N ?= 10
+stress: $(TEST_STAMP)
+	$(VENV)/bin/python tools/stress.py --runs $(N)
 
 bench: $(STAMP)
 	@for script in bench/*.py; do echo "== $$script"; $(VENV)/bin/python $$script || exit 1; done
