@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 
+from child_process import child_report
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
@@ -44,7 +45,8 @@ def start_writer(out: str) -> subprocess.Popen:
     while not (os.path.exists(staged) and os.path.getsize(staged) > WRITTEN):
         if process.poll() is not None or time.monotonic() > deadline:
             process.kill()
-            raise AssertionError(f'the writer did not start: {process.communicate()}')
+            _, stderr = process.communicate()
+            raise AssertionError(f'the writer did not start: {child_report(process, stderr)}')
         time.sleep(0.005)  # polling interval of the condition above, not a synchronization
     return process
 
@@ -69,7 +71,7 @@ def test_signal_finalizes_a_readable_bag(tmp_path, number):
     process = start_writer(out)
     process.send_signal(number)
     stdout, stderr = process.communicate(timeout=120)
-    assert process.returncode == 128 + number, stderr
+    assert process.returncode == 128 + number, child_report(process, stderr)
     assert f'stopped by signal {int(number)}' in stderr and 'finalized' in stderr
     assert not os.path.exists(out + '.part')
     with open(os.path.join(out, 'metadata.yaml'), encoding='utf-8') as stream:
@@ -116,5 +118,5 @@ def test_kill_leaves_only_the_staging_folder(tmp_path):
     assert stamps == [n * DT_NS for n in range(1, len(stamps) + 1)]
     again = subprocess.run([QUAT_REF, *COMMAND, '--out', out], capture_output=True, text=True,
                            timeout=120)
-    assert again.returncode == 2
+    assert again.returncode == 2, child_report(again)
     assert '.part exists' in again.stderr and 'delete it' in again.stderr

@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 
+from child_process import child_report
 import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.formats import files
@@ -37,7 +38,8 @@ def wait_for_temporary_file(process: subprocess.Popen, folder: str, name: str) -
             return found[0]
         if process.poll() is not None or time.monotonic() > deadline:
             process.kill()
-            raise AssertionError(f'no temporary file with data: {process.communicate()}')
+            _, stderr = process.communicate()
+            raise AssertionError(f'no temporary file with data: {child_report(process, stderr)}')
         time.sleep(0.01)  # polling interval of the condition above, not a synchronization
 
 
@@ -52,7 +54,7 @@ def test_signal_removes_the_unfinished_output(tmp_path, file_format, number):
     wait_for_temporary_file(process, str(tmp_path), out.name)
     process.send_signal(number)
     stdout, stderr = process.communicate(timeout=120)
-    assert process.returncode == 128 + number, stderr
+    assert process.returncode == 128 + number, child_report(process, stderr)
     assert stderr == (f'quat_ref increments: stopped by signal {int(number)} '
                       f'({signal.Signals(number).name}); files not finished were removed\n')
     assert stdout == ''

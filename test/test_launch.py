@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 
+from child_process import child_report
 import launch_file
 from quat_ref_node.nodes import truth_monitor
 from quat_ref_node.parameters import PARAMETERS, ParameterSpec, ROS_NODE_PARAMETERS, SPECS
@@ -164,7 +165,7 @@ def test_the_default_check_can_fail(tmp_path):
 
 
 def run_until_first_log_line(command, environment, cwd):
-    """Start ``command``, return its first stderr line, then stop it with SIGINT."""
+    """Start ``command``, stop it with SIGINT after its first stderr line; return it, stderr."""
     process = subprocess.Popen(command, cwd=cwd, env=environment, stderr=subprocess.PIPE,
                                stdout=subprocess.DEVNULL, text=True)
     try:
@@ -175,7 +176,7 @@ def run_until_first_log_line(command, environment, cwd):
         if process.poll() is None:
             process.kill()
             process.wait()
-    return process.returncode, first + rest
+    return process, first + rest
 
 
 def test_the_nodes_start_from_the_command_lines_the_launch_builds(tmp_path):
@@ -191,9 +192,9 @@ def test_the_nodes_start_from_the_command_lines_the_launch_builds(tmp_path):
         for _, executable, arguments in launch_file.node_commands(root, given, REPOSITORY,
                                                                   str(tmp_path)):
             started = time.monotonic()
-            code, output = run_until_first_log_line(
+            process, output = run_until_first_log_line(
                 [os.path.join(BIN, executable), *arguments], environment, tmp_path)
-            assert code == 0, output
+            assert process.returncode == 0, child_report(process, output)
             assert 'WARN' not in output and 'ERROR' not in output, output
             assert time.monotonic() - started < TIMEOUT_S
             outputs.append(output)

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 
+from child_process import child_report
 import psutil
 import pytest
 import yaml
@@ -57,7 +58,8 @@ def wait_for_first_result(process: subprocess.Popen, out: str) -> None:
     while not result_files(out):
         if process.poll() is not None or time.monotonic() > deadline:
             process.kill()
-            raise AssertionError(f'no result file appeared: {process.communicate()}')
+            _, stderr = process.communicate()
+            raise AssertionError(f'no result file appeared: {child_report(process, stderr)}')
         time.sleep(0.01)  # polling interval of the condition above, not a synchronization
 
 
@@ -80,7 +82,7 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_computes_only_the_missing_runs(tmp_pat
     assert descendants, 'no worker process was started'
     os.killpg(process.pid, signal.SIGINT)  # the session's leader: its group is the command's
     stdout, stderr = process.communicate(timeout=120)
-    assert process.returncode == 130, stderr
+    assert process.returncode == 130, child_report(process, stderr)
     assert 'Traceback' not in stderr, stderr
     assert 'quat_ref montecarlo: stopped by signal 2 (SIGINT)' in stderr, stderr
     # A child that outlives the command is a leak; the survivors of a short wait are listed.
@@ -100,7 +102,7 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_computes_only_the_missing_runs(tmp_pat
 
     again = subprocess.run(command(campaign, out, engine), capture_output=True, text=True,
                            timeout=600)
-    assert again.returncode == 0, again.stderr
+    assert again.returncode == 0, child_report(again)
     assert (f'{RUNS} runs, {len(kept)} already in {out}, {RUNS - len(kept)} to compute'
             in again.stderr), again.stderr
     assert f'{RUNS - len(kept)} runs computed' in again.stderr, again.stderr

@@ -12,8 +12,8 @@ import re
 import signal
 import subprocess
 import sys
-import threading
 
+from child_process import child_report, LineReader
 import numpy
 import pytest
 from quat_ref_node.core import make_model
@@ -35,29 +35,6 @@ def readme_snippet() -> str:
     return re.search(r'```python\n(.*?)```', section, re.DOTALL).group(1)
 
 
-class LineReader:
-    """Collect a process's stdout lines in a thread; wait until enough have come."""
-
-    def __init__(self, process: subprocess.Popen, wanted: int) -> None:
-        """
-        Start reading.
-
-        :param process: a process with ``stdout=PIPE`` in text mode.
-        :param wanted: the line count that sets :attr:`enough`.
-        """
-        self.lines = []
-        self.enough = threading.Event()
-        self.wanted = wanted
-        self.thread = threading.Thread(target=self._read, args=(process.stdout,), daemon=True)
-        self.thread.start()
-
-    def _read(self, stream) -> None:
-        for line in stream:
-            self.lines.append(line)
-            if len(self.lines) >= self.wanted:
-                self.enough.set()
-
-
 @pytest.mark.parametrize('reliability', ['reliable', 'best_effort'])
 def test_the_readme_echo_imu_receives_and_ends_cleanly_on_ctrl_c(tmp_path, reliability):
     """Exact rates of the ticks received from either publisher; SIGINT: status 0, no stderr."""
@@ -71,19 +48,21 @@ def test_the_readme_echo_imu_receives_and_ends_cleanly_on_ctrl_c(tmp_path, relia
     echo = subprocess.Popen([sys.executable, str(script), '--ros-args', '-r',
                              f'__ns:={namespace}'], env=environment, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
+    # Each pipe has its own reader: the echo never blocks on a full one, nothing else reads.
+    reader, errors = LineReader(echo.stdout), LineReader(echo.stderr)
     try:
-        reader = LineReader(echo, WANTED)
-        assert reader.enough.wait(timeout=4 * TIMEOUT_S), (
-            f'{len(reader.lines)} lines; stderr: {echo.stderr.read() if echo.poll() else ""}')
-        echo.send_signal(signal.SIGINT)
-        _, stderr = echo.communicate(timeout=TIMEOUT_S)
-        reader.thread.join(timeout=TIMEOUT_S)
+        received = reader.wait_until(lambda lines: len(lines) >= WANTED, 4 * TIMEOUT_S)
+        echo.send_signal(signal.SIGINT if received else signal.SIGKILL)
+        echo.wait(timeout=TIMEOUT_S)
     finally:
-        for process in (echo, gyro):
-            process.kill()
-            process.communicate(timeout=TIMEOUT_S)
-    assert echo.returncode == 0 and stderr == ''
-    rows = [line.split() for line in reader.lines]
+        echo.kill()
+        echo.wait()
+        gyro.kill()
+        gyro.communicate(timeout=TIMEOUT_S)
+    stderr = errors.text(TIMEOUT_S)
+    assert received, f'{len(reader.lines)} lines; ' + child_report(echo, stderr)
+    assert echo.returncode == 0 and stderr == '', child_report(echo, stderr)
+    rows = [line.split() for line in reader.text(TIMEOUT_S).splitlines()]
     assert all(len(row) == 5 for row in rows)
     stamps = numpy.array([int(row[0]) * 10**9 + int(row[1]) for row in rows])
     # A best-effort subscription may miss messages under load (the README says so): the ticks
@@ -98,3 +77,64 @@ def test_the_readme_echo_imu_receives_and_ends_cleanly_on_ctrl_c(tmp_path, relia
     expected = increments[ticks - first] / (DT_NS * 1e-9)
     printed = numpy.array([[float(value) for value in row[2:]] for row in rows])
     numpy.testing.assert_allclose(printed, expected, rtol=1e-15, atol=0)
+
+
+#: Runs the script named by its first argument with a Ctrl-C delivered while ``rclpy.spin``
+#: builds its WAIT_SETS-th wait set: rclpy's signal handler shuts the context down from a
+#: thread of its own, and the executor then meets a context no longer valid. SIGINT is ignored
+#: by Python, as in a job a shell starts in the background, so rclpy's handler alone acts.
+INTERRUPTING_WRAPPER = """
+import os
+import runpy
+import signal
+import sys
+import time
+
+import rclpy
+from rclpy import executors
+
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+build = executors._rclpy.WaitSet
+built = []
+
+
+def interrupted(*args):
+    built.append(None)
+    if len(built) == {wait_sets}:
+        os.kill(os.getpid(), signal.SIGINT)
+        deadline = time.monotonic() + 30.0
+        while rclpy.ok() and time.monotonic() < deadline:
+            time.sleep(0.001)
+        print('interrupted', file=sys.stderr if rclpy.ok() else sys.stdout, flush=True)
+    return build(*args)
+
+
+executors._rclpy.WaitSet = interrupted
+script, sys.argv = sys.argv[1], sys.argv[1:]
+runpy.run_path(script, run_name='__main__')
+"""
+
+
+@pytest.mark.parametrize('wait_sets', [1, 40])
+def test_the_readme_echo_imu_ends_cleanly_on_ctrl_c_while_spin_builds_a_wait_set(tmp_path,
+                                                                                 wait_sets):
+    """The first wait set (before any message), or one between messages: status 0, no stderr."""
+    script = tmp_path / 'echo_imu.py'
+    script.write_text(readme_snippet(), encoding='utf-8')
+    wrapper = tmp_path / 'interrupting.py'
+    wrapper.write_text(INTERRUPTING_WRAPPER.format(wait_sets=wait_sets), encoding='utf-8')
+    namespace = f'/readme_echo_interrupted_{wait_sets}'
+    gyro = start_node(DOMAIN_ID, ['-r', f'__ns:={namespace}', '-p', 'clock_mode:=sim',
+                                  '-p', 'duration:=600.0', '-p', 'linger:=0.0'])
+    environment = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), PYTHONUNBUFFERED='1')
+    echo = subprocess.Popen([sys.executable, str(wrapper), str(script), '--ros-args', '-r',
+                             f'__ns:={namespace}'], env=environment, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        stdout, stderr = echo.communicate(timeout=4 * TIMEOUT_S)
+    finally:
+        for process in (echo, gyro):
+            process.kill()
+            process.communicate(timeout=TIMEOUT_S)
+    assert echo.returncode == 0 and stderr == '', child_report(echo, stderr)
+    assert stdout.splitlines()[-1] == 'interrupted'

@@ -13,6 +13,7 @@ the magnetometer on, its three fields (imu/mag, truth/mag, truth/mag_bias) too.
 import os
 from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
+from child_process import child_report
 import numpy
 import pytest
 from quat_ref_node.core.errors import ParameterError
@@ -380,7 +381,7 @@ def test_tactical_params_file_in_a_process(executor, context):
                       and listener.count('truth_imu') >= ticks
                       and listener.count('imu_bias') >= ticks and listener.count('imu_model'))
     spin_for(executor, 0.3)
-    assert process.returncode == 0, stderr
+    assert process.returncode == 0, child_report(process, stderr)
     assert 'sensor errors tactical (seed 7)' in stderr
     description = ModelDescription.from_json(listener.messages['model'][0].data)
     assert listener.stamps('imu') == [description.t0_ns + n * config.dt_ns

@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 
+from child_process import child_report
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped, QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -710,12 +711,12 @@ def test_help_and_bad_parameter(tmp_path):
     """--help lists the parameters; a bad value is refused with exit status 2 and the range."""
     program = os.path.join(os.path.dirname(sys.executable), 'truth_monitor')
     shown = subprocess.run([program, '--help'], capture_output=True, text=True, timeout=30)
-    assert shown.returncode == 0 and 'estimate_type' in shown.stdout
+    assert shown.returncode == 0 and 'estimate_type' in shown.stdout, child_report(shown)
     assert 'threshold_deg' in shown.stdout and '/diagnostics' in shown.stdout
     environment = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID))
     refused = subprocess.run([program, '--ros-args', '-p', 'align:=sideways'],
                              capture_output=True, text=True, timeout=30, env=environment)
-    assert refused.returncode == 2
+    assert refused.returncode == 2, child_report(refused)
     assert 'align' in refused.stderr and 'none, initial, yaw' in refused.stderr
 
 

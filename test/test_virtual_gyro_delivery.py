@@ -10,6 +10,7 @@ out, and a burst of signals during clean-up never escapes as a traceback.
 import re
 import signal
 
+from child_process import child_report
 import pytest
 from ros_test_domain import domain_id
 from virtual_gyro_listener import Listener, spin_until, start_node, TIMEOUT_S
@@ -37,7 +38,7 @@ def run_to_end(executor, process, listener: Listener, ticks: int) -> str:
         _, stderr = process.communicate(timeout=TIMEOUT_S)
     finally:
         process.kill()
-    assert process.returncode == 0, stderr
+    assert process.returncode == 0, child_report(process, stderr)
     [summary] = [line for line in stderr.splitlines() if SUMMARY.search(line)]
     return summary
 
@@ -143,7 +144,7 @@ def test_a_stop_by_signal_publishes_whole_ticks_and_counts_them_exactly(
         _, stderr = process.communicate(timeout=TIMEOUT_S)
     finally:
         process.kill()
-    assert process.returncode == 0, stderr
+    assert process.returncode == 0, child_report(process, stderr)
     [summary] = [line for line in stderr.splitlines() if SUMMARY.search(line)]
     ticks = int(SUMMARY.search(summary).group(1))
     assert spin_until(executor, lambda: listener.count('pose') > ticks)
@@ -167,7 +168,7 @@ def test_a_burst_of_signals_during_clean_up_never_escapes(executor, context):
         _, stderr = process.communicate(timeout=TIMEOUT_S)
     finally:
         process.kill()
-    assert process.returncode == 0, stderr
+    assert process.returncode == 0, child_report(process, stderr)
     assert len([line for line in stderr.splitlines() if SUMMARY.search(line)]) == 1, stderr
     assert 'Traceback' not in stderr and 'KeyboardInterrupt' not in stderr
     assert 'rosout' not in stderr

@@ -12,6 +12,7 @@ import signal
 import subprocess
 import time
 
+from child_process import child_report
 import numpy
 import pytest
 from quat_ref_node.core.motion.description import ModelDescription
@@ -104,7 +105,7 @@ def test_help_lists_every_parameter_and_examples():
     """``virtual_gyro --help`` needs no ROS and documents the whole parameter table."""
     result = subprocess.run([VIRTUAL_GYRO, '--help'], capture_output=True, text=True,
                             timeout=TIMEOUT_S)
-    assert result.returncode == 0
+    assert result.returncode == 0, child_report(result)
     for spec in PARAMETERS:
         default = 'unset' if spec.default is None else repr(spec.default)  # an error term
         assert f'  {spec.name} = {default}  ({spec.allowed()}' in result.stdout
@@ -118,7 +119,7 @@ def test_an_unreadable_params_file_is_a_usage_error_not_a_traceback(tmp_path):
     for path in (malformed, tmp_path / 'missing.yaml'):
         result = subprocess.run([VIRTUAL_GYRO, '--ros-args', '--params-file', str(path)],
                                 capture_output=True, text=True, timeout=TIMEOUT_S)
-        assert result.returncode == 2, result.stderr
+        assert result.returncode == 2, child_report(result)
         assert f"parameter 'params file' = '{path}' is invalid" in result.stderr
         assert 'virtual_gyro --help' in result.stderr and 'Traceback' not in result.stderr
 
@@ -139,7 +140,7 @@ def test_wall_run_stamps_values_model_and_read_only_service(executor, context):
     finally:
         process.kill()
     spin_for(executor, 0.3)
-    assert status == 0, stderr
+    assert status == 0, child_report(process, stderr)
     assert not refused.successful and 'read-only' in refused.reason
     assert not not_sim.successful and 'clock_mode sim' in not_sim.reason
     description = ModelDescription.from_json(late.messages['model'][0].data)
@@ -173,7 +174,7 @@ def test_wall_stamps_start_when_the_wait_for_subscribers_ends(executor, context)
         status, stderr = finish(executor, process)
     finally:
         process.kill()
-    assert status == 0, stderr
+    assert status == 0, child_report(process, stderr)
     stamps = listener.stamps('orientation')
     assert len(stamps) == 21 and stamps[0] >= subscribed_ns
 
@@ -183,7 +184,7 @@ def test_a_rate_the_machine_cannot_keep_up_with_gives_up_real_time_priority(exec
     process = start_node(DOMAIN_ID, ['-p', 'dt:=0.000002', '-p', 'duration:=0.4',
                                      '-p', 'qos_depth:=10', '-r', '__ns:=/overloaded'])
     status, stderr = finish(executor, process)
-    assert status == 0, stderr
+    assert status == 0, child_report(process, stderr)
     assert SUMMARY.search(stderr).group(1) == '200000'
     realtime = 'pacing thread: real-time priority' in stderr
     assert realtime == ('pacing thread: normal priority again: every tick has been late' in
@@ -203,7 +204,7 @@ def test_sim_run_publishes_clock_with_model_time(executor, context):
         process.kill()
     assert spin_until(executor, lambda: listener.count('imu') >= 200)
     spin_for(executor, 0.3)
-    assert status == 0, stderr
+    assert status == 0, child_report(process, stderr)
     stamps = [n * 5_000_000 for n in range(201)]
     assert listener.stamps('clock') == stamps
     assert listener.stamps('orientation') == stamps
@@ -227,7 +228,7 @@ def test_publish_pose_false_leaves_truth_pose_out(executor, context):
         process.kill()
     assert spin_until(executor, lambda: listener.count('imu') >= 100)
     spin_for(executor, 0.3)
-    assert status == 0, stderr
+    assert status == 0, child_report(process, stderr)
     assert pose_publishers == 0 and listener.count('pose') == 0
     stamps = [n * 5_000_000 for n in range(101)]
     assert listener.stamps('clock') == listener.stamps('orientation') == stamps
@@ -252,8 +253,8 @@ def test_shipped_params_files_load_and_publish(executor, context):
     finally:
         for process in processes:
             process.kill()
-    for path, listener, (status, stderr) in zip(paths, listeners, results):
-        assert status == 0, (path, stderr)
+    for path, process, listener, (status, stderr) in zip(paths, processes, listeners, results):
+        assert status == 0, child_report(process, stderr)
         values = read_params_file(path).values
         values['duration'] = 0.3
         ticks = resolve(values).duration_ticks
@@ -285,7 +286,7 @@ def test_invalid_parameters_exit_non_zero_and_publish_nothing(executor, context,
     finally:
         process.kill()
     spin_for(executor, 0.5)
-    assert status == 2
+    assert status == 2, child_report(process, stderr)
     assert message in stderr and 'nothing was published' in stderr
     assert all(listener.count(key) == 0 for key in listener.messages)
 
@@ -303,7 +304,7 @@ def test_signals_end_cleanly_with_a_one_line_summary(executor, context, signal_n
         status, stderr = finish(executor, process)
     finally:
         process.kill()
-    assert status == 0, stderr
+    assert status == 0, child_report(process, stderr)
     summaries = [line for line in stderr.splitlines() if SUMMARY.search(line)]
     assert len(summaries) == 1, stderr
     assert int(SUMMARY.search(summaries[0]).group(1)) >= listener.count('imu') >= 10
@@ -322,7 +323,7 @@ def test_parameters_that_change_nothing_are_named_at_start(executor, context, tm
         status, stderr = finish(executor, process)
     finally:
         process.kill()
-    assert status == 0, stderr
+    assert status == 0, child_report(process, stderr)
     assert (f"{other} has no section for node 'virtual_gyro' (its sections: madgwick)"
             in stderr)
     assert ('ignoring dtt (not a parameter of virtual_gyro; did you mean dt?); k1 (a parameter '
@@ -341,7 +342,7 @@ def test_publish_tf_without_tf2_msgs_is_one_warning_and_the_run_goes_on(executor
     finally:
         process.kill()
     assert spin_until(executor, lambda: listener.count('imu') == 30)
-    assert status == 0, stderr
+    assert status == 0, child_report(process, stderr)
     [start] = [line for line in stderr.splitlines() if 'publishing' in line]
     warnings = [line for line in stderr.splitlines() if '[WARN]' in line]
     if TF2_MSGS_INSTALLED:  # a sourced ROS 2 install: the real thing
@@ -365,7 +366,7 @@ def test_a_binary_or_deeply_nested_params_file_is_a_usage_error(tmp_path, data):
     path.write_bytes(data)
     result = subprocess.run([VIRTUAL_GYRO, '--ros-args', '--params-file', str(path)],
                             capture_output=True, text=True, timeout=TIMEOUT_S)
-    assert result.returncode == 2, result.stderr
+    assert result.returncode == 2, child_report(result)
     assert str(path) in result.stderr and 'Traceback' not in result.stderr
 
 
@@ -378,6 +379,6 @@ def test_a_start_time_past_the_int32_stamps_is_refused(executor, context):
         status, stderr = finish(executor, process)
     finally:
         process.kill()
-    assert status == 2
+    assert status == 2, child_report(process, stderr)
     assert "parameter 'start_time_ns' = 4611686018427387904 is invalid" in stderr
     assert 'nothing was published' in stderr and listener.count('orientation') == 0
