@@ -502,9 +502,16 @@ def test_covariances_give_nees_and_malformed_ones_never_stop_the_monitor(
 
 
 def test_a_flood_is_counted_exactly_as_used_rejected_or_lost(context, tmp_path):
-    """With a queue of 5, most of a flood never reaches the monitor: it says how many."""
+    """
+    With a queue of 5, most of a flood never reaches the monitor: it says how many.
+
+    The monitor does not spin while the flood is published, so however fast this machine is,
+    it can take afterwards only what the queues still hold: the feeder's last 5000 (its
+    history), the monitor's 5 and what is on the way between them; the rest is lost.
+    """
     sent = 20000
-    with Rig(context, tmp_path, qos_depth=5) as rig:
+    # The flood spans 200 s: the estimates taken after it are that far ahead of the first.
+    with Rig(context, tmp_path, qos_depth=5, horizon=1000.0) as rig:
         rig.wait_for_estimates()
         rig.send_model(DESCRIPTION.to_json())
         rig.send_estimates([estimate(T0_NS + 10_000_000)])  # counting starts at the first
@@ -513,10 +520,8 @@ def test_a_flood_is_counted_exactly_as_used_rejected_or_lost(context, tmp_path):
         quaternions[::100, 0] = math.nan  # a few rejected
         flood = [quaternion_stamped(stamp, q) for stamp, q in zip(stamps.tolist(), quaternions)]
         start = time.monotonic()
-        for index, message in enumerate(flood):
+        for message in flood:
             rig.estimates.publish(message)
-            if index % 20 == 0:
-                rig.executor.spin_once(timeout_sec=0.0)
         publishing_s = time.monotonic() - start
         assert spin_until(rig.executor, lambda: rig.monitor.gaps.last == sent)
         summary = rig.monitor.summary()

@@ -12,7 +12,7 @@ import signal
 import subprocess
 import time
 
-from child_process import child_report
+from child_process import child_report, LineReader
 import numpy
 import pytest
 from quat_ref_node.core.motion.description import ModelDescription
@@ -29,6 +29,10 @@ DOMAIN_ID = domain_id()
 PROCESS_TIMEOUT_S = 180.0
 SUMMARY = re.compile(r'published (\d+) ticks .*; (\d+) late, lateness p50 [\d.]+ ms, '
                      r'p99 [\d.]+ ms, max [\d.]+ ms')
+#: The pacing thread's log lines: the priority it was granted, real-time, given back.
+PRIORITY = 'pacing thread: '
+REALTIME = 'pacing thread: real-time priority'
+GIVEN_BACK = 'pacing thread: normal priority again: every tick has been late'
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
 MODEL_ARGUMENTS = [word for name, value in MODEL.items() for word in ('-p', f'{name}:={value!r}')]
 
@@ -179,16 +183,39 @@ def test_wall_stamps_start_when_the_wait_for_subscribers_ends(executor, context)
     assert len(stamps) == 21 and stamps[0] >= subscribed_ns
 
 
-def test_a_rate_the_machine_cannot_keep_up_with_gives_up_real_time_priority(executor, context):
-    """At 500 kHz no tick is ever early: after a second the pacing thread is normal again."""
-    process = start_node(DOMAIN_ID, ['-p', 'dt:=0.000002', '-p', 'duration:=0.4',
-                                     '-p', 'qos_depth:=10', '-r', '__ns:=/overloaded'])
-    status, stderr = finish(executor, process)
-    assert status == 0, child_report(process, stderr)
-    assert SUMMARY.search(stderr).group(1) == '200000'
-    realtime = 'pacing thread: real-time priority' in stderr
-    assert realtime == ('pacing thread: normal priority again: every tick has been late' in
-                        stderr), stderr
+def test_a_rate_the_machine_cannot_keep_up_with_gives_up_real_time_priority():
+    """
+    At 500 kHz no tick is ever early: a real-time pacing thread returns to normal priority.
+
+    The node runs until it has said so (a second after its ticks fell behind, however fast this
+    machine publishes them), then stops on SIGINT. Where real-time scheduling is refused (no
+    CAP_SYS_NICE), there is no priority to give back: the test checks instead that the node
+    says what it was granted and how to permit SCHED_FIFO, and that it gives nothing back.
+    """
+    process = start_node(DOMAIN_ID, ['-p', 'dt:=0.000002', '-p', 'qos_depth:=10',
+                                     '-r', '__ns:=/overloaded'])
+    stderr = LineReader(process.stderr)
+    try:
+        assert stderr.wait_until(lambda lines: any(PRIORITY in line for line in lines),
+                                 TIMEOUT_S), ''.join(stderr.lines)
+        realtime = REALTIME in next(line for line in stderr.lines if PRIORITY in line)
+        if realtime:
+            assert stderr.wait_until(lambda lines: any(GIVEN_BACK in line for line in lines),
+                                     PROCESS_TIMEOUT_S), ''.join(stderr.lines)
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=TIMEOUT_S)
+    finally:
+        process.kill()
+        process.wait()
+    text = stderr.text(TIMEOUT_S)
+    assert process.returncode == 0, child_report(process, text)
+    summary = re.search(r'published (\d+) ticks', text)
+    assert summary, text
+    if realtime:
+        assert text.index(REALTIME) < text.index(GIVEN_BACK) and int(summary.group(1)) > 0, text
+    else:
+        assert 'real-time scheduling refused' in text and 'permit SCHED_FIFO' in text, text
+        assert GIVEN_BACK not in text, text
 
 
 def test_sim_run_publishes_clock_with_model_time(executor, context):
