@@ -43,7 +43,8 @@ def run_to_end(executor, process, listener: Listener, ticks: int) -> str:
     return summary
 
 
-def assert_every_tick(listener: Listener, t0_ns: int, ticks: int, dt_ns: int) -> None:
+def assert_every_tick(listener: Listener, t0_ns: int, ticks: int, dt_ns: int,
+                      summary: str) -> None:
     """
     Assert that each topic listened to holds every tick once, in order, tick 0 and the last too.
 
@@ -51,10 +52,12 @@ def assert_every_tick(listener: Listener, t0_ns: int, ticks: int, dt_ns: int) ->
     :param t0_ns: the stamp of tick 0.
     :param ticks: the ticks of the run.
     :param dt_ns: the tick length.
+    :param summary: the node's summary line (what it says it delivered), for a failure.
     """
     expected = [t0_ns + n * dt_ns for n in range(ticks + 1)]
     for key in listener.messages:
-        assert listener.stamps(key) == expected[key == 'imu':], key
+        assert listener.stamps(key) == expected[key == 'imu':], (
+            f'{key}: {listener.count(key)} received; the node: {summary}')
 
 
 def run_sim(executor, context, namespace: str, multiplier: float, dt: float, ticks: int,
@@ -81,7 +84,7 @@ def run_sim(executor, context, namespace: str, multiplier: float, dt: float, tic
         '-p', f'duration:={ticks * dt!r}', '-p', 'wait_for_subscribers:=1',
         '-r', f'__ns:={namespace}'])
     summary = run_to_end(executor, process, listener, ticks)
-    assert_every_tick(listener, 0, ticks, round(dt * 1e9))
+    assert_every_tick(listener, 0, ticks, round(dt * 1e9), summary)
     assert SUMMARY.search(summary).group(1) == str(ticks)
     assert f'{len(keys)} reliable subscription(s) acknowledged every message' in summary
     return summary
@@ -124,7 +127,7 @@ def test_the_last_ticks_reach_a_subscriber_that_takes_them_after_the_node_exits(
         '-p', 'dt:=0.005', '-p', 'duration:=1.0', '-p', 'wait_for_subscribers:=1',
         '-r', f'__ns:={namespace}'])
     summary = run_to_end(executor, process, listener, 200)
-    assert_every_tick(listener, listener.stamps('orientation')[0], 200, 5_000_000)
+    assert_every_tick(listener, listener.stamps('orientation')[0], 200, 5_000_000, summary)
     assert '3 reliable subscription(s) acknowledged every message' in summary
 
 
@@ -182,5 +185,5 @@ def test_wait_for_subscribers_counts_a_node_that_takes_only_the_truth(executor, 
     process = start_node(DOMAIN_ID, ['-p', 'dt:=0.01', '-p', 'duration:=0.5',
                                      '-p', 'wait_for_subscribers:=1', '-r', f'__ns:={namespace}'])
     summary = run_to_end(executor, process, listener, 50)
-    assert_every_tick(listener, listener.stamps('orientation')[0], 50, 10_000_000)
+    assert_every_tick(listener, listener.stamps('orientation')[0], 50, 10_000_000, summary)
     assert '1 reliable subscription(s) acknowledged every message' in summary
