@@ -29,8 +29,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from ros_test_domain import domain_id
 from virtual_gyro_listener import (Listener, node_ticks, record_created_publishers,
-                                   record_publishes, REPOSITORY, run_to_end, spin_for, spin_until,
-                                   start_node, TIMEOUT_S)
+                                   record_publishes, REPOSITORY, run_to_end, spin_until,
+                                   start_node, take_the_rest, TIMEOUT_S)
 
 DOMAIN_ID = domain_id()
 MODEL = {'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'eta': 0.6, 'xi': 0.8}
@@ -377,10 +377,7 @@ def test_tactical_params_file_in_a_process(executor, context):
     config = resolve(values)
     ticks = config.duration_ticks
     assert ticks == 100
-    assert spin_until(executor, lambda: listener.count('imu') >= ticks
-                      and listener.count('truth_imu') >= ticks
-                      and listener.count('imu_bias') >= ticks and listener.count('imu_model'))
-    spin_for(executor, 0.3)
+    take_the_rest(executor, listener)
     assert process.returncode == 0, child_report(process, stderr)
     assert 'sensor errors tactical (seed 7)' in stderr
     description = ModelDescription.from_json(listener.messages['model'][0].data)

@@ -13,7 +13,7 @@ import signal
 from child_process import child_report
 import pytest
 from ros_test_domain import domain_id
-from virtual_gyro_listener import Listener, spin_until, start_node, TIMEOUT_S
+from virtual_gyro_listener import Listener, spin_until, start_node, take_the_rest, TIMEOUT_S
 
 DOMAIN_ID = domain_id()
 SUMMARY = re.compile(r'published (\d+) ticks .*delivery: (.*)$')
@@ -35,9 +35,13 @@ def run_to_end(executor, process, listener: Listener, ticks: int) -> str:
             listener.count(key) >= ticks + (key != 'imu') for key in listener.messages)
     try:
         spin_until(executor, complete, SLOW_TIMEOUT_S)
+        running = process.poll() is None
+        if running:
+            process.kill()  # to read what it said, in the failure below
         _, stderr = process.communicate(timeout=TIMEOUT_S)
     finally:
         process.kill()
+    assert not running, f'still running after {SLOW_TIMEOUT_S} s; ' + child_report(process, stderr)
     assert process.returncode == 0, child_report(process, stderr)
     [summary] = [line for line in stderr.splitlines() if SUMMARY.search(line)]
     return summary
@@ -150,8 +154,8 @@ def test_a_stop_by_signal_publishes_whole_ticks_and_counts_them_exactly(
     assert process.returncode == 0, child_report(process, stderr)
     [summary] = [line for line in stderr.splitlines() if SUMMARY.search(line)]
     ticks = int(SUMMARY.search(summary).group(1))
-    assert spin_until(executor, lambda: listener.count('pose') > ticks)
-    assert listener.count('imu') == ticks
+    take_the_rest(executor, listener)  # each topic's last message may come after the others'
+    assert listener.count('imu') == ticks, summary
     assert listener.count('orientation') == listener.count('pose') == ticks + 1
     assert 'acknowledged every message' in summary and 'Traceback' not in stderr
 

@@ -22,7 +22,7 @@ from rcl_interfaces.srv import SetParameters
 from ros_test_domain import domain_id
 from tf_stand_in import TF2_MSGS_INSTALLED
 from virtual_gyro_listener import (Listener, node_ticks, REPOSITORY, spin_for, spin_until,
-                                   start_node, TIMEOUT_S, VIRTUAL_GYRO)
+                                   start_node, take_the_rest, TIMEOUT_S, VIRTUAL_GYRO)
 
 DOMAIN_ID = domain_id()
 #: How long a node process may take to start, run and end, s.
@@ -143,7 +143,7 @@ def test_wall_run_stamps_values_model_and_read_only_service(executor, context):
         status, stderr = finish(executor, process)
     finally:
         process.kill()
-    spin_for(executor, 0.3)
+    take_the_rest(executor, listener)
     assert status == 0, child_report(process, stderr)
     assert not refused.successful and 'read-only' in refused.reason
     assert not not_sim.successful and 'clock_mode sim' in not_sim.reason
@@ -229,8 +229,7 @@ def test_sim_run_publishes_clock_with_model_time(executor, context):
         status, stderr = finish(executor, process)
     finally:
         process.kill()
-    assert spin_until(executor, lambda: listener.count('imu') >= 200)
-    spin_for(executor, 0.3)
+    take_the_rest(executor, listener)
     assert status == 0, child_report(process, stderr)
     stamps = [n * 5_000_000 for n in range(201)]
     assert listener.stamps('clock') == stamps
@@ -253,8 +252,7 @@ def test_publish_pose_false_leaves_truth_pose_out(executor, context):
         status, stderr = finish(executor, process)
     finally:
         process.kill()
-    assert spin_until(executor, lambda: listener.count('imu') >= 100)
-    spin_for(executor, 0.3)
+    take_the_rest(executor, listener)
     assert status == 0, child_report(process, stderr)
     assert pose_publishers == 0 and listener.count('pose') == 0
     stamps = [n * 5_000_000 for n in range(101)]

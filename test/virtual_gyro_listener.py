@@ -20,7 +20,7 @@ from quat_ref_node.formats.topics import DESCRIPTION_TOPICS, TOPICS
 from quat_ref_node.nodes.virtual_gyro import BLOCK_TICKS, FIRST_BLOCK_TICKS
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import Executor
+from rclpy.executors import Executor, TimeoutException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -210,6 +210,34 @@ def spin_for(executor: Executor, seconds: float) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
+
+
+def take_the_rest(executor: Executor, listener: Listener) -> None:
+    """
+    Wait until no publisher of the listener's topics is left; then take every message queued.
+
+    Once the publishers are gone no message can arrive any more (the middleware drops what an
+    unknown writer sends), so what the listener holds afterwards is all it will ever get, a
+    late duplicate too, however fast or slow this machine is: no window of a fixed length.
+
+    :param executor: spins the listener.
+    :param listener: its node has ended (its process has exited) or destroyed its publishers.
+    """
+    topics = [listener.resolve_topic_name(TOPICS[key][0]) for key in listener.messages]
+    assert spin_until(executor, lambda: not any(listener.count_publishers(topic)
+                                                for topic in topics)), topics
+    # Each wait without a timeout yields what was ready then, and ends in TimeoutException:
+    # everything is taken once a wait finds nothing ready.
+    while True:
+        taken = 0
+        try:
+            while True:
+                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
+                handler()
+                taken += 1
+        except TimeoutException:
+            if not taken:
+                return
 
 
 def start_node(domain_id: int, ros_arguments: Sequence[str]) -> subprocess.Popen:
