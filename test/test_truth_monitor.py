@@ -602,7 +602,7 @@ def test_signal_writes_the_report(tmp_path, number, burst):
     for _ in range(burst):
         process.send_signal(number)
     output += process.communicate(timeout=30)[0]
-    assert process.returncode == 0, output
+    assert process.returncode == 0, child_report(process, output)
     assert 'Traceback' not in output and 'KeyboardInterrupt' not in output
     data = json.loads(report.read_text())
     assert data['estimate_type'] == 'odometry' and data['model'] is None
