@@ -23,6 +23,7 @@ import subprocess
 import sys
 import time
 
+from child_process import child_report
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseWithCovarianceStamped, QuaternionStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -501,9 +502,16 @@ def test_covariances_give_nees_and_malformed_ones_never_stop_the_monitor(
 
 
 def test_a_flood_is_counted_exactly_as_used_rejected_or_lost(context, tmp_path):
-    """With a queue of 5, most of a flood never reaches the monitor: it says how many."""
+    """
+    With a queue of 5, most of a flood never reaches the monitor: it says how many.
+
+    The monitor does not spin while the flood is published, so however fast this machine is,
+    it can take afterwards only what the queues still hold: the feeder's last 5000 (its
+    history), the monitor's 5 and what is on the way between them; the rest is lost.
+    """
     sent = 20000
-    with Rig(context, tmp_path, qos_depth=5) as rig:
+    # The flood spans 200 s: the estimates taken after it are that far ahead of the first.
+    with Rig(context, tmp_path, qos_depth=5, horizon=1000.0) as rig:
         rig.wait_for_estimates()
         rig.send_model(DESCRIPTION.to_json())
         rig.send_estimates([estimate(T0_NS + 10_000_000)])  # counting starts at the first
@@ -512,10 +520,8 @@ def test_a_flood_is_counted_exactly_as_used_rejected_or_lost(context, tmp_path):
         quaternions[::100, 0] = math.nan  # a few rejected
         flood = [quaternion_stamped(stamp, q) for stamp, q in zip(stamps.tolist(), quaternions)]
         start = time.monotonic()
-        for index, message in enumerate(flood):
+        for message in flood:
             rig.estimates.publish(message)
-            if index % 20 == 0:
-                rig.executor.spin_once(timeout_sec=0.0)
         publishing_s = time.monotonic() - start
         assert spin_until(rig.executor, lambda: rig.monitor.gaps.last == sent)
         summary = rig.monitor.summary()
@@ -596,7 +602,7 @@ def test_signal_writes_the_report(tmp_path, number, burst):
     for _ in range(burst):
         process.send_signal(number)
     output += process.communicate(timeout=30)[0]
-    assert process.returncode == 0, output
+    assert process.returncode == 0, child_report(process, output)
     assert 'Traceback' not in output and 'KeyboardInterrupt' not in output
     data = json.loads(report.read_text())
     assert data['estimate_type'] == 'odometry' and data['model'] is None
@@ -710,12 +716,12 @@ def test_help_and_bad_parameter(tmp_path):
     """--help lists the parameters; a bad value is refused with exit status 2 and the range."""
     program = os.path.join(os.path.dirname(sys.executable), 'truth_monitor')
     shown = subprocess.run([program, '--help'], capture_output=True, text=True, timeout=30)
-    assert shown.returncode == 0 and 'estimate_type' in shown.stdout
+    assert shown.returncode == 0 and 'estimate_type' in shown.stdout, child_report(shown)
     assert 'threshold_deg' in shown.stdout and '/diagnostics' in shown.stdout
     environment = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID))
     refused = subprocess.run([program, '--ros-args', '-p', 'align:=sideways'],
                              capture_output=True, text=True, timeout=30, env=environment)
-    assert refused.returncode == 2
+    assert refused.returncode == 2, child_report(refused)
     assert 'align' in refused.stderr and 'none, initial, yaw' in refused.stderr
 
 

@@ -10,9 +10,10 @@ out, and a burst of signals during clean-up never escapes as a traceback.
 import re
 import signal
 
+from child_process import child_report
 import pytest
 from ros_test_domain import domain_id
-from virtual_gyro_listener import Listener, spin_until, start_node, TIMEOUT_S
+from virtual_gyro_listener import Listener, spin_until, start_node, take_the_rest, TIMEOUT_S
 
 DOMAIN_ID = domain_id()
 SUMMARY = re.compile(r'published (\d+) ticks .*delivery: (.*)$')
@@ -34,15 +35,20 @@ def run_to_end(executor, process, listener: Listener, ticks: int) -> str:
             listener.count(key) >= ticks + (key != 'imu') for key in listener.messages)
     try:
         spin_until(executor, complete, SLOW_TIMEOUT_S)
+        running = process.poll() is None
+        if running:
+            process.kill()  # to read what it said, in the failure below
         _, stderr = process.communicate(timeout=TIMEOUT_S)
     finally:
         process.kill()
-    assert process.returncode == 0, stderr
+    assert not running, f'still running after {SLOW_TIMEOUT_S} s; ' + child_report(process, stderr)
+    assert process.returncode == 0, child_report(process, stderr)
     [summary] = [line for line in stderr.splitlines() if SUMMARY.search(line)]
     return summary
 
 
-def assert_every_tick(listener: Listener, t0_ns: int, ticks: int, dt_ns: int) -> None:
+def assert_every_tick(listener: Listener, t0_ns: int, ticks: int, dt_ns: int,
+                      summary: str) -> None:
     """
     Assert that each topic listened to holds every tick once, in order, tick 0 and the last too.
 
@@ -50,10 +56,12 @@ def assert_every_tick(listener: Listener, t0_ns: int, ticks: int, dt_ns: int) ->
     :param t0_ns: the stamp of tick 0.
     :param ticks: the ticks of the run.
     :param dt_ns: the tick length.
+    :param summary: the node's summary line (what it says it delivered), for a failure.
     """
     expected = [t0_ns + n * dt_ns for n in range(ticks + 1)]
     for key in listener.messages:
-        assert listener.stamps(key) == expected[key == 'imu':], key
+        assert listener.stamps(key) == expected[key == 'imu':], (
+            f'{key}: {listener.count(key)} received; the node: {summary}')
 
 
 def run_sim(executor, context, namespace: str, multiplier: float, dt: float, ticks: int,
@@ -80,7 +88,7 @@ def run_sim(executor, context, namespace: str, multiplier: float, dt: float, tic
         '-p', f'duration:={ticks * dt!r}', '-p', 'wait_for_subscribers:=1',
         '-r', f'__ns:={namespace}'])
     summary = run_to_end(executor, process, listener, ticks)
-    assert_every_tick(listener, 0, ticks, round(dt * 1e9))
+    assert_every_tick(listener, 0, ticks, round(dt * 1e9), summary)
     assert SUMMARY.search(summary).group(1) == str(ticks)
     assert f'{len(keys)} reliable subscription(s) acknowledged every message' in summary
     return summary
@@ -123,7 +131,7 @@ def test_the_last_ticks_reach_a_subscriber_that_takes_them_after_the_node_exits(
         '-p', 'dt:=0.005', '-p', 'duration:=1.0', '-p', 'wait_for_subscribers:=1',
         '-r', f'__ns:={namespace}'])
     summary = run_to_end(executor, process, listener, 200)
-    assert_every_tick(listener, listener.stamps('orientation')[0], 200, 5_000_000)
+    assert_every_tick(listener, listener.stamps('orientation')[0], 200, 5_000_000, summary)
     assert '3 reliable subscription(s) acknowledged every message' in summary
 
 
@@ -143,11 +151,11 @@ def test_a_stop_by_signal_publishes_whole_ticks_and_counts_them_exactly(
         _, stderr = process.communicate(timeout=TIMEOUT_S)
     finally:
         process.kill()
-    assert process.returncode == 0, stderr
+    assert process.returncode == 0, child_report(process, stderr)
     [summary] = [line for line in stderr.splitlines() if SUMMARY.search(line)]
     ticks = int(SUMMARY.search(summary).group(1))
-    assert spin_until(executor, lambda: listener.count('pose') > ticks)
-    assert listener.count('imu') == ticks
+    take_the_rest(executor, listener)  # each topic's last message may come after the others'
+    assert listener.count('imu') == ticks, summary
     assert listener.count('orientation') == listener.count('pose') == ticks + 1
     assert 'acknowledged every message' in summary and 'Traceback' not in stderr
 
@@ -167,7 +175,7 @@ def test_a_burst_of_signals_during_clean_up_never_escapes(executor, context):
         _, stderr = process.communicate(timeout=TIMEOUT_S)
     finally:
         process.kill()
-    assert process.returncode == 0, stderr
+    assert process.returncode == 0, child_report(process, stderr)
     assert len([line for line in stderr.splitlines() if SUMMARY.search(line)]) == 1, stderr
     assert 'Traceback' not in stderr and 'KeyboardInterrupt' not in stderr
     assert 'rosout' not in stderr
@@ -181,5 +189,5 @@ def test_wait_for_subscribers_counts_a_node_that_takes_only_the_truth(executor, 
     process = start_node(DOMAIN_ID, ['-p', 'dt:=0.01', '-p', 'duration:=0.5',
                                      '-p', 'wait_for_subscribers:=1', '-r', f'__ns:={namespace}'])
     summary = run_to_end(executor, process, listener, 50)
-    assert_every_tick(listener, listener.stamps('orientation')[0], 50, 10_000_000)
+    assert_every_tick(listener, listener.stamps('orientation')[0], 50, 10_000_000, summary)
     assert '1 reliable subscription(s) acknowledged every message' in summary
