@@ -136,7 +136,7 @@ def test_harmonic_terms_and_integers_from_a_params_file(tmp_path):
     """Dotted translation.* names, nested mag:, integer vectors: read as the node reads them."""
     path = tmp_path / 'nav.yaml'
     path.write_text('/**:\n  ros__parameters:\n    translation: harmonics\n'
-                    '    translation.terms: [0.5, 1, 0, 0, 0, 2, 0]\n'
+                    '    translation.terms: [0.5, 1.0, 0.0, 0.0, 0.0, 2.0, 0.0]\n'
                     '    position_offset: [1, 2, 3]\n    mag:\n      intensity: 4.0e-5\n')
     config = resolve(read_params_file(str(path)).values)
     assert config.motion.translation.parameters() == {
