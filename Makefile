@@ -46,6 +46,10 @@ $(EXTRAS_STAMP): $(STAMP) requirements-extras.txt
 $(TEST_STAMP): $(EXTRAS_STAMP) requirements-test.txt
 	@echo "Adding the test tools to $(VENV) (requirements-test.txt)..."
 	$(VENV)/bin/python -m pip install --quiet --no-compile -r requirements-test.txt
+	@# The tests start hundreds of interpreters: where PYTHONDONTWRITEBYTECODE is set, each
+	@# compiled numpy, scipy and rclpy from source again (a campaign's start took 7.6 s, not
+	@# 2.7 s). Compiled once here, in about 20 s.
+	$(VENV)/bin/python -m compileall -q -j 0 $(VENV)/lib > /dev/null
 	@touch $(TEST_STAMP)
 
 run: $(STAMP)
