@@ -223,11 +223,13 @@ def execute(specs: Sequence[RunSpec], options: EngineOptions,
                 reported.add(result.key)
                 on_result(result)
     # Whatever ended a task without its results (a worker's exit, a lost future), its runs
-    # fail: the command never counts a run it did not see as done.
-    for spec in specs:
-        if spec.key() not in reported:
-            reported.add(spec.key())
-            on_result(_failed(spec, 'the engine returned no result for this run'))
+    # fail: the command never counts a run it did not see as done. Looked for only when runs
+    # are missing: a key costs a hash of the run's parameters, already paid in the plan.
+    if len(reported) < len(specs):
+        for spec in specs:
+            if spec.key() not in reported:
+                reported.add(spec.key())
+                on_result(_failed(spec, 'the engine returned no result for this run'))
     return engine
 
 
