@@ -129,9 +129,7 @@ def test_quat_ref_takes_a_number_in_exponent_form_as_the_node_does(tmp_path, cap
 def test_what_rcl_refuses_is_refused_in_one_line(tmp_path, body, phrase):
     """Mixed lists, empty lists and values, aliases, nested lists: the node would not start."""
     path = write(tmp_path, body)
-    with pytest.raises(ParamsFileError) as error:
-        read_params_file(path)
-    message = str(error.value)
+    message = params_file_refusal(path)
     assert phrase in message and repr(path) in message and '\n' not in message
     with pytest.raises((RuntimeError, ValueError)):  # rcl's parse error, or rclpy's: no type
         rclpy_values(path)
@@ -159,6 +157,13 @@ def test_a_value_outside_ros__parameters_is_refused_as_rcl_refuses_it(tmp_path):
         rclpy_values(str(path))
 
 
+def params_file_refusal(path) -> str:
+    """Return the one message read_params_file refuses the file at ``path`` with."""
+    with pytest.raises(ParamsFileError) as error:
+        read_params_file(str(path))
+    return str(error.value)
+
+
 @pytest.mark.parametrize('text, where', [
     ('/**:\n  ros__parameters:\n    k1: 0.1\n    k1: 0.2\n', "line 4, column 5: key 'k1' "
      'given twice (first at line 3)'),
@@ -171,9 +176,7 @@ def test_a_key_given_twice_in_a_params_file_is_refused(tmp_path, text, where):
     """The file, the line and the key, in one line; no silent last-one-wins."""
     path = tmp_path / 'twice.yaml'
     path.write_text(text, encoding='utf-8')
-    with pytest.raises(ParamsFileError) as error:
-        read_params_file(str(path))
-    message = str(error.value)
+    message = params_file_refusal(path)
     assert where in message and repr(str(path)) in message and '\n' not in message
 
 
@@ -199,9 +202,7 @@ def test_malformed_yaml_is_one_line_with_the_line_and_column(tmp_path, text, whe
     """No parser context over several lines: the file, where, what, and to fix it there."""
     path = tmp_path / 'bad.yaml'
     path.write_text(text, encoding='utf-8')
-    with pytest.raises(ParamsFileError) as error:
-        read_params_file(str(path))
-    message = str(error.value)
+    message = params_file_refusal(path)
     assert where in message and message.endswith('fix the file there')
     assert '\n' not in message
 
