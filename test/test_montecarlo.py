@@ -24,6 +24,7 @@ from quat_ref_node.core.campaign.summary import CampaignSummary
 from quat_ref_node.core.imu.error_model import error_model_spec, ImuErrorModel
 from quat_ref_node.core.imu.stream import ImuStream
 from quat_ref_node.parameters import read_params_file, resolve
+from quat_ref_node.runner import engine
 from quat_ref_node.runner.engine import EngineOptions, execute
 import yaml
 
@@ -378,11 +379,9 @@ def test_an_estimator_exiting_or_interrupting_fails_its_run_on_dask(tmp_path, ca
 
 def test_a_run_the_engine_never_reported_is_failed(monkeypatch):
     """An engine that ends without a run's result: the run is handed over as failed."""
-    from quat_ref_node.runner import engine
-
     runs = parse(campaign_document(seeds=2, duration=0.2, estimators=['rotvec2']))
 
-    def nothing(tasks, options, note):
+    def nothing(tasks, options, note, meanwhile):
         yield from ()
     monkeypatch.setattr(engine, '_execute_pool', nothing)
     results = collect(runs, EngineOptions(engine='processes'))
@@ -404,14 +403,33 @@ def test_a_one_run_campaign_starts_one_worker(tmp_path, capsys, engine, started)
     assert started in capsys.readouterr().err
 
 
+@pytest.mark.parametrize('small, started', [
+    (10 ** 5, 'local process pool of 1 workers'), (10, 'local Dask cluster of 1 workers')])
+def test_auto_takes_the_pool_for_a_small_campaign_and_dask_for_a_larger_one(
+        tmp_path, capsys, monkeypatch, small, started):
+    """A campaign of 100 ticks is small under the default limit, and larger than 10 ticks."""
+    monkeypatch.setattr(engine, 'SMALL_CAMPAIGN_TICKS', small)
+    document = campaign_document(seeds=1, duration=0.2, estimators=['rotvec2'])
+    document['errors'] = ['none']
+    path = tmp_path / 'campaign.yaml'
+    path.write_text(yaml.safe_dump(document))
+    assert main(['montecarlo', str(path), '--out', str(tmp_path / 'results'), '--workers', '1',
+                 '--format', 'csv']) == 0
+    error = capsys.readouterr().err
+    assert started in error
+    assert ('100 ticks to compute: a local process pool starts faster than a Dask cluster'
+            in error) == (small > 100)
+
+
 def test_the_command_on_a_local_cluster_writes_parquet_and_a_rerun_computes_nothing(
         tmp_path, capsys):
-    """Default engine (a LocalCluster of 2), Parquet tables, a plot; the rerun reuses all."""
+    """A LocalCluster of 2, Parquet tables (the default), a plot; the rerun reuses all."""
     path = tmp_path / 'campaign.yaml'
     path.write_text(yaml.safe_dump(campaign_document(seeds=2, duration=0.5)))
     out = tmp_path / 'results'
     plot = tmp_path / 'bands.png'
-    arguments = ['montecarlo', str(path), '--out', str(out), '--workers', '2']
+    arguments = ['montecarlo', str(path), '--out', str(out), '--engine', 'dask',
+                 '--workers', '2']
     assert main(arguments + ['--plot', str(plot)]) == 0
     error = capsys.readouterr().err
     assert 'local Dask cluster of 2 workers' in error

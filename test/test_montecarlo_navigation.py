@@ -136,8 +136,8 @@ def test_the_navigation_campaign_is_the_same_on_one_and_two_workers(tmp_path):
     tables = []
     for workers in (1, 2):
         out = tmp_path / f'results_{workers}'
-        assert main(['montecarlo', str(campaign), '--workers', str(workers), '--format', 'csv',
-                     '--out', str(out)]) == 0
+        assert main(['montecarlo', str(campaign), '--engine', 'dask', '--workers', str(workers),
+                     '--format', 'csv', '--out', str(out)]) == 0
         tables.append(runs_table(out))
     assert len(tables[0]) == 2 * 2 * 2
     assert all(row['status'] == 'ok' and row['motion'] == 'navigation' for row in tables[0])

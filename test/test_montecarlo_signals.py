@@ -69,7 +69,7 @@ def command(campaign: str, out: str, engine: list) -> list:
             '--format', 'csv', *engine]
 
 
-@pytest.mark.parametrize('engine', [[], ['--engine', 'processes']],
+@pytest.mark.parametrize('engine', [['--engine', 'dask'], ['--engine', 'processes']],
                          ids=['dask', 'processes'])
 def test_ctrl_c_stops_cleanly_and_a_rerun_computes_only_the_missing_runs(tmp_path, engine):
     """Exit 130, no traceback, whole files, no process left; the rerun completes the set."""

@@ -10,11 +10,11 @@ from . import CommandError, EXIT_STATUS
 from .common import Progress
 from ..core.campaign.campaign_file import MAX_RUNS, parse_campaign
 from ..core.campaign.runs import Campaign, CampaignError, RunGrid, RunResult, RunSpec
-from ..core.campaign.summary import CampaignSummary
+from ..core.campaign.summary import CampaignSummary, student_quantile
 from ..core.errors import import_extra
 from ..formats.files import file_name
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, read_yaml, resolve
-from ..runner import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT
+from ..runner import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT, SMALL_CAMPAIGN_TICKS
 
 #: Largest campaign file read, bytes.
 MAX_CAMPAIGN_BYTES = 1 << 20
@@ -58,7 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--workers', type=int, metavar='N',
                         help='local worker processes (default: one per CPU)')
     parser.add_argument('--engine', choices=('auto', 'dask', 'processes'), default='auto',
-                        help='auto: Dask when installed, else a process pool (default: '
+                        help='auto: Dask when installed, but a process pool where Dask is '
+                             'not installed or the campaign has at most '
+                             f'{SMALL_CAMPAIGN_TICKS:,} ticks to compute (default: '
                              '%(default)s)')
     parser.add_argument('--runs-per-task', type=int, default=1, metavar='N',
                         help='runs per task: more for many short runs (default: %(default)s)')
@@ -116,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     :param args: the parsed arguments.
     """
     from ..runner.engine import EngineOptions, execute, scheduler_endpoint
-    from ..runner.store import ResultStore, RUN_COLUMNS, write_table
+    from ..runner.store import prepare_writer, ResultStore, RUN_COLUMNS, write_table
 
     if args.workers is not None and args.workers < 1:
         raise CommandError(f'--workers {args.workers}: give at least 1')
@@ -140,12 +142,16 @@ def run(args: argparse.Namespace) -> int:
     def note(message: str) -> None:
         print(f'quat_ref montecarlo: {message}', file=sys.stderr)
 
-    keys, todo, known = _plan(campaign.runs, store, folder, note)
+    keys, todo, todo_ticks, known = _plan(campaign.runs, store, folder, note)
     reused = len(known)
     failed: Dict[str, RunResult] = {}
     progress = Progress(len(todo), 'montecarlo runs', min_seconds=0.0)
     done = [0]
     start = time.monotonic()
+
+    def load_for_tables() -> None:  # about 1 s of imports, paid while the workers start
+        prepare_writer(args.format)
+        student_quantile()
 
     def on_result(result: RunResult) -> None:
         done[0] += 1
@@ -162,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
     execute(todo, EngineOptions(engine=args.engine, scheduler=args.scheduler,
                                 workers=args.workers, runs_per_task=args.runs_per_task,
                                 connect_timeout=args.connect_timeout),
-            on_result, note)
+            on_result, note, load_for_tables, todo_ticks)
     progress.close()
     elapsed = time.monotonic() - start
     known.update(failed)
@@ -191,9 +197,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _plan(runs: RunGrid, store: Any, folder: str, note: Callable[[str], None]
-          ) -> Tuple[List[str], List[RunSpec], Dict[str, RunResult]]:
+          ) -> Tuple[List[str], List[RunSpec], int, Dict[str, RunResult]]:
     """
-    Return every run's key, the runs to compute and the stored results; say what it takes.
+    Return every run's key, the runs to compute, their ticks and the stored results; say so.
 
     A result file that does not hold its run (damaged, edited, another run's) is noted and
     its run computed again.
@@ -220,7 +226,7 @@ def _plan(runs: RunGrid, store: Any, folder: str, note: Callable[[str], None]
              'computing them again')
     note(f'{len(keys)} runs, {len(known)} already in {folder}, {len(todo)} to compute: '
          f'{todo_ticks} ticks')
-    return keys, todo, known
+    return keys, todo, todo_ticks, known
 
 
 def _check_size(runs: RunGrid, args: argparse.Namespace) -> None:

@@ -10,3 +10,7 @@ one by default, or any scheduler) or, without Dask, on a process pool with the s
 #: Seconds to reach a Dask scheduler and read its handshake: the default and the largest.
 CONNECT_TIMEOUT = 5.0
 MAX_CONNECT_TIMEOUT = 600.0
+#: At most this many ticks to compute, ``auto`` takes the process pool though Dask is
+#: installed: 0.3 s of one worker's time, where a local Dask cluster's start (1.5 s longer
+#: than the pool's) would be most of the wait.
+SMALL_CAMPAIGN_TICKS = 100_000

@@ -14,14 +14,15 @@ import struct
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 import urllib.parse
 
-from . import CONNECT_TIMEOUT
+from . import CONNECT_TIMEOUT, SMALL_CAMPAIGN_TICKS
 from ..core.campaign.computation import compute_run
 
 from ..core.campaign.runs import METRICS, RunResult, RunSpec
 from ..core.errors import QuatRefError
 from ..parameters import resolve
 
-#: Engine names: auto is Dask when it is installed, else the process pool.
+#: Engine names: auto is Dask when it is installed and the campaign is not small, else the
+#: process pool.
 ENGINES = ('auto', 'dask', 'processes')
 #: Largest handshake read from a scheduler before Dask connects: a real one is about 200 bytes.
 MAX_HANDSHAKE_BYTES = 1 << 16
@@ -190,9 +191,10 @@ def dask_available() -> bool:
 
 
 def execute(specs: Sequence[RunSpec], options: EngineOptions,
-            on_result: Callable[[RunResult], None], note: Callable[[str], None]) -> str:
+            on_result: Callable[[RunResult], None], note: Callable[[str], None],
+            meanwhile: Callable[[], None] = lambda: None, ticks: Optional[int] = None) -> None:
     """
-    Compute every run and hand each result to ``on_result`` as it arrives; return the engine.
+    Compute every run and hand each result to ``on_result`` as it arrives.
 
     A run that fails comes back as a ``failed`` result; a worker that dies has its tasks
     computed again elsewhere (Dask). A stop signal cancels what is left and shuts the
@@ -202,22 +204,35 @@ def execute(specs: Sequence[RunSpec], options: EngineOptions,
     :param options: the engine.
     :param on_result: called in this process with each result.
     :param note: called with messages for the user (the dashboard link, the engine chosen).
+    :param meanwhile: called once the workers are starting, before the first result is
+        awaited: what the command will need afterwards loads while they start.
+    :param ticks: the ticks of the runs together, if known: ``auto`` computes at most
+        :data:`SMALL_CAMPAIGN_TICKS` on the process pool.
     """
+    tasks = batches(specs, options.runs_per_task)
+    if not tasks:
+        return
     engine = options.engine
     if engine == 'auto':
-        engine = 'dask' if dask_available() or options.scheduler else 'processes'
-        if engine == 'processes':
+        if options.scheduler:
+            engine = 'dask'
+        elif ticks is not None and ticks <= SMALL_CAMPAIGN_TICKS:
+            # Decided before dask_available(): importing Dask alone takes 0.4 s.
+            engine = 'processes'
+            note(f'{ticks} ticks to compute: a local process pool starts faster than a Dask '
+                 'cluster (the same results; --engine dask for one and its dashboard)')
+        elif dask_available():
+            engine = 'dask'
+        else:
+            engine = 'processes'
             note('dask.distributed is not installed: using a local process pool (the same '
                  "results; pip install 'quat_ref_node[campaigns]' for clusters and the "
                  'dashboard)')
-    tasks = batches(specs, options.runs_per_task)
-    if not tasks:
-        return engine
     run = _execute_dask if engine == 'dask' else _execute_pool
     # Closed here, not when garbage collected: a stop signal raised in on_result shuts the
     # workers down while the command's signal handlers still guard the clean-up.
     reported = set()
-    with contextlib.closing(run(tasks, options, note)) as arrivals:
+    with contextlib.closing(run(tasks, options, note, meanwhile)) as arrivals:
         for results in arrivals:
             for result in results:
                 reported.add(result.key)
@@ -230,7 +245,6 @@ def execute(specs: Sequence[RunSpec], options: EngineOptions,
             if spec.key() not in reported:
                 reported.add(spec.key())
                 on_result(_failed(spec, 'the engine returned no result for this run'))
-    return engine
 
 
 def _ignore_interrupts() -> None:
@@ -252,7 +266,8 @@ def dask_setup(worker: Any) -> None:
 
 
 def _execute_pool(tasks: List[List[RunSpec]], options: EngineOptions,
-                  note: Callable[[str], None]) -> Iterator[Any]:
+                  note: Callable[[str], None], meanwhile: Callable[[], None]
+                  ) -> Iterator[Any]:
     workers = min(options.workers or local_workers(), len(tasks))
     note(f'computing on a local process pool of {workers} workers')
     # spawn: a fresh interpreter per worker, as Dask's workers are (no inherited threads).
@@ -263,6 +278,7 @@ def _execute_pool(tasks: List[List[RunSpec]], options: EngineOptions,
     try:
         with _environment(SINGLE_THREADED):  # the workers start at the first submissions
             futures = {executor.submit(run_batch, batch): batch for batch in tasks}
+        meanwhile()
         for future in pool_completed(futures):
             batch = futures[future]
             try:
@@ -302,7 +318,8 @@ def _kill_workers(executor: ProcessPoolExecutor) -> None:
 
 
 def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
-                  note: Callable[[str], None]) -> Iterator[Any]:
+                  note: Callable[[str], None], meanwhile: Callable[[], None]
+                  ) -> Iterator[Any]:
     from dask.distributed import as_completed, Client, LocalCluster
 
     cluster = None
@@ -317,9 +334,10 @@ def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
     else:
         # No worker without a task: each one started costs an interpreter and its imports.
         workers = min(options.workers or local_workers(), len(tasks))
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+        cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
                                dashboard_address=':0' if _has_dashboard() else None,
                                silence_logs=logging.ERROR, preload=[__name__])
+        cluster.scale(workers)  # asks for them and returns: they start while tasks queue
         client = Client(cluster)
         note(f'computing on a local Dask cluster of {workers} workers')
     if _has_dashboard() and client.dashboard_link:
@@ -328,6 +346,7 @@ def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
     try:
         futures = [client.submit(run_batch, batch, key=_task_key(batch), pure=False)
                    for batch in tasks]
+        meanwhile()
         batch_of = {future.key: batch for future, batch in zip(futures, tasks)}
         for future in as_completed(futures):
             batch = batch_of[future.key]

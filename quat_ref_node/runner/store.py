@@ -114,6 +114,21 @@ def _checksum(data: Dict[str, Any]) -> str:
     return 'sha256:' + hashlib.sha256(text.encode('utf-8')).hexdigest()
 
 
+def prepare_writer(table_format: str) -> None:
+    """
+    Import what :func:`write_table` needs for ``table_format`` (Parquet: pyarrow, 0.7 s).
+
+    A command calls this while its workers start, instead of after them.
+
+    :param table_format: one of :data:`FORMATS`.
+    """
+    if table_format == 'parquet':
+        import pyarrow
+        import pyarrow.parquet  # noqa: F401
+
+        pyarrow.array([0])  # pyarrow imports pandas when it builds its first array
+
+
 def write_table(rows: Sequence[Dict[str, Any]], columns: Sequence[str], path: str,
                 table_format: str) -> None:
     """

@@ -23,6 +23,18 @@ SUMMARY_METRICS = ('rms_rad', 'max_rad', 'final_rad', 'drift_rad_per_s', 'tilt_r
                    'yaw_rms_rad', 'nees_mean')
 
 
+def student_quantile() -> Callable[[Any, Any], Any]:
+    """
+    Return scipy's Student quantile ``stdtrit(dof, p)``, imported on first use (0.25 s).
+
+    A command calls this early to pay the import while its workers start.
+    """
+    # Student's quantile alone: scipy.stats would add seconds to every command's start.
+    from scipy.special import stdtrit
+
+    return stdtrit
+
+
 class CampaignSummary:
     """
     Partial results of a campaign, merged in any grouping and order.
@@ -69,9 +81,7 @@ class CampaignSummary:
         The interval is that of the mean; the percentiles :data:`PERCENTILES`; NaN where no
         run of the group has the metric.
         """
-        # Student's quantile alone: scipy.stats would add seconds to every command's start.
-        from scipy.special import stdtrit
-
+        stdtrit = student_quantile()
         rows = []
         for group, results in self.groups().items():
             row: Dict[str, Any] = dict(zip(GROUP_FIELDS, group))
