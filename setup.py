@@ -22,6 +22,7 @@ setup(
     name=package_name,
     version=read_version(),
     packages=find_packages(exclude=['test']),
+    package_data={package_name: ['nodes/fastdds_writer_timing.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -501,8 +501,9 @@ def main() -> int:
                         help='keep the last core busy with a CPU burner during the wall runs: '
                         'no, yes (the default of a bare --busy) or both, quiet first '
                         '(default: %(default)s)')
-    parser.add_argument('--sim-ticks', type=int, default=20_000,
-                        help='ticks of each sim-mode run (default: %(default)s)')
+    parser.add_argument('--sim-ticks', type=int, default=100_000,
+                        help='ticks of each sim-mode run (default: %(default)s; runs of 1 s '
+                             'vary more by their start)')
     parser.add_argument('--sim-runs', type=int, default=10,
                         help='sim-mode runs with the recording subscriber (default: %(default)s)')
     parser.add_argument('--sim-only', action='store_true',

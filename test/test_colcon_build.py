@@ -72,6 +72,11 @@ def test_colcon_build_installs_a_runnable_virtual_gyro(tmp_path):
                               cwd=tmp_path, env=environment, capture_output=True, text=True,
                               check=True)
     assert imported.stdout.startswith(str(prefix))
+    profile = os.path.join(os.path.dirname(imported.stdout.strip()), 'nodes',
+                           'fastdds_writer_timing.xml')  # the node names it to Fast DDS
+    with open(os.path.join(REPOSITORY, 'quat_ref_node', 'nodes', 'fastdds_writer_timing.xml'),
+              'rb') as source, open(profile, 'rb') as installed:
+        assert installed.read() == source.read()
     shown = subprocess.run([str(executable), '--help'], cwd=tmp_path, env=environment,
                            capture_output=True, text=True, timeout=TIMEOUT_S)
     assert shown.returncode == 0 and 'wait_for_subscribers' in shown.stdout

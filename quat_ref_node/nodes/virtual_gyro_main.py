@@ -1,6 +1,7 @@
 """The ``virtual_gyro`` command: its ``--help``, and the node's run until its end or a signal."""
 
 import argparse
+import os
 import sys
 import threading
 from typing import Optional, Sequence
@@ -14,6 +15,7 @@ from .node_support import (BackgroundSpinner, parameter_help, params_file_argume
                            parse_node_arguments, shutdown_ends_spinning)
 from .pacing import SWITCH_INTERVAL_S
 from .virtual_gyro import NODE_NAME, VirtualGyro
+from .writer_timing import use_writer_timing
 from ..core.errors import ParameterError
 from ..formats.topics import ERROR_ONLY_TOPICS, TOPICS
 from ..parameters import PARAMETERS
@@ -79,6 +81,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     logger = rclpy.logging.get_logger(NODE_NAME)
     node: Optional[VirtualGyro] = None
     status = 0
+    use_writer_timing(os.environ, os.getcwd())
     with StopSignals(on_first=lambda: None) as signals:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         try:
