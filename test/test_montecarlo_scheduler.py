@@ -70,10 +70,11 @@ def run_on(tmp_path, capsys, scheduler: str, *options: str) -> str:
                                      'tcp://' + 'h' * 200])
 def test_an_address_that_is_no_tcp_host_and_port_is_refused_by_name(tmp_path, capsys,
                                                                     address):
-    """The value quoted (cut when long) with the form and range expected."""
+    """The value quoted (cut after 160 characters, with its length) and the form expected."""
     line = run_on(tmp_path, capsys, address)
-    quoted = repr(address) if len(address) <= 80 else repr(address[:77] + '...')
-    assert line == (f'quat_ref montecarlo: error: --scheduler {quoted} is invalid; expected '
+    shown = (repr(address) if len(address) < 159
+             else f'{repr(address)[:160]}... ({len(address) + 2} characters)')
+    assert line == (f'quat_ref montecarlo: error: --scheduler {shown} is invalid; expected '
                     'tcp://HOST:PORT, PORT in [1, 65535]')
 
 

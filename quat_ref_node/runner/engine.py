@@ -18,7 +18,7 @@ from . import CONNECT_TIMEOUT, SMALL_CAMPAIGN_TICKS
 from ..core.campaign.computation import compute_run
 
 from ..core.campaign.runs import METRICS, RunResult, RunSpec
-from ..core.errors import QuatRefError
+from ..core.errors import QuatRefError, quoted
 from ..parameters import resolve
 
 #: Engine names: auto is Dask when it is installed and the campaign is not small, else the
@@ -64,8 +64,8 @@ def scheduler_endpoint(address: str) -> Tuple[str, int]:
     :param address: the scheduler's address, as ``--scheduler`` takes it.
     :raises EngineError: naming the address and the form expected.
     """
-    quoted = repr(address if len(address) <= 80 else address[:77] + '...')
-    expected = f'--scheduler {quoted} is invalid; expected tcp://HOST:PORT, PORT in [1, 65535]'
+    expected = (f'--scheduler {quoted(address)} is invalid; expected tcp://HOST:PORT, PORT in '
+                '[1, 65535]')
     try:
         parts = urllib.parse.urlsplit(address)
         port = parts.port
