@@ -8,5 +8,6 @@ share, :mod:`.deterministic_stages`, :mod:`.random_stages` and :mod:`.readout_st
 terms and :mod:`.stage_registry` names the stages and chains them; :mod:`.draws` gives the
 counter-based random draws keyed by seed, stream and tick; :mod:`.error_model` joins them into
 the per-tick pipeline and its description, the public entry point; :mod:`.allan_variance` is
-the error model's closed-form Allan variance. scipy is loaded only when errors are on.
+the error model's closed-form Allan variance; :mod:`.clock` is the sensor's own clock, the
+true instants of its samples (docs/timing.md). scipy is loaded only when errors are on.
 """

@@ -23,6 +23,8 @@ Layout (:data:`GENERATOR_LAYOUT_VERSION` 1):
   the decades of bias instability). One stream per purpose, term and sensor, so enabling one
   term never changes another term's draws. The magnetometer (sensor 3) and its soft-iron and
   hard-iron terms (9, 10) only added streams: every gyro and accelerometer draw is unchanged.
+  So did the sensor's clock (sensor 4, :mod:`.clock`) with its sampling jitter and frequency
+  drift (terms 11, 12), whose streams are indexed by sample rather than tick.
 """
 
 from typing import Dict
@@ -37,7 +39,7 @@ from ..errors import ParameterError, require_int
 GENERATOR_LAYOUT_VERSION = 1
 #: Largest seed: seeds are unsigned 63-bit integers (they fit a signed int64 parameter).
 #: Stream number fields, per sensor.
-SENSOR_CODES: Dict[str, int] = {'gyro': 1, 'accel': 2, 'mag': 3}
+SENSOR_CODES: Dict[str, int] = {'gyro': 1, 'accel': 2, 'mag': 3, 'clock': 4}
 #: Stream number fields, per random term.
 TERM_CODES: Dict[str, int] = {
     'white_noise': 1,
@@ -50,6 +52,8 @@ TERM_CODES: Dict[str, int] = {
     'g_sensitivity': 8,
     'soft_iron': 9,
     'hard_iron': 10,
+    'sampling_jitter': 11,
+    'frequency_drift': 12,
 }
 #: Largest process index within one term's streams.
 MAX_STREAM_INDEX = 2**16 - 1
