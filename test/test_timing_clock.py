@@ -16,7 +16,7 @@ import pytest
 from quat_ref_node.core.algebra.timebase import Timebase
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.imu import clock as clock_module
-from quat_ref_node.core.imu.clock import SensorClock
+from quat_ref_node.core.imu.clock import ClockState, SensorClock
 from scipy import stats
 from scipy.special import ndtri
 from statistics_bounds import check_confidence, correlation_bound
@@ -86,7 +86,8 @@ def test_the_skew_is_n_dt_e_rounded_to_nearest_halves_up(dt_ns, ppm, first):
     count = 2000
     state = clock.initial_state()
     if first > 1:  # a state as if the samples before had run: no drift, no jitter
-        state = type(state)(first, 0, 0.0, 0, 0)
+        state = ClockState(next_sample=first, last_instant_ns=0, frequency_drift=0.0,
+                           drift_whole_ns=0, drift_fraction=0)
     instants, _ = clock.instants(first, count, state)
     e = Fraction(ppm) / 10**6
     expected = [n * dt_ns - math.floor(n * dt_ns * e + Fraction(1, 2))
