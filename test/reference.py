@@ -3,7 +3,10 @@ Independent references for the core tests, written from docs/model.md, never fro
 
 * :class:`ThreeFrequencyReference`: the paper's eq. 4 in mpmath (docs/model.md §3); its body
   rate comes from numerical differentiation (``mpmath.diff``) and ``2 conj(L) o dL/dt``, its
-  increments and mean specific force from Gauss-Legendre quadrature at 30 digits.
+  increments and mean specific force from Gauss-Legendre quadrature at 30 digits, over ticks
+  or any integer-ns interval.
+* :class:`ConingReference`, :class:`PrecessionReference`: docs/model.md §4 and §5's
+  quaternions in mpmath, with the rates and quadratures of the above.
 * :func:`hamilton`: the product in its vector form, for mpmath numbers, floats or sympy.
 * :func:`rate_terms` and :func:`closed_form_angle`: docs/model.md §7's term table and the
   antiderivative rule of §8, in float64 (the naive route the core avoids).
@@ -145,8 +148,17 @@ class ThreeFrequencyReference:
         :param n: the tick index.
         :param dt_ns: the tick length, ns.
         """
-        return self._integral(self.angular_velocity, tick_time(n - 1, dt_ns),
-                              tick_time(n, dt_ns), 1)
+        return self.increment_between((n - 1) * dt_ns, n * dt_ns)
+
+    def increment_between(self, start_ns: int, end_ns: int) -> List[mpmath.mpf]:
+        """
+        Return the integral of the body rate over ``[start, end]``, rad.
+
+        :param start_ns: the start, integer ns (taken exactly).
+        :param end_ns: the end, integer ns.
+        """
+        return self._integral(self.angular_velocity, tick_time(start_ns, 1),
+                              tick_time(end_ns, 1), 1)
 
     def angle(self, t: mpmath.mpf, pieces: int) -> List[mpmath.mpf]:
         """
@@ -165,7 +177,18 @@ class ThreeFrequencyReference:
         :param dt_ns: the tick length, ns.
         :param gravity: g, m/s^2.
         """
-        start, end = tick_time(n - 1, dt_ns), tick_time(n, dt_ns)
+        return self.mean_specific_force_between((n - 1) * dt_ns, n * dt_ns, gravity)
+
+    def mean_specific_force_between(self, start_ns: int, end_ns: int,
+                                    gravity: float) -> List[mpmath.mpf]:
+        """
+        Return the mean specific force over ``[start, end]``, m/s^2.
+
+        :param start_ns: the start, integer ns (taken exactly).
+        :param end_ns: the end, integer ns.
+        :param gravity: g, m/s^2.
+        """
+        start, end = tick_time(start_ns, 1), tick_time(end_ns, 1)
         integral = self._integral(lambda t: self.specific_force(t, gravity), start, end, 1)
         with precision(end):
             return [value / (end - start) for value in integral]
@@ -177,6 +200,51 @@ class ThreeFrequencyReference:
             points = mpmath.linspace(start, end, pieces + 1)
             return [mpmath.quad(lambda t, i=i: function(t)[i], points, method='gauss-legendre')
                     for i in range(3)]
+
+
+class ConingReference(ThreeFrequencyReference):
+    """docs/model.md §4's coning quaternion in mpmath; rate and increments as inherited."""
+
+    def __init__(self, alpha: float, omega: float) -> None:
+        """
+        Store the parameters exactly.
+
+        :param alpha: the half-angle, rad.
+        :param omega: the coning frequency, rad/s.
+        """
+        self.alpha = mpmath.mpf(alpha)
+        self.omega = mpmath.mpf(omega)
+
+    def _quaternion(self, t):
+        half = self.alpha / 2
+        return [mpmath.cos(half), mpmath.mpf(0), mpmath.sin(half) * mpmath.cos(self.omega * t),
+                mpmath.sin(half) * mpmath.sin(self.omega * t)]
+
+
+class PrecessionReference(ThreeFrequencyReference):
+    """``q_x(omega_p t) o q_y(theta) o q_x(omega_s t)`` in mpmath, multiplied out numerically."""
+
+    def __init__(self, omega_p: float, omega_s: float, theta: float) -> None:
+        """
+        Store the parameters exactly.
+
+        :param omega_p: the precession rate, rad/s.
+        :param omega_s: the spin rate, rad/s.
+        :param theta: the nutation angle, rad.
+        """
+        self.omega_p = mpmath.mpf(omega_p)
+        self.omega_s = mpmath.mpf(omega_s)
+        self.theta = mpmath.mpf(theta)
+
+    @staticmethod
+    def _axis(axis: int, angle):
+        q = [mpmath.cos(angle / 2), mpmath.mpf(0), mpmath.mpf(0), mpmath.mpf(0)]
+        q[axis + 1] = mpmath.sin(angle / 2)
+        return q
+
+    def _quaternion(self, t):
+        return hamilton(hamilton(self._axis(0, self.omega_p * t), self._axis(1, self.theta)),
+                        self._axis(0, self.omega_s * t))
 
 
 def rate_terms(k1: float, k2: float, k3: float, eta: float,

@@ -21,7 +21,7 @@ from quat_ref_node.cli import main
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.motion.models import ConingModel, make_model, PrecessionModel
 from quat_ref_node.parameters import resolve
-from reference import hamilton, ThreeFrequencyReference
+from reference import ConingReference, hamilton, PrecessionReference
 from scipy.integrate import solve_ivp
 
 EPS = numpy.finfo(float).eps
@@ -33,51 +33,6 @@ TICKS = [1, 2, 77, 12_345, 987_654]
 
 CONING = {'alpha': 0.3, 'omega': 2.0}
 PRECESSION = {'omega_p': 0.7, 'omega_s': -1.3, 'theta': 1.1}
-
-
-class ConingReference(ThreeFrequencyReference):
-    """docs/model.md §4's coning quaternion in mpmath; rate and increments as inherited."""
-
-    def __init__(self, alpha: float, omega: float) -> None:
-        """
-        Store the parameters exactly.
-
-        :param alpha: the half-angle, rad.
-        :param omega: the coning frequency, rad/s.
-        """
-        self.alpha = mpmath.mpf(alpha)
-        self.omega = mpmath.mpf(omega)
-
-    def _quaternion(self, t):
-        half = self.alpha / 2
-        return [mpmath.cos(half), mpmath.mpf(0), mpmath.sin(half) * mpmath.cos(self.omega * t),
-                mpmath.sin(half) * mpmath.sin(self.omega * t)]
-
-
-class PrecessionReference(ThreeFrequencyReference):
-    """``q_x(omega_p t) o q_y(theta) o q_x(omega_s t)`` in mpmath, multiplied out numerically."""
-
-    def __init__(self, omega_p: float, omega_s: float, theta: float) -> None:
-        """
-        Store the parameters exactly.
-
-        :param omega_p: the precession rate, rad/s.
-        :param omega_s: the spin rate, rad/s.
-        :param theta: the nutation angle, rad.
-        """
-        self.omega_p = mpmath.mpf(omega_p)
-        self.omega_s = mpmath.mpf(omega_s)
-        self.theta = mpmath.mpf(theta)
-
-    @staticmethod
-    def _axis(axis: int, angle):
-        q = [mpmath.cos(angle / 2), mpmath.mpf(0), mpmath.mpf(0), mpmath.mpf(0)]
-        q[axis + 1] = mpmath.sin(angle / 2)
-        return q
-
-    def _quaternion(self, t):
-        return hamilton(hamilton(self._axis(0, self.omega_p * t), self._axis(1, self.theta)),
-                        self._axis(0, self.omega_s * t))
 
 
 CASES = [
