@@ -1,16 +1,22 @@
 """Tick timing in integer nanoseconds: no float time is ever accumulated."""
 
 from dataclasses import dataclass
-from typing import overload, Union
+from typing import overload, Tuple, Union
 
 import numpy
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError, require_int, require_real
 
 NS_PER_S = 1_000_000_000
+#: Model time n dt_ns of every tick end, and every interval's end, stays below this (146
+#: years): the half-tick times 2 n dt_ns and the doubled midpoints a + b of the exact
+#: evaluation must fit in int64.
+MODEL_TIME_LIMIT_NS = 2**62
 #: The latest stamp a ROS message can carry: builtin_interfaces/Time has int32 seconds.
 MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
+
+IntArray = NDArray[numpy.int64]
 
 
 @overload
@@ -62,6 +68,40 @@ def seconds_to_ns(name: str, seconds: float) -> int:
         raise ParameterError(name, seconds, 'a duration of at least 1e-9 s (1 ns) and at most '
                              '1e6 s')
     return ns
+
+
+def checked_intervals(starts_ns: ArrayLike, ends_ns: ArrayLike) -> Tuple[IntArray, IntArray]:
+    """
+    Return intervals ``[a_n, b_n]`` of model time as int64 arrays, or raise naming the first bad.
+
+    Each must have ``0 <= a_n < b_n < MODEL_TIME_LIMIT_NS``; the arrays hold integers, one
+    dimension, the same length.
+
+    :param starts_ns: a, integer ns.
+    :param ends_ns: b, integer ns.
+    :raises ParameterError: naming the array, or the element and its value.
+    """
+    arrays = []
+    for name, values in (('starts_ns', starts_ns), ('ends_ns', ends_ns)):
+        array = numpy.asarray(values)
+        if array.ndim != 1 or (array.size and array.dtype.kind not in 'iu'):
+            raise ParameterError(name, values, 'a one-dimensional array of integer ns')
+        outside = (array < 0) | (array > MODEL_TIME_LIMIT_NS - 1)
+        if outside.any():
+            index = int(numpy.argmax(outside))
+            raise ParameterError(f'{name}[{index}]', int(array[index]),
+                                 f'integer ns of model time in [0, {MODEL_TIME_LIMIT_NS - 1}] '
+                                 '(before 2**62 ns, 146 years)')
+        arrays.append(array.astype(numpy.int64))
+    starts, ends = arrays
+    if len(ends) != len(starts):
+        raise ParameterError('ends_ns', ends_ns, f'as many ends as starts ({len(starts)})')
+    backwards = ends <= starts
+    if backwards.any():
+        index = int(numpy.argmax(backwards))
+        raise ParameterError(f'ends_ns[{index}]', int(ends[index]),
+                             f'an end after its start starts_ns[{index}] = {int(starts[index])}')
+    return starts, ends
 
 
 @dataclass(frozen=True)

@@ -391,25 +391,58 @@ class Harmonics:
         :param dt_ns: the tick length, integer nanoseconds.
         :returns: integrals, shape (count, C).
         """
-        dt = ns_to_seconds(dt_ns)
-        weights = dt * numpy.sinc(self.frequencies * dt / (2.0 * numpy.pi))
+        weights = _interval_weights(self.frequencies, ns_to_seconds(dt_ns))
         base_phasors = tick_phasors(self.base, 2 * first - 1, count, dt_ns)
         coefficients = self._complex_coefficients * weights[:, None]
         return _contract(coefficients, self._term_phasors(base_phasors))
+
+    def integrals_between(self, starts_ns: NDArray[numpy.int64], ends_ns: NDArray[numpy.int64],
+                          dt_ns: int) -> NDArray[numpy.float64]:
+        """
+        Return the exact integrals over ``[a_n, b_n]`` for integer-ns instants ``a_n < b_n``.
+
+        The form of :meth:`interval_integrals` with each interval's own length ``L = b - a``
+        and midpoint ``m = (a + b) / 2``: ``integral = L sinc(f L / 2) (A cos(f m) + B sin(f
+        m))``. The midpoint's phases are exact from the integer ``a + b`` (half nanoseconds),
+        no float time is formed. A midpoint on the half-tick grid of ``dt_ns`` (``a + b`` a
+        multiple of ``dt_ns``) takes that grid's phasors, so intervals ``[(n-1) dt, n dt]``
+        give :meth:`interval_integrals`' values bit for bit; any other midpoint is evaluated
+        directly from its own integer. Each value depends only on its own interval, so the
+        same intervals give the same bits whatever arrays, blocks or order they come in.
+        The caller validates (``0 <= a < b``, ``a + b < 2**63``).
+
+        :param starts_ns: a, int64 ns, shape (N,).
+        :param ends_ns: b, int64 ns, shape (N,).
+        :param dt_ns: the tick length of the grid the intervals lie on or near, ns (>= 1).
+        :returns: integrals, shape (N, C).
+        """
+        starts = numpy.asarray(starts_ns, dtype=numpy.int64)
+        ends = numpy.asarray(ends_ns, dtype=numpy.int64)
+        weights = _interval_weights(self.frequencies[:, None], ns_to_seconds(ends - starts))
+        base_phasors = midpoint_phasors(self.base, starts + ends, dt_ns)
+        return _contract(self._complex_coefficients, self._term_phasors(base_phasors), weights)
+
+
+def _interval_weights(frequencies: NDArray[numpy.float64],
+                      lengths: Union[float, NDArray[numpy.float64]]) -> NDArray[numpy.float64]:
+    """Return ``L sinc(f L / 2)``, the integral of ``exp(i f t)`` over a length L per phasor."""
+    return lengths * numpy.sinc(frequencies * lengths / (2.0 * numpy.pi))
 
 
 #: Columns summed at once by :func:`_contract`: its arrays stay in the cache.
 _CONTRACT_COLUMNS = 4096
 
 
-def _contract(coefficients: NDArray[numpy.complex128],
-              phasors: NDArray[numpy.complex128]) -> NDArray[numpy.float64]:
+def _contract(coefficients: NDArray[numpy.complex128], phasors: NDArray[numpy.complex128],
+              weights: Optional[NDArray[numpy.float64]] = None) -> NDArray[numpy.float64]:
     """
-    Return ``Re(sum_k coefficients[k, c] phasors[k, n])`` as (N, C), bit-stable across N.
+    Return ``Re(sum_k coefficients[k, c] w[k, n] phasors[k, n])`` as (N, C), bit-stable across N.
 
     Elementwise products and sums in a fixed order over k: every value gets the same roundings
     whatever block it is computed in. A BLAS product would not: it picks kernels by CPU and
     computes edge columns with other ones, so a tick's value would depend on its block.
+    ``weights`` (T, N), if given, multiply the coefficients first: ``(c w) p``, the roundings
+    of coefficients weighted beforehand, as the tick grid's are.
     """
     real, imaginary = coefficients.real, coefficients.imag
     count = phasors.shape[1]
@@ -417,6 +450,7 @@ def _contract(coefficients: NDArray[numpy.complex128],
     width = min(_CONTRACT_COLUMNS, count)
     total = numpy.empty((coefficients.shape[1], width))
     product = numpy.empty_like(total)
+    weighted = numpy.empty_like(total)
     phasors_real = numpy.empty((len(coefficients), width))
     phasors_imaginary = numpy.empty_like(phasors_real)
     for start in range(0, count, _CONTRACT_COLUMNS):
@@ -427,9 +461,14 @@ def _contract(coefficients: NDArray[numpy.complex128],
         chunk, scratch = total[:, columns], product[:, columns]
         chunk[...] = 0.0
         for k in range(len(coefficients)):
-            chunk += numpy.multiply(real[k][:, None], phasors_real[k, columns], out=scratch)
-            chunk -= numpy.multiply(imaginary[k][:, None], phasors_imaginary[k, columns],
-                                    out=scratch)
+            real_k, imaginary_k = real[k][:, None], imaginary[k][:, None]
+            if weights is not None:
+                real_k = numpy.multiply(real_k, weights[k, start:stop], out=weighted[:, columns])
+            chunk += numpy.multiply(real_k, phasors_real[k, columns], out=scratch)
+            if weights is not None:
+                imaginary_k = numpy.multiply(imaginary_k, weights[k, start:stop],
+                                             out=weighted[:, columns])
+            chunk -= numpy.multiply(imaginary_k, phasors_imaginary[k, columns], out=scratch)
         result[start:stop] = chunk.T
     return result
 
@@ -508,6 +547,30 @@ def half_tick_phasors(frequencies: NDArray[numpy.float64], half_ticks: NDArray[n
     coarse = _half_tick_exp(frequencies, coarse_h, dt_ns)
     fine = _half_tick_exp(frequencies, fine_h, dt_ns)
     return coarse[coarse_of.reshape(-1)] * fine[fine_of.reshape(-1)]
+
+
+def midpoint_phasors(frequencies: NDArray[numpy.float64], doubled_ns: NDArray[numpy.int64],
+                     dt_ns: int) -> NDArray[numpy.complex128]:
+    """
+    Return ``exp(i f m)`` at midpoints ``m = d / 2`` ns for integers ``d`` (``a + b``).
+
+    A ``d`` that is a multiple of ``dt_ns`` is the half tick ``h = d / dt_ns`` and takes
+    :func:`half_tick_phasors`' value (the tick grid's, bit for bit); any other is evaluated
+    directly, its phase exact from ``d``. Either way the value depends on ``d`` alone.
+
+    :param frequencies: f, shape (T,), rad/s.
+    :param doubled_ns: d, twice the midpoints, int64 ns, shape (N,).
+    :param dt_ns: the tick length of the grid, ns (>= 1).
+    :returns: phasors, shape (N, T).
+    """
+    doubled_ns = numpy.asarray(doubled_ns, dtype=numpy.int64)
+    half_ticks, off_grid = numpy.divmod(doubled_ns, dt_ns)
+    on_grid = off_grid == 0
+    phasors = numpy.empty((len(doubled_ns), len(frequencies)), dtype=complex)
+    phasors[on_grid] = half_tick_phasors(frequencies, half_ticks[on_grid], dt_ns)
+    phasors[~on_grid] = numpy.exp(1j * phases_of_ratio(frequencies, doubled_ns[~on_grid],
+                                                       2 * NS_PER_S))
+    return phasors
 
 
 def _half_tick_exp(frequencies: NDArray[numpy.float64], half_ticks: NDArray[numpy.int64],

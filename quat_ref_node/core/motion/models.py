@@ -15,9 +15,9 @@ from typing import Any, Callable, Dict, Mapping, Sequence, Tuple, Type
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
-from ..algebra.timebase import ns_to_seconds
+from ..algebra.timebase import checked_intervals, ns_to_seconds
 from ..algebra.trig_series import Harmonics, QuaternionSeries, TrigSeries
-from ..errors import ParameterError, quoted, require_real
+from ..errors import ParameterError, quoted, require_int, require_real
 
 Array = NDArray[numpy.float64]
 
@@ -203,6 +203,31 @@ class ReferenceModel(abc.ABC):
         integrals = self._tick_means.interval_integrals(first, count, dt_ns)
         return (numpy.ascontiguousarray(integrals[:, :3]),
                 (gravity / ns_to_seconds(dt_ns)) * integrals[:, 3:])
+
+    def means_between(self, starts_ns: ArrayLike, ends_ns: ArrayLike, dt_ns: int,
+                      gravity: float) -> Tuple[Array, Array]:
+        """
+        Return the increments (rad) and the mean specific force (m/s^2) over ``[a_n, b_n]``.
+
+        The exact integrals over any integer-ns intervals of model time, irregular, overlapping
+        or apart (:meth:`~quat_ref_node.core.algebra.trig_series.Harmonics.integrals_between`):
+        the intervals ``[(n-1) dt, n dt]`` give :meth:`increments_and_mean_force`' values bit
+        for bit, and each interval's values are the same whatever arrays it comes in.
+
+        :param starts_ns: a, integer ns of model time, shape (N,), ``0 <= a``.
+        :param ends_ns: b, integer ns, shape (N,), ``a < b < 2**62``.
+        :param dt_ns: the tick length of the grid the intervals lie on or near, ns (>= 1).
+        :param gravity: the magnitude of gravity g, m/s^2.
+        :returns: ``(increments, mean_force)``, each (N, 3).
+        :raises ParameterError: naming the first bad interval or value.
+        """
+        starts, ends = checked_intervals(starts_ns, ends_ns)
+        dt_ns = require_int('dt_ns', dt_ns, 1, None, 'ns')
+        gravity = GRAVITY.check(gravity)
+        integrals = self._tick_means.integrals_between(starts, ends, dt_ns)
+        lengths = ns_to_seconds(ends - starts)
+        return (numpy.ascontiguousarray(integrals[:, :3]),
+                (gravity / lengths)[:, None] * integrals[:, 3:])
 
     @classmethod
     def _checked(cls, *values: Any) -> Tuple[float, ...]:

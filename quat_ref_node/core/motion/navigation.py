@@ -18,7 +18,7 @@ Tick means and increments are exact interval integrals (docs/model.md §8).
 
 from dataclasses import dataclass
 import math
-from typing import Any, Dict, List, Mapping, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Sequence, Tuple, Union
 
 import numpy
 from numpy.typing import ArrayLike, NDArray
@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from .models import GRAVITY, make_model, ModelParameter, ReferenceModel
 from .translation import checked_vector, make_translation, static, Translation
 from ..algebra.rotation import IDENTITY as ROTATION_IDENTITY, rotate
-from ..algebra.timebase import ns_to_seconds
+from ..algebra.timebase import checked_intervals, ns_to_seconds
 from ..algebra.trig_series import Harmonics, QuaternionSeries, TrigSeries
 from ..errors import ParameterError, quoted, require_int, require_real
 
@@ -118,6 +118,25 @@ class NavigationBlock:
     body_angular_velocity: Array
     body_quaternion: Array
     imu_quaternion: Array
+
+
+@dataclass(frozen=True)
+class NavigationMeans:
+    """
+    What the IMU integrates over intervals ``[a_n, b_n]`` of model time, IMU frame, (N, 3).
+
+    The fields of :class:`NavigationBlock` that cover an interval, the same quantities.
+
+    :param increments: integral of the gyro rate (Earth rate included), rad.
+    :param delta_velocity: integral of the specific force, m/s.
+    :param mean_specific_force: mean specific force, m/s^2.
+    :param mean_magnetic_field: mean magnetic field, T.
+    """
+
+    increments: Array
+    delta_velocity: Array
+    mean_specific_force: Array
+    mean_magnetic_field: Array
 
 
 @dataclass(frozen=True)
@@ -271,12 +290,21 @@ class NavigationMotion:
             list(q.components) + list(q_s.components) + position + velocity
             + _rotated_into(q, velocity) + body_rate, base)
 
-    def _forces(self, gravity_per_g: Array, kinematic: Array, divisor: float) -> Array:
+    def _forces(self, gravity_per_g: Array, kinematic: Array,
+                divisor: Union[float, Array]) -> Array:
         """Return ``(g gravity_per_g + kinematic) / divisor``, the gravity part as the model."""
         force = (self.gravity / divisor) * gravity_per_g
         if self._has_kinematic:
             force = force + kinematic / divisor
         return force
+
+    def _means(self, integrals: Array, lengths: Union[float, Array]) -> Dict[str, Array]:
+        """Return the fields of :class:`NavigationMeans` from the signals' interval integrals."""
+        kinematic = integrals[:, 9:12]
+        return {'increments': numpy.ascontiguousarray(integrals[:, :3]),
+                'delta_velocity': self._forces(integrals[:, 3:6], kinematic, 1.0),
+                'mean_specific_force': self._forces(integrals[:, 3:6], kinematic, lengths),
+                'mean_magnetic_field': integrals[:, 6:9] / lengths}
 
     def block(self, first: int, count: int, dt_ns: int) -> NavigationBlock:
         """
@@ -286,15 +314,29 @@ class NavigationMotion:
         :param count: the number of ticks.
         :param dt_ns: the tick length, integer nanoseconds.
         """
-        dt = ns_to_seconds(dt_ns)
         integrals = self._signals.interval_integrals(first, count, dt_ns)
-        kinematic = integrals[:, 9:12]
-        return NavigationBlock(
-            increments=numpy.ascontiguousarray(integrals[:, :3]),
-            delta_velocity=self._forces(integrals[:, 3:6], kinematic, 1.0),
-            mean_specific_force=self._forces(integrals[:, 3:6], kinematic, dt),
-            mean_magnetic_field=integrals[:, 6:9] / dt,
-            **_state_columns(self._states.evaluate_ticks(first, count, dt_ns)))
+        return NavigationBlock(**self._means(integrals, ns_to_seconds(dt_ns)),
+                               **_state_columns(self._states.evaluate_ticks(first, count, dt_ns)))
+
+    def means_between(self, starts_ns: ArrayLike, ends_ns: ArrayLike,
+                      dt_ns: int) -> NavigationMeans:
+        """
+        Return what the IMU integrates over any integer-ns intervals ``[a_n, b_n]``.
+
+        Exact as :meth:`block`'s means
+        (:meth:`~quat_ref_node.core.algebra.trig_series.Harmonics.integrals_between`): the
+        intervals ``[(n-1) dt, n dt]`` give :meth:`block`'s values bit for bit, and each
+        interval's values are the same whatever arrays it comes in.
+
+        :param starts_ns: a, integer ns of model time, shape (N,), ``0 <= a``.
+        :param ends_ns: b, integer ns, shape (N,), ``a < b < 2**62``.
+        :param dt_ns: the tick length of the grid the intervals lie on or near, ns (>= 1).
+        :raises ParameterError: naming the first bad interval or value.
+        """
+        starts, ends = checked_intervals(starts_ns, ends_ns)
+        dt_ns = require_int('dt_ns', dt_ns, 1, None, 'ns')
+        integrals = self._signals.integrals_between(starts, ends, dt_ns)
+        return NavigationMeans(**self._means(integrals, ns_to_seconds(ends - starts)[:, None]))
 
     def truth_at_stamps(self, stamps_ns: ArrayLike, t0_ns: int, dt_ns: int) -> NavigationTruth:
         """

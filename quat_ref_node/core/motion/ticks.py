@@ -9,15 +9,11 @@ from numpy.typing import NDArray
 from .models import GRAVITY, ReferenceModel
 from .navigation import NavigationBlock, NavigationMotion
 from ..algebra.rotation import rotate
-from ..algebra.timebase import Timebase
+from ..algebra.timebase import MODEL_TIME_LIMIT_NS, Timebase
 from ..errors import ParameterError, require_int
 
 #: Ticks per block: large enough to amortize numpy overhead, small enough to bound memory.
 DEFAULT_BLOCK = 65536
-
-#: Model time n dt_ns of every tick end stays below this (146 years): the half-tick times
-#: 2 n dt_ns of the exact evaluation must fit in int64.
-MODEL_TIME_LIMIT_NS = 2**62
 
 
 @dataclass(frozen=True)
