@@ -166,7 +166,16 @@ class ConingOnACircle:
 
         :param n: the tick index.
         """
-        start, end = tick_time(n - 1, DT_NS), tick_time(n, DT_NS)
+        return self.integrals_between((n - 1) * DT_NS, n * DT_NS)
+
+    def integrals_between(self, start_ns: int, end_ns: int):
+        """
+        Return the integrals over ``[start, end]`` of the gyro, the force and the field.
+
+        :param start_ns: the start, integer ns (taken exactly).
+        :param end_ns: the end, integer ns.
+        """
+        start, end = tick_time(start_ns, 1), tick_time(end_ns, 1)
         with precision(end):
             nodes = GaussLegendre(mpmath.mp).get_nodes(start, end, 3, mpmath.mp.prec)
             total = [mpmath.mpf(0)] * 9
@@ -216,6 +225,29 @@ def test_increments_force_and_field_match_30_digit_quadrature(first):
             mean_field = [e / mpmath.mpf(dt) for e in expected[6:9]]
         assert relative_error(block.mean_specific_force[row], mean_force) < 5e-15
         assert relative_error(block.mean_magnetic_field[row], mean_field) < 5e-15
+
+
+@pytest.mark.parametrize('start_ns', [0, 100_000_012_345_678])
+def test_means_over_irregular_intervals_match_30_digit_quadrature(start_ns):
+    """means_between over 1 ns to 3 ticks, on and off the grid, at 0 and 1e5 s: to 5e-15."""
+    field = MagneticField(48e-6, 0.2, 1.1)
+    reference = ConingOnACircle(CASE, field)
+    rng = numpy.random.default_rng(211)
+    lengths = [1, 2, DT_NS, *rng.integers(3, 3 * DT_NS, 3).tolist()]
+    starts = [start_ns + int(offset) for offset in rng.integers(0, 100 * DT_NS, len(lengths))]
+    starts[2] = -(-start_ns // DT_NS) * DT_NS  # a tick of the grid
+    ends = [start + length for start, length in zip(starts, lengths)]
+    means = motion(CASE, field).means_between(starts, ends, DT_NS)
+    for row, (start, end) in enumerate(zip(starts, ends)):
+        expected = reference.integrals_between(start, end)
+        with precision(end * 1e-9):
+            length = mpmath.mpf(end - start) / 10**9
+            mean_force = [e / length for e in expected[3:6]]
+            mean_field = [e / length for e in expected[6:9]]
+        assert relative_error(means.increments[row], expected[:3]) < 5e-15
+        assert relative_error(means.delta_velocity[row], expected[3:6]) < 5e-15
+        assert relative_error(means.mean_specific_force[row], mean_force) < 5e-15
+        assert relative_error(means.mean_magnetic_field[row], mean_field) < 5e-15
 
 
 def test_the_terms_checked_are_large_enough_to_be_seen():
