@@ -418,9 +418,12 @@ class Harmonics:
         """
         starts = numpy.asarray(starts_ns, dtype=numpy.int64)
         ends = numpy.asarray(ends_ns, dtype=numpy.int64)
-        weights = _interval_weights(self.frequencies[:, None], ns_to_seconds(ends - starts))
+        # Once per distinct length: a tick grid has one, a drifting clock without jitter two.
+        lengths, length_of = numpy.unique(ends - starts, return_inverse=True)
+        weights = _interval_weights(self.frequencies[:, None], ns_to_seconds(lengths))
         base_phasors = midpoint_phasors(self.base, starts + ends, dt_ns)
-        return _contract(self._complex_coefficients, self._term_phasors(base_phasors), weights)
+        return _contract(self._complex_coefficients, self._term_phasors(base_phasors),
+                         numpy.take(weights, length_of.reshape(-1), axis=1))
 
 
 def _interval_weights(frequencies: NDArray[numpy.float64],
