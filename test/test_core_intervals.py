@@ -21,7 +21,7 @@ from reference import (closed_form_angle, ConingReference, PrecessionReference,
 
 EPS = numpy.finfo(float).eps
 #: Increments relative to their norm, mean forces relative to g: a few ulp (measured at most
-#: 2.2 eps at 1e6 s).
+#: 2.2 eps and 2.5 eps from 0 to 1e7 s).
 FULL_PRECISION = 8 * EPS
 DT_NS = 10_000_000  # the nominal tick, 10 ms
 GRAVITY = 9.80665

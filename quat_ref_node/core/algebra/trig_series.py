@@ -428,7 +428,7 @@ class Harmonics:
 
 def _interval_weights(frequencies: NDArray[numpy.float64],
                       lengths: Union[float, NDArray[numpy.float64]]) -> NDArray[numpy.float64]:
-    """Return ``L sinc(f L / 2)``, the integral of ``exp(i f t)`` over a length L per phasor."""
+    """Return ``L sinc(f L / 2)``: the integral of ``exp(i f t)`` over L, per midpoint value."""
     return lengths * numpy.sinc(frequencies * lengths / (2.0 * numpy.pi))
 
 
