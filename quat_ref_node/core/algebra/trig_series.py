@@ -423,7 +423,7 @@ class Harmonics:
         weights = _interval_weights(self.frequencies[:, None], ns_to_seconds(lengths))
         base_phasors = midpoint_phasors(self.base, starts + ends, dt_ns)
         return _contract(self._complex_coefficients, self._term_phasors(base_phasors),
-                         numpy.take(weights, length_of.reshape(-1), axis=1))
+                         (weights, length_of.reshape(-1)))
 
 
 def _interval_weights(frequencies: NDArray[numpy.float64],
@@ -437,15 +437,18 @@ _CONTRACT_COLUMNS = 4096
 
 
 def _contract(coefficients: NDArray[numpy.complex128], phasors: NDArray[numpy.complex128],
-              weights: Optional[NDArray[numpy.float64]] = None) -> NDArray[numpy.float64]:
+              weights: Optional[Tuple[NDArray[numpy.float64], NDArray[numpy.intp]]] = None
+              ) -> NDArray[numpy.float64]:
     """
     Return ``Re(sum_k coefficients[k, c] w[k, n] phasors[k, n])`` as (N, C), bit-stable across N.
 
     Elementwise products and sums in a fixed order over k: every value gets the same roundings
     whatever block it is computed in. A BLAS product would not: it picks kernels by CPU and
     computes edge columns with other ones, so a tick's value would depend on its block.
-    ``weights`` (T, N), if given, multiply the coefficients first: ``(c w) p``, the roundings
-    of coefficients weighted beforehand, as the tick grid's are.
+    ``weights``, if given, is a table (T, U) and the column of each n (N,): ``w[k, n] =
+    table[k, column[n]]``, taken chunk by chunk (no (T, N) array). It multiplies the
+    coefficients first: ``(c w) p``, the roundings of coefficients weighted beforehand, as the
+    tick grid's are; without it w = 1.
     """
     real, imaginary = coefficients.real, coefficients.imag
     count = phasors.shape[1]
@@ -454,6 +457,7 @@ def _contract(coefficients: NDArray[numpy.complex128], phasors: NDArray[numpy.co
     total = numpy.empty((coefficients.shape[1], width))
     product = numpy.empty_like(total)
     weighted = numpy.empty_like(total)
+    chunk_weights = numpy.empty((len(coefficients), width))
     phasors_real = numpy.empty((len(coefficients), width))
     phasors_imaginary = numpy.empty_like(phasors_real)
     for start in range(0, count, _CONTRACT_COLUMNS):
@@ -463,13 +467,17 @@ def _contract(coefficients: NDArray[numpy.complex128], phasors: NDArray[numpy.co
         numpy.copyto(phasors_imaginary[:, columns], phasors[:, start:stop].imag)
         chunk, scratch = total[:, columns], product[:, columns]
         chunk[...] = 0.0
+        if weights is not None:
+            table, column_of = weights
+            numpy.take(table, column_of[start:stop], axis=1, out=chunk_weights[:, columns])
         for k in range(len(coefficients)):
             real_k, imaginary_k = real[k][:, None], imaginary[k][:, None]
             if weights is not None:
-                real_k = numpy.multiply(real_k, weights[k, start:stop], out=weighted[:, columns])
+                real_k = numpy.multiply(real_k, chunk_weights[k, columns],
+                                        out=weighted[:, columns])
             chunk += numpy.multiply(real_k, phasors_real[k, columns], out=scratch)
             if weights is not None:
-                imaginary_k = numpy.multiply(imaginary_k, weights[k, start:stop],
+                imaginary_k = numpy.multiply(imaginary_k, chunk_weights[k, columns],
                                              out=weighted[:, columns])
             chunk -= numpy.multiply(imaginary_k, phasors_imaginary[k, columns], out=scratch)
         result[start:stop] = chunk.T
