@@ -14,6 +14,7 @@ import math
 import numpy
 import pytest
 from quat_ref_node.core import make_model, ParameterError
+from quat_ref_node.core.imu.clock import SensorClock
 from quat_ref_node.core.motion.navigation import NavigationMotion
 from quat_ref_node.core.motion.translation import circle
 from reference import (closed_form_angle, ConingReference, PrecessionReference,
@@ -93,6 +94,25 @@ def test_means_over_irregular_intervals_equal_quadrature(name, parameters, refer
                                    clock_chain(rng, start_ns, 2)])
     increments, forces = model.means_between(intervals[:, 0], intervals[:, 1], DT_NS, GRAVITY)
     for (start, end), increment, force in zip(intervals.tolist(), increments, forces):
+        expected = reference.increment_between(start, end)
+        scale = float(numpy.linalg.norm([float(x) for x in expected]))
+        assert relative_error(increment, expected, scale) < FULL_PRECISION
+        expected_force = reference.mean_specific_force_between(start, end, GRAVITY)
+        assert relative_error(force, expected_force, GRAVITY) < FULL_PRECISION
+
+
+@pytest.mark.parametrize('offset_ns', [3_000_000, LATE_NS])
+def test_the_true_intervals_of_a_sensor_clock_give_the_exact_means(offset_ns):
+    """A skewed, drifting, jittered sensor clock's own intervals: the same few ulp."""
+    clock = SensorClock(dt_ns=DT_NS, offset_ns=offset_ns, frequency_error_ppm=-87.5,
+                        drift_density=0.01, jitter_ns=2_000.0, seed=11)
+    starts, ends, _ = clock.intervals(1, 6, clock.initial_state())
+    assert len(set((ends - starts).tolist())) > 1  # lengths differ: off the grid
+    name, parameters, reference_class = CASES[0]
+    reference = reference_class(**parameters)
+    increments, forces = make_model(name, parameters).means_between(starts, ends, DT_NS,
+                                                                    GRAVITY)
+    for start, end, increment, force in zip(starts.tolist(), ends.tolist(), increments, forces):
         expected = reference.increment_between(start, end)
         scale = float(numpy.linalg.norm([float(x) for x in expected]))
         assert relative_error(increment, expected, scale) < FULL_PRECISION
