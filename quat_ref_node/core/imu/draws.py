@@ -24,7 +24,9 @@ Layout (:data:`GENERATOR_LAYOUT_VERSION` 1):
   term never changes another term's draws. The magnetometer (sensor 3) and its soft-iron and
   hard-iron terms (9, 10) only added streams: every gyro and accelerometer draw is unchanged.
   So did the sensor's clock (sensor 4, :mod:`.clock`) with its sampling jitter and frequency
-  drift (terms 11, 12), whose streams are indexed by sample rather than tick.
+  drift (terms 11, 12), whose streams are indexed by sample rather than tick, and the driver's
+  delivery (sensor 5, :mod:`.delivery`) with its drops and duplicates (terms 13, 14), uniforms
+  indexed by sample.
 """
 
 from typing import Dict
@@ -39,7 +41,7 @@ from ..errors import ParameterError, require_int
 GENERATOR_LAYOUT_VERSION = 1
 #: Largest seed: seeds are unsigned 63-bit integers (they fit a signed int64 parameter).
 #: Stream number fields, per sensor.
-SENSOR_CODES: Dict[str, int] = {'gyro': 1, 'accel': 2, 'mag': 3, 'clock': 4}
+SENSOR_CODES: Dict[str, int] = {'gyro': 1, 'accel': 2, 'mag': 3, 'clock': 4, 'delivery': 5}
 #: Stream number fields, per random term.
 TERM_CODES: Dict[str, int] = {
     'white_noise': 1,
@@ -54,6 +56,8 @@ TERM_CODES: Dict[str, int] = {
     'hard_iron': 10,
     'sampling_jitter': 11,
     'frequency_drift': 12,
+    'drop': 13,
+    'duplicate': 14,
 }
 #: Largest process index within one term's streams.
 MAX_STREAM_INDEX = 2**16 - 1
@@ -95,15 +99,25 @@ def raw_words(seed: int, stream: int, first_word: int, count: int) -> NDArray[nu
     return bits.random_raw(skip + count)[skip:]
 
 
-def normals_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
+def uniforms_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
     """
-    Return standard normals, one per word, by the inverse CDF of ``((w >> 12) + 1/2) 2**-52``.
+    Return uniforms in (0, 1), one per word: ``((w >> 12) + 1/2) 2**-52``.
 
     :param words: raw 64-bit words.
     """
     uniform = (words >> _DROPPED_BITS).astype(numpy.float64)
     uniform *= 2.0**-52
     uniform += 2.0**-53  # exact: (2k + 1) 2**-53 has 53 significant bits at most
+    return uniform
+
+
+def normals_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
+    """
+    Return standard normals, one per word, by the inverse CDF of ``((w >> 12) + 1/2) 2**-52``.
+
+    :param words: raw 64-bit words.
+    """
+    uniform = uniforms_from_words(words)
     return ndtri(uniform, out=uniform)
 
 
@@ -117,6 +131,18 @@ def normals(seed: int, stream: int, first_word: int, count: int) -> NDArray[nump
     :param count: the number of normals.
     """
     return normals_from_words(raw_words(seed, stream, first_word, count))
+
+
+def uniforms(seed: int, stream: int, first_word: int, count: int) -> NDArray[numpy.float64]:
+    """
+    Return the uniforms of words ``first_word ...`` of a stream, shape (count,).
+
+    :param seed: the seed.
+    :param stream: the stream number.
+    :param first_word: the position of the first word.
+    :param count: the number of uniforms.
+    """
+    return uniforms_from_words(raw_words(seed, stream, first_word, count))
 
 
 def tick_normals(seed: int, stream: int, first_tick: int, count: int,
