@@ -147,6 +147,17 @@ def test_the_messages_are_the_documented_chain_of_the_draws(p, run, q):
         assert not any(numpy.diff(lost) == 1)
 
 
+def test_the_chain_starts_in_its_stationary_law():
+    """Sample 0's state, before sample 1, is u_0 < p of the drop stream: dropped with rate p."""
+    p = 0.3
+    starts = [Delivery(drop_probability=p, drop_run_mean=4.0, seed=seed).initial_state()
+              for seed in range(200)]
+    expected = [stream_uniforms(seed, 13, 1)[0] < p for seed in range(200)]
+    assert [state.dropped for state in starts] == expected and 40 < sum(expected) < 80
+    assert all((state.next_sample, state.pending_drops, state.last_delivery_ns)
+               == (1, 0, None) for state in starts)
+
+
 def drop_mask(delivery: Delivery, count: int) -> numpy.ndarray:
     """
     Return whether each of samples 1 ... count is dropped, from one plan.
