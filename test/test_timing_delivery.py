@@ -325,6 +325,31 @@ def test_a_read_grid_of_whole_periods_hands_over_the_samples_in_fours():
     assert bursts == 1000
 
 
+def test_burst_sizes_follow_the_configured_rates(seed_offset):
+    """
+    Independent drops and duplicates read every 4 dt: each read's messages are exactly counted.
+
+    With L = 1 / (1 - p) the drops are independent, so the reads are: read r hands over the
+    kept of samples 4r - 3 ... 4r, each twice with probability q, P(m messages) = sum_j
+    C(4, j) (1 - p)**j p**(4 - j) C(j, m - j) q**(m - j) (1 - q)**(2j - m). Pearson's
+    chi-square over m = 0 ... 8 of 50 000 reads; the bursts are the reads with a message.
+    """
+    p, q, reads = 0.3, 0.2, 50_000
+    instants = DT_NS * numpy.arange(1, 4 * reads + 1, dtype=numpy.int64)
+    delivery = Delivery(drop_probability=p, drop_run_mean=1 / (1 - p), duplicate_probability=q,
+                        read_period_ns=4 * DT_NS, read_phase_ns=DT_NS // 2,
+                        seed=91 + seed_offset)
+    plan, _ = delivery.plan(1, instants, delivery.initial_state())
+    read = (plan.delivery_ns - DT_NS // 2) // (4 * DT_NS)
+    sizes = numpy.bincount(numpy.bincount(read - 1, minlength=reads), minlength=9)
+    expected = reads * numpy.array([
+        sum(math.comb(4, j) * (1 - p)**j * p**(4 - j) * math.comb(j, m - j) * q**(m - j)
+            * (1 - q)**(2 * j - m) for j in range(5) if 0 <= m - j <= j) for m in range(9)])
+    assert sizes.size == 9 and plan.bursts == reads - sizes[0]
+    statistic = float(numpy.sum((sizes - expected)**2 / expected))
+    assert statistic < stats.chi2.ppf(check_confidence(1), 8), (statistic, sizes.tolist())
+
+
 def full_delivery(seed: int = 5) -> Delivery:
     """Return a delivery with every part on."""
     return Delivery(drop_probability=0.15, drop_run_mean=2.5, duplicate_probability=0.1,
