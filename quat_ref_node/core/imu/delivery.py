@@ -54,7 +54,8 @@ class DeliveryState:
     :param dropped: whether the sample before it was dropped (the chain's state).
     :param pending_drops: the samples dropped since the last message handed over.
     :param last_delivery_ns: the delivery time of the last message, ns, or None before any.
-    :param last_burst_position: that message's position among those handed over at its time.
+    :param last_burst_position: that message's position among those handed over at its time
+        (-1 before any).
     """
 
     next_sample: int
@@ -108,7 +109,7 @@ class DeliveryPlan:
     def dropped_samples(self) -> NDArray[numpy.int64]:
         """Return the block's dropped samples, in order."""
         block = numpy.arange(self.first, self.first + self.count, dtype=numpy.int64)
-        return numpy.setdiff1d(block, self.samples, assume_unique=False)
+        return numpy.setdiff1d(block, self.samples)
 
 
 @dataclass(frozen=True)
@@ -301,7 +302,7 @@ def _burst_positions(delivery_ns: NDArray[numpy.int64], state: DeliveryState
     continued = last is not None and int(delivery_ns[0]) == last
     if continued:
         positions[starts == 0] += state.last_burst_position + 1
-    return positions, int(numpy.count_nonzero(new_time)) - continued
+    return positions, int(numpy.count_nonzero(new_time)) - int(continued)
 
 
 __all__ = ['Delivery', 'DeliveryPlan', 'DeliveryState']
