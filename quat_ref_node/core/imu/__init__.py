@@ -9,5 +9,6 @@ terms and :mod:`.stage_registry` names the stages and chains them; :mod:`.draws`
 counter-based random draws keyed by seed, stream and tick; :mod:`.error_model` joins them into
 the per-tick pipeline and its description, the public entry point; :mod:`.allan_variance` is
 the error model's closed-form Allan variance; :mod:`.clock` is the sensor's own clock, the
-true instants of its samples (docs/timing.md). scipy is loaded only when errors are on.
+true instants of its samples, and :mod:`.stamps` the driver's stamps of them (docs/timing.md).
+scipy is loaded only when errors are on.
 """

@@ -24,7 +24,8 @@ Layout (:data:`GENERATOR_LAYOUT_VERSION` 1):
   term never changes another term's draws. The magnetometer (sensor 3) and its soft-iron and
   hard-iron terms (9, 10) only added streams: every gyro and accelerometer draw is unchanged.
   So did the sensor's clock (sensor 4, :mod:`.clock`) with its sampling jitter and frequency
-  drift (terms 11, 12), whose streams are indexed by sample rather than tick.
+  drift (terms 11, 12), whose streams are indexed by sample rather than tick, and the
+  driver's arrival latency (term 13, :mod:`.stamps`: one uniform per sample, word ``n``).
 """
 
 from typing import Dict
@@ -54,6 +55,7 @@ TERM_CODES: Dict[str, int] = {
     'hard_iron': 10,
     'sampling_jitter': 11,
     'frequency_drift': 12,
+    'arrival_latency': 13,
 }
 #: Largest process index within one term's streams.
 MAX_STREAM_INDEX = 2**16 - 1
@@ -95,15 +97,25 @@ def raw_words(seed: int, stream: int, first_word: int, count: int) -> NDArray[nu
     return bits.random_raw(skip + count)[skip:]
 
 
-def normals_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
+def uniforms_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
     """
-    Return standard normals, one per word, by the inverse CDF of ``((w >> 12) + 1/2) 2**-52``.
+    Return uniforms in (0, 1), one per word: ``((w >> 12) + 1/2) 2**-52``, never 0 or 1.
 
     :param words: raw 64-bit words.
     """
     uniform = (words >> _DROPPED_BITS).astype(numpy.float64)
     uniform *= 2.0**-52
     uniform += 2.0**-53  # exact: (2k + 1) 2**-53 has 53 significant bits at most
+    return uniform
+
+
+def normals_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
+    """
+    Return standard normals, one per word, by the inverse CDF of their uniforms.
+
+    :param words: raw 64-bit words.
+    """
+    uniform = uniforms_from_words(words)
     return ndtri(uniform, out=uniform)
 
 
