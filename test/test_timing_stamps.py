@@ -315,6 +315,9 @@ def test_the_stated_fit_accuracy_is_the_filters_steady_state_variance(periods):
         expected = math.sqrt((RANDOM_NS**2 + 1 / 12) * lyapunov_variance(driver.fit_pole, held)
                              + 1 / 12)
         assert driver.fit_error_rms_ns(held) == pytest.approx(expected, rel=1e-9)
+    with pytest.raises(ParameterError, match=r"^parameter 'held_samples' = -1 is invalid; "
+                       r'expected an integer in \[0, inf\]$'):
+        driver.fit_error_rms_ns(-1)
 
 
 def test_fitted_stamps_recover_a_skewed_clock_within_the_stated_accuracy(seed_offset):
