@@ -24,9 +24,10 @@ Layout (:data:`GENERATOR_LAYOUT_VERSION` 1):
   term never changes another term's draws. The magnetometer (sensor 3) and its soft-iron and
   hard-iron terms (9, 10) only added streams: every gyro and accelerometer draw is unchanged.
   So did the sensor's clock (sensor 4, :mod:`.clock`) with its sampling jitter and frequency
-  drift (terms 11, 12), whose streams are indexed by sample rather than tick, and the driver's
+  drift (terms 11, 12), whose streams are indexed by sample rather than tick, the driver's
   delivery (sensor 5, :mod:`.delivery`) with its drops and duplicates (terms 13, 14), uniforms
-  indexed by sample.
+  indexed by sample, and the driver's arrival latency (term 15, :mod:`.stamps`: one uniform
+  per sample, word ``n``).
 """
 
 from typing import Dict
@@ -58,6 +59,7 @@ TERM_CODES: Dict[str, int] = {
     'frequency_drift': 12,
     'drop': 13,
     'duplicate': 14,
+    'arrival_latency': 15,
 }
 #: Largest process index within one term's streams.
 MAX_STREAM_INDEX = 2**16 - 1
@@ -101,7 +103,7 @@ def raw_words(seed: int, stream: int, first_word: int, count: int) -> NDArray[nu
 
 def uniforms_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
     """
-    Return uniforms in (0, 1), one per word: ``((w >> 12) + 1/2) 2**-52``.
+    Return uniforms in (0, 1), one per word: ``((w >> 12) + 1/2) 2**-52``, never 0 or 1.
 
     :param words: raw 64-bit words.
     """
@@ -113,7 +115,7 @@ def uniforms_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
 
 def normals_from_words(words: NDArray[numpy.uint64]) -> NDArray[numpy.float64]:
     """
-    Return standard normals, one per word, by the inverse CDF of ``((w >> 12) + 1/2) 2**-52``.
+    Return standard normals, one per word, by the inverse CDF of their uniforms.
 
     :param words: raw 64-bit words.
     """
