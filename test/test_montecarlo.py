@@ -332,6 +332,17 @@ def _rude(error):
 
 exits = _rude(SystemExit(0))
 interrupts = _rude(KeyboardInterrupt())
+
+
+def logs_a_lost_connection(setup):
+    import logging
+    try:
+        raise ConnectionError('Stream is closed')
+    except ConnectionError:  # as Dask logs a heartbeat that meets the scheduler closed
+        logging.getLogger('distributed.worker').error(
+            'Failed to communicate with scheduler during heartbeat.', exc_info=True)
+    return lambda stamps_ns, dtheta, dv, mag: numpy.tile([1.0, 0.0, 0.0, 0.0],
+                                                         (len(stamps_ns), 1))
 """
 
 
@@ -344,6 +355,16 @@ def rude_campaign(folder, factory: str) -> str:
     path = folder / 'campaign.yaml'
     path.write_text(yaml.safe_dump(document))
     return str(path)
+
+
+def test_a_local_clusters_workers_print_no_dask_errors(tmp_path, capfd):
+    """Dask's ERROR lines and tracebacks from a worker stay off stderr: runs report themselves."""
+    out = tmp_path / 'results'
+    assert main(['montecarlo', rude_campaign(tmp_path, 'logs_a_lost_connection'), '--out',
+                 str(out), '--engine', 'dask', '--workers', '1', '--format', 'csv']) == 0
+    error = capfd.readouterr().err
+    assert 'Traceback' not in error and 'heartbeat' not in error, error
+    assert '3 runs computed' in error
 
 
 @pytest.mark.parametrize('factory, message', [('exits', 'SystemExit: 0'),

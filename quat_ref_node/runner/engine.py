@@ -334,9 +334,12 @@ def _execute_dask(tasks: List[List[RunSpec]], options: EngineOptions,
     else:
         # No worker without a task: each one started costs an interpreter and its imports.
         workers = min(options.workers or local_workers(), len(tasks))
+        # Dask logs a lost connection at ERROR with a traceback, as a worker's heartbeat that
+        # meets the scheduler closed first after a Ctrl-C: the command says itself, in one line
+        # each, which runs did not come back.
         cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
                                dashboard_address=':0' if _has_dashboard() else None,
-                               silence_logs=logging.ERROR, preload=[__name__])
+                               silence_logs=logging.CRITICAL, preload=[__name__])
         cluster.scale(workers)  # asks for them and returns: they start while tasks queue
         client = Client(cluster)
         note(f'computing on a local Dask cluster of {workers} workers')
