@@ -357,8 +357,8 @@ def test_fitted_stamps_recover_a_skewed_clock_within_the_stated_accuracy(seed_of
 
 @pytest.mark.parametrize('fields, name, allowed', [
     ({'dt_ns': 0}, 'dt_ns', r'an integer in \[1, 1000000000000000\] ns'),
-    ({'policy': 'host'}, 'policy', "one of 'true', 'sensor', 'arrival', 'fitted'"),
-    ({'policy': 3}, 'policy', "one of 'true', 'sensor', 'arrival', 'fitted'"),
+    ({'policy': 'host'}, 'policy', 'one of true, sensor, arrival, fitted'),
+    ({'policy': 3}, 'policy', 'one of true, sensor, arrival, fitted'),
     ({'latency_ns': -1}, 'latency_ns', r'an integer in \[0, 1000000000000\] ns'),
     ({'latency_ns': 1e6}, 'latency_ns', 'an integer'),
     ({'random_latency_ns': -0.5}, 'random_latency_ns',

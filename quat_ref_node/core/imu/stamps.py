@@ -134,8 +134,7 @@ class DriverStamps:
         dt_ns = require_int('dt_ns', self.dt_ns, 1, NS_PER_S * 10**6, 'ns')
         object.__setattr__(self, 'dt_ns', dt_ns)
         if not isinstance(self.policy, str) or self.policy not in POLICIES:
-            raise ParameterError('policy', self.policy,
-                                 'one of ' + ', '.join(repr(name) for name in POLICIES))
+            raise ParameterError('policy', self.policy, 'one of ' + ', '.join(POLICIES))
         object.__setattr__(self, 'latency_ns', require_int(
             'latency_ns', self.latency_ns, 0, MAX_LATENCY_NS, 'ns'))
         object.__setattr__(self, 'random_latency_ns', require_real(
