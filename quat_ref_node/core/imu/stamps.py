@@ -29,7 +29,7 @@ import numpy
 from numpy.typing import NDArray
 from scipy.signal import sosfilt
 
-from .draws import raw_words, stream_number, uniforms_from_words
+from .draws import stream_number, uniforms
 from ..algebra.timebase import MODEL_TIME_LIMIT_NS, NS_PER_S
 from ..errors import ParameterError, require_int, require_real, require_seed
 from ..motion.ticks import check_ticks
@@ -226,8 +226,8 @@ class DriverStamps:
         """
         if self.random_latency_ns == 0.0:
             return numpy.zeros(count, dtype=numpy.int64)
-        uniforms = uniforms_from_words(raw_words(self.seed, _LATENCY_STREAM, first, count))
-        return numpy.rint(-self.random_latency_ns * numpy.log(uniforms)).astype(numpy.int64)
+        draws = uniforms(self.seed, _LATENCY_STREAM, first, count)
+        return numpy.rint(-self.random_latency_ns * numpy.log(draws)).astype(numpy.int64)
 
     def resyncs(self, first: int, count: int) -> NDArray[numpy.bool_]:
         """
