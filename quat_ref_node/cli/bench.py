@@ -337,6 +337,7 @@ def run_strapdown(args: argparse.Namespace) -> int:
     except ParameterError as error:
         raise CommandError(f'--strapdown: {error}') from None
     config = load_config(args, extra={'duration': args.duration})
+    config.require_ideal_timing('quat_ref bench')
     ticks = configured_ticks(config, args.duration, 'bench --params config/navigation.yaml')
     check_enough_ticks(ticks, algorithms, config.dt_ns)
     motion = bench_motion(config)
@@ -379,6 +380,7 @@ def run(args: argparse.Namespace) -> int:
         require_matplotlib('--plot')
     algorithms = select_algorithms('all' if args.algorithms is None else args.algorithms)
     config = load_config(args, extra={'duration': args.duration})
+    config.require_ideal_timing('quat_ref bench')
     ticks = configured_ticks(config, args.duration, 'bench --params config/coning.yaml')
     check_enough_ticks(ticks, algorithms, config.dt_ns)
     duration = ns_to_seconds(ticks * config.dt_ns)

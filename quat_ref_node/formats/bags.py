@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 import shutil
 import sqlite3
-from typing import Callable, Dict, Iterator, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy
 from numpy.typing import NDArray
@@ -51,8 +51,8 @@ INFINITE = QosTime(9223372036, 854775807)
 
 
 def bag_topic_keys(errors: bool = False,
-                   navigation: Optional[ros_conversion.NavigationOutput] = None
-                   ) -> Tuple[str, ...]:
+                   navigation: Optional[ros_conversion.NavigationOutput] = None,
+                   timing: bool = False) -> Tuple[str, ...]:
     """
     Return the keys of a bag's topics, in the order their connections are created.
 
@@ -63,9 +63,10 @@ def bag_topic_keys(errors: bool = False,
 
     :param errors: the sensor-error model is on (its truth topics and description are added).
     :param navigation: the navigation output (imu/mag, truth/odometry, /tf_static), or None.
+    :param timing: a sensor timing is on (truth/imu_time is added).
     """
     return ros_conversion.published_topic_keys(clock=True, errors=errors, tf=True,
-                                               navigation=navigation)
+                                               navigation=navigation, timing=timing)
 
 
 def bag_topic(key: str) -> str:
@@ -100,7 +101,8 @@ def offered_qos(config: GyroConfig) -> Dict[str, Qos]:
                    QosLiveliness.AUTOMATIC, INFINITE, False)
     qos = {key: profile(reliability, QosDurability.VOLATILE)
            for key in bag_topic_keys(config.errors.error_model != 'none',
-                                     ros_conversion.NavigationOutput.of(config))}
+                                     ros_conversion.NavigationOutput.of(config),
+                                     config.timing is not None)}
     for key in topics.DESCRIPTION_TOPICS + topics.STATIC_TOPICS:
         if key in qos:
             qos[key] = profile(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
@@ -160,7 +162,10 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     The bag holds ``quat_ref/model``, then what the node publishes at tick 0 (stamp t0: its
     per-tick topics but the IMU), then for each tick n = 1 ... ticks its per-tick topics at
     ``t0 + n dt``, in the node's publishing order (:data:`topics.TICK_TOPICS`), each
-    message logged at its own stamp. t0 is ``start_time_ns``, 0 when it is -1.
+    message logged at its own stamp. t0 is ``start_time_ns``, 0 when it is -1. With a sensor
+    timing the sensor's messages (:data:`topics.SAMPLE_TOPICS`) of samples 1 ... ticks are
+    logged apart, at their delivery times, as a recorder receives them, with the driver's
+    stamps; at a tie the tick's messages come first.
 
     :param config: the configuration (its ``duration_ticks`` is the default tick count).
     :param out: the bag folder to create; it must not exist.
@@ -306,6 +311,9 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
     start = stream.initial_truth()
     write_ticks(start.stamps_ns, start.quaternions,
                 block=None if config.motion is None else start)
+    if stream.timing is not None:
+        return _write_timed(writer, connections, config, stream, t0_ns, ticks, should_stop,
+                            progress, block_ticks)
     written = 0
     for block in stream.blocks(1, ticks, block_ticks):
         if should_stop():
@@ -316,6 +324,81 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
         written += block.count
         progress(written)
     return written, False
+
+
+def _write_timed(writer: BagWriter, connections: Dict[str, Connection], config: GyroConfig,
+                 stream: ImuStream, t0_ns: int, ticks: int, should_stop: Callable[[], bool],
+                 progress: Callable[[int], None], block_ticks: int) -> Tuple[int, bool]:
+    # Ticks 1 ... ticks on the grid and the sensor's messages at their delivery times, merged
+    # in time order; a message delivered after a block's last tick waits for the next block.
+    navigation = ros_conversion.NavigationOutput.of(config)
+    errors = stream.error_model
+    variances = None if errors is None else errors.covariance_diagonals()
+    pending = _Messages.none()
+    written = 0
+    for block in stream.blocks(1, ticks, block_ticks):
+        if should_stop():
+            return written, True
+        truth = block.truth
+        tick_rows = ros_conversion.tick_rows_without_samples(ros_conversion.serialized_ticks(
+            truth.stamps_ns, truth.quaternions, truth, config.frame_id,
+            config.reference_frame_id, clock=True, tf=True, navigation=navigation))
+        messages = pending.then(*ros_conversion.serialized_samples(
+            block, t0_ns, config.frame_id, variances, navigation))
+        due, pending = messages.split(int(truth.stamps_ns[-1]))
+        _write_in_time_order(writer, connections, (truth.stamps_ns, tick_rows), due)
+        written += block.count
+        progress(written)
+    _write_in_time_order(writer, connections, None, pending)
+    return written, False
+
+
+@dataclass(frozen=True)
+class _Messages:
+    # The sensor's messages not yet written: their delivery times and rows per topic key.
+    times: NDArray[numpy.int64]
+    rows: List[Tuple[str, NDArray[numpy.uint8]]]
+
+    @classmethod
+    def none(cls) -> '_Messages':
+        return cls(numpy.zeros(0, dtype=numpy.int64), [])
+
+    def then(self, times: NDArray[numpy.int64],
+             rows: List[Tuple[str, NDArray[numpy.uint8]]]) -> '_Messages':
+        if not self.rows:
+            return _Messages(times, rows)
+        return _Messages(numpy.concatenate((self.times, times)),
+                         [(key, numpy.concatenate((mine, theirs)))
+                          for (key, mine), (_, theirs) in zip(self.rows, rows)])
+
+    def split(self, last_ns: int) -> Tuple['_Messages', '_Messages']:
+        cut = int(numpy.searchsorted(self.times, last_ns, side='right'))
+        return (_Messages(self.times[:cut], [(key, rows[:cut]) for key, rows in self.rows]),
+                _Messages(self.times[cut:], [(key, rows[cut:]) for key, rows in self.rows]))
+
+
+def _write_in_time_order(writer: BagWriter, connections: Dict[str, Connection],
+                         ticks: Optional[Tuple[NDArray[numpy.int64],
+                                               List[Tuple[str, NDArray[numpy.uint8]]]]],
+                         messages: _Messages) -> None:
+    # Runs of ticks and of messages, alternating in log-time order (ticks first at a tie).
+    tick_times, tick_rows = (numpy.zeros(0, dtype=numpy.int64), []) if ticks is None else ticks
+    before = numpy.searchsorted(tick_times, messages.times, side='right')  # ticks before each
+
+    def write(times: NDArray[numpy.int64], rows: List[Tuple[str, NDArray[numpy.uint8]]],
+              start: int, end: int) -> None:
+        if end > start and rows:
+            writer.write_rows([connections[key] for key, _ in rows], times[start:end],
+                              [topic_rows[start:end] for _, topic_rows in rows])
+    tick, message = 0, 0
+    while message < len(before) or tick < len(tick_times):
+        tick_end = int(before[message]) if message < len(before) else len(tick_times)
+        write(tick_times, tick_rows, tick, tick_end)
+        tick = tick_end
+        if message < len(before):
+            message_end = int(numpy.searchsorted(before, before[message], side='right'))
+            write(messages.times, messages.rows, message, message_end)
+            message = message_end
 
 
 def _remove_staging(writer: BagWriter, staging: str) -> None:

@@ -249,6 +249,16 @@ def odometry_layout(frame_id: str, child_frame_id: str) -> CdrLayout:
             .float64('linear', 3).float64('angular', 3).float64('twist_covariance', 36))
 
 
+def time_reference_layout(frame_id: str, source: str) -> CdrLayout:
+    """
+    Return the layout of sensor_msgs/TimeReference: fields ``stamp`` and ``time_ref`` (Time).
+
+    :param frame_id: the constant header frame.
+    :param source: the constant name of the time reference.
+    """
+    return header(CdrLayout(), frame_id).time('time_ref').string(source)
+
+
 def clock_layout() -> CdrLayout:
     """Return the layout of rosgraph_msgs/Clock: fields ``clock_sec``, ``clock_nanosec``."""
     return CdrLayout().time('clock')

@@ -8,7 +8,7 @@ Quaternion order is converted only through :func:`quat_ref_node.core.algebra.rot
 :func:`quat_ref_node.core.algebra.rotation.from_xyzw`.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 import functools
 import importlib
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple, TYPE_CHECKING, Union
@@ -20,8 +20,8 @@ import numpy
 from numpy.typing import NDArray
 
 from . import cdr
-from .topics import (DESCRIPTION_TOPICS, ERROR_ONLY_TOPICS, MAGNETOMETER_TOPICS, STATIC_TOPICS,
-                     TICK_TOPICS)
+from .topics import (DESCRIPTION_TOPICS, ERROR_ONLY_TOPICS, MAGNETOMETER_TOPICS, SAMPLE_TOPICS,
+                     STATIC_TOPICS, TICK_TOPICS)
 from ..core.algebra.rotation import from_xyzw, to_xyzw
 from ..core.algebra.timebase import NS_PER_S
 from ..core.diagnostics import Status
@@ -31,6 +31,10 @@ from ..parameters import GyroConfig
 
 if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
     from ..core.imu.error_model import ErrorModelDescription, MeasuredBlock
+    from ..core.imu.stream import StreamBlock
+
+#: The source of every truth/imu_time message: its time_ref is the sample's true instant.
+TRUE_INSTANT_SOURCE = 'quat_ref_node true instant'
 
 
 @dataclass(frozen=True)
@@ -69,7 +73,8 @@ class NavigationOutput:
 
 
 def published_topic_keys(clock: bool, errors: bool, tf: bool = False,
-                         navigation: Optional[NavigationOutput] = None) -> Tuple[str, ...]:
+                         navigation: Optional[NavigationOutput] = None,
+                         timing: bool = False) -> Tuple[str, ...]:
     """
     Return the keys of a run's topics: descriptions, static transform, per-tick topics in order.
 
@@ -81,9 +86,10 @@ def published_topic_keys(clock: bool, errors: bool, tf: bool = False,
         publish_tf).
     :param navigation: the navigation output (imu/mag, truth/odometry, /tf_static), or None;
         with sensor errors its magnetometer adds truth/mag and truth/mag_bias.
+    :param timing: a sensor timing is on: truth/imu_time is published.
     """
     magnetometer = navigation is not None and navigation.magnetometer
-    wanted = {'clock': clock, 'tf': tf,
+    wanted = {'clock': clock, 'tf': tf, 'imu_time': timing,
               **dict.fromkeys(MAGNETOMETER_TOPICS, magnetometer),
               'odometry': navigation is not None and navigation.odometry,
               'tf_static': tf and navigation is not None and navigation.body_transform}
@@ -407,6 +413,60 @@ def serialized_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy
     elif has_imu:
         rows['imu'] = serialized_imu(block, frame_id)
     return [(key, rows[key]) for key in TICK_TOPICS if rows.get(key) is not None]
+
+
+def serialized_samples(block: 'StreamBlock', t0_ns: int, frame_id: str,
+                       variances: Optional[Mapping[str, Sequence[float]]] = None,
+                       navigation: Optional[NavigationOutput] = None
+                       ) -> Tuple[NDArray[numpy.int64], List[Tuple[str, NDArray[numpy.uint8]]]]:
+    """
+    Return the sensor's messages of a block with a sensor timing: delivery times and rows.
+
+    One row per message the driver hands over (``block.delivered``), in order, on the
+    topics of :data:`SAMPLE_TOPICS` this run has: the values of its sample, stamped as the
+    driver stamps it, and on ``truth/imu_time`` the stamp with the sample's true instant.
+
+    :param block: the stream's block, with its delivered messages.
+    :param t0_ns: the stamp of model time 0, ns.
+    :param frame_id: the IMU frame.
+    :param variances: with sensor errors, the white-noise variance diagonals (of
+        ``ImuErrorModel.covariance_diagonals``); None: the exact values.
+    :param navigation: the navigation output (its magnetometer), or None.
+    :returns: the delivery time of each message (``t0 +`` model time, ns) and ``(topic key,
+        rows)`` pairs in :data:`TICK_TOPICS` order.
+    """
+    delivered = block.delivered
+    rows, stamps = delivered.rows, delivered.stamps_ns + t0_ns
+    if block.measured is not None:
+        measured = block.measured
+        taken = {item.name: getattr(measured, item.name)[rows] for item in fields(measured)
+                 if isinstance(getattr(measured, item.name), numpy.ndarray)}
+        taken['stamps_ns'] = stamps
+        topics = serialized_errors(replace(measured, **taken), frame_id, variances)
+    else:
+        sensed = block.sensed
+        force = None if sensed.specific_force is None else sensed.specific_force[rows]
+        topics = {'imu': serialized_imu_rows(stamps, sensed.rates[rows], force, frame_id)}
+        if navigation is not None and navigation.magnetometer:
+            topics['mag'] = serialized_magnetic_field_rows(
+                stamps, sensed.navigation.mean_magnetic_field[rows], frame_id)
+    sec, nanosec = cdr.split_stamps(stamps)
+    true_sec, true_nanosec = cdr.split_stamps(delivered.true_instants_ns + t0_ns)
+    topics['imu_time'] = cdr.time_reference_layout(frame_id, TRUE_INSTANT_SOURCE).encode(
+        len(sec), {'stamp_sec': sec, 'stamp_nanosec': nanosec, 'time_ref_sec': true_sec,
+                   'time_ref_nanosec': true_nanosec})
+    return (delivered.delivery_ns + t0_ns,
+            [(key, topics[key]) for key in TICK_TOPICS if key in topics])
+
+
+def tick_rows_without_samples(rows: Sequence[Tuple[str, NDArray[numpy.uint8]]]
+                              ) -> List[Tuple[str, NDArray[numpy.uint8]]]:
+    """
+    Return the per-tick rows but the sensor's: with a sensor timing those go out apart.
+
+    :param rows: the rows of :func:`serialized_ticks`.
+    """
+    return [(key, topic_rows) for key, topic_rows in rows if key not in SAMPLE_TOPICS]
 
 
 def serialized_model(description: Union[ModelDescription, 'ErrorModelDescription']) -> bytes:

@@ -117,6 +117,7 @@ class VirtualGyro(Node):
         sim = config.clock_mode == 'sim'
         try:
             self._check_clock_settings()
+            config.require_ideal_timing('the live node')
         except ParameterError:
             self.destroy_node()
             raise

@@ -6,6 +6,7 @@ from typing import Any, Dict, Mapping, Optional, TYPE_CHECKING
 from .error_rows import error_spec
 from .navigation_config import navigation_motion, navigation_settings
 from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
+from .timing_rows import timing_settings
 from .. import __version__
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
 from ..core.errors import ParameterError, quoted
@@ -17,6 +18,7 @@ from ..core.motion.navigation import IDENTITY, NavigationMotion
 
 if TYPE_CHECKING:
     from ..core.imu.error_model import ImuErrorModel
+    from ..core.imu.timing import SensorTiming
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,9 @@ class GyroConfig:
     :param body_frame_id: the body frame (odometry, and /tf with a lever arm or mounting).
     :param magnetometer: publish imu/mag.
     :param publish_odometry: publish truth/odometry.
+    :param timing: the sensor's clock, stamps and delivery (docs/timing.md), or None: the
+        ideal timing, each sample on its tick, stamped exactly, handed over once.
+    :param timing_preset: the timing.preset it started from.
     """
 
     model: ReferenceModel
@@ -74,6 +79,8 @@ class GyroConfig:
     body_frame_id: str
     magnetometer: bool
     publish_odometry: bool
+    timing: Optional['SensorTiming']
+    timing_preset: str
 
     @property
     def body_transform(self) -> bool:
@@ -106,6 +113,20 @@ class GyroConfig:
             return RATE_MULTIPLIER_SIM_ONLY
         return None
 
+    def require_ideal_timing(self, user: str) -> None:
+        """
+        Refuse a sensor timing where it is not built yet: it would be ignored there.
+
+        :param user: who asks (``the live node``, ``quat_ref bench``), for the message.
+        :raises ParameterError: naming timing.preset, with what runs the timing instead.
+        """
+        if self.timing is None:
+            return
+        raise ParameterError(
+            'timing.preset', self.timing_preset,
+            f"ideal, with every timing.* unset, in {user}: the sensor's timing is not built "
+            'there yet; quat_ref bag and quat_ref increments write runs with it')
+
     @property
     def lossless(self) -> bool:
         """Return True when the node holds ticks for reliable subscribers (sim mode)."""
@@ -135,7 +156,8 @@ class GyroConfig:
                                 navigation=None if self.motion is None
                                 else navigation_settings(self.motion),
                                 body_frame_id=None if self.motion is None
-                                else self.body_frame_id)
+                                else self.body_frame_id,
+                                timing=None if self.timing is None else self.timing.values())
 
     def error_model(self) -> Optional['ImuErrorModel']:
         """
@@ -157,7 +179,7 @@ class GyroConfig:
         :param t0_ns: the stamp of tick 0, ns (see :meth:`ImuStream.starting_at`).
         """
         return ImuStream.of(self.model, self.timebase(t0_ns), self.modelled_gravity,
-                            self.motion, self.error_model(), self.magnetometer)
+                            self.motion, self.error_model(), self.magnetometer, self.timing)
 
     def timebase(self, t0_ns: int) -> Timebase:
         """
@@ -189,7 +211,8 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
     check_last_stamp(checked['start_time_ns'], duration_ticks, dt_ns)
     derived = {'model': model, 'dt_ns': dt_ns, 'duration_ticks': duration_ticks,
                'linger_s': checked['linger'], 'motion': navigation_motion(model, checked),
-               'errors': error_spec(checked)}
+               'errors': error_spec(checked), 'timing': timing_settings(checked, dt_ns),
+               'timing_preset': checked['timing.preset']}
     return GyroConfig(**derived, **{field.name: checked[field.name] for field in fields(GyroConfig)
                                     if field.name not in derived})
 

@@ -1,5 +1,5 @@
 """
-The virtual gyro's parameter table: the models' rows, the error terms', the navigation rows.
+The virtual gyro's parameter table: the models' rows, the error terms', the timing's, navigation's.
 
 :func:`check_value` checks one value against its row (of this table or another node's).
 """
@@ -9,6 +9,7 @@ from typing import Any, Dict, Mapping, Tuple
 from .error_rows import ERROR_PARAMETERS
 from .navigation_rows import NAVIGATION_PARAMETERS
 from .spec import frame_id_row, model_rows, ParameterSpec
+from .timing_rows import TIMING_PARAMETERS
 from ..core.algebra.timebase import MAX_STAMP_NS
 from ..core.errors import ParameterError, require_int, require_real
 from ..core.motion.models import GRAVITY, MODELS, ThreeFrequencyModel
@@ -65,6 +66,7 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   'stay deliverable after the node exits; a slow subscriber acknowledges as '
                   'it takes them); 0 = exit at once. Ctrl-C ends the wait.', 0.0, 86400.0),
     *ERROR_PARAMETERS,
+    *TIMING_PARAMETERS,
     *NAVIGATION_PARAMETERS,
     ParameterSpec('publish_pose', True, 'Node only: publish truth/pose each tick (the attitude '
                   'of truth/orientation as a geometry_msgs/PoseStamped at zero position, for '

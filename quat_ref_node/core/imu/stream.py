@@ -8,8 +8,12 @@ An :class:`ImuStream` is built once from the resolved configuration. It gives th
 Between the two stand the stream's stages, in order, each carrying its own state from block to
 block; today the one stage is the sensor-error model (:class:`SensorErrors`). A stage is
 anything with ``initial_state()`` and ``apply(block, state) -> (block, state)``
-(:class:`StreamStage`), so the sensor's clock and delivery, a band-limited front end or faults
-join the list without any consumer changing. Every consumer (the node, the bag writer,
+(:class:`StreamStage`), so a band-limited front end or faults join the list without any
+consumer changing. The sensor's timing (:class:`~quat_ref_node.core.imu.timing.SensorTiming`,
+docs/timing.md) brackets the stages: before them its clock sets the true intervals of the
+sensor's samples, which the stages measure instead of the ticks (``StreamBlock.samples``), and
+after them its driver stamps and hands over the messages (``StreamBlock.delivered``); the
+ticks' truth stays on the tick grid. Every consumer (the node, the bag writer,
 ``quat_ref increments``, ``allan``, ``bench`` and the campaign runner) reads this stream and
 keeps no tick loop of its own. Typical use::
 
@@ -22,17 +26,20 @@ from dataclasses import dataclass, replace
 from typing import Any, Iterator, List, Optional, Protocol, Sequence, Tuple, TYPE_CHECKING
 
 import numpy
+from numpy.typing import NDArray
 
 from ..algebra.rotation import IDENTITY
-from ..algebra.timebase import MAX_STAMP_NS, Timebase
+from ..algebra.timebase import MAX_STAMP_NS, ns_to_seconds, Timebase
+from ..errors import DescriptionError, ParameterError
 from ..motion.description import ModelDescription
 from ..motion.models import ReferenceModel, STANDARD_GRAVITY
-from ..motion.navigation import NavigationMotion
-from ..motion.ticks import (block_ranges, check_ticks, compute_block, DEFAULT_BLOCK, initial_truth,
-                            TickBlock)
+from ..motion.navigation import NavigationBlock, NavigationMotion
+from ..motion.ticks import (block_ranges, check_ticks, compute_block, DEFAULT_BLOCK, imu_positions,
+                            initial_truth, TickBlock)
 
-if TYPE_CHECKING:  # the error model needs scipy: loaded only when errors are on
+if TYPE_CHECKING:  # the error model and the timing need scipy: loaded only when they are on
     from .error_model import ErrorModelDescription, ImuErrorModel, MeasuredBlock
+    from .timing import DeliveredMessages, SensorTiming
 
 
 @dataclass(frozen=True)
@@ -42,11 +49,25 @@ class StreamBlock:
 
     :param truth: the exact values of the ticks.
     :param measured: the sensor's measurement with its injected errors, or None for an ideal
-        sensor (the measurement is the truth).
+        sensor (the measurement is the truth): of the samples when the sensor has its own
+        clock.
+    :param samples: with a sensor clock that is not ideal, the exact values of its samples
+        ``first ...``, each over its true interval (stamped with its true instant, ``t0 +
+        tau_n``); None: the samples are the ticks.
+    :param delivered: with a sensor timing, the messages its driver hands over of the block's
+        samples, with their stamps and truths; None: each sample once, on its tick, stamped
+        exactly.
     """
 
     truth: TickBlock
     measured: Optional['MeasuredBlock'] = None
+    samples: Optional[TickBlock] = None
+    delivered: Optional['DeliveredMessages'] = None
+
+    @property
+    def sensed(self) -> TickBlock:
+        """Return what the sensor samples: its samples, or the ticks on an ideal clock."""
+        return self.truth if self.samples is None else self.samples
 
     @property
     def first(self) -> int:
@@ -107,6 +128,37 @@ class MotionTruth:
         return compute_block(self.model, self.timebase, first, count, self.gravity,
                              self.motion)
 
+    def between(self, first: int, starts_ns: NDArray[numpy.int64],
+                ends_ns: NDArray[numpy.int64]) -> TickBlock:
+        """
+        Return the exact samples ``first ...`` over the intervals ``[starts_ns, ends_ns]``.
+
+        Each holds the exact mean rate and force over its own interval (``means_between``)
+        and the attitude at its end, stamped ``t0 + end``.
+
+        :param first: the first sample.
+        :param starts_ns: each interval's start, int64 ns of model time.
+        :param ends_ns: each interval's end, int64 ns.
+        """
+        dt_ns, t0_ns = self.timebase.dt_ns, self.timebase.t0_ns
+        stamps = ends_ns + t0_ns
+        lengths = ns_to_seconds(ends_ns - starts_ns)[:, None]
+        if self.motion is not None:
+            means = self.motion.means_between(starts_ns, ends_ns, dt_ns)
+            states = self.motion.truth_at_stamps(stamps, t0_ns, dt_ns)
+            navigation = NavigationBlock(**vars(means), **vars(states))
+            return TickBlock(first=first, stamps_ns=stamps, increments=means.increments,
+                             rates=means.increments / lengths,
+                             quaternions=states.imu_quaternion,
+                             specific_force=means.mean_specific_force, navigation=navigation,
+                             imu_position=imu_positions(self.motion, states))
+        increments, force = self.model.means_between(starts_ns, ends_ns, dt_ns,
+                                                     self.gravity or 0.0)
+        return TickBlock(first=first, stamps_ns=stamps, increments=increments,
+                         rates=increments / lengths,
+                         quaternions=self.model.quaternion_at_stamps(stamps, t0_ns, dt_ns),
+                         specific_force=None if self.gravity is None else force)
+
 
 @dataclass(frozen=True)
 class RestTruth:
@@ -157,9 +209,13 @@ class SensorErrors:
 
     def apply(self, block: StreamBlock, state: Any) -> Tuple[StreamBlock, Any]:
         """Return the block with the sensor's measurement, and the errors' state."""
-        truth = block.truth
-        field = truth.navigation.mean_magnetic_field if self.magnetometer else None
-        measured, state = self.model.apply(truth, state, field)
+        sensed = block.sensed
+        field = sensed.navigation.mean_magnetic_field if self.magnetometer else None
+        if block.samples is not None:
+            # The errors act on each sample's mean rate and force as on a tick of the nominal
+            # length (docs/timing.md §4): its increment in the sensor's units is mean x dt.
+            sensed = replace(sensed, increments=sensed.rates * self.model.timebase.dt)
+        measured, state = self.model.apply(sensed, state, field)
         return replace(block, measured=measured), state
 
 
@@ -171,20 +227,32 @@ class ImuStream:
     draws are keyed by tick (docs/sensor_errors.md §4).
     """
 
-    def __init__(self, truth: TruthSource, stages: Sequence[StreamStage] = ()) -> None:
+    def __init__(self, truth: TruthSource, stages: Sequence[StreamStage] = (),
+                 timing: Optional['SensorTiming'] = None) -> None:
         """
         Build the stream.
 
         :param truth: the exact ticks.
         :param stages: the stages, in order, from the truth to what the sensor delivers.
+        :param timing: the sensor's clock, stamps and delivery, or None: each sample on its
+            tick, stamped exactly, handed over once (the ideal timing is left out as None).
+        :raises ParameterError: for a timing of another tick length, or on a truth source
+            without samples between ticks (a sensor at rest).
         """
         self.truth = truth
         self.stages = tuple(stages)
+        if timing is not None and timing.dt_ns != truth.timebase.dt_ns:
+            raise ParameterError('timing dt_ns', timing.dt_ns,
+                                 f"the stream's tick length, {truth.timebase.dt_ns} ns")
+        if timing is not None and not isinstance(truth, MotionTruth):
+            raise ParameterError('timing', 'a sensor timing', 'none for a sensor at rest')
+        self.timing = timing
 
     @classmethod
     def of(cls, model: ReferenceModel, timebase: Timebase, gravity: Optional[float] = None,
            motion: Optional[NavigationMotion] = None, errors: Optional['ImuErrorModel'] = None,
-           magnetometer: bool = False) -> 'ImuStream':
+           magnetometer: bool = False, timing: Optional['SensorTiming'] = None
+           ) -> 'ImuStream':
         """
         Return the stream of a configuration.
 
@@ -194,9 +262,10 @@ class ImuStream:
         :param motion: the navigation-grade motion around ``model``, or None.
         :param errors: the sensor-error pipeline at this tick length, or None: an ideal sensor.
         :param magnetometer: the motion's magnetometer is on (its field is measured too).
+        :param timing: the sensor's timing, or None (see :meth:`__init__`).
         """
         stages = () if errors is None else (SensorErrors(errors, magnetometer),)
-        return cls(MotionTruth(model, timebase, gravity, motion), stages)
+        return cls(MotionTruth(model, timebase, gravity, motion), stages, timing)
 
     @classmethod
     def at_rest(cls, errors: 'ImuErrorModel', gravity: float = STANDARD_GRAVITY
@@ -225,7 +294,8 @@ class ImuStream:
         gravity = model.gravity if model.gravity > 0.0 else None
         motion = None if model.navigation is None else model.build_motion()
         return cls.of(model.build_model(), model.timebase(), gravity, motion,
-                      None if errors is None else errors.build(model.t0_ns), magnetometer)
+                      None if errors is None else errors.build(model.t0_ns), magnetometer,
+                      described_timing(model))
 
     def starting_at(self, t0_ns: int) -> 'ImuStream':
         """
@@ -234,7 +304,7 @@ class ImuStream:
         :param t0_ns: the stamp of tick 0, ns.
         """
         timebase = Timebase(self.timebase.dt_ns, t0_ns)
-        return ImuStream(replace(self.truth, timebase=timebase), self.stages)
+        return ImuStream(replace(self.truth, timebase=timebase), self.stages, self.timing)
 
     @property
     def timebase(self) -> Timebase:
@@ -275,15 +345,43 @@ class ImuStream:
         """
         first, count = check_ticks(first, count, self.timebase.dt_ns)
         states = [stage.initial_state() for stage in self.stages]
-        skipped = first - 1 if self.stages else 0
+        if self.timing is not None:
+            states.append(self.timing.initial_state())
+        skipped = first - 1 if states else 0
         for start, size in block_ranges(first - skipped, skipped, block_size):
             self._through_stages(start, size, states)
         for start, size in block_ranges(first, count, block_size, first_block):
             yield self._through_stages(start, size, states)
 
     def _through_stages(self, first: int, count: int, states: List[Any]) -> StreamBlock:
-        # One block: the truth, then each stage in order, its state updated in place.
+        # One block: the truth, then each stage in order, its state updated in place; the
+        # timing's state, last, is taken before the stages (intervals) and after (delivery).
         block = StreamBlock(self.truth.block(first, count))
+        timing = self.timing
+        if timing is not None:
+            starts, ends, states[-1] = timing.intervals(first, count, states[-1])
+            if not timing.clock.ideal:
+                block = replace(block, samples=self.truth.between(first, starts, ends))
         for index, stage in enumerate(self.stages):
             block, states[index] = stage.apply(block, states[index])
+        if timing is not None:
+            delivered, states[-1] = timing.deliver(first, starts, ends, states[-1])
+            block = replace(block, delivered=delivered)
         return block
+
+
+def described_timing(model: ModelDescription) -> Optional['SensorTiming']:
+    """
+    Return the sensor timing a model description carries, or None for the ideal one.
+
+    :param model: the model description.
+    :raises DescriptionError: for a timing field out of its range.
+    """
+    if model.timing is None:
+        return None
+    from .timing import SensorTiming  # the stamps' fit needs scipy: only with a timing
+    try:
+        timing = SensorTiming.of(model.dt_ns, model.timing)
+    except ParameterError as error:
+        raise DescriptionError(f'timing.{error.name}', error.value, error.allowed) from None
+    return None if timing.ideal else timing

@@ -22,7 +22,7 @@ MAX_DESCRIPTION_DEPTH = 7
 #: Longest model, frame or version name accepted, characters (the frame is in every message).
 MAX_NAME_LENGTH = 256
 #: Fields left out of the JSON when they are None.
-OPTIONAL_FIELDS = ('navigation', 'body_frame_id')
+OPTIONAL_FIELDS = ('navigation', 'body_frame_id', 'timing')
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,9 @@ class ModelDescription:
         are the fields above; None (absent from the JSON, as in every description before it
         existed): the body pivots in place.
     :param body_frame_id: the body frame, with ``navigation`` (else None and absent).
+    :param timing: the sensor's timing (docs/timing.md): the values of
+        :meth:`~quat_ref_node.core.imu.timing.SensorTiming.values`, every field that is not
+        its default and the seed; None (absent, as before it existed): the ideal timing.
     """
 
     model: str
@@ -55,6 +58,7 @@ class ModelDescription:
     package_version: str = field(default='')
     navigation: Optional[Dict[str, Any]] = None
     body_frame_id: Optional[str] = None
+    timing: Optional[Dict[str, Any]] = None
 
     def build_model(self) -> ReferenceModel:
         """Return the described model."""
@@ -126,9 +130,15 @@ class ModelDescription:
             raise DescriptionError('navigation', navigation, 'a JSON object of the navigation '
                                    'settings (without rotation and gravity, which are the '
                                    "description's model and gravity)")
+        timing = data.get('timing')
+        if timing is not None and (not isinstance(timing, dict) or not all(
+                isinstance(value, (bool, int, float, str)) for value in timing.values())):
+            # its fields' ranges are the timing's own, checked where it is built
+            # (ImuStream.from_descriptions)
+            raise DescriptionError('timing', timing, 'a JSON object of the timing values')
         description = cls(model=model, parameters=parameters, dt_ns=data['dt_ns'],
                           t0_ns=data['t0_ns'], gravity=data.get('gravity', 0.0),
-                          navigation=navigation, **text_fields)
+                          navigation=navigation, timing=timing, **text_fields)
         try:
             description.build_model()  # the model's own ranges, e.g. eta^2 + xi^2 = 1
         except TypeError:  # the types are checked above: a parameter is missing
