@@ -27,7 +27,9 @@ Layout (:data:`GENERATOR_LAYOUT_VERSION` 1):
   drift (terms 11, 12), whose streams are indexed by sample rather than tick, the driver's
   delivery (sensor 5, :mod:`.delivery`) with its drops and duplicates (terms 13, 14), uniforms
   indexed by sample, and the driver's arrival latency (term 15, :mod:`.stamps`: one uniform
-  per sample, word ``n``).
+  per sample, word ``n``). The sensor's faults (sensor 6, :mod:`.faults`) added their drawn
+  onsets and spike signs (terms 16, 17: one uniform per sample, word ``n``; ``index`` the
+  fault's position in its list).
 """
 
 from typing import Dict
@@ -42,7 +44,8 @@ from ..errors import ParameterError, require_int
 GENERATOR_LAYOUT_VERSION = 1
 #: Largest seed: seeds are unsigned 63-bit integers (they fit a signed int64 parameter).
 #: Stream number fields, per sensor.
-SENSOR_CODES: Dict[str, int] = {'gyro': 1, 'accel': 2, 'mag': 3, 'clock': 4, 'delivery': 5}
+SENSOR_CODES: Dict[str, int] = {'gyro': 1, 'accel': 2, 'mag': 3, 'clock': 4, 'delivery': 5,
+                                'faults': 6}
 #: Stream number fields, per random term.
 TERM_CODES: Dict[str, int] = {
     'white_noise': 1,
@@ -60,6 +63,8 @@ TERM_CODES: Dict[str, int] = {
     'drop': 13,
     'duplicate': 14,
     'arrival_latency': 15,
+    'fault_onset': 16,
+    'fault_sign': 17,
 }
 #: Largest process index within one term's streams.
 MAX_STREAM_INDEX = 2**16 - 1
