@@ -272,10 +272,19 @@ def mixed_faults(seed: int = 7) -> Faults:
     ), seed)
 
 
-def test_scheduled_and_drawn_faults_match_the_sample_by_sample_computation():
-    """Every kind, scheduled and drawn, several on one axis: the values, masks; inputs kept."""
+@pytest.mark.parametrize('jittered', [True, False])
+def test_scheduled_and_drawn_faults_match_the_sample_by_sample_computation(jittered):
+    """
+    Every kind, scheduled and drawn, several on one axis: the values, masks; inputs kept.
+
+    On the tick grid every window's end is some sample's instant: it is outside the window.
+    """
     count = 1500
-    ends, lengths = clock_intervals(count)
+    if jittered:
+        ends, lengths = clock_intervals(count)
+    else:
+        ends = DT_NS * numpy.arange(1, count + 1, dtype=numpy.int64)
+        lengths = numpy.full(count, DT_NS, dtype=numpy.int64)
     rates, force = measurements(count)
     rates_copy, force_copy = rates.copy(), force.copy()
     faults = mixed_faults()
