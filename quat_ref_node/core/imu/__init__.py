@@ -10,6 +10,7 @@ counter-based random draws keyed by seed, stream and tick; :mod:`.error_model` j
 the per-tick pipeline and its description, the public entry point; :mod:`.allan_variance` is
 the error model's closed-form Allan variance; :mod:`.clock` is the sensor's own clock, the
 true instants of its samples, :mod:`.stamps` the driver's stamps of them, and :mod:`.delivery`
-what the driver hands over of them (drops, duplicates, FIFO bursts; docs/timing.md). scipy is
-loaded only when errors are on.
+what the driver hands over of them (drops, duplicates, FIFO bursts; docs/timing.md), and
+:mod:`.faults` the sensor's faults (stuck, bias steps, saturation, dead axes, spikes). scipy
+is loaded only when errors are on.
 """

@@ -123,7 +123,7 @@ class FaultSpec:
         if self.kind in VALUED_KINDS:
             low = -MAX_VALUE if self.kind == 'bias_step' else 0.0
             value = require_real('value', self.value, low, MAX_VALUE,
-                                 'rad/s or m/s^2' + (f' ({self.kind})'))
+                                 f'rad/s or m/s^2 ({self.kind})')
         else:
             value = require_real('value', self.value, 0.0, 0.0, f'(unused by {self.kind})')
         object.__setattr__(self, 'value', value)
