@@ -214,3 +214,38 @@ def test_a_bag_holds_the_delivered_messages_and_their_truth(tmp_path):
     assert header == (concatenated(blocks, 'stamps_ns') + 10**9).tolist()
     assert true == (concatenated(blocks, 'true_instants_ns') + 10**9).tolist()
     assert len(header) != 500  # drops and duplicates happened
+
+
+def test_faults_act_on_the_measurement_and_regenerate_from_the_description():
+    """A stuck axis holds, a dead one reads NaN, on the sensor's own samples; bit for bit."""
+    config = resolve({**CONING, 'error_model': 'custom', 'gravity': 9.8,
+                      'faults.schedule': ['stuck gyro.x at 0.05 for 0.03',
+                                          'dead_nan gyro.y at 0.1 for 0.02',
+                                          'spike accel.z rate 20 value 5'],
+                      'faults.seed': 2, 'timing.frequency_error_ppm': 500.0})
+    stream = config.imu_stream()
+    blocks = list(stream.blocks(1, 40, 7))
+    rates = numpy.concatenate([block.measured.measured_rates for block in blocks])
+    exact = numpy.concatenate([block.sensed.rates for block in blocks])
+    instants = numpy.concatenate([block.intervals[1] for block in blocks])
+    stuck = (instants >= 50_000_000) & (instants < 80_000_000)
+    first = int(numpy.argmax(stuck))
+    assert numpy.all(rates[stuck, 0] == exact[first - 1, 0])  # the value before the window
+    assert numpy.all(rates[~stuck, 0] == exact[~stuck, 0])
+    dead = (instants >= 100_000_000) & (instants < 120_000_000)
+    assert numpy.all(numpy.isnan(rates[dead, 1])) and not numpy.isnan(rates[~dead, 1]).any()
+    description = ModelDescription.from_json(config.description(0).to_json())
+    again = list(ImuStream.from_descriptions(description, stream.error_model.description())
+                 .blocks(1, 40, 40))
+    assert numpy.array_equal(again[0].measured.measured_rates, rates, equal_nan=True)
+    assert numpy.array_equal(again[0].measured.measured_specific_force, numpy.concatenate(
+        [block.measured.measured_specific_force for block in blocks]))
+    assert numpy.array_equal(again[0].faults.kinds,
+                             numpy.concatenate([block.faults.kinds for block in blocks]))
+
+
+def test_faults_need_a_measurement():
+    """Without an error model there is nothing measured to fault: the message says what to do."""
+    with pytest.raises(ParameterError, match=r"^parameter 'faults.schedule' = \['stuck gyro.x "
+                       r"at 1'\] is invalid; expected unset with error_model none"):
+        resolve({**CONING, 'faults.schedule': ['stuck gyro.x at 1']})

@@ -2,7 +2,7 @@
 
 import argparse
 import sys
-from typing import IO, Iterable, List, Tuple
+from typing import IO, Iterable, List, Tuple, TYPE_CHECKING
 
 import numpy
 
@@ -11,8 +11,11 @@ from .common import add_config_options, add_error_options, load_configured, Prog
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import require_int
 from ..core.imu.stream import ImuStream, StreamBlock
-from ..core.motion.ticks import check_ticks, MODEL_TIME_LIMIT_NS
+from ..core.motion.ticks import block_ranges, check_ticks, DEFAULT_BLOCK, MODEL_TIME_LIMIT_NS
 from ..formats.files import atomic_output
+
+if TYPE_CHECKING:  # the timing's stamps need scipy: loaded only with a timing
+    from ..core.imu.timing import SensorTiming
 
 AXES = ('x', 'y', 'z')
 COLUMNS = ['n', 't', 'dtheta_x', 'dtheta_y', 'dtheta_z', 'qw', 'qx', 'qy', 'qz']
@@ -33,6 +36,10 @@ ACCEL_ERROR_COLUMNS = [f'{name}_{axis}' for name in ('f_meas', 'accel_bias', 'ac
 #: saturation (0/1).
 MAG_ERROR_COLUMNS = [f'{name}_{axis}' for name in ('m_meas', 'mag_bias', 'mag_sat')
                      for axis in AXES]
+#: With a sensor timing (docs/timing.md), per message the driver hands over: its stamp, its
+#: sample's true interval, its delivery time (ns of model time), and what happened (0/1, counts).
+TIMING_COLUMNS = ['stamp_ns', 'true_start_ns', 'true_end_ns', 'delivery_ns', 'duplicate',
+                  'dropped_before', 'burst_position']
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -58,7 +65,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'bias injected and the saturation flags: dtheta_meas_*, gyro_bias_* '
                     '(rad/s), gyro_sat_* (1 = clamped), with the force f_meas_*, '
                     'accel_bias_*, accel_sat_*, and with magnetometer m_meas_*, mag_bias_* '
-                    '(T), mag_sat_*.',
+                    '(T), mag_sat_*. With a sensor timing (timing.* in the params file, '
+                    'docs/timing.md) a row is a message the driver hands over of samples N0 '
+                    '... N0+M-1: n its sample, t its true instant, its values over its true '
+                    'interval, and stamp_ns, true_start_ns, true_end_ns, delivery_ns, '
+                    'duplicate (1 = the copy of the row before), dropped_before and '
+                    'burst_position.',
         epilog=f'Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref increments '
                '--k1 0.048 --k2 0.012 --k3 0.012 --dt 0.1 --count 5; with errors: '
                'quat_ref increments --dt 0.01 --count 100 --gravity 9.80665 --error-model '
@@ -105,18 +117,21 @@ def run(args: argparse.Namespace) -> int:
     field = config.magnetometer
     # The stream's own gravity: a params file's, or --gravity, else no force columns.
     stream = ImuStream.of(config.model, config.timebase(0), gravity, motion,
-                          config.error_model(), field)
+                          config.error_model(), field, config.timing)
     if stream.error_model is not None:
         columns += (GYRO_ERROR_COLUMNS
                     + (ACCEL_ERROR_COLUMNS if gravity is not None or motion is not None else [])
                     + (MAG_ERROR_COLUMNS if field else []))
+    if stream.timing is not None:
+        columns += TIMING_COLUMNS
     blocks = (_rows(block, field) for block in stream.blocks(start, count))
     progress = Progress(count, 'increments')
     if args.format == 'npy':
         if not args.out:
             raise CommandError('--format npy writes a binary file: give it with --out PATH')
+        rows = count if stream.timing is None else _message_count(stream.timing, start, count)
         with atomic_output(args.out, binary=True) as stream:
-            _write_npy(stream, blocks, columns, count, progress)
+            _write_npy(stream, blocks, columns, rows, progress)
     elif args.out:
         with atomic_output(args.out) as stream:
             _write_csv(stream, blocks, columns, progress)
@@ -133,10 +148,25 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _message_count(timing: 'SensorTiming', start: int, count: int) -> int:
+    # The rows of a run with a timing, before any is written (the npy header holds them): the
+    # messages of samples start ... start+count-1, from the timing alone.
+    state, messages = timing.initial_state(), 0
+    for first, size in block_ranges(1, start + count - 1, DEFAULT_BLOCK):
+        starts, ends, state = timing.intervals(first, size, state)
+        delivered, state = timing.deliver(first, starts, ends, state)
+        messages += int(numpy.count_nonzero(delivered.samples >= start))
+    return messages
+
+
 def _rows(block: StreamBlock, field: bool) -> Tuple[numpy.ndarray, numpy.ndarray]:
-    # One block's rows: the truth's columns, then the measurement's (with errors).
-    truth = block.truth
-    ticks = numpy.arange(truth.first, truth.first + truth.count, dtype=numpy.int64)
+    # One block's rows: the truth's columns, then the measurement's (with errors); with a
+    # timing one row per delivered message, its sample's values, then its timing.
+    truth = block.sensed
+    delivered = block.delivered
+    rows = slice(None) if delivered is None else delivered.rows
+    ticks = (numpy.arange(truth.first, truth.first + truth.count, dtype=numpy.int64)
+             if delivered is None else delivered.samples)
     # With t0 = 0 the stamp n dt_ns is an exact integer: t = n dt is rounded once.
     times = ns_to_seconds(truth.stamps_ns)
     parts = [times[:, None], truth.increments, truth.quaternions]
@@ -158,7 +188,13 @@ def _rows(block: StreamBlock, field: bool) -> Tuple[numpy.ndarray, numpy.ndarray
         if field:
             parts += [measured.measured_magnetic_field, measured.mag_bias_mean_field,
                       measured.mag_saturated]
-    return ticks, numpy.hstack(parts)
+    values = numpy.hstack(parts)[rows]
+    if delivered is not None:
+        values = numpy.hstack([values, numpy.stack(
+            [delivered.stamps_ns, delivered.true_starts_ns, delivered.true_instants_ns,
+             delivered.delivery_ns, delivered.duplicate, delivered.dropped_before,
+             delivered.burst_position], axis=1)])
+    return ticks, values
 
 
 def _write_csv(stream: IO[str], blocks: Iterable[Tuple[numpy.ndarray, numpy.ndarray]],

@@ -6,7 +6,7 @@ from typing import Any, Dict, Mapping, Optional, TYPE_CHECKING
 from .error_rows import error_spec
 from .navigation_config import navigation_motion, navigation_settings
 from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
-from .timing_rows import timing_settings
+from .timing_rows import fault_settings, timing_settings
 from .. import __version__
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
 from ..core.errors import ParameterError, quoted
@@ -18,6 +18,7 @@ from ..core.motion.navigation import IDENTITY, NavigationMotion
 
 if TYPE_CHECKING:
     from ..core.imu.error_model import ImuErrorModel
+    from ..core.imu.faults import Faults
     from ..core.imu.timing import SensorTiming
 
 
@@ -56,6 +57,7 @@ class GyroConfig:
     :param timing: the sensor's clock, stamps and delivery (docs/timing.md), or None: the
         ideal timing, each sample on its tick, stamped exactly, handed over once.
     :param timing_preset: the timing.preset it started from.
+    :param faults: the sensor's faults (docs/timing.md §9), or None.
     """
 
     model: ReferenceModel
@@ -81,6 +83,7 @@ class GyroConfig:
     publish_odometry: bool
     timing: Optional['SensorTiming']
     timing_preset: str
+    faults: Optional['Faults']
 
     @property
     def body_transform(self) -> bool:
@@ -157,7 +160,9 @@ class GyroConfig:
                                 else navigation_settings(self.motion),
                                 body_frame_id=None if self.motion is None
                                 else self.body_frame_id,
-                                timing=None if self.timing is None else self.timing.values())
+                                timing=None if self.timing is None else self.timing.values(),
+                                faults=None if self.faults is None
+                                else self.faults.description())
 
     def error_model(self) -> Optional['ImuErrorModel']:
         """
@@ -179,7 +184,8 @@ class GyroConfig:
         :param t0_ns: the stamp of tick 0, ns (see :meth:`ImuStream.starting_at`).
         """
         return ImuStream.of(self.model, self.timebase(t0_ns), self.modelled_gravity,
-                            self.motion, self.error_model(), self.magnetometer, self.timing)
+                            self.motion, self.error_model(), self.magnetometer, self.timing,
+                            self.faults)
 
     def timebase(self, t0_ns: int) -> Timebase:
         """
@@ -212,7 +218,7 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
     derived = {'model': model, 'dt_ns': dt_ns, 'duration_ticks': duration_ticks,
                'linger_s': checked['linger'], 'motion': navigation_motion(model, checked),
                'errors': error_spec(checked), 'timing': timing_settings(checked, dt_ns),
-               'timing_preset': checked['timing.preset']}
+               'timing_preset': checked['timing.preset'], 'faults': fault_settings(checked)}
     return GyroConfig(**derived, **{field.name: checked[field.name] for field in fields(GyroConfig)
                                     if field.name not in derived})
 

@@ -9,7 +9,7 @@ from typing import Any, Dict, Mapping, Tuple
 from .error_rows import ERROR_PARAMETERS
 from .navigation_rows import NAVIGATION_PARAMETERS
 from .spec import frame_id_row, model_rows, ParameterSpec
-from .timing_rows import TIMING_PARAMETERS
+from .timing_rows import FAULT_PARAMETERS, TIMING_PARAMETERS
 from ..core.algebra.timebase import MAX_STAMP_NS
 from ..core.errors import ParameterError, require_int, require_real
 from ..core.motion.models import GRAVITY, MODELS, ThreeFrequencyModel
@@ -67,6 +67,7 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   'it takes them); 0 = exit at once. Ctrl-C ends the wait.', 0.0, 86400.0),
     *ERROR_PARAMETERS,
     *TIMING_PARAMETERS,
+    *FAULT_PARAMETERS,
     *NAVIGATION_PARAMETERS,
     ParameterSpec('publish_pose', True, 'Node only: publish truth/pose each tick (the attitude '
                   'of truth/orientation as a geometry_msgs/PoseStamped at zero position, for '

@@ -1,17 +1,19 @@
 """
-The sensor's timing as ROS parameters: ``timing.preset``, ``timing.seed`` and its fields.
+The sensor's timing and faults as ROS parameters: ``timing.*`` and ``faults.*``.
 
 Each field row ``timing.<field>`` is unset unless given, keeping the preset's value
-(docs/timing.md); the values are checked by the timing itself, with the row's name.
+(docs/timing.md); the values are checked by the timing itself, with the row's name. The
+faults are one string array, ``faults.schedule``, a fault per string (docs/timing.md §9).
 """
 
 from typing import Any, Mapping, Optional, Tuple, TYPE_CHECKING
 
-from .spec import ParameterSpec
+from .spec import array_elements, ParameterSpec
 from ..core.errors import MAX_SEED, ParameterError
 from ..core.imu.timing_presets import TIMING_FIELDS, TIMING_MEANINGS, TIMING_PRESETS
 
 if TYPE_CHECKING:
+    from ..core.imu.faults import Faults
     from ..core.imu.timing import SensorTiming
 
 PREFIX = 'timing.'
@@ -55,6 +57,50 @@ TIMING_PARAMETERS: Tuple[ParameterSpec, ...] = (
                     "timing.preset's value.", check=_field_check(field), rule=_rule(field))
       for field in TIMING_FIELDS),
 )
+
+
+#: The phrase of faults.schedule's value (the grammar of each string is the faults' own).
+_SCHEDULE_RULE = ("a list of strings, one fault each, e.g. ['stuck gyro.x at 10 for 5', "
+                  "'spike accel.z rate 0.5 value 20'] (docs/timing.md §9)")
+
+
+def _schedule_check(name: str, value: Any) -> Any:
+    elements = array_elements(value)
+    if elements is None or not all(isinstance(item, str) for item in elements):
+        raise ParameterError(name, value, _SCHEDULE_RULE)
+    return elements
+
+
+FAULT_PARAMETERS: Tuple[ParameterSpec, ...] = (
+    ParameterSpec('faults.schedule', None, "The sensor's faults, acting on the measured values "
+                  '(needs an error_model; custom with no terms faults an exact sensor): a '
+                  "string per fault, 'KIND SENSOR.AXIS (at START_S | rate PER_S) [for "
+                  "DURATION_S] [value VALUE]', KIND one of stuck, bias_step, saturation, "
+                  'dead_zero, dead_nan, spike (docs/timing.md §9); unset: no faults.',
+                  check=_schedule_check, rule=_SCHEDULE_RULE),
+    ParameterSpec('faults.seed', 0, 'Seed of the drawn faults (their onsets and spike signs).',
+                  0, MAX_SEED),
+)
+
+
+def fault_settings(checked: Mapping[str, Any]) -> Optional['Faults']:
+    """
+    Return the faults of checked parameter values, or None without any.
+
+    :param checked: values by parameter name (``faults.schedule``, ``faults.seed``,
+        ``error_model``).
+    :raises ParameterError: naming ``faults.schedule[i]`` and the grammar, or
+        ``faults.schedule`` with error_model none.
+    """
+    schedule = checked.get('faults.schedule')
+    if not schedule:
+        return None
+    if checked.get('error_model', 'none') == 'none':
+        raise ParameterError('faults.schedule', schedule, 'unset with error_model none: '
+                             'faults act on the measured values; set error_model custom (no '
+                             'terms: the exact values) to fault an otherwise exact sensor')
+    from ..core.imu.faults import parse_faults  # its draws need scipy: only with faults
+    return parse_faults(schedule, checked.get('faults.seed', 0))
 
 
 def timing_settings(checked: Mapping[str, Any], dt_ns: int) -> Optional['SensorTiming']:

@@ -39,6 +39,7 @@ from ..motion.ticks import (block_ranges, check_ticks, compute_block, DEFAULT_BL
 
 if TYPE_CHECKING:  # the error model and the timing need scipy: loaded only when they are on
     from .error_model import ErrorModelDescription, ImuErrorModel, MeasuredBlock
+    from .faults import FaultedBlock, Faults
     from .timing import DeliveredMessages, SensorTiming
 
 
@@ -57,12 +58,17 @@ class StreamBlock:
     :param delivered: with a sensor timing, the messages its driver hands over of the block's
         samples, with their stamps and truths; None: each sample once, on its tick, stamped
         exactly.
+    :param intervals: with a sensor timing, the samples' true intervals ``(starts, ends)``,
+        int64 ns of model time; None: the ticks'.
+    :param faults: with faults, the truth of each sample's (the kinds and axes active).
     """
 
     truth: TickBlock
     measured: Optional['MeasuredBlock'] = None
     samples: Optional[TickBlock] = None
     delivered: Optional['DeliveredMessages'] = None
+    intervals: Optional[Tuple[NDArray[numpy.int64], NDArray[numpy.int64]]] = None
+    faults: Optional['FaultedBlock'] = None
 
     @property
     def sensed(self) -> TickBlock:
@@ -219,6 +225,44 @@ class SensorErrors:
         return replace(block, measured=measured), state
 
 
+@dataclass(frozen=True)
+class SensorFaults:
+    """
+    The stage of the sensor's faults, on the measurement of the sensor-error stage before it.
+
+    :param faults: the faults (docs/timing.md §9).
+    :param dt_ns: the tick length, ns (the samples' intervals without a sensor clock).
+    """
+
+    faults: 'Faults'
+    dt_ns: int
+
+    def initial_state(self) -> Any:
+        """Return the faults' state before sample 1."""
+        return self.faults.initial_state()
+
+    def apply(self, block: StreamBlock, state: Any) -> Tuple[StreamBlock, Any]:
+        """Return the block with the faulted measurement and its truth, and the state."""
+        if block.intervals is None:
+            ends = self.dt_ns * numpy.arange(block.first, block.first + block.count,
+                                             dtype=numpy.int64)
+            starts = ends - self.dt_ns
+        else:
+            starts, ends = block.intervals
+        measured = block.measured
+        faulted, state = self.faults.apply(block.first, ends, ends - starts,
+                                           measured.measured_rates,
+                                           measured.measured_specific_force, state)
+        dt = ns_to_seconds(self.dt_ns)  # the measurement's increments are its mean x dt
+        changes: dict = {}
+        if faulted.rates is not measured.measured_rates:
+            changes.update(measured_rates=faulted.rates, measured_increments=faulted.rates * dt)
+        if faulted.force is not measured.measured_specific_force:
+            changes.update(measured_specific_force=faulted.force,
+                           measured_velocity_increments=faulted.force * dt)
+        return replace(block, measured=replace(measured, **changes), faults=faulted), state
+
+
 class ImuStream:
     """
     The measured IMU: the exact ticks of a truth source through the stream's stages.
@@ -251,8 +295,8 @@ class ImuStream:
     @classmethod
     def of(cls, model: ReferenceModel, timebase: Timebase, gravity: Optional[float] = None,
            motion: Optional[NavigationMotion] = None, errors: Optional['ImuErrorModel'] = None,
-           magnetometer: bool = False, timing: Optional['SensorTiming'] = None
-           ) -> 'ImuStream':
+           magnetometer: bool = False, timing: Optional['SensorTiming'] = None,
+           faults: Optional['Faults'] = None) -> 'ImuStream':
         """
         Return the stream of a configuration.
 
@@ -263,8 +307,16 @@ class ImuStream:
         :param errors: the sensor-error pipeline at this tick length, or None: an ideal sensor.
         :param magnetometer: the motion's magnetometer is on (its field is measured too).
         :param timing: the sensor's timing, or None (see :meth:`__init__`).
+        :param faults: the sensor's faults, acting on the errors' measurement, or None.
+        :raises ParameterError: for faults without errors (nothing measured to fault).
         """
-        stages = () if errors is None else (SensorErrors(errors, magnetometer),)
+        stages: Tuple[StreamStage, ...] = () if errors is None else (
+            SensorErrors(errors, magnetometer),)
+        if faults is not None:
+            if errors is None:
+                raise ParameterError('faults', 'faults', 'none without a sensor-error model: '
+                                     'they act on the measured values')
+            stages += (SensorFaults(faults, timebase.dt_ns),)
         return cls(MotionTruth(model, timebase, gravity, motion), stages, timing)
 
     @classmethod
@@ -295,7 +347,7 @@ class ImuStream:
         motion = None if model.navigation is None else model.build_motion()
         return cls.of(model.build_model(), model.timebase(), gravity, motion,
                       None if errors is None else errors.build(model.t0_ns), magnetometer,
-                      described_timing(model))
+                      described_timing(model), described_faults(model))
 
     def starting_at(self, t0_ns: int) -> 'ImuStream':
         """
@@ -360,6 +412,7 @@ class ImuStream:
         timing = self.timing
         if timing is not None:
             starts, ends, states[-1] = timing.intervals(first, count, states[-1])
+            block = replace(block, intervals=(starts, ends))
             if not timing.clock.ideal:
                 block = replace(block, samples=self.truth.between(first, starts, ends))
         for index, stage in enumerate(self.stages):
@@ -385,3 +438,20 @@ def described_timing(model: ModelDescription) -> Optional['SensorTiming']:
     except ParameterError as error:
         raise DescriptionError(f'timing.{error.name}', error.value, error.allowed) from None
     return None if timing.ideal else timing
+
+
+def described_faults(model: ModelDescription) -> Optional['Faults']:
+    """
+    Return the faults a model description carries, or None.
+
+    :param model: the model description.
+    :raises DescriptionError: for a fault out of its range.
+    """
+    if model.faults is None:
+        return None
+    from .faults import Faults  # its draws need scipy: only with faults
+    try:
+        return Faults.from_description(model.faults)
+    except (ParameterError, TypeError, KeyError):
+        raise DescriptionError('faults', model.faults, 'the faults Faults.description '
+                               'writes') from None

@@ -22,7 +22,7 @@ MAX_DESCRIPTION_DEPTH = 7
 #: Longest model, frame or version name accepted, characters (the frame is in every message).
 MAX_NAME_LENGTH = 256
 #: Fields left out of the JSON when they are None.
-OPTIONAL_FIELDS = ('navigation', 'body_frame_id', 'timing')
+OPTIONAL_FIELDS = ('navigation', 'body_frame_id', 'timing', 'faults')
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,8 @@ class ModelDescription:
     :param timing: the sensor's timing (docs/timing.md): the values of
         :meth:`~quat_ref_node.core.imu.timing.SensorTiming.values`, every field that is not
         its default and the seed; None (absent, as before it existed): the ideal timing.
+    :param faults: the sensor's faults (docs/timing.md §9): the data of
+        :meth:`~quat_ref_node.core.imu.faults.Faults.description`; None (absent): none.
     """
 
     model: str
@@ -59,6 +61,7 @@ class ModelDescription:
     navigation: Optional[Dict[str, Any]] = None
     body_frame_id: Optional[str] = None
     timing: Optional[Dict[str, Any]] = None
+    faults: Optional[Dict[str, Any]] = None
 
     def build_model(self) -> ReferenceModel:
         """Return the described model."""
@@ -136,9 +139,12 @@ class ModelDescription:
             # its fields' ranges are the timing's own, checked where it is built
             # (ImuStream.from_descriptions)
             raise DescriptionError('timing', timing, 'a JSON object of the timing values')
+        faults = data.get('faults')
+        if faults is not None and not isinstance(faults, dict):
+            raise DescriptionError('faults', faults, 'a JSON object of the faults')
         description = cls(model=model, parameters=parameters, dt_ns=data['dt_ns'],
                           t0_ns=data['t0_ns'], gravity=data.get('gravity', 0.0),
-                          navigation=navigation, timing=timing, **text_fields)
+                          navigation=navigation, timing=timing, faults=faults, **text_fields)
         try:
             description.build_model()  # the model's own ranges, e.g. eta^2 + xi^2 = 1
         except TypeError:  # the types are checked above: a parameter is missing
