@@ -1,0 +1,159 @@
+"""
+The estimate's own time offset: the lag at which its attitudes best match the truth.
+
+Conventions are those of :mod:`quat_ref_node.core.algebra.rotation` (scalar first, Hamilton,
+body to reference, body-frame rates). An estimate ``q_i`` stamped ``t_i`` is compared with the
+truth at ``t_i - delta``; its error is the body-frame rotation vector of :func:`.attitude_error`,
+
+    e_i(delta) = log(conj(q_true(t_i - delta)) * q_i),
+
+and the lag is the ``delta`` minimizing ``sum_i |e_i(delta)|^2`` (docs/timing.md §10): an
+estimate that reports the truth ``L`` late, ``q_i = q_true(t_i - L)``, has lag ``L``. Since
+``q_true(t - delta - h) = q_true(t - delta) exp(-omega h / 2)`` to first order in ``h``, the
+error's derivative is the true body rate ``omega_i`` at ``t_i - delta`` (for small errors), so
+Gauss-Newton steps ``h = -sum omega_i . e_i / sum |omega_i|^2`` from 0.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Callable, Tuple
+
+import numpy
+from numpy.typing import ArrayLike, NDArray
+
+from .attitude_errors import attitude_error
+from ..errors import ParameterError, require_int, require_real
+
+Array = NDArray[numpy.float64]
+Stamps = NDArray[numpy.int64]
+#: The exact truth at integer-ns instants of model time: quaternions (N, 4) and body rates
+#: (N, 3), rad/s.
+LagTruth = Callable[[Stamps], Tuple[Array, Array]]
+
+#: The largest stamp or lag magnitude, ns: every instant ``t - delta`` stays an int64.
+MAX_INSTANT_NS = 2**61
+
+
+@dataclass(frozen=True)
+class LagEstimate:
+    """
+    The lag of an estimate against the truth (:func:`estimate_lag`).
+
+    :param lag_ns: delta, ns: the estimate matches the truth ``delta`` earlier than its stamp.
+    :param lag_se_ns: its standard error from the residuals, ns (independent isotropic errors
+        of one variance: ``sigma^2 / sum |omega_i|^2``, ``sigma^2 = RSS / (3 N - 1)``).
+    :param rms_at_stamp: the RMS error angle at delta = 0, rad.
+    :param rms_at_lag: the RMS error angle at the lag (the truth at the nearest ns), rad.
+    :param iterations: the Gauss-Newton iterations taken.
+    :param count: the estimates, N.
+    """
+
+    lag_ns: float
+    lag_se_ns: float
+    rms_at_stamp: float
+    rms_at_lag: float
+    iterations: int
+    count: int
+
+
+def _checked_estimate(q_est: ArrayLike, stamps_ns: ArrayLike) -> Tuple[Array, Stamps]:
+    """Return the estimate's attitudes and stamps checked, or raise naming the bad one."""
+    quaternions = numpy.asarray(q_est)
+    if (quaternions.ndim != 2 or quaternions.shape[1] != 4 or quaternions.shape[0] < 2
+            or quaternions.dtype.kind not in 'iuf'):
+        raise ParameterError('q_est', q_est, 'an (N, 4) real array of N >= 2 quaternions')
+    quaternions = quaternions.astype(float)
+    bad = ~numpy.isfinite(quaternions).all(axis=1) | ~(numpy.abs(quaternions) > 0).any(axis=1)
+    if bad.any():
+        index = int(numpy.argmax(bad))
+        raise ParameterError(f'q_est[{index}]', quaternions[index].tolist(),
+                             'a finite nonzero quaternion (w, x, y, z)')
+    stamps = numpy.asarray(stamps_ns)
+    count = quaternions.shape[0]
+    if stamps.shape != (count,) or stamps.dtype.kind not in 'iu':
+        raise ParameterError('stamps_ns', stamps_ns, f'a 1-D integer array of {count} stamps')
+    if numpy.abs(stamps.astype(float)).max() > MAX_INSTANT_NS:
+        raise ParameterError('stamps_ns', stamps_ns, 'stamps within +-2**61 ns')
+    return quaternions, stamps.astype(numpy.int64)
+
+
+def _errors(quaternions: Array, stamps: Stamps, truth: LagTruth,
+            shift_ns: int) -> Tuple[Array, Array, float]:
+    """Return the errors, the true rates and ``sum |omega|^2`` with the truth at ``t - shift``."""
+    true_quaternions, rates = truth(stamps - numpy.int64(shift_ns))
+    true_quaternions, rates = numpy.asarray(true_quaternions), numpy.asarray(rates)
+    count = stamps.size
+    if (true_quaternions.shape != (count, 4) or rates.shape != (count, 3)
+            or not numpy.isfinite(true_quaternions).all() or not numpy.isfinite(rates).all()):
+        raise ParameterError('truth', truth, f'a function of {count} stamps returning finite '
+                             f'quaternions ({count}, 4) and body rates ({count}, 3)')
+    rates = rates.astype(float)
+    information = float(numpy.sum(rates * rates))
+    if information == 0.0:
+        raise ParameterError('truth', truth, 'a truth that rotates at some stamp: with zero '
+                             f'body rates at {shift_ns} ns before every stamp the lag is not '
+                             'observable')
+    return attitude_error(true_quaternions, quaternions), rates, information
+
+
+def _rms_angle(errors: Array) -> float:
+    """Return the RMS of the error vectors' norms."""
+    return math.sqrt(float(numpy.mean(numpy.sum(errors * errors, axis=1))))
+
+
+def estimate_lag(q_est: ArrayLike, stamps_ns: ArrayLike, truth: LagTruth,
+                 max_lag_ns: int = 10**9, tolerance_ns: float = 1.0,
+                 max_iterations: int = 20) -> LagEstimate:
+    """
+    Return the lag delta minimizing the estimate's squared attitude errors against the truth.
+
+    Gauss-Newton from delta = 0: each iteration evaluates the truth at ``t_i - round(delta)``
+    (the truth is exact at integer ns) and steps by ``h = -sum omega_i . e_i / sum
+    |omega_i|^2`` from there; it stops when a step moves delta by at most ``tolerance_ns``.
+
+    :param q_est: the estimate's attitudes, (N, 4), scalar first, body to reference, N >= 2.
+    :param stamps_ns: their stamps, int64 ns of model time, (N,).
+    :param truth: the exact truth at integer-ns instants: ``(quaternions (N, 4), body rates
+        (N, 3) rad/s)``.
+    :param max_lag_ns: the bracket: an iterate beyond ``+-max_lag_ns`` is refused, in [1,
+        2**61] ns.
+    :param tolerance_ns: the step that ends the iteration, ns, in [1e-6, 1e9].
+    :param max_iterations: the iterations allowed, in [1, 1000].
+    :raises ParameterError: for bad inputs, a truth of no rotation at any stamp (no lag is
+        observable), an iterate beyond ``max_lag_ns`` (naming it) or no convergence within
+        ``max_iterations`` (naming it).
+    """
+    quaternions, stamps = _checked_estimate(q_est, stamps_ns)
+    max_lag_ns = require_int('max_lag_ns', max_lag_ns, 1, MAX_INSTANT_NS, 'ns')
+    tolerance_ns = require_real('tolerance_ns', tolerance_ns, 1e-6, 1e9, 'ns')
+    max_iterations = require_int('max_iterations', max_iterations, 1, 1000)
+    lag = 0.0
+    rms_at_stamp = math.nan
+    for iteration in range(1, max_iterations + 1):
+        shift = round(lag)
+        errors, rates, information = _errors(quaternions, stamps, truth, shift)
+        if iteration == 1:
+            rms_at_stamp = _rms_angle(errors)
+        # Body rates in rad/s, lags in ns.
+        step = -float(numpy.sum(rates * errors)) / information * 1e9
+        updated = shift + step
+        if abs(updated) > max_lag_ns:
+            raise ParameterError('max_lag_ns', max_lag_ns, 'a bracket holding the lag: '
+                                 f'Gauss-Newton iterate {iteration} reached {updated:.6g} ns')
+        converged = abs(updated - lag) <= tolerance_ns
+        lag = updated
+        if converged:
+            break
+    else:
+        raise ParameterError('max_iterations', max_iterations, 'enough iterations: the last '
+                             f'Gauss-Newton step moved the lag to {lag:.6g} ns by more than '
+                             f'tolerance_ns = {tolerance_ns} ns')
+    if round(lag) != shift:
+        shift = round(lag)
+        errors, rates, information = _errors(quaternions, stamps, truth, shift)
+    # The residuals at the lag itself, to first order from the nearest ns.
+    residuals = errors + rates * ((lag - shift) * 1e-9)
+    variance = float(numpy.sum(residuals * residuals)) / (3 * stamps.size - 1)
+    return LagEstimate(lag_ns=lag, lag_se_ns=math.sqrt(variance / information) * 1e9,
+                       rms_at_stamp=rms_at_stamp, rms_at_lag=_rms_angle(errors),
+                       iterations=iteration, count=int(stamps.size))
