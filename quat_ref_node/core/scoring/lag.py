@@ -127,13 +127,10 @@ def estimate_lag(q_est: ArrayLike, stamps_ns: ArrayLike, truth: LagTruth,
     max_lag_ns = require_int('max_lag_ns', max_lag_ns, 1, MAX_INSTANT_NS, 'ns')
     tolerance_ns = require_real('tolerance_ns', tolerance_ns, 1e-6, 1e9, 'ns')
     max_iterations = require_int('max_iterations', max_iterations, 1, 1000)
-    lag = 0.0
-    rms_at_stamp = math.nan
+    lag, shift = 0.0, 0
+    errors, rates, information = _errors(quaternions, stamps, truth, shift)
+    rms_at_stamp = _rms_angle(errors)
     for iteration in range(1, max_iterations + 1):
-        shift = round(lag)
-        errors, rates, information = _errors(quaternions, stamps, truth, shift)
-        if iteration == 1:
-            rms_at_stamp = _rms_angle(errors)
         # Body rates in rad/s, lags in ns.
         step = -float(numpy.sum(rates * errors)) / information * 1e9
         updated = shift + step
@@ -142,15 +139,15 @@ def estimate_lag(q_est: ArrayLike, stamps_ns: ArrayLike, truth: LagTruth,
                                  f'Gauss-Newton iterate {iteration} reached {updated:.6g} ns')
         converged = abs(updated - lag) <= tolerance_ns
         lag = updated
+        if round(lag) != shift:
+            shift = round(lag)
+            errors, rates, information = _errors(quaternions, stamps, truth, shift)
         if converged:
             break
     else:
         raise ParameterError('max_iterations', max_iterations, 'enough iterations: the last '
                              f'Gauss-Newton step moved the lag to {lag:.6g} ns by more than '
                              f'tolerance_ns = {tolerance_ns} ns')
-    if round(lag) != shift:
-        shift = round(lag)
-        errors, rates, information = _errors(quaternions, stamps, truth, shift)
     # The residuals at the lag itself, to first order from the nearest ns.
     residuals = errors + rates * ((lag - shift) * 1e-9)
     variance = float(numpy.sum(residuals * residuals)) / (3 * stamps.size - 1)

@@ -331,11 +331,11 @@ def _checked_record(samples: ArrayLike, stamps_ns: ArrayLike, true_instants_ns: 
     if copies.shape != (count,) or copies.dtype != bool:
         raise ParameterError('duplicate', duplicate, f'a 1-D bool array of {count} entries')
     _refuse('duplicate', copies, copies[:1], 'False: the first message is no copy')
-    # A duplicate repeats the message before it, sample, instants and all.
-    previous = numpy.concatenate([[False], copies[1:]])
+    # A duplicate repeats the message before it, sample, instants and all (the first message
+    # is none, so the roll's wrap-around never counts).
     for name, array in (('samples', samples), ('true_instants_ns', instants),
                         ('true_starts_ns', starts)):
-        _refuse(name, array, previous & (array != numpy.roll(array, 1)),
+        _refuse(name, array, copies & (array != numpy.roll(array, 1)),
                 'the value of the message before it, which it duplicates')
     _refuse('dropped_before', drops, copies & (drops != 0), '0 for a duplicate')
     originals = ~copies
