@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy
 import pytest
+from quat_ref_node.cli import main
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.imu.clock import SensorClock
 from quat_ref_node.core.imu.delivery import Delivery
@@ -249,3 +250,31 @@ def test_faults_need_a_measurement():
     with pytest.raises(ParameterError, match=r"^parameter 'faults.schedule' = \['stuck gyro.x "
                        r"at 1'\] is invalid; expected unset with error_model none"):
         resolve({**CONING, 'faults.schedule': ['stuck gyro.x at 1']})
+
+
+def test_the_timing_report_recovers_the_injected_truth(tmp_path, capsys):
+    """quat_ref timing checks the bag against its description and recovers skew and counts."""
+    params = tmp_path / 'usb.yaml'
+    params.write_text('virtual_gyro:\n  ros__parameters:\n    timing.preset: usb_fifo\n'
+                      '    timing.drop_probability: 0.05\n    timing.seed: 3\n')
+    bag = str(tmp_path / 'usb')
+    assert main(['bag', '--params', str(params), '--duration', '20', '--out', bag]) == 0
+    capsys.readouterr()
+    assert main(['timing', bag]) == 0
+    report = capsys.readouterr().out
+    config = resolve({'timing.preset': 'usb_fifo', 'timing.drop_probability': 0.05,
+                      'timing.seed': 3})
+    blocks = list(config.imu_stream().blocks(1, 2000, 2000))
+    drops = sum(block.delivered.drops for block in blocks)
+    assert 'the bag holds what its description regenerates' in report
+    assert f'drops {drops}, ' in report and drops > 0
+    assert 'frequency error 500.0000 +- 0.0000 ppm (configured 500 ppm)' in report
+    assert 'NOT consistent' not in report
+
+
+def test_the_timing_report_refuses_an_ideal_bag(tmp_path, capsys):
+    """A bag of the ideal timing has nothing to report: the message says what to give."""
+    bag = str(tmp_path / 'ideal')
+    assert main(['bag', '--duration', '1', '--out', bag]) == 0
+    assert main(['timing', bag]) == 2
+    assert 'was written with the ideal timing' in capsys.readouterr().err
