@@ -21,7 +21,7 @@ from quat_ref_node.core.errors import MAX_QUOTED_CHARS, ParameterError, quoted
 REQUIRED = {'allan': ['run_bag'], 'bag': ['--out', 'bag'], 'bench': [],
             'evaluate': ['bag', '--estimate', '/pose'], 'increments': ['--count', '1'],
             'montecarlo': ['campaign.yaml'],
-            'plot': ['--figure', 'quasi', '--out', 'f.png']}
+            'plot': ['--figure', 'quasi', '--out', 'f.png'], 'timing': ['bag']}
 NODE_COMMANDS = ('virtual_gyro', 'truth_monitor')
 PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                        'quat_ref_node')

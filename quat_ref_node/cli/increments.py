@@ -15,7 +15,7 @@ from ..core.motion.ticks import block_ranges, check_ticks, DEFAULT_BLOCK, MODEL_
 from ..formats.files import atomic_output
 
 if TYPE_CHECKING:  # the timing's stamps need scipy: loaded only with a timing
-    from ..core.imu.timing import SensorTiming
+    from ..core.imu.sensor_timing import SensorTiming
 
 AXES = ('x', 'y', 'z')
 COLUMNS = ['n', 't', 'dtheta_x', 'dtheta_y', 'dtheta_z', 'qw', 'qx', 'qy', 'qz']

@@ -19,7 +19,7 @@ from ..core.motion.navigation import IDENTITY, NavigationMotion
 if TYPE_CHECKING:
     from ..core.imu.error_model import ImuErrorModel
     from ..core.imu.faults import Faults
-    from ..core.imu.timing import SensorTiming
+    from ..core.imu.sensor_timing import SensorTiming
 
 
 @dataclass(frozen=True)

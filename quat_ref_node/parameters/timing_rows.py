@@ -14,7 +14,7 @@ from ..core.imu.timing_presets import TIMING_FIELDS, TIMING_MEANINGS, TIMING_PRE
 
 if TYPE_CHECKING:
     from ..core.imu.faults import Faults
-    from ..core.imu.timing import SensorTiming
+    from ..core.imu.sensor_timing import SensorTiming
 
 PREFIX = 'timing.'
 _TEXT_FIELDS = {'policy'}
@@ -117,5 +117,5 @@ def timing_settings(checked: Mapping[str, Any], dt_ns: int) -> Optional['SensorT
                  if checked.get(PREFIX + field) is not None}
     if preset == 'ideal' and not overrides:
         return None  # the default: nothing of the timing (nor scipy's fit) is loaded
-    from ..core.imu.timing import timing_of
+    from ..core.imu.sensor_timing import timing_of
     return timing_of(preset, dt_ns, overrides, checked.get('timing.seed', 0))

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from .draws import stream_number, uniforms
 from ..algebra.timebase import MODEL_TIME_LIMIT_NS, NS_PER_S
-from ..errors import ParameterError, require_int, require_real, require_seed
+from ..errors import ParameterError, quoted, require_int, require_real, require_seed
 
 #: The fault kinds, in the order of their truth bits.
 KINDS = ('stuck', 'bias_step', 'saturation', 'dead_zero', 'dead_nan', 'spike')
@@ -105,7 +105,7 @@ class FaultSpec:
                 raise ParameterError(name, getattr(self, name), 'one of ' + ', '.join(choices))
         if (self.start_ns is None) == (self.rate is None):
             raise ParameterError('start_ns', self.start_ns,
-                                 f'exactly one of start_ns and rate (rate = {self.rate!r})')
+                                 f'exactly one of start_ns and rate (rate = {quoted(self.rate)})')
         if self.start_ns is not None:
             object.__setattr__(self, 'start_ns', require_int(
                 'start_ns', self.start_ns, 0, MODEL_TIME_LIMIT_NS - 1, 'ns'))
@@ -449,7 +449,7 @@ def parse_fault(text: str, name: str = 'faults.schedule') -> FaultSpec:
         if rest[0] not in ('for', 'value') or rest[0] in options or len(rest) < 2 or (
                 rest[0] == 'for' and 'value' in options):
             raise refuse(f"'for' and 'value', each once and in that order, each with a "
-                         f'number, not {rest[0]!r}')
+                         f'number, not {quoted(rest[0])}')
         options[rest[0]] = rest[1]
         rest = rest[2:]
     spec: Dict[str, Any] = {'kind': kind, 'sensor': sensor, 'axis': axis}

@@ -9,7 +9,7 @@ Between the two stand the stream's stages, in order, each carrying its own state
 block; today the one stage is the sensor-error model (:class:`SensorErrors`). A stage is
 anything with ``initial_state()`` and ``apply(block, state) -> (block, state)``
 (:class:`StreamStage`), so a band-limited front end or faults join the list without any
-consumer changing. The sensor's timing (:class:`~quat_ref_node.core.imu.timing.SensorTiming`,
+consumer changing. The sensor's timing (:class:`~quat_ref_node.core.imu.sensor_timing.SensorTiming`,
 docs/timing.md) brackets the stages: before them its clock sets the true intervals of the
 sensor's samples, which the stages measure instead of the ticks (``StreamBlock.samples``), and
 after them its driver stamps and hands over the messages (``StreamBlock.delivered``); the
@@ -40,7 +40,7 @@ from ..motion.ticks import (block_ranges, check_ticks, compute_block, DEFAULT_BL
 if TYPE_CHECKING:  # the error model and the timing need scipy: loaded only when they are on
     from .error_model import ErrorModelDescription, ImuErrorModel, MeasuredBlock
     from .faults import FaultedBlock, Faults
-    from .timing import DeliveredMessages, SensorTiming
+    from .sensor_timing import DeliveredMessages, SensorTiming
 
 
 @dataclass(frozen=True)
@@ -432,7 +432,7 @@ def described_timing(model: ModelDescription) -> Optional['SensorTiming']:
     """
     if model.timing is None:
         return None
-    from .timing import SensorTiming  # the stamps' fit needs scipy: only with a timing
+    from .sensor_timing import SensorTiming  # the stamps' fit needs scipy: only with a timing
     try:
         timing = SensorTiming.of(model.dt_ns, model.timing)
     except ParameterError as error:

@@ -44,7 +44,7 @@ class ModelDescription:
         existed): the body pivots in place.
     :param body_frame_id: the body frame, with ``navigation`` (else None and absent).
     :param timing: the sensor's timing (docs/timing.md): the values of
-        :meth:`~quat_ref_node.core.imu.timing.SensorTiming.values`, every field that is not
+        :meth:`~quat_ref_node.core.imu.sensor_timing.SensorTiming.values`, every field that is not
         its default and the seed; None (absent, as before it existed): the ideal timing.
     :param faults: the sensor's faults (docs/timing.md §9): the data of
         :meth:`~quat_ref_node.core.imu.faults.Faults.description`; None (absent): none.
