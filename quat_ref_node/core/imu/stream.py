@@ -6,11 +6,11 @@ An :class:`ImuStream` is built once from the resolved configuration. It gives th
 (a :class:`~quat_ref_node.core.motion.ticks.TickBlock`) and what the sensor reports of it (a
 :class:`~quat_ref_node.core.imu.error_model.MeasuredBlock`, or None for an ideal sensor).
 Between the two stand the stream's stages, in order, each carrying its own state from block to
-block; today the one stage is the sensor-error model (:class:`SensorErrors`). A stage is
-anything with ``initial_state()`` and ``apply(block, state) -> (block, state)``
-(:class:`StreamStage`), so a band-limited front end or faults join the list without any
-consumer changing. The sensor's timing (:class:`~quat_ref_node.core.imu.sensor_timing.SensorTiming`,
-docs/timing.md) brackets the stages: before them its clock sets the true intervals of the
+block: the sensor-error model (:class:`SensorErrors`) and its faults (:class:`SensorFaults`).
+A stage is anything with ``initial_state()`` and ``apply(block, state) -> (block, state)``
+(:class:`StreamStage`), so a band-limited front end joins the list without any consumer
+changing. The sensor's timing
+(:class:`~quat_ref_node.core.imu.sensor_timing.SensorTiming`, docs/timing.md) brackets the stages: before them its clock sets the true intervals of the
 sensor's samples, which the stages measure instead of the ticks (``StreamBlock.samples``), and
 after them its driver stamps and hands over the messages (``StreamBlock.delivered``); the
 ticks' truth stays on the tick grid. Every consumer (the node, the bag writer,
