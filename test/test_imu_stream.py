@@ -144,10 +144,11 @@ def apply_callers() -> set:
 
 
 def test_the_error_pipeline_is_applied_in_one_place():
-    """ImuErrorModel.apply is called by the stream's errors stage alone."""
+    """ImuErrorModel.apply is called by the stream's errors stage alone, Faults.apply by its own."""
     assert apply_callers() == {
         ('core/imu/stream.py', 'self.model'),  # SensorErrors: the pipeline of a block
         ('core/imu/stream.py', 'stage'),  # the stream's stages, in order
+        ('core/imu/stream.py', 'self.faults'),  # SensorFaults: the faults of a measurement
         ('core/imu/error_model.py', 'stage'),  # the pipeline's own error stages, in order
     }
 
