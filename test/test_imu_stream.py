@@ -144,7 +144,7 @@ def apply_callers() -> set:
 
 
 def test_the_error_pipeline_is_applied_in_one_place():
-    """ImuErrorModel.apply is called by the stream's errors stage alone, Faults.apply by its own."""
+    """ImuErrorModel.apply is called by the errors stage alone, Faults.apply by its own."""
     assert apply_callers() == {
         ('core/imu/stream.py', 'self.model'),  # SensorErrors: the pipeline of a block
         ('core/imu/stream.py', 'stage'),  # the stream's stages, in order
