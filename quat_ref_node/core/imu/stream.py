@@ -13,9 +13,9 @@ changing. The sensor's timing
 (:class:`~quat_ref_node.core.imu.sensor_timing.SensorTiming`, docs/timing.md) brackets the
 stages: before them its clock sets the true intervals of the sensor's samples, which the stages
 measure instead of the ticks (``StreamBlock.samples``), and after them its driver stamps and
-hands over the messages (``StreamBlock.delivered``); the ticks' truth stays on the tick grid. Every consumer (the node, the bag writer,
-``quat_ref increments``, ``allan``, ``bench`` and the campaign runner) reads this stream and
-keeps no tick loop of its own. Typical use::
+hands over the messages (``StreamBlock.delivered``); the ticks' truth stays on the tick grid.
+Every consumer (the node, the bag writer, ``quat_ref increments``, ``allan``, ``bench`` and the
+campaign runner) reads this stream and keeps no tick loop of its own. Typical use::
 
     stream = ImuStream.of(model, Timebase(dt_ns), gravity=9.80665, errors=error_model)
     for block in stream.blocks(1, ticks):
