@@ -14,9 +14,11 @@ load condition (quiet; busy: a CPU burner pinned to the last core) and each rate
    deadline, its summary), and its process's CPU, all threads, while messages arrive (from
    /proc); then the same with a best-effort subscriber (an estimator's sensor-data QoS), with
    all three per-tick topics subscribed reliably (a recorder), with the ``consumer``
-   sensor-error model (targets of the error model: every tick, CPU <= 15 % at 1 kHz), and
-   without the CAP_SYS_NICE a real-time priority needs (``setpriv``, where it exists: as most
-   users run it);
+   sensor-error model (targets of the error model: every tick, CPU <= 15 % at 1 kHz), with
+   the ``usb_fifo`` sensor timing (the sensor's messages in FIFO bursts at their delivery
+   times, every 4 ticks, between the ticks' truth: lateness is over ticks and deliveries,
+   "received" counts the messages that were not dropped), and without the CAP_SYS_NICE a
+   real-time priority needs (``setpriv``, where it exists: as most users run it);
 4. ``naive create_timer``: a ``create_timer(1 / rate)`` callback computing one tick with the
    core and publishing it; lateness is the callback time past the latest ideal deadline.
 
@@ -448,7 +450,9 @@ def measure(context, rate: float, seconds: float) -> List[Tuple[str, Dict[str, o
             ('virtual_gyro, every topic subscribed',
              run_node(context, rate, seconds, topics=WALL_TOPICS)),
             ('virtual_gyro, consumer errors',
-             run_node(context, rate, seconds, ['error_model:=consumer']))]
+             run_node(context, rate, seconds, ['error_model:=consumer'])),
+            ('virtual_gyro, usb_fifo timing',
+             run_node(context, rate, seconds, ['timing.preset:=usb_fifo']))]
     if shutil.which(WITHOUT_SYS_NICE[0]):
         rows.append(('virtual_gyro, no CAP_SYS_NICE',
                      run_node(context, rate, seconds, prefix=WITHOUT_SYS_NICE)))

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 import shutil
 import sqlite3
-from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterator, Optional, Sequence, Tuple
 
 import numpy
 from numpy.typing import NDArray
@@ -31,6 +31,7 @@ from rosbags.typesys import get_typestore, Stores
 from . import bag_records, ros_conversion, topics
 from .bag_storage import BagError, BagWriter
 from .files import write_failure
+from .time_order import time_order_runs, TimedRows
 from .topics import absolute_name
 from .. import __version__
 from ..core.algebra.timebase import NS_PER_S
@@ -329,76 +330,38 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
 def _write_timed(writer: BagWriter, connections: Dict[str, Connection], config: GyroConfig,
                  stream: ImuStream, t0_ns: int, ticks: int, should_stop: Callable[[], bool],
                  progress: Callable[[int], None], block_ticks: int) -> Tuple[int, bool]:
-    # Ticks 1 ... ticks on the grid and the sensor's messages at their delivery times, merged
-    # in time order; a message delivered after a block's last tick waits for the next block.
+    # Ticks 1 ... ticks on the grid and the sensor's messages at their delivery times, in one
+    # time order (time_order); a message delivered after a block's last tick waits for the next.
     navigation = ros_conversion.NavigationOutput.of(config)
     errors = stream.error_model
     variances = None if errors is None else errors.covariance_diagonals()
-    pending = _Messages.none()
+    pending = TimedRows.none()
     written = 0
     for block in stream.blocks(1, ticks, block_ticks):
         if should_stop():
             return written, True
         truth = block.truth
-        tick_rows = ros_conversion.tick_rows_without_samples(ros_conversion.serialized_ticks(
-            truth.stamps_ns, truth.quaternions, truth, config.frame_id,
-            config.reference_frame_id, clock=True, tf=True, navigation=navigation))
-        messages = pending.then(*ros_conversion.serialized_samples(
-            block, t0_ns, config.frame_id, variances, navigation))
+        tick_rows = TimedRows(truth.stamps_ns, ros_conversion.tick_rows_without_samples(
+            ros_conversion.serialized_ticks(
+                truth.stamps_ns, truth.quaternions, truth, config.frame_id,
+                config.reference_frame_id, clock=True, tf=True, navigation=navigation)))
+        messages = pending.then(TimedRows(*ros_conversion.serialized_samples(
+            block, t0_ns, config.frame_id, variances, navigation)))
         due, pending = messages.split(int(truth.stamps_ns[-1]))
-        _write_in_time_order(writer, connections, (truth.stamps_ns, tick_rows), due)
+        _write_runs(writer, connections, tick_rows, due)
         written += block.count
         progress(written)
-    _write_in_time_order(writer, connections, None, pending)
+    _write_runs(writer, connections, TimedRows.none(), pending)
     return written, False
 
 
-@dataclass(frozen=True)
-class _Messages:
-    # The sensor's messages not yet written: their delivery times and rows per topic key.
-    times: NDArray[numpy.int64]
-    rows: List[Tuple[str, NDArray[numpy.uint8]]]
-
-    @classmethod
-    def none(cls) -> '_Messages':
-        return cls(numpy.zeros(0, dtype=numpy.int64), [])
-
-    def then(self, times: NDArray[numpy.int64],
-             rows: List[Tuple[str, NDArray[numpy.uint8]]]) -> '_Messages':
-        if not self.rows:
-            return _Messages(times, rows)
-        return _Messages(numpy.concatenate((self.times, times)),
-                         [(key, numpy.concatenate((mine, theirs)))
-                          for (key, mine), (_, theirs) in zip(self.rows, rows)])
-
-    def split(self, last_ns: int) -> Tuple['_Messages', '_Messages']:
-        cut = int(numpy.searchsorted(self.times, last_ns, side='right'))
-        return (_Messages(self.times[:cut], [(key, rows[:cut]) for key, rows in self.rows]),
-                _Messages(self.times[cut:], [(key, rows[cut:]) for key, rows in self.rows]))
-
-
-def _write_in_time_order(writer: BagWriter, connections: Dict[str, Connection],
-                         ticks: Optional[Tuple[NDArray[numpy.int64],
-                                               List[Tuple[str, NDArray[numpy.uint8]]]]],
-                         messages: _Messages) -> None:
-    # Runs of ticks and of messages, alternating in log-time order (ticks first at a tie).
-    tick_times, tick_rows = (numpy.zeros(0, dtype=numpy.int64), []) if ticks is None else ticks
-    before = numpy.searchsorted(tick_times, messages.times, side='right')  # ticks before each
-
-    def write(times: NDArray[numpy.int64], rows: List[Tuple[str, NDArray[numpy.uint8]]],
-              start: int, end: int) -> None:
-        if end > start and rows:
-            writer.write_rows([connections[key] for key, _ in rows], times[start:end],
-                              [topic_rows[start:end] for _, topic_rows in rows])
-    tick, message = 0, 0
-    while message < len(before) or tick < len(tick_times):
-        tick_end = int(before[message]) if message < len(before) else len(tick_times)
-        write(tick_times, tick_rows, tick, tick_end)
-        tick = tick_end
-        if message < len(before):
-            message_end = int(numpy.searchsorted(before, before[message], side='right'))
-            write(messages.times, messages.rows, message, message_end)
-            message = message_end
+def _write_runs(writer: BagWriter, connections: Dict[str, Connection], ticks: TimedRows,
+                messages: TimedRows) -> None:
+    # Each run of one kind at once, logged at its times.
+    for _, run in time_order_runs(ticks, messages):
+        if run.rows:
+            writer.write_rows([connections[key] for key, _ in run.rows], run.times,
+                              [rows for _, rows in run.rows])
 
 
 def _remove_staging(writer: BagWriter, staging: str) -> None:

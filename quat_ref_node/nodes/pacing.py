@@ -262,6 +262,14 @@ class TickPacer(Protocol):
         :param tick: the tick about to be emitted.
         """
 
+    def wait_until(self, model_ns: int) -> bool:
+        """
+        Wait until model time ``model_ns`` is due (a tick's or a delivery's); False once stopped.
+
+        :param model_ns: the model time of what is about to be emitted, ns, not before the
+            last one emitted.
+        """
+
 
 class Pacer:
     """
@@ -294,7 +302,7 @@ class Pacer:
         self._lock = threading.Lock()  # between changes of speed
         self._speed = Speed.of(dt_ns, 0, 0, multiplier)
         self._stopped = False
-        self._last_tick = 0
+        self._last_ns = 0  # the model time of the last emission
         #: Called once, by the waiting thread, after OVERLOAD_NS with every tick due at once.
         self.on_overload: Optional[Callable[[], None]] = None
         self._early_at = 0  # when a wait last found its tick not yet due
@@ -306,7 +314,7 @@ class Pacer:
         :param tick: the tick that is due at once.
         """
         with self._lock:
-            self._last_tick = tick
+            self._last_ns = tick * self.dt_ns
             now = self.clock()
             self._speed = Speed.of(self.dt_ns, tick * self.dt_ns, now, self._speed.multiplier)
             self._early_at = now
@@ -345,7 +353,7 @@ class Pacer:
 
         :param tick: the tick index.
         """
-        return self._due(tick, self._speed)
+        return self._due(tick * self.dt_ns, self._speed)
 
     def wait_for(self, tick: int) -> bool:
         """
@@ -353,14 +361,23 @@ class Pacer:
 
         :param tick: the tick about to be emitted.
         """
+        return self.wait_until(tick * self.dt_ns)
+
+    def wait_until(self, model_ns: int) -> bool:
+        """
+        Wait until model time ``model_ns`` is due, never less, and record the lateness.
+
+        :param model_ns: the model time of what is about to be emitted, ns, not before the
+            last one emitted.
+        """
         while not self._stopped:
             speed = self._speed
-            deadline = self._due(tick, speed)
+            deadline = self._due(model_ns, speed)
             now = self.clock()
             if deadline is None or now >= deadline:
                 if deadline is not None and now - self._early_at > OVERLOAD_NS:
                     self._overloaded()
-                return self._emitted(tick, deadline, now, speed)
+                return self._emitted(model_ns, deadline, now, speed)
             self._early_at = now
             wake_ns = deadline - min(self.margin.ns, speed.spin_cap_ns)
             if now < wake_ns and not self._sleep_until(wake_ns, now, speed):
@@ -369,11 +386,11 @@ class Pacer:
             # sleep that overran the deadline.
             spun_to = self._spin_until(deadline, speed)
             if spun_to is not None:
-                return self._emitted(tick, deadline, spun_to, speed)
+                return self._emitted(model_ns, deadline, spun_to, speed)
         return False
 
-    def _emitted(self, tick: int, deadline: Optional[int], now: int, speed: Speed) -> bool:
-        self._last_tick = tick
+    def _emitted(self, model_ns: int, deadline: Optional[int], now: int, speed: Speed) -> bool:
+        self._last_ns = model_ns
         if deadline is not None:
             self.stats.record(now - deadline, speed.tolerance_ns)
         return not self._stopped
@@ -414,16 +431,16 @@ class Pacer:
         # Between the last emitted tick and the next: a late tick is due at once, whatever
         # the speed, and unpaced running (multiplier 0) has reached the last emitted tick.
         speed = self._speed
-        last = self._last_tick * self.dt_ns
+        last = self._last_ns
         if speed.multiplier == 0.0:
             return last
         reached = speed.anchor_model_ns + round((now - speed.anchor_ns) * speed.multiplier)
         return min(max(reached, last), last + self.dt_ns)
 
-    def _due(self, tick: int, speed: Speed) -> Optional[int]:
+    def _due(self, model_ns: int, speed: Speed) -> Optional[int]:
         if speed.multiplier == 0.0:
             return None
-        ahead_ns = tick * self.dt_ns - speed.anchor_model_ns
+        ahead_ns = model_ns - speed.anchor_model_ns
         if speed.multiplier == 1.0:
             # Real time: exact integer arithmetic, no rounding ever.
             return speed.anchor_ns + ahead_ns

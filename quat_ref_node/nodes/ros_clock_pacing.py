@@ -148,7 +148,15 @@ class RosClockPacer:
 
         :param tick: the tick index.
         """
-        deadline = self.t0_ns + tick * self.dt_ns
+        return self.wait_until(tick * self.dt_ns)
+
+    def wait_until(self, model_ns: int) -> bool:
+        """
+        Wait until the ROS clock reaches ``t0 + model_ns``; False if stopped or it went back.
+
+        :param model_ns: the model time of what is about to be emitted, ns.
+        """
+        deadline = self.t0_ns + model_ns
         now = self._reach(deadline)
         if now is None:
             return False

@@ -15,7 +15,11 @@ sensor-error model when it is on) and turned into messages by
 :mod:`quat_ref_node.formats.ros_conversion`; a dedicated thread publishes each tick at its
 absolute deadline on the steady clock (:mod:`.pacing`), while the executor serves the
 parameter services; :mod:`.subscribers` matches the subscribers before tick 0 and waits for
-their acknowledgements at the end.
+their acknowledgements at the end. With a sensor timing (``timing.*``, docs/timing.md) the
+sensor's messages (``imu/data_raw``, their truths, ``truth/imu_time``) leave the ticks: each
+goes out at its delivery time with the driver's stamp, a FIFO read's burst back to back, paced
+as the ticks are, in the one time order of bags (:mod:`quat_ref_node.formats.time_order`),
+while the per-tick truth stays on the tick grid.
 
 Delivery: a tick is published whole or not at all, and the count says what went out. With
 ``wait_for_subscribers`` the run starts only once the subscribers are matched; in sim mode with
@@ -56,7 +60,9 @@ from ..core.imu.stream import ImuStream
 from ..core.motion.ticks import TickBlock
 from ..formats.ros_conversion import (diagnostic_array, message_class, NavigationOutput,
                                       published_topic_keys, serialized_errors, serialized_model,
-                                      serialized_static_tf, serialized_ticks)
+                                      serialized_samples, serialized_static_tf,
+                                      serialized_ticks, tick_rows_without_samples)
+from ..formats.time_order import time_order_runs, TimedRows
 from ..formats.topics import DESCRIPTION_TOPICS, TICK_TOPICS, TOPICS
 from ..parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
                           read_params_file, resolve, SPECS)
@@ -117,7 +123,6 @@ class VirtualGyro(Node):
         sim = config.clock_mode == 'sim'
         try:
             self._check_clock_settings()
-            config.require_ideal_timing('the live node')
         except ParameterError:
             self.destroy_node()
             raise
@@ -137,7 +142,8 @@ class VirtualGyro(Node):
         self.navigation = NavigationOutput.of(config)
         keys = published_topic_keys(sim, self.error_model is not None,
                                     tf=config.publish_tf and self._tf_installed(),
-                                    navigation=self.navigation)
+                                    navigation=self.navigation,
+                                    timing=config.timing is not None)
         try:
             self.topic_publishers = {key: self._create_publisher(key) for key in keys
                                      if config.publish_pose or key != 'pose'}
@@ -169,8 +175,10 @@ class VirtualGyro(Node):
                            self.topic_publishers[key].qos_profile.durability
                            == DurabilityPolicy.VOLATILE}
         self._unheard: Set[Publisher] = set()
-        #: The last tick published (0 = only the truth at t0), and the stamp of tick 0.
+        #: The last tick published (0 = only the truth at t0), the deliveries of the sensor's
+        #: messages apart from the ticks (with a sensor timing), and the stamp of tick 0.
         self.ticks = 0
+        self.sensor_deliveries = 0
         self.t0_ns: Optional[int] = None
         #: Set with the number of ticks when the run ends by itself (duration reached).
         self.finished = Future()
@@ -345,6 +353,9 @@ class VirtualGyro(Node):
             tolerance_ms = MAX_LATE_TOLERANCE_NS / 1e6
             behind = ' behind the ROS clock' if self.config.clock_mode == 'ros' else ''
             text += f'; {stats.summary()} (late: > min(dt/2, {tolerance_ms:g} ms){behind})'
+        if self.config.timing is not None:
+            text += (f"; {self.sensor_deliveries} deliveries of the sensor's messages at their "
+                     'times (sensor timing)')
         if self._started_ns is not None:
             text += '; ' + self.delivery.summary(self.config.linger_s)
         return text
@@ -369,6 +380,10 @@ class VirtualGyro(Node):
                   else 'until Ctrl-C')
         errors = ('exact values (error_model none)' if self.error_model is None else
                   f'sensor errors {config.errors.error_model} (seed {config.errors.seed})')
+        if config.timing is not None:
+            errors += f', sensor timing {config.timing_preset} (seed {config.timing.seed})'
+        if config.faults is not None:
+            errors += f', {len(config.faults.faults)} faults
         return (f'{config.model_name}({model}) at {NS_PER_S / config.dt_ns:g} Hz '
                 f'(dt = {config.dt_ns} ns), {pacing}, {length}, {errors}; publishing {names}')
 
@@ -425,9 +440,16 @@ class VirtualGyro(Node):
                 in_use.enter_context(publisher.handle)
             if self._publish_tick(0, [(publisher, publish, rows[0].tobytes())
                                       for publisher, publish, rows in first]):
-                with ReadAhead(self._ticks(stream), READ_AHEAD_TICKS,
-                               'virtual_gyro blocks') as ticks:
-                    for tick, messages in ticks:
+                events = (self._ticks(stream) if stream.timing is None
+                          else self._timed_events(stream))
+                with ReadAhead(events, READ_AHEAD_TICKS, 'virtual_gyro blocks') as ticks:
+                    for tick, due_ns, messages in ticks:
+                        if tick is None:  # the sensor's messages at their delivery time
+                            if (not self.pacer.wait_until(due_ns)
+                                    or not self._publish_tick(self.ticks, messages)):
+                                break
+                            self.sensor_deliveries += 1
+                            continue
                         if (not self.pacer.wait_for(tick)
                                 or not self._publish_tick(tick, messages)):
                             break
@@ -509,22 +531,66 @@ class VirtualGyro(Node):
         if not self._abandon.is_set():
             self.delivery.acknowledged = acknowledged
 
-    def _ticks(self, stream: ImuStream) -> Iterator[Tuple[int, List[TickMessage]]]:
+    def _last_tick(self, stream: ImuStream) -> int:
+        # A run forever ends at the last stamp a ROS message holds (in 2038).
+        last = stream.last_stamped_tick
+        if self.config.duration_ticks:
+            last = min(last, self.config.duration_ticks)
+        return last
+
+    def _ticks(self, stream: ImuStream) -> Iterator[Tuple[int, int, List[TickMessage]]]:
         # Ticks 1, 2, ... with their messages in publishing order. Blocks are computed and
         # serialized at once; each tick's bytes are cut out only when it is next.
         config = self.config
-        # A run forever ends at the last stamp a ROS message holds (in 2038).
-        last = stream.last_stamped_tick
-        if config.duration_ticks:
-            last = min(last, config.duration_ticks)
-        for block in stream.blocks(1, last, BLOCK_TICKS, first_block=FIRST_BLOCK_TICKS):
+        for block in stream.blocks(1, self._last_tick(stream), BLOCK_TICKS,
+                                   first_block=FIRST_BLOCK_TICKS):
             truth = block.truth
             rows = (None if block.measured is None
                     else serialized_errors(block.measured, config.frame_id, self.variances))
             columns = self._rows(truth.stamps_ns, truth.quaternions, truth, rows)
             for index in range(block.count):
-                yield block.first + index, [(publisher, publish, rows[index].tobytes())
-                                            for publisher, publish, rows in columns]
+                tick = block.first + index
+                yield tick, tick * config.dt_ns, [(publisher, publish, rows[index].tobytes())
+                                                  for publisher, publish, rows in columns]
+
+    def _timed_events(self, stream: ImuStream
+                      ) -> Iterator[Tuple[Optional[int], int, List[TickMessage]]]:
+        # With a sensor timing: ticks 1, 2, ... with their truth (tick index, model time,
+        # messages), and the sensor's messages of each delivery time (None, the delivery's
+        # model time, the messages of the burst in order), in the one time order of bags
+        # (time_order); a message delivered after a block's last tick waits for the next.
+        config, t0_ns = self.config, stream.timebase.t0_ns
+        pending = TimedRows.none()
+        for block in stream.blocks(1, self._last_tick(stream), BLOCK_TICKS,
+                                   first_block=FIRST_BLOCK_TICKS):
+            truth = block.truth
+            ticks = TimedRows(truth.stamps_ns, tick_rows_without_samples(serialized_ticks(
+                truth.stamps_ns, truth.quaternions, truth, config.frame_id,
+                config.reference_frame_id, 'clock' in self.topic_publishers,
+                tf='tf' in self.topic_publishers, navigation=self.navigation)))
+            messages = pending.then(TimedRows(*serialized_samples(
+                block, t0_ns, config.frame_id, self.variances, self.navigation)))
+            due, pending = messages.split(int(truth.stamps_ns[-1]))
+            yield from self._events_of(time_order_runs(ticks, due), t0_ns)
+        yield from self._events_of(time_order_runs(TimedRows.none(), pending), t0_ns)
+
+    def _events_of(self, runs: Iterator[Tuple[bool, TimedRows]], t0_ns: int
+                   ) -> Iterator[Tuple[Optional[int], int, List[TickMessage]]]:
+        # Each tick of a run of ticks, each delivery time of a run of the sensor's messages.
+        dt_ns = self.config.dt_ns
+        for is_messages, run in runs:
+            columns = [(self.topic_publishers[key],
+                        self._middleware_publish(self.topic_publishers[key]), rows)
+                       for key, rows in run.rows if key in self.topic_publishers]
+            model_ns = run.times - t0_ns
+            starts = numpy.flatnonzero(numpy.diff(model_ns, prepend=-1)) if is_messages else (
+                numpy.arange(len(run)))
+            ends = numpy.append(starts[1:], len(run))
+            for start, end in zip(starts.tolist(), ends.tolist()):
+                due_ns = int(model_ns[start])
+                yield (None if is_messages else due_ns // dt_ns, due_ns,
+                       [(publisher, publish, rows[index].tobytes())
+                        for index in range(start, end) for publisher, publish, rows in columns])
 
     def _rows(self, stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
               block: Optional[TickBlock],
