@@ -278,3 +278,30 @@ def test_the_timing_report_refuses_an_ideal_bag(tmp_path, capsys):
     assert main(['bag', '--duration', '1', '--out', bag]) == 0
     assert main(['timing', bag]) == 2
     assert 'was written with the ideal timing' in capsys.readouterr().err
+
+
+def test_increments_write_the_timing_and_fault_columns(tmp_path, capsys):
+    """A row per delivered message with its timing; the fault bits of each sample's kinds."""
+    params = tmp_path / 'faults.yaml'
+    params.write_text('virtual_gyro:\n  ros__parameters:\n    error_model: custom\n'
+                      "    faults.schedule: ['stuck gyro.x at 0.03 for 0.02', "
+                      "'dead_nan gyro.z at 0.05 for 0.01']\n"
+                      '    timing.preset: usb_fifo\n    timing.duplicate_probability: 0.2\n'
+                      '    timing.seed: 6\n')
+    assert main(['increments', '--params', str(params), '--count', '40', '--dt', '0.01']) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = lines[0].split(',')
+    rows = [dict(zip(header, line.split(','))) for line in lines[1:]]
+    clock = SensorClock(DT_NS, frequency_error_ppm=500.0, seed=6)
+    instants = clock.instants(1, 40, clock.initial_state())[0].tolist()
+    for row in rows:
+        instant = instants[int(row['n']) - 1]
+        assert float(row['true_end_ns']) == instant
+        assert float(row['t']) == instant / 1e9
+        expected = (1 if 30_000_000 <= instant < 50_000_000 else 0) + (
+            16 if 50_000_000 <= instant < 60_000_000 else 0)
+        assert float(row['fault_kinds']) == expected, row['n']
+        assert float(row['stamp_ns']) == int(row['n']) * DT_NS  # the sensor's count
+    duplicates = [row for row in rows if row['duplicate'] == '1.0']
+    assert duplicates and len(rows) == 40 + len(duplicates)
+    assert {float(row['delivery_ns']) % 40_000_000 for row in rows} == {0.0}  # FIFO reads

@@ -36,6 +36,8 @@ ACCEL_ERROR_COLUMNS = [f'{name}_{axis}' for name in ('f_meas', 'accel_bias', 'ac
 #: saturation (0/1).
 MAG_ERROR_COLUMNS = [f'{name}_{axis}' for name in ('m_meas', 'mag_bias', 'mag_sat')
                      for axis in AXES]
+#: With faults (docs/timing.md §9): the bits of the kinds active and of the axes they act on.
+FAULT_COLUMNS = ['fault_kinds', 'fault_axes']
 #: With a sensor timing (docs/timing.md), per message the driver hands over: its stamp, its
 #: sample's true interval, its delivery time (ns of model time), and what happened (0/1, counts).
 TIMING_COLUMNS = ['stamp_ns', 'true_start_ns', 'true_end_ns', 'delivery_ns', 'duplicate',
@@ -70,7 +72,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     '... N0+M-1: n its sample, t its true instant, its values over its true '
                     'interval, and stamp_ns, true_start_ns, true_end_ns, delivery_ns, '
                     'duplicate (1 = the copy of the row before), dropped_before and '
-                    'burst_position.',
+                    'burst_position. With faults (faults.schedule) fault_kinds and fault_axes, '
+                    'the bits of the kinds active and of the axes they act on.',
         epilog=f'Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref increments '
                '--k1 0.048 --k2 0.012 --k3 0.012 --dt 0.1 --count 5; with errors: '
                'quat_ref increments --dt 0.01 --count 100 --gravity 9.80665 --error-model '
@@ -117,11 +120,13 @@ def run(args: argparse.Namespace) -> int:
     field = config.magnetometer
     # The stream's own gravity: a params file's, or --gravity, else no force columns.
     stream = ImuStream.of(config.model, config.timebase(0), gravity, motion,
-                          config.error_model(), field, config.timing)
+                          config.error_model(), field, config.timing, config.faults)
     if stream.error_model is not None:
         columns += (GYRO_ERROR_COLUMNS
                     + (ACCEL_ERROR_COLUMNS if gravity is not None or motion is not None else [])
                     + (MAG_ERROR_COLUMNS if field else []))
+    if config.faults is not None:
+        columns += FAULT_COLUMNS
     if stream.timing is not None:
         columns += TIMING_COLUMNS
     blocks = (_rows(block, field) for block in stream.blocks(start, count))
@@ -188,6 +193,8 @@ def _rows(block: StreamBlock, field: bool) -> Tuple[numpy.ndarray, numpy.ndarray
         if field:
             parts += [measured.measured_magnetic_field, measured.mag_bias_mean_field,
                       measured.mag_saturated]
+    if block.faults is not None:
+        parts += [block.faults.kinds[:, None], block.faults.axes[:, None]]
     values = numpy.hstack(parts)[rows]
     if delivered is not None:
         values = numpy.hstack([values, numpy.stack(
