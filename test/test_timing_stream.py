@@ -8,6 +8,7 @@ regenerated from the bag's own latched description.
 """
 
 from pathlib import Path
+import re
 
 import numpy
 import pytest
@@ -23,6 +24,7 @@ from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.parameters import resolve
 from reference import ConingReference
 from rosbags.highlevel import AnyReader
+from statistics_bounds import FAMILY_FALSE_ALARM
 
 EPS = numpy.finfo(float).eps
 DT = 0.01
@@ -266,8 +268,12 @@ def test_the_timing_report_recovers_the_injected_truth(tmp_path, capsys):
                       'timing.seed': 3})
     blocks = list(config.imu_stream().blocks(1, 2000, 2000))
     drops = sum(block.delivered.drops for block in blocks)
+    duplicates = sum(block.delivered.duplicates for block in blocks)
+    bursts = sum(block.delivered.bursts for block in blocks)
     assert 'the bag holds what its description regenerates' in report
-    assert f'drops {drops}, ' in report and drops > 0
+    # the FIFO's reads with more than one message: all but those left with one by drops
+    assert f'drops {drops}, duplicates {duplicates}, bursts ' in report and drops > 0
+    assert int(re.search(r'bursts (\d+)', report).group(1)) <= bursts
     assert 'frequency error 500.0000 +- 0.0000 ppm (configured 500 ppm)' in report
     assert 'NOT consistent' not in report
 
@@ -305,3 +311,23 @@ def test_increments_write_the_timing_and_fault_columns(tmp_path, capsys):
     duplicates = [row for row in rows if row['duplicate'] == '1.0']
     assert duplicates and len(rows) == 40 + len(duplicates)
     assert {float(row['delivery_ns']) % 40_000_000 for row in rows} == {0.0}  # FIFO reads
+
+
+def test_the_timing_report_recovers_noisy_stamps_within_its_bounds(tmp_path, capsys,
+                                                                   seed_offset):
+    """Arrival stamps (1 ms + an exponential of 200 us): offset L + s, no skew, in the bounds."""
+    params = tmp_path / 'arrival.yaml'
+    params.write_text('virtual_gyro:\n  ros__parameters:\n    timing.preset: arrival_stamps\n'
+                      f'    timing.seed: {21 + seed_offset}\n')
+    bag = str(tmp_path / 'arrival')
+    assert main(['bag', '--params', str(params), '--duration', '100', '--out', bag]) == 0
+    capsys.readouterr()
+    # a family of two bounds at the suite's false-alarm rate (statistics_bounds.py)
+    assert main(['timing', bag, '--false-alarm', str(FAMILY_FALSE_ALARM / 2)]) == 0
+    report = capsys.readouterr().out
+    found = re.search(r'offset ([-\d.]+) \+- ([\d.]+) ns, skew ([-\d.]+) \+- ([\d.]+) ppm',
+                      report)
+    offset, offset_bound, skew, skew_bound = (float(value) for value in found.groups())
+    assert abs(offset - 1_200_000.0) <= offset_bound and 1_000.0 < offset_bound < 20_000.0
+    assert abs(skew) <= skew_bound
+    assert 'frequency error 20.0000 +- 0.0000 ppm (configured 20 ppm)' in report

@@ -6,9 +6,10 @@ from typing import List
 import numpy
 
 from . import CommandError, EXIT_STATUS
+from ..core.errors import require_real
 from ..formats.topics import absolute_name
 
-#: The bounds' false-alarm rate: each printed bound misses the true value this rarely.
+#: The bounds' default false-alarm rate: each printed bound misses the true value this rarely.
 FALSE_ALARM = 1e-3
 
 
@@ -24,9 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'docs/timing.md) and report what its imu/data_raw messages say of time: '
                     'the stamp intervals against the true ones, the offset and skew of the '
                     'stamps and of the sensor clock recovered by least squares with their '
-                    f'bounds (each misses with probability {FALSE_ALARM:g}), and the drops, '
-                    'duplicates and FIFO bursts, checked against the rates the bag was made '
-                    "with. The truth comes from the bag's own latched description, "
+                    'bounds, and the drops, duplicates and FIFO bursts, checked against the '
+                    'rates the bag was made with, each at the false-alarm rate. The truth comes '
+                    "from the bag's own latched description, "
                     'regenerated bit for bit, and is first checked against the stamps, '
                     'delivery times and truth/imu_time the bag holds.',
         epilog=f'Exit status: 0 on success, 1 when the bag differs from its regenerated '
@@ -35,6 +36,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('bag', metavar='BAG', help='the bag folder')
     parser.add_argument('--plot', metavar='PNG',
                         help='also draw the histograms of the stamp and the true intervals')
+    parser.add_argument('--false-alarm', type=float, default=FALSE_ALARM, metavar='P',
+                        help='the probability that a bound misses the true value, or that a '
+                             'rate check fails although the rate is the configured one, in '
+                             '(0, 0.5) (default: %(default)g)')
     parser.set_defaults(handler=run)
 
 
@@ -48,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from ..core.scoring.timing_analysis import analyse_timing, check_rates
     from ..formats.bags import BagReader
     from ..formats.figures import require_matplotlib
+    false_alarm = require_real('--false-alarm', args.false_alarm, 1e-12, 0.5)
     if args.plot:
         require_matplotlib('quat_ref timing --plot')
     with BagReader(args.bag) as reader:
@@ -73,10 +79,10 @@ def run(args: argparse.Namespace) -> int:
     differences = [_difference(name, numpy.asarray(values, dtype=numpy.int64), expected)
                    for name, values, expected in checks]
     differences = [text for text in differences if text]
-    analysis = analyse_timing(dt_ns=description.dt_ns, false_alarm=FALSE_ALARM, **delivered)
+    analysis = analyse_timing(dt_ns=description.dt_ns, false_alarm=false_alarm, **delivered)
     delivery = timing.delivery
     rates = check_rates(analysis.counts, delivery.drop_probability, delivery.drop_run_mean,
-                        delivery.duplicate_probability, FALSE_ALARM)
+                        delivery.duplicate_probability, false_alarm)
     print('\n'.join(_report(args.bag, ticks, timing, analysis, rates, differences)))
     if args.plot:
         _plot(analysis, args.plot, args.bag)
