@@ -172,6 +172,21 @@ def test_a_stall_makes_ticks_late_but_none_is_skipped_or_repeated():
     assert pacer.stats.late == 3 and pacer.stats.max_ns == 25_000_000
 
 
+@pytest.mark.parametrize('multiplier', [1.0, 2.5])
+def test_deliveries_between_ticks_are_emitted_at_their_own_deadlines(multiplier):
+    """A sensor timing's deliveries (any model ns) go out exactly then, between the ticks."""
+    pacer, time = fake_pacer(multiplier)
+    origin = pacer.start(0)
+    due = [(True, DT_NS), (False, DT_NS), (False, DT_NS + 3_333_337), (True, 2 * DT_NS),
+           (False, 4 * DT_NS - 1), (True, 3 * DT_NS + DT_NS)]
+    emitted = []
+    for is_tick, model_ns in due:
+        assert pacer.wait_for(model_ns // DT_NS) if is_tick else pacer.wait_until(model_ns)
+        emitted.append(pacer.clock())
+    assert emitted == [origin + round(model_ns / multiplier) for _, model_ns in due]
+    assert pacer.stats.count == len(due) and pacer.stats.late == 0
+
+
 def test_late_tolerance_is_half_a_period_up_to_1_ms():
     """10 Hz and 100 Hz ticks may be 1 ms late, 1 kHz ticks 0.5 ms."""
     assert late_tolerance_ns(100_000_000) == 1_000_000
