@@ -331,3 +331,21 @@ def test_the_timing_report_recovers_noisy_stamps_within_its_bounds(tmp_path, cap
     assert abs(offset - 1_200_000.0) <= offset_bound and 1_000.0 < offset_bound < 20_000.0
     assert abs(skew) <= skew_bound
     assert 'frequency error 20.0000 +- 0.0000 ppm (configured 20 ppm)' in report
+
+
+def test_the_timing_options_are_the_parameters(tmp_path, capsys):
+    """--timing-* and --fault set the rows of the same names: the same rows as a params file."""
+    params = tmp_path / 'same.yaml'
+    params.write_text('virtual_gyro:\n  ros__parameters:\n    error_model: custom\n'
+                      '    timing.preset: arrival_stamps\n    timing.jitter_ns: 1000\n'
+                      '    timing.offset_ns: 10000\n    timing.seed: 9\n'
+                      "    faults.schedule: ['spike gyro.y rate 5 value 1']\n"
+                      '    faults.seed: 4\n')
+    assert main(['increments', '--params', str(params), '--count', '50']) == 0
+    from_file = capsys.readouterr().out
+    assert main(['increments', '--count', '50', '--error-model', 'custom', '--timing-preset',
+                 'arrival_stamps', '--timing-jitter-ns', '1000', '--timing-offset-ns', '10000',
+                 '--timing-seed', '9',
+                 '--fault', 'spike gyro.y rate 5 value 1', '--faults-seed', '4']) == 0
+    assert capsys.readouterr().out == from_file
+    assert ',fault_kinds,fault_axes,stamp_ns,' in from_file.splitlines()[0]

@@ -10,8 +10,8 @@ from . import CommandError
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import quoted
 from ..core.motion.models import model_parameter_names, MODELS
-from ..parameters import (ERROR_PARAMETERS, GyroConfig, ignored_parameters, read_params_file,
-                          resolve, SPECS)
+from ..parameters import (ERROR_PARAMETERS, FAULT_PARAMETERS, GyroConfig, ignored_parameters,
+                          read_params_file, resolve, SPECS, TIMING_PARAMETERS)
 
 #: The sensor-error terms: every error row but the model's name and the seed.
 #: The most ticks a command computes and holds at once (the curves of quat_ref plot, the errors
@@ -111,6 +111,48 @@ def add_error_options(parser: argparse.ArgumentParser) -> None:
     parser._negative_number_matcher = re.compile(r'^-\.?\d')
 
 
+def timing_argument(text: str) -> object:
+    """
+    Return a timing option's value: true or false, an integer, a number, or a word.
+
+    The timing then checks the value and its range with the parameter's name.
+
+    :param text: the option's text.
+    """
+    if text in ('true', 'false'):
+        return text == 'true'
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def add_timing_options(parser: argparse.ArgumentParser) -> None:
+    """
+    Add an option per sensor-timing row, and ``--fault`` (repeatable) and ``--faults-seed``.
+
+    ``--timing-jitter-ns`` sets ``timing.jitter_ns``; each ``--fault`` adds a string to
+    ``faults.schedule``.
+
+    :param parser: the subcommand's parser.
+    """
+    group = parser.add_argument_group(
+        'sensor timing and faults', "The sensor's clock, the driver's stamps and delivery, "
+        "and faults, as the node's timing.* and faults.* parameters (docs/timing.md). Values "
+        'override the params file.')
+    for spec in TIMING_PARAMETERS:
+        group.add_argument(option_name(spec.name), dest=spec.name, type=timing_argument,
+                           choices=spec.choices or None,
+                           metavar='NAME' if spec.choices else 'X', help=spec.description)
+    schedule, seed = FAULT_PARAMETERS
+    group.add_argument('--fault', dest=schedule.name, action='append', metavar='TEXT',
+                       help=f'one fault; repeat for more. {schedule.description}')
+    group.add_argument(option_name(seed.name), dest=seed.name, type=int, metavar='N',
+                       help=f'{seed.description} (default: {seed.default!r})')
+
+
 def load_config(args: argparse.Namespace,
                 extra: Optional[Dict[str, Any]] = None) -> GyroConfig:
     """
@@ -141,7 +183,8 @@ def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = 
         section = read_params_file(args.params, args.node_name)
         notes += [note for note in [section.note()] if note]
         values.update(section.values)
-    options = ['model', 'dt'] + model_option_names() + [spec.name for spec in ERROR_PARAMETERS]
+    options = ['model', 'dt'] + model_option_names() + [
+        spec.name for spec in ERROR_PARAMETERS + TIMING_PARAMETERS + FAULT_PARAMETERS]
     for name in options:
         if getattr(args, name, None) is not None:
             values[name] = getattr(args, name)

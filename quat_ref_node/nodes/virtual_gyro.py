@@ -383,7 +383,7 @@ class VirtualGyro(Node):
         if config.timing is not None:
             errors += f', sensor timing {config.timing_preset} (seed {config.timing.seed})'
         if config.faults is not None:
-            errors += f', {len(config.faults.faults)} faults
+            errors += f', {len(config.faults.faults)} faults'
         return (f'{config.model_name}({model}) at {NS_PER_S / config.dt_ns:g} Hz '
                 f'(dt = {config.dt_ns} ns), {pacing}, {length}, {errors}; publishing {names}')
 

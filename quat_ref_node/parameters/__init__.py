@@ -6,8 +6,9 @@ Each node has its one declarative table of :class:`ParameterSpec` rows: the virt
 imports: the node turns each row into a ``ParameterDescriptor``; the CLI and the bag writer read
 the same ROS 2 params files with :func:`read_params_file`.
 
-:mod:`.spec` holds the row type, :mod:`.error_rows` and :mod:`.navigation_rows` the rows of the
-sensor errors and of navigation-grade truth, :mod:`.table` the table composed of them,
+:mod:`.spec` holds the row type, :mod:`.error_rows`, :mod:`.timing_rows` and
+:mod:`.navigation_rows` the rows of the sensor errors, of the sensor's timing and faults and of
+navigation-grade truth, :mod:`.table` the table composed of them,
 :mod:`.navigation_config` and :mod:`.config` the validated configuration (:func:`resolve`), and
 :mod:`.params_file` the reading of params files, :mod:`.yaml_files` of every YAML file.
 """
@@ -22,6 +23,7 @@ from .params_file import (flatten_parameters, ignored_parameters, MAX_PARAMS_FIL
 from .spec import frame_id_row, model_rows, ParameterSpec, require_frame_id
 from .table import (check_value, DEFAULT_MODEL, defaults, PARAMETERS, RATE_MULTIPLIER_SIM_ONLY,
                     SPECS)
+from .timing_rows import FAULT_PARAMETERS, TIMING_PARAMETERS
 from .yaml_files import rcl_scalar, read_yaml
 
 __all__ = [
@@ -31,5 +33,5 @@ __all__ = [
     'navigation_motion', 'navigation_settings', 'PARAMETERS', 'ParameterSpec',
     'ParamsFileSection', 'QOS_OVERRIDES_PREFIX', 'RATE_MULTIPLIER_SIM_ONLY', 'rcl_scalar',
     'read_params_file', 'read_yaml', 'require_frame_id', 'resolve', 'ROS_NODE_PARAMETERS',
-    'SPECS', 'translation_parameters',
+    'SPECS', 'translation_parameters', 'FAULT_PARAMETERS', 'TIMING_PARAMETERS',
 ]

@@ -65,8 +65,10 @@ TIMING_MEANINGS: Dict[str, str] = {
 def _mcu_uart(dt_ns: int) -> Dict[str, Any]:
     # A microcontroller's timer samples the IMU; 40-byte frames go over a UART at 115200 baud
     # (10 bits a byte: 3.47 ms a frame) and the driver fits the sensor's count to their
-    # arrivals.
-    return {'frequency_error_ppm': 30.0, 'jitter_ns': min(1_000.0, dt_ns / 20),
+    # arrivals. Its first sample comes 10 us after the run's start: a jittered sample 0 (at
+    # most 8.3 jitter_ns early) never falls before model time 0.
+    return {'offset_ns': 10_000, 'frequency_error_ppm': 30.0,
+            'jitter_ns': min(1_000.0, dt_ns / 20),
             'policy': 'fitted', 'latency_ns': 3_472_222, 'random_latency_ns': 500_000.0,
             'fit_time_constant_s': max(1.0, dt_ns / 1e9), 'drop_probability': 1e-4}
 
