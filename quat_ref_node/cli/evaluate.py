@@ -8,11 +8,14 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from . import CommandError, EXIT_STATUS
 from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
+from ..core.errors import ParameterError
 from ..core.scoring.attitude_errors import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
+from ..core.scoring.lag import FALSE_ALARM, LagSamples, LagTruth
 from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
                                     JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
-from ..core.scoring.truth import (scored_frame, translation_truth_from_model, truth_frame_summary,
+from ..core.scoring.truth import (lag_truth_from_model, scored_frame,
+                                  translation_truth_from_model, truth_frame_summary,
                                   TRUTH_FRAMES, truth_from_model, truth_from_samples)
 from ..formats.figures import draw_estimate_errors, require_matplotlib, save_png
 from ..formats.files import atomic_output, file_name
@@ -29,11 +32,25 @@ class EstimateMessages:
     :param read: messages read from the storage, decodable or not.
     :param first_undecodable: the log time and reason of the first undecodable one.
     :param kept: the error samples, if kept for the plot.
+    :param lag: the scored estimates kept for the lag, when it is computed.
     """
 
     read: int = 0
     first_undecodable: Optional[Tuple[int, str]] = None
     kept: List[ErrorSamples] = field(default_factory=list)
+    lag: Optional[LagSamples] = None
+
+    def take(self, samples: ErrorSamples, keep: bool) -> None:
+        """
+        Keep what the plot and the lag need of one batch of scored estimates.
+
+        :param samples: the batch.
+        :param keep: keep it for the plot.
+        """
+        if keep:
+            self.kept.append(samples)
+        if self.lag is not None:
+            self.lag.add(samples.stamps_ns, samples.estimates)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -69,7 +86,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'Every message of the topic is '
                     'used or rejected with a reason, so the counts add up: besides bad '
                     "estimates, 'undecodable' (damaged bytes) and 'missing' (listed in the "
-                    'metadata, absent from the storage).',
+                    'metadata, absent from the storage). When the model description carries '
+                    "a sensor timing (or with --lag), it also reports the estimate's lag: the "
+                    'time offset delta at which its attitudes best match the truth at t - '
+                    'delta, in the least-squares sense (docs/timing.md §10, §12), with its '
+                    'standard error and bound, and the RMS error at the stamps and at the '
+                    'lag.',
         epilog='Exit status: 0 when the max error is within --threshold-deg (or no threshold '
                'is given), 1 when it exceeds it and for nothing else, '
                f'{EXIT_STATUS}; input errors include no such topic, a damaged bag, no truth. '
@@ -108,6 +130,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              'estimates in a row continue it, so that one bad stamp far ahead '
                              'cannot make every later estimate "backwards"; at most 1e6 '
                              '(default: %(default)s)')
+    parser.add_argument('--lag', action=argparse.BooleanOptionalAction, default=None,
+                        help="report the estimate's lag against the truth (it needs the model "
+                             'description); default: when the description carries a sensor '
+                             'timing (timing.*)')
+    parser.add_argument('--max-lag-s', type=float, default=1.0, metavar='S',
+                        help='the largest lag, s, either sign, the lag is looked for within '
+                             '(default: %(default)s)')
     parser.set_defaults(handler=run)
 
 
@@ -122,15 +151,16 @@ def run(args: argparse.Namespace) -> int:
     if args.threshold_deg is not None and not args.threshold_deg >= 0.0:
         raise CommandError(f'--threshold-deg must be a number >= 0, not {args.threshold_deg}')
     horizon_ns = seconds_to_ns('--horizon-s', args.horizon_s)
+    max_lag_ns = seconds_to_ns('--max-lag-s', args.max_lag_s)
     if args.plot:
         require_matplotlib('--plot')
     try:
         with bags.BagReader(args.bag) as reader:
             topic, estimate_type = _estimate_topic(reader, args.estimate)
-            tracker, truth_source = _tracker(reader, args, horizon_ns, topic.name,
-                                             estimate_type)
-            messages = _evaluate(reader, topic, estimate_type, tracker,
-                                 keep=bool(args.plot))
+            tracker, truth_source, lag_truth = _tracker(reader, args, horizon_ns, topic.name,
+                                                        estimate_type)
+            messages = _evaluate(reader, topic, estimate_type, tracker, keep=bool(args.plot),
+                                 lag=lag_truth is not None)
     except bags.BagError as error:
         raise CommandError(str(error)) from None
     # Every message of the topic is used or rejected with a reason: the counts add up.
@@ -152,7 +182,8 @@ def run(args: argparse.Namespace) -> int:
     print(f'bag: {args.bag}, estimate: {topic.name} ({topic.msgtype}, {count})')
     print(f'truth: {truth_source}')
     print(f'align: {args.align}')
-    for line in [*summary_lines(summary), *notes]:
+    lag = None if lag_truth is None else _lag(messages.lag, lag_truth, max_lag_ns)
+    for line in [*summary_lines(summary), *notes, *([] if lag is None else _lag_lines(lag))]:
         print(line)
     if args.threshold_deg is not None:
         verdict = 'PASS' if passed else 'FAIL'
@@ -163,8 +194,8 @@ def run(args: argparse.Namespace) -> int:
         with atomic_output(args.report) as stream:
             json.dump({'bag': args.bag, 'estimate_topic': topic.name,
                        'estimate_type': estimate_type, 'truth': truth_source,
-                       'threshold_deg': args.threshold_deg, 'passed': passed, **summary},
-                      stream, indent=2)
+                       'threshold_deg': args.threshold_deg, 'passed': passed, **summary,
+                       **({} if lag is None else {'lag': lag})}, stream, indent=2)
             stream.write('\n')
         print(f'report: {args.report}')
     if args.plot:
@@ -203,15 +234,22 @@ def _first_child_frame(reader: Any, topic: str, estimate_type: str) -> Optional[
 
 
 def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int, topic: str,
-             estimate_type: str) -> Tuple[ErrorTracker, str]:
+             estimate_type: str) -> Tuple[ErrorTracker, str, Optional[LagTruth]]:
+    """Return the tracker, what its truth is and, when the lag is reported, its truth."""
     from ..formats import ros_conversion
 
     description = reader.model_description(args.model_topic)
+    if description is None and args.lag:
+        raise CommandError(f'--lag needs {args.model_topic} in the bag: the lag compares the '
+                           'estimate with the exact truth and its body rate at any instant, '
+                           'which a truth topic does not give; record '
+                           f'{args.model_topic} with the estimate, or leave out --lag')
     if description is not None:
         parameters = ', '.join(f'{k}={v!r}' for k, v in description.parameters.items())
         translation = ros_conversion.TRANSLATION_ESTIMATES.get(estimate_type)
         frame = scored_frame(description, args.truth_frame,
                              _first_child_frame(reader, topic, estimate_type))
+        lag = description.timing is not None if args.lag is None else args.lag
         return (ErrorTracker(truth_from_model(description, frame), description.t0_ns,
                              args.align, horizon_ns=horizon_ns,
                              translation_truth=None if translation is None
@@ -220,7 +258,8 @@ def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int, topic: str,
                              truth_frame=truth_frame_summary(description, frame,
                                                              args.truth_frame)),
                 f'regenerated from {args.model_topic}: {description.model}({parameters}), '
-                f't0 = {description.t0_ns} ns')
+                f't0 = {description.t0_ns} ns',
+                lag_truth_from_model(description, frame) if lag else None)
     if args.truth_frame == 'body':
         raise CommandError(f'--truth-frame body needs {args.model_topic} in the bag: the truth '
                            f'topic {args.truth_topic} is that of the IMU frame; record '
@@ -250,13 +289,15 @@ def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int, topic: str,
     return (ErrorTracker(truth_from_samples(stamps, quaternions), min(stamps), args.align,
                          horizon_ns=horizon_ns),
             f'{truth.name} ({len(stamps)} messages, matched by exact stamp; no '
-            f'{args.model_topic} in the bag)')
+            f'{args.model_topic} in the bag)', None)
 
 
 def _evaluate(reader: Any, topic: Any, estimate_type: str, tracker: ErrorTracker,
-              keep: bool) -> EstimateMessages:
-    messages = EstimateMessages()
-    feed = EstimateFeed(tracker, BATCH, on_errors=messages.kept.append if keep else None)
+              keep: bool, lag: bool) -> EstimateMessages:
+    messages = EstimateMessages(lag=LagSamples() if lag else None)
+    feed = EstimateFeed(tracker, BATCH,
+                        on_errors=(lambda samples: messages.take(samples, keep))
+                        if keep or lag else None)
 
     def skip(timestamp: int, reason: str) -> None:
         messages.read += 1
@@ -277,6 +318,39 @@ def _estimates(reader: Any, topic: Any, estimate_type: str,
 
     columns = reader.columns(topic, ros_conversion.estimate_paths(estimate_type), undecodable)
     return ros_conversion.estimate_rows(estimate_type, columns.stamps_ns, columns.values)
+
+
+def _lag(samples: LagSamples, truth: LagTruth, max_lag_ns: int) -> Dict[str, Any]:
+    """Return the lag's figures (JSON-ready), or why it was not estimated."""
+    figures: Dict[str, Any] = {'estimates': samples.seen, 'used': samples.kept,
+                               'max_lag_ns': max_lag_ns}
+    if samples.kept < 2:
+        return {**figures, 'not_estimated': 'fewer than 2 estimates scored'}
+    try:
+        found = samples.estimate(truth, max_lag_ns)
+    except ParameterError as error:
+        what = {'max_lag_ns': '--max-lag-s'}.get(error.name, error.name)
+        return {**figures, 'not_estimated': f'{what}: expected {error.allowed}'}
+    return {**figures, 'lag_ns': found.lag_ns, 'lag_se_ns': found.lag_se_ns,
+            'lag_bound_ns': found.bound_ns(), 'false_alarm': FALSE_ALARM,
+            'rms_at_stamp_rad': found.rms_at_stamp, 'rms_at_lag_rad': found.rms_at_lag,
+            'iterations': found.iterations}
+
+
+def _lag_lines(lag: Dict[str, Any]) -> List[str]:
+    """Return the lines that say the lag and the errors at the stamps and at it."""
+    if 'not_estimated' in lag:
+        return [f'lag: not estimated: {lag["not_estimated"]}']
+    over = (f'{lag["used"]} estimates' if lag['used'] == lag['estimates'] else
+            f'{lag["used"]} of {lag["estimates"]} estimates, evenly decimated')
+    level = f'{100.0 * (1.0 - lag["false_alarm"]):g} %'
+    late = lag['lag_ns'] >= 0.0
+    return [f'lag: {lag["lag_ns"] * 1e-6:.6g} ms +- {lag["lag_bound_ns"] * 1e-6:.3g} ms '
+            f'({level} bound; standard error {lag["lag_se_ns"] * 1e-6:.3g} ms; over {over}): '
+            f'the estimate {"is late" if late else "leads"}, it best matches the truth that '
+            f'long {"before" if late else "after"} its stamps',
+            f'error at the lag: RMS {math.degrees(lag["rms_at_lag_rad"]):.6g} deg (at the '
+            f'stamps: RMS {math.degrees(lag["rms_at_stamp_rad"]):.6g} deg)']
 
 
 def _notes(topic: str, messages: EstimateMessages, summary: Dict[str, Any]) -> List[str]:

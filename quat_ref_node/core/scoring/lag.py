@@ -11,11 +11,13 @@ and the lag is the ``delta`` minimizing ``sum_i |e_i(delta)|^2`` (docs/timing.md
 estimate that reports the truth ``L`` late, ``q_i = q_true(t_i - L)``, has lag ``L``. Since
 ``q_true(t - delta - h) = q_true(t - delta) exp(-omega h / 2)`` to first order in ``h``, the
 error's derivative is the true body rate ``omega_i`` at ``t_i - delta`` (for small errors), so
-Gauss-Newton steps ``h = -sum omega_i . e_i / sum |omega_i|^2`` from 0.
+Gauss-Newton steps ``h = -sum omega_i . e_i / sum |omega_i|^2`` from 0. :class:`LagSamples`
+keeps the estimates of a run for it in bounded memory (both evaluators').
 """
 
 from dataclasses import dataclass
 import math
+from statistics import NormalDist
 from typing import Callable, Tuple
 
 import numpy
@@ -32,6 +34,10 @@ LagTruth = Callable[[Stamps], Tuple[Array, Array]]
 
 #: The largest stamp or lag magnitude, ns: every instant ``t - delta`` stays an int64.
 MAX_INSTANT_NS = 2**61
+#: The probability that the lag's bound (:meth:`LagEstimate.bound_ns`) misses, by default.
+FALSE_ALARM = 1e-3
+#: The estimates :class:`LagSamples` keeps by default (48 bytes each).
+DEFAULT_CAPACITY = 2**18
 
 
 @dataclass(frozen=True)
@@ -54,6 +60,94 @@ class LagEstimate:
     rms_at_lag: float
     iterations: int
     count: int
+
+    def bound_ns(self, false_alarm: float = FALSE_ALARM) -> float:
+        """
+        Return the bound on the lag's error, ns: the two-sided normal quantile times its SE.
+
+        Like the standard error, it assumes independent isotropic errors of one variance.
+
+        :param false_alarm: the probability that it misses the true lag, in [1e-12, 0.5].
+        """
+        false_alarm = require_real('false_alarm', false_alarm, 1e-12, 0.5)
+        return NormalDist().inv_cdf(1.0 - false_alarm / 2.0) * self.lag_se_ns
+
+
+class LagSamples:
+    """
+    The estimates of a run kept for its lag, in bounded memory: a decimated history.
+
+    The estimates are taken in the order they were accepted, numbered from 0. All are kept
+    until there are ``capacity`` of them; then the kept ones are those whose number is a
+    multiple of a stride ``k``, which doubles each time they would exceed ``capacity``
+    (dropping every other one kept). So they always cover the whole run, uniformly in number,
+    between ``capacity / 2`` and ``capacity`` of them once it is reached.
+    """
+
+    def __init__(self, capacity: int = DEFAULT_CAPACITY) -> None:
+        """
+        Start with none.
+
+        :param capacity: the most estimates kept, in [2, 2**32] (its arrays are allocated at
+            once: 48 bytes an estimate).
+        """
+        self.capacity = require_int('capacity', capacity, 2, 2**32)
+        self.stride = 1
+        self.seen = 0
+        self._count = 0
+        # Preallocated: each add costs its own estimates, and each doubling of the stride the
+        # ones kept.
+        self._numbers = numpy.empty(self.capacity, dtype=numpy.int64)
+        self._stamps = numpy.empty(self.capacity, dtype=numpy.int64)
+        self._quaternions = numpy.empty((self.capacity, 4))
+
+    @property
+    def kept(self) -> int:
+        """Return the number of estimates kept."""
+        return self._count
+
+    def add(self, stamps_ns: ArrayLike, quaternions: ArrayLike) -> None:
+        """
+        Take accepted estimates, in order.
+
+        :param stamps_ns: their stamps, int64 ns, (N,).
+        :param quaternions: their attitudes, (N, 4), scalar first.
+        :raises ParameterError: for arrays of other shapes.
+        """
+        stamps = numpy.asarray(stamps_ns, dtype=numpy.int64).reshape(-1)
+        attitudes = numpy.asarray(quaternions, dtype=float)
+        if attitudes.shape != (stamps.size, 4):
+            raise ParameterError('quaternions', attitudes.shape,
+                                 f'shape ({stamps.size}, 4): one per stamp')
+        numbers = self.seen + numpy.arange(stamps.size, dtype=numpy.int64)
+        self.seen += stamps.size
+        while True:
+            taken = numbers % self.stride == 0
+            numbers, stamps, attitudes = numbers[taken], stamps[taken], attitudes[taken]
+            if self._count + numbers.size <= self.capacity:
+                break
+            self.stride *= 2
+            kept = self._numbers[:self._count] % self.stride == 0
+            count = int(kept.sum())
+            for stored in (self._numbers, self._stamps, self._quaternions):
+                stored[:count] = stored[:self._count][kept]
+            self._count = count
+        end = self._count + numbers.size
+        self._numbers[self._count:end] = numbers
+        self._stamps[self._count:end] = stamps
+        self._quaternions[self._count:end] = attitudes
+        self._count = end
+
+    def estimate(self, truth: LagTruth, max_lag_ns: int = 10**9) -> LagEstimate:
+        """
+        Return the lag of the kept estimates (:func:`estimate_lag`).
+
+        :param truth: the exact truth at integer-ns instants.
+        :param max_lag_ns: the bracket, ns.
+        :raises ParameterError: as :func:`estimate_lag` does (fewer than 2 kept: ``q_est``).
+        """
+        return estimate_lag(self._quaternions[:self._count], self._stamps[:self._count], truth,
+                            max_lag_ns)
 
 
 def _checked_estimate(q_est: ArrayLike, stamps_ns: ArrayLike) -> Tuple[Array, Stamps]:

@@ -76,6 +76,8 @@ class ErrorSamples:
     :param position_errors: estimated minus true position, reference frame, m, (N, 3), when
         positions are scored (NaN rows where the estimate's is not finite), else None.
     :param velocity_errors: the same for the velocity, m/s, when velocities are scored.
+    :param estimates: the attitudes scored, (N, 4): the estimates as given, unnormalized,
+        with the alignment offset removed.
     """
 
     stamps_ns: Stamps
@@ -86,6 +88,7 @@ class ErrorSamples:
     nees: Array
     position_errors: Optional[Array] = None
     velocity_errors: Optional[Array] = None
+    estimates: Optional[Array] = None
 
 
 class ErrorTracker:
@@ -211,7 +214,8 @@ class ErrorTracker:
         stamps, truth = stamps[in_order], truth[in_order]
         if not len(stamps):
             empty = numpy.zeros(0)
-            return ErrorSamples(stamps, numpy.zeros((0, 3)), empty, empty, empty, empty)
+            return ErrorSamples(stamps, numpy.zeros((0, 3)), empty, empty, empty, empty,
+                                estimates=numpy.zeros((0, 4)))
         # The error does not depend on the estimate's norm (attitude_error), so the estimate is
         # left as it came: an estimate equal to the truth gives exactly zero error.
         given = q[in_order]
@@ -247,7 +251,7 @@ class ErrorTracker:
             else:
                 self.velocity_statistics.add(stamps, velocity_errors)
         return ErrorSamples(stamps, vectors, angles, tilt, yaw, values, position_errors,
-                            velocity_errors)
+                            velocity_errors, estimate)
 
     def _follow(self, stamp_ns: int) -> Optional[str]:
         """Return why ``stamp_ns`` cannot follow the accepted stamps, or None: it is accepted."""

@@ -4,7 +4,8 @@ The truth an estimate is scored against: from the model description or from reco
 An estimate is scored in the frame of the IMU or of the body (:func:`scored_frame`). The truth
 functions give that frame's attitude, or its point's position and velocity, exactly at any
 integer-ns stamp (:func:`truth_from_model`, :func:`translation_truth_from_model`), or at the
-stamps of a recorded truth topic (:func:`truth_from_samples`).
+stamps of a recorded truth topic (:func:`truth_from_samples`); :func:`lag_truth_from_model`
+gives the attitude with its body rate, for the estimate's lag.
 """
 
 from typing import Callable, Dict, Optional, Tuple
@@ -12,6 +13,9 @@ from typing import Callable, Dict, Optional, Tuple
 import numpy
 from numpy.typing import ArrayLike, NDArray
 
+from .lag import LagTruth
+from ..algebra.rotation import conjugate, rotate
+from ..algebra.timebase import ns_to_seconds
 from ..errors import ParameterError
 from ..motion.description import ModelDescription
 from ..motion.navigation import IDENTITY as NAVIGATION_IDENTITY
@@ -88,9 +92,46 @@ def truth_frame_summary(description: ModelDescription, frame: str,
 
 
 def _checked_frame(frame: str) -> str:
+    """Return the frame, one of :data:`SCORED_FRAMES`, or raise naming it."""
     if frame not in SCORED_FRAMES:
         raise ParameterError('frame', frame, 'one of ' + ', '.join(SCORED_FRAMES))
     return frame
+
+
+def _frame_attitude(description: ModelDescription, frame: str,
+                    rates: bool) -> Callable[[Stamps], Tuple[Array, Optional[Array]]]:
+    """
+    Return the scored frame's exact attitude (and body rate) at stamps, not masked.
+
+    The one place where an estimate's truth is built from a description: the rotation model's
+    :meth:`ReferenceModel.quaternion_at_stamps` and body rate, or with a mounting or lever arm
+    the navigation motion's body attitude and rate (:meth:`NavigationMotion.truth_at_stamps`),
+    the IMU's being ``q o q_m`` and ``conj(q_m) omega q_m``.
+
+    :param description: the model, its navigation, its t0 and tick length.
+    :param frame: one of :data:`SCORED_FRAMES`.
+    :param rates: also return the frame's body rates, rad/s, (N, 3); else None for them.
+    """
+    t0_ns, dt_ns = description.t0_ns, description.dt_ns
+    if frames_differ(description):
+        motion = description.build_motion()
+        norm = numpy.linalg.norm(motion.mounting)
+        inverse_mounting = conjugate(numpy.asarray(motion.mounting) / norm)
+
+        def evaluate(stamps: Stamps) -> Tuple[Array, Optional[Array]]:
+            states = motion.truth_at_stamps(stamps, t0_ns, dt_ns)
+            if frame == 'body':
+                return (states.body_quaternion,
+                        states.body_angular_velocity if rates else None)
+            return (states.imu_quaternion,
+                    rotate(inverse_mounting, states.body_angular_velocity) if rates else None)
+        return evaluate
+    model = description.build_model()
+
+    def evaluate_model(stamps: Stamps) -> Tuple[Array, Optional[Array]]:
+        return (model.quaternion_at_stamps(stamps, t0_ns, dt_ns),
+                model.angular_velocity(ns_to_seconds(stamps - t0_ns)) if rates else None)
+    return evaluate_model
 
 
 def truth_from_model(description: ModelDescription, frame: str = 'imu') -> TruthFunction:
@@ -108,26 +149,45 @@ def truth_from_model(description: ModelDescription, frame: str = 'imu') -> Truth
         the body's ``q`` (truth/odometry). The same without a mounting.
     :raises ParameterError: for another frame.
     """
-    _checked_frame(frame)
-    t0_ns, dt_ns = description.t0_ns, description.dt_ns
-    if frames_differ(description):
-        motion = description.build_motion()
-        column = 'imu_quaternion' if frame == 'imu' else 'body_quaternion'
-
-        def evaluate(stamps: Stamps) -> Array:
-            return getattr(motion.truth_at_stamps(stamps, t0_ns, dt_ns), column)
-    else:
-        model = description.build_model()
-
-        def evaluate(stamps: Stamps) -> Array:
-            return model.quaternion_at_stamps(stamps, t0_ns, dt_ns)
+    evaluate = _frame_attitude(description, _checked_frame(frame), rates=False)
+    t0_ns = description.t0_ns
 
     def truth(stamps_ns: Stamps) -> Array:
         stamps = numpy.asarray(stamps_ns, dtype=numpy.int64).reshape(-1)
         known = _in_model_time(stamps, t0_ns)
         result = numpy.full((len(stamps), 4), numpy.nan)
-        result[known] = evaluate(stamps[known])
+        result[known] = evaluate(stamps[known])[0]
         return result
+    return truth
+
+
+def lag_truth_from_model(description: ModelDescription, frame: str = 'imu') -> LagTruth:
+    """
+    Return the scored frame's exact attitude and body rate at integer-ns stamps, for the lag.
+
+    The attitude is :func:`truth_from_model`'s, bit for bit, and the rate that frame's
+    (:func:`_frame_attitude`), as :func:`~quat_ref_node.core.scoring.lag.estimate_lag` takes
+    them. The lag evaluates the truth at ``t - delta``, which may precede t0: the model's
+    series are defined there too, so the stamps within
+    :data:`~quat_ref_node.core.motion.ticks.MODEL_TIME_LIMIT_NS` of t0 either way have a
+    truth; others give NaN rows (which :func:`estimate_lag` refuses, naming ``truth``).
+
+    :param description: the model, its navigation, its t0 and tick length.
+    :param frame: one of :data:`SCORED_FRAMES`.
+    :raises ParameterError: for another frame.
+    """
+    evaluate = _frame_attitude(description, _checked_frame(frame), rates=True)
+    t0_ns = description.t0_ns
+
+    def truth(stamps_ns: Stamps) -> Tuple[Array, Array]:
+        stamps = numpy.asarray(stamps_ns, dtype=numpy.int64).reshape(-1)
+        # t0 is in [0, 2**62] and estimate_lag asks within +-2**62: the difference is an int64.
+        offsets = stamps - numpy.int64(t0_ns)
+        known = (offsets > -MODEL_TIME_LIMIT_NS) & (offsets < MODEL_TIME_LIMIT_NS)
+        quaternions = numpy.full((len(stamps), 4), numpy.nan)
+        rates = numpy.full((len(stamps), 3), numpy.nan)
+        quaternions[known], rates[known] = evaluate(stamps[known])
+        return quaternions, rates
     return truth
 
 
