@@ -30,7 +30,7 @@ LATENCY_NS = 3_500_000
 
 def coning(t: numpy.ndarray) -> Rotation:
     """
-    Return the coning attitude at model times ``t`` (s): (cos a/2, 0, sin a/2 cos Wt, sin a/2 sin Wt).
+    Return the coning attitude at model times ``t``: (cos a/2, 0, sin a/2 cos Wt, sin a/2 sin Wt).
 
     :param t: times, s.
     """
@@ -193,3 +193,44 @@ def test_a_strapdown_on_a_fast_clock_drifts_by_omega_times_the_clock_error(capsy
     assert lag['rms_at_stamp_rad'] == pytest.approx(RATE * math.sqrt(numpy.mean(ahead_s ** 2)),
                                                     rel=1e-9)
     assert lag['rms_at_lag_rad'] == pytest.approx(RATE * ahead_s.std(), rel=1e-6)
+
+
+#: The IMU's mounting, fixed-axis roll, pitch, yaw (rad), and a constant error in its frame.
+MOUNTING_RPY = (0.3, -0.2, 1.1)
+OFFSET = numpy.array([2e-3, -1e-3, 0.5e-3])
+
+
+def test_a_mounted_imu_and_an_error_move_the_lag_to_the_least_squares_minimum(capsys,
+                                                                               tmp_path):
+    """
+    The IMU's truth is q o q_m and its rate conj(q_m) omega q_m; a constant error biases the lag.
+
+    q_est = coning(t - L) q_m exp(c): the lag is the delta minimizing sum |log(conj(coning(t -
+    delta) q_m) q_est)|^2, found here by scipy's bounded scalar minimization, which is L only
+    without c.
+    """
+    from scipy.optimize import minimize_scalar
+
+    truth = str(tmp_path / 'truth')
+    write_bag(resolve({'model': 'coning', 'alpha': ALPHA, 'omega': OMEGA, 'dt': DT_NS * 1e-9,
+                       'duration': 10.0, 'mounting_rpy': list(MOUNTING_RPY)}), truth)
+    stamps, _ = read_truth(truth)
+    t0_ns, stamps = int(stamps[0]), stamps[1:]
+    t = (stamps - t0_ns) * 1e-9
+    mounting = Rotation.from_euler('xyz', MOUNTING_RPY)
+    estimates = coning(t - LATENCY_NS * 1e-9) * mounting * Rotation.from_rotvec(OFFSET)
+    derive_bag(truth, str(tmp_path / 'estimate'), {
+        '/estimate': estimate_messages('quaternion_stamped', stamps, estimates)})
+    status, out, _, data = run_evaluate(capsys, tmp_path, tmp_path / 'estimate', '--lag')
+    assert status == 0 and data['truth_frame']['frame'] == 'imu'
+
+    def squares(delta_s):
+        errors = ((coning(t - delta_s) * mounting).inv() * estimates).magnitude()
+        return float(numpy.sum(errors ** 2))
+    best = minimize_scalar(squares, bounds=(0.0, 0.01), method='bounded',
+                           options={'xatol': 1e-12}).x
+    lag_ns = data['lag']['lag_ns']
+    assert abs(best * 1e9 - LATENCY_NS) > 10_000  # the error moves the lag by more than 10 us
+    assert lag_ns == pytest.approx(best * 1e9, abs=10.0)
+    assert data['lag']['rms_at_lag_rad'] == pytest.approx(math.sqrt(squares(best) / len(t)),
+                                                          rel=1e-6)
