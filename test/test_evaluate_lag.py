@@ -100,7 +100,7 @@ def test_a_bracket_shorter_than_the_lag_says_so(capsys, tmp_path, delayed_bag):
     status, out, _, data = run_evaluate(capsys, tmp_path, delayed_bag[0], '--lag',
                                         '--max-lag-s', 0.001)
     assert status == 0
-    assert "lag: not estimated: --max-lag-s: expected a bracket holding the lag" in out
+    assert 'lag: not estimated: --max-lag-s: expected a bracket holding the lag' in out
     assert data['lag']['max_lag_ns'] == 1_000_000 and 'lag_ns' not in data['lag']
 
 
