@@ -200,8 +200,7 @@ MOUNTING_RPY = (0.3, -0.2, 1.1)
 OFFSET = numpy.array([2e-3, -1e-3, 0.5e-3])
 
 
-def test_a_mounted_imu_and_an_error_move_the_lag_to_the_least_squares_minimum(capsys,
-                                                                               tmp_path):
+def test_a_mounted_imu_with_an_error_has_the_least_squares_lag(capsys, tmp_path):
     """
     The IMU's truth is q o q_m and its rate conj(q_m) omega q_m; a constant error biases the lag.
 
