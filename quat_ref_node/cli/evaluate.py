@@ -8,10 +8,9 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from . import CommandError, EXIT_STATUS
 from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
-from ..core.errors import ParameterError
 from ..core.scoring.attitude_errors import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
-from ..core.scoring.lag import FALSE_ALARM, LagSamples, LagTruth
+from ..core.scoring.lag import lag_lines, lag_summary, LagSamples, LagTruth
 from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
                                     JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
 from ..core.scoring.truth import (lag_truth_from_model, scored_frame,
@@ -182,8 +181,9 @@ def run(args: argparse.Namespace) -> int:
     print(f'bag: {args.bag}, estimate: {topic.name} ({topic.msgtype}, {count})')
     print(f'truth: {truth_source}')
     print(f'align: {args.align}')
-    lag = None if lag_truth is None else _lag(messages.lag, lag_truth, max_lag_ns)
-    for line in [*summary_lines(summary), *notes, *([] if lag is None else _lag_lines(lag))]:
+    lag = (None if lag_truth is None else
+           lag_summary(messages.lag, lag_truth, max_lag_ns, bracket='--max-lag-s'))
+    for line in [*summary_lines(summary), *notes, *([] if lag is None else lag_lines(lag))]:
         print(line)
     if args.threshold_deg is not None:
         verdict = 'PASS' if passed else 'FAIL'
@@ -318,39 +318,6 @@ def _estimates(reader: Any, topic: Any, estimate_type: str,
 
     columns = reader.columns(topic, ros_conversion.estimate_paths(estimate_type), undecodable)
     return ros_conversion.estimate_rows(estimate_type, columns.stamps_ns, columns.values)
-
-
-def _lag(samples: LagSamples, truth: LagTruth, max_lag_ns: int) -> Dict[str, Any]:
-    """Return the lag's figures (JSON-ready), or why it was not estimated."""
-    figures: Dict[str, Any] = {'estimates': samples.seen, 'used': samples.kept,
-                               'max_lag_ns': max_lag_ns}
-    if samples.kept < 2:
-        return {**figures, 'not_estimated': 'fewer than 2 estimates scored'}
-    try:
-        found = samples.estimate(truth, max_lag_ns)
-    except ParameterError as error:
-        what = {'max_lag_ns': '--max-lag-s'}.get(error.name, error.name)
-        return {**figures, 'not_estimated': f'{what}: expected {error.allowed}'}
-    return {**figures, 'lag_ns': found.lag_ns, 'lag_se_ns': found.lag_se_ns,
-            'lag_bound_ns': found.bound_ns(), 'false_alarm': FALSE_ALARM,
-            'rms_at_stamp_rad': found.rms_at_stamp, 'rms_at_lag_rad': found.rms_at_lag,
-            'iterations': found.iterations}
-
-
-def _lag_lines(lag: Dict[str, Any]) -> List[str]:
-    """Return the lines that say the lag and the errors at the stamps and at it."""
-    if 'not_estimated' in lag:
-        return [f'lag: not estimated: {lag["not_estimated"]}']
-    over = (f'{lag["used"]} estimates' if lag['used'] == lag['estimates'] else
-            f'{lag["used"]} of {lag["estimates"]} estimates, evenly decimated')
-    level = f'{100.0 * (1.0 - lag["false_alarm"]):g} %'
-    late = lag['lag_ns'] >= 0.0
-    return [f'lag: {lag["lag_ns"] * 1e-6:.6g} ms +- {lag["lag_bound_ns"] * 1e-6:.3g} ms '
-            f'({level} bound; standard error {lag["lag_se_ns"] * 1e-6:.3g} ms; over {over}): '
-            f'the estimate {"is late" if late else "leads"}, it best matches the truth that '
-            f'long {"before" if late else "after"} its stamps',
-            f'error at the lag: RMS {math.degrees(lag["rms_at_lag_rad"]):.6g} deg (at the '
-            f'stamps: RMS {math.degrees(lag["rms_at_stamp_rad"]):.6g} deg)']
 
 
 def _notes(topic: str, messages: EstimateMessages, summary: Dict[str, Any]) -> List[str]:

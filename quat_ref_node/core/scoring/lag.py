@@ -12,13 +12,14 @@ estimate that reports the truth ``L`` late, ``q_i = q_true(t_i - L)``, has lag `
 ``q_true(t - delta - h) = q_true(t - delta) exp(-omega h / 2)`` to first order in ``h``, the
 error's derivative is the true body rate ``omega_i`` at ``t_i - delta`` (for small errors), so
 Gauss-Newton steps ``h = -sum omega_i . e_i / sum |omega_i|^2`` from 0. :class:`LagSamples`
-keeps the estimates of a run for it in bounded memory (both evaluators').
+keeps the estimates of a run for it in bounded memory, :func:`lag_summary` and :func:`lag_lines`
+give both evaluators' figures and lines.
 """
 
 from dataclasses import dataclass
 import math
 from statistics import NormalDist
-from typing import Callable, Tuple
+from typing import Any, Callable, Dict, List, Tuple
 
 import numpy
 from numpy.typing import ArrayLike, NDArray
@@ -248,3 +249,53 @@ def estimate_lag(q_est: ArrayLike, stamps_ns: ArrayLike, truth: LagTruth,
     return LagEstimate(lag_ns=lag, lag_se_ns=math.sqrt(variance / information) * 1e9,
                        rms_at_stamp=rms_at_stamp, rms_at_lag=_rms_angle(errors),
                        iterations=iteration, count=int(stamps.size))
+
+
+def lag_summary(samples: LagSamples, truth: LagTruth, max_lag_ns: int = 10**9,
+                bracket: str = 'max_lag_ns') -> Dict[str, Any]:
+    """
+    Return the lag of the kept estimates as JSON-ready figures, or why it was not estimated.
+
+    Always ``estimates`` (seen), ``used`` (kept) and ``max_lag_ns``; then either ``lag_ns``,
+    ``lag_se_ns``, ``lag_bound_ns`` (at ``false_alarm``, :meth:`LagEstimate.bound_ns`),
+    ``rms_at_stamp_rad``, ``rms_at_lag_rad`` and ``iterations``, or ``not_estimated``: the
+    parameter that stopped it and what it needed.
+
+    :param samples: the estimates kept.
+    :param truth: the exact truth at integer-ns instants.
+    :param max_lag_ns: the bracket, ns.
+    :param bracket: the bracket's name as the user sets it, for ``not_estimated``.
+    """
+    figures: Dict[str, Any] = {'estimates': samples.seen, 'used': samples.kept,
+                               'max_lag_ns': max_lag_ns}
+    if samples.kept < 2:
+        return {**figures, 'not_estimated': 'fewer than 2 estimates scored'}
+    try:
+        found = samples.estimate(truth, max_lag_ns)
+    except ParameterError as error:
+        name = bracket if error.name == 'max_lag_ns' else error.name
+        return {**figures, 'not_estimated': f'{name}: expected {error.allowed}'}
+    return {**figures, 'lag_ns': found.lag_ns, 'lag_se_ns': found.lag_se_ns,
+            'lag_bound_ns': found.bound_ns(), 'false_alarm': FALSE_ALARM,
+            'rms_at_stamp_rad': found.rms_at_stamp, 'rms_at_lag_rad': found.rms_at_lag,
+            'iterations': found.iterations}
+
+
+def lag_lines(summary: Dict[str, Any]) -> List[str]:
+    """
+    Return the lines that say the lag (ms) and the RMS errors (deg) at the stamps and at it.
+
+    :param summary: what :func:`lag_summary` returned.
+    """
+    if 'not_estimated' in summary:
+        return [f'lag: not estimated: {summary["not_estimated"]}']
+    over = (f'{summary["used"]} estimates' if summary['used'] == summary['estimates'] else
+            f'{summary["used"]} of {summary["estimates"]} estimates, evenly decimated')
+    level = f'{100.0 * (1.0 - summary["false_alarm"]):g} %'
+    late = summary['lag_ns'] >= 0.0
+    return [f'lag: {summary["lag_ns"] * 1e-6:.6g} ms +- {summary["lag_bound_ns"] * 1e-6:.3g} '
+            f'ms ({level} bound; standard error {summary["lag_se_ns"] * 1e-6:.3g} ms; over '
+            f'{over}): the estimate {"is late" if late else "leads"}, it best matches the '
+            f'truth that long {"before" if late else "after"} its stamps',
+            f'error at the lag: RMS {math.degrees(summary["rms_at_lag_rad"]):.6g} deg (at the '
+            f'stamps: RMS {math.degrees(summary["rms_at_stamp_rad"]):.6g} deg)']
