@@ -18,6 +18,7 @@ from derived_bags import derive_bag, estimate_messages, read_truth
 import numpy
 import pytest
 from quat_ref_node.cli import main
+from quat_ref_node.core.scoring.lag import lag_lines, lag_summary, LagSamples
 from quat_ref_node.formats.bags import write_bag
 from quat_ref_node.parameters import resolve
 from rosbags.highlevel import AnyReader
@@ -233,3 +234,30 @@ def test_a_mounted_imu_with_an_error_has_the_least_squares_lag(capsys, tmp_path)
     assert lag_ns == pytest.approx(best * 1e9, abs=10.0)
     assert data['lag']['rms_at_lag_rad'] == pytest.approx(math.sqrt(squares(best) / len(t)),
                                                           rel=1e-6)
+
+
+def test_the_lag_history_is_bounded_and_evenly_decimated():
+    """1000 estimates into 100 places, in uneven batches: every 16th is kept (63 <= 100)."""
+    history = LagSamples(capacity=100)
+    stamps = 10**9 + DT_NS * numpy.arange(1000, dtype=numpy.int64)
+    t = (stamps - LATENCY_NS) * 1e-9
+    estimates = numpy.roll(coning(t).as_quat(), 1, axis=1)
+    for part in numpy.split(numpy.arange(1000), [1, 8, 308, 309, 900]):
+        history.add(stamps[part], estimates[part])
+    assert history.seen == 1000 and history.stride == 16 and history.kept == 63
+
+    def truth(at_ns):
+        rotations = coning(numpy.asarray(at_ns) * 1e-9)
+        half = ALPHA / 2.0  # docs/model.md §4: the body rate of coning
+        s = numpy.asarray(at_ns) * 1e-9 * OMEGA
+        rates = numpy.stack([numpy.full_like(s, -2.0 * OMEGA * math.sin(half) ** 2),
+                             -OMEGA * math.sin(ALPHA) * numpy.sin(s),
+                             OMEGA * math.sin(ALPHA) * numpy.cos(s)], axis=1)
+        return numpy.roll(rotations.as_quat(), 1, axis=1), rates
+    summary = lag_summary(history, truth)
+    assert summary['estimates'] == 1000 and summary['used'] == 63
+    assert abs(summary['lag_ns'] - LATENCY_NS) < 1.0
+    assert 'over 63 of 1000 estimates, evenly decimated' in lag_lines(summary)[0]
+    kept = LagSamples(capacity=100)
+    kept.add(stamps[::16], estimates[::16])
+    assert lag_summary(kept, truth) == {**summary, 'estimates': 63}

@@ -966,3 +966,38 @@ def test_a_mounted_imu_is_scored_in_the_frame_of_the_estimate(context, tmp_path,
     for key in ('rms', 'max', 'final'):
         assert summary[f'{key}_rad'] == pytest.approx(angle, abs=1e-12), key
         assert summary['position'][f'{key}_m'] == pytest.approx(distance, abs=1e-11), key
+
+
+#: DESCRIPTION with a sensor timing: its lag is reported by default.
+TIMED = resolve({'k1': 0.3, 'k2': -0.2, 'k3': 0.5, 'dt': 0.01,
+                 'timing.frequency_error_ppm': 100.0}).description(T0_NS)
+LATENCY_NS = 3_500_000
+
+
+def delayed_estimates(stamps_ns, latency_ns):
+    """Return QuaternionStamped estimates: the truth ``latency_ns`` before each stamp."""
+    late = (numpy.asarray(stamps_ns) - T0_NS - latency_ns) * 1e-9
+    return [quaternion_stamped(stamp, q)
+            for stamp, q in zip(stamps_ns, TIMED.build_model().quaternion(late).tolist())]
+
+
+@pytest.mark.parametrize('lag', ['auto', 'off'])
+def test_the_summary_reports_an_injected_latency_as_the_lag(context, tmp_path, lag):
+    """The truth 3.5 ms late, stamps between ticks: the lag is 3.5 ms; off: no lag at all."""
+    stamps = [T0_NS + n * 10_000_000 + 1_234_567 for n in range(1, 101)]
+    with Rig(context, tmp_path, lag=lag) as rig:
+        rig.wait_for_estimates()
+        rig.send_model(TIMED.to_json())
+        rig.send_estimates(delayed_estimates(stamps, LATENCY_NS))
+        summary = rig.monitor.summary()
+        text = rig.monitor.summary_text()
+    assert summary['count'] == len(stamps)
+    if lag == 'off':
+        assert 'lag' not in summary and 'lag:' not in text
+        return
+    found = summary['lag']
+    assert found['estimates'] == found['used'] == len(stamps)
+    assert abs(found['lag_ns'] - LATENCY_NS) <= max(found['lag_bound_ns'], 1.0)
+    assert found['rms_at_lag_rad'] < 1e-9
+    assert found['rms_at_stamp_rad'] == pytest.approx(summary['rms_rad'], rel=1e-9)
+    assert f'lag: 3.5 ms +- {found["lag_bound_ns"] * 1e-6:.3g} ms' in text

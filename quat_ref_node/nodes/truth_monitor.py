@@ -17,6 +17,11 @@ orientation), m/s, on ``truth_monitor/velocity_error``; their statistics are in 
 With a mounted IMU (a mounting or a lever arm) each estimate is scored against the truth of its
 own frame (``truth_frame``, docs/model.md §14): the body's for an Odometry whose child frame is
 the body frame, the IMU's for every other.
+When the model description carries a sensor timing (or with ``lag`` on), the summary also
+holds the estimate's lag against the truth (docs/timing.md §12): the least-squares time offset
+of the estimates seen since the model arrived, over a decimated history of at most
+:data:`LAG_CAPACITY` of them (every one until then; past it every second, fourth, ... one:
+:class:`~quat_ref_node.core.scoring.lag.LagSamples`), computed at each summary.
 Bad estimates are skipped and counted;
 estimates that arrive before the model are held (up to :data:`PENDING_LIMIT`) and evaluated
 once it arrives. At exit (Ctrl-C, SIGTERM) it writes a JSON report.
@@ -56,11 +61,12 @@ from ..core.errors import ParameterError
 from ..core.motion.description import ModelDescription
 from ..core.scoring.attitude_errors import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
+from ..core.scoring.lag import lag_lines, lag_summary, LagSamples, LagTruth
 from ..core.scoring.tracker import (DEFAULT_HORIZON_NS, ErrorSamples, ErrorTracker,
                                     JUMP_CONFIRMATIONS, REJECTIONS, summary_lines)
-from ..core.scoring.truth import (frames_differ, scored_frame, translation_truth_from_model,
-                                  TranslationTruthFunction, truth_frame_summary, TRUTH_FRAMES,
-                                  truth_from_model)
+from ..core.scoring.truth import (frames_differ, lag_truth_from_model, scored_frame,
+                                  translation_truth_from_model, TranslationTruthFunction,
+                                  truth_frame_summary, TRUTH_FRAMES, truth_from_model)
 from ..formats import ros_conversion, topics
 from ..formats.files import atomic_output, OutputError
 from ..parameters import check_value, ParameterSpec
@@ -69,6 +75,8 @@ from ..signals import StopSignals
 NODE_NAME = 'truth_monitor'
 #: Estimates held while no model description has arrived; older ones are counted and dropped.
 PENDING_LIMIT = 10000
+#: The estimates kept for the lag: a decimated history of the run past it (0.8 MB).
+LAG_CAPACITY = 2**14
 #: Seconds between two warnings of the same kind; the ones in between are counted in the next.
 WARNING_PERIOD_S = 10.0
 #: Seconds between two looks at the types the estimate topic is published with.
@@ -116,6 +124,9 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
                   'estimate for longer than this is an ERROR on /diagnostics.', 1.0e-6, 1.0e6),
     ParameterSpec('threshold_deg', 0.0, 'Error angle, deg, above which /diagnostics reports '
                   'ERROR (the last estimate scored); 0 = no threshold.', 0.0, 180.0),
+    ParameterSpec('lag', 'auto', "Report the estimate's lag against the truth in the summary "
+                  '(within +-1 s): auto: when the model description carries a sensor timing; '
+                  'on; off.', choices=('auto', 'on', 'off')),
 )
 SPECS: Dict[str, ParameterSpec] = {spec.name: spec for spec in PARAMETERS}
 
@@ -243,6 +254,9 @@ class TruthMonitor(Node):
         #: The frame scored ('imu' or 'body'), once the model is known and, where the first
         #: estimate's child frame decides it, that estimate has arrived.
         self.scored_frame: Optional[str] = None
+        #: The estimates kept for the lag and its truth, when the lag is reported.
+        self.lag_samples: Optional[LagSamples] = None
+        self._lag_truth: Optional[LagTruth] = None
         #: The child frame of the first estimate (Odometry), for truth_frame auto.
         self._first_child_frame: Optional[str] = None
         self._estimates_seen = False
@@ -321,6 +335,12 @@ class TruthMonitor(Node):
         requested = self.settings['truth_frame']
         frame = scored_frame(description, requested, self._first_child_frame)
         self.scored_frame = frame
+        lag = self.settings['lag']
+        if lag == 'on' or (lag == 'auto' and description.timing is not None):
+            self.lag_samples = LagSamples(LAG_CAPACITY)
+            self._lag_truth = lag_truth_from_model(description, frame)
+        else:
+            self.lag_samples = self._lag_truth = None
         self.feed.start(self._new_tracker(truth_from_model(description, frame),
                                           translation_truth_from_model(description, frame),
                                           description.t0_ns,
@@ -377,6 +397,8 @@ class TruthMonitor(Node):
                            f'message, skipped: {type(error).__name__}: {error}')
 
     def _publish_errors(self, samples: ErrorSamples) -> None:
+        if self.lag_samples is not None:
+            self.lag_samples.add(samples.stamps_ns, samples.estimates)
         # The error vector is in the scored frame (the IMU's, or the body's).
         frame_id = (self.description.body_frame_id if self.scored_frame == 'body'
                     else self.description.frame_id)
@@ -421,6 +443,8 @@ class TruthMonitor(Node):
         results = self.feed.tracker.summary()
         if self.feed.holding:
             results['t0_ns'] = None
+        if self.lag_samples is not None:  # a key that outputs without the lag never had
+            results['lag'] = lag_summary(self.lag_samples, self._lag_truth)
         return {'node': self.get_fully_qualified_name(), 'version': __version__,
                 'estimate_topic': self.estimate_subscription.topic_name,
                 'estimate_type': self.estimate_type,
@@ -437,7 +461,9 @@ class TruthMonitor(Node):
             lines = [f'no model description on {topics.TOPICS["model"][0]} yet; '
                      f'{self.feed.held} estimate(s) waiting (is virtual_gyro running?)']
         else:
-            lines = list(summary_lines(self.summary()))
+            summary = self.summary()
+            lines = [*summary_lines(summary),
+                     *(lag_lines(summary['lag']) if 'lag' in summary else [])]
         return '; '.join(lines + ([self.type_mismatch] if self.type_mismatch else []))
 
     def publish_summary(self) -> None:
