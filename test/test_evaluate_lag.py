@@ -64,6 +64,8 @@ def delayed_bag(tmp_path_factory):
     estimates = coning((stamps - t0_ns - LATENCY_NS) * 1e-9)
     path = str(folder / 'estimate')
     derive_bag(truth, path, {'/estimate': estimate_messages('pose_stamped', stamps, estimates)})
+    derive_bag(truth, path + '_heading', {'/estimate': estimate_messages(
+        'pose_stamped', stamps, Rotation.from_euler('z', 1.2) * estimates)})
     return path, (stamps - t0_ns) * 1e-9
 
 
@@ -84,6 +86,16 @@ def test_an_injected_latency_is_recovered_as_the_lag(capsys, tmp_path, delayed_b
     assert (f'lag: 3.5 ms +- {lag["lag_bound_ns"] * 1e-6:.3g} ms (99.9 % bound; standard error '
             f'{lag["lag_se_ns"] * 1e-6:.3g} ms; over {len(t)} estimates)') in out
     assert f'(at the stamps: RMS {math.degrees(rms):.6g} deg)' in out
+
+
+def test_the_lag_is_that_of_the_aligned_estimate(capsys, tmp_path, delayed_bag):
+    """A 1.2 rad heading offset: --align yaw removes it exactly, the lag is the one without."""
+    path = delayed_bag[0]
+    plain = run_evaluate(capsys, tmp_path, path, '--lag', '--align', 'yaw')[3]['lag']
+    turned = run_evaluate(capsys, tmp_path, path + '_heading', '--lag', '--align', 'yaw')[3]
+    assert turned['lag']['lag_ns'] == pytest.approx(plain['lag_ns'], abs=1e-3)
+    assert turned['lag']['rms_at_lag_rad'] == pytest.approx(plain['rms_at_lag_rad'], rel=1e-6)
+    assert abs(plain['lag_ns'] - LATENCY_NS) < 0.2 * LATENCY_NS
 
 
 def test_without_timing_or_lag_the_output_is_unchanged(capsys, tmp_path, delayed_bag):
