@@ -11,12 +11,15 @@ and the lag is the ``delta`` minimizing ``sum_i |e_i(delta)|^2`` (docs/timing.md
 estimate that reports the truth ``L`` late, ``q_i = q_true(t_i - L)``, has lag ``L``. Since
 ``q_true(t - delta - h) = q_true(t - delta) exp(-omega h / 2)`` to first order in ``h``, the
 error's derivative is the true body rate ``omega_i`` at ``t_i - delta`` (for small errors), so
-Gauss-Newton steps ``h = -sum omega_i . e_i / sum |omega_i|^2`` from 0.
+Gauss-Newton steps ``h = -sum omega_i . e_i / sum |omega_i|^2`` from 0. :class:`LagSamples`
+keeps the estimates of a run for it in bounded memory, :func:`lag_summary` and :func:`lag_lines`
+give both evaluators' figures and lines.
 """
 
 from dataclasses import dataclass
 import math
-from typing import Callable, Tuple
+from statistics import NormalDist
+from typing import Any, Callable, Dict, List, Tuple
 
 import numpy
 from numpy.typing import ArrayLike, NDArray
@@ -32,6 +35,10 @@ LagTruth = Callable[[Stamps], Tuple[Array, Array]]
 
 #: The largest stamp or lag magnitude, ns: every instant ``t - delta`` stays an int64.
 MAX_INSTANT_NS = 2**61
+#: The probability that the lag's bound (:meth:`LagEstimate.bound_ns`) misses, by default.
+FALSE_ALARM = 1e-3
+#: The estimates :class:`LagSamples` keeps by default (48 bytes each).
+DEFAULT_CAPACITY = 2**18
 
 
 @dataclass(frozen=True)
@@ -54,6 +61,94 @@ class LagEstimate:
     rms_at_lag: float
     iterations: int
     count: int
+
+    def bound_ns(self, false_alarm: float = FALSE_ALARM) -> float:
+        """
+        Return the bound on the lag's error, ns: the two-sided normal quantile times its SE.
+
+        Like the standard error, it assumes independent isotropic errors of one variance.
+
+        :param false_alarm: the probability that it misses the true lag, in [1e-12, 0.5].
+        """
+        false_alarm = require_real('false_alarm', false_alarm, 1e-12, 0.5)
+        return NormalDist().inv_cdf(1.0 - false_alarm / 2.0) * self.lag_se_ns
+
+
+class LagSamples:
+    """
+    The estimates of a run kept for its lag, in bounded memory: a decimated history.
+
+    The estimates are taken in the order they were accepted, numbered from 0. All are kept
+    until there are ``capacity`` of them; then the kept ones are those whose number is a
+    multiple of a stride ``k``, which doubles each time they would exceed ``capacity``
+    (dropping every other one kept). So they always cover the whole run, uniformly in number,
+    between ``capacity / 2`` and ``capacity`` of them once it is reached.
+    """
+
+    def __init__(self, capacity: int = DEFAULT_CAPACITY) -> None:
+        """
+        Start with none.
+
+        :param capacity: the most estimates kept, in [2, 2**32] (its arrays are allocated at
+            once: 48 bytes an estimate).
+        """
+        self.capacity = require_int('capacity', capacity, 2, 2**32)
+        self.stride = 1
+        self.seen = 0
+        self._count = 0
+        # Preallocated: each add costs its own estimates, and each doubling of the stride the
+        # ones kept.
+        self._numbers = numpy.empty(self.capacity, dtype=numpy.int64)
+        self._stamps = numpy.empty(self.capacity, dtype=numpy.int64)
+        self._quaternions = numpy.empty((self.capacity, 4))
+
+    @property
+    def kept(self) -> int:
+        """Return the number of estimates kept."""
+        return self._count
+
+    def add(self, stamps_ns: ArrayLike, quaternions: ArrayLike) -> None:
+        """
+        Take accepted estimates, in order.
+
+        :param stamps_ns: their stamps, int64 ns, (N,).
+        :param quaternions: their attitudes, (N, 4), scalar first.
+        :raises ParameterError: for arrays of other shapes.
+        """
+        stamps = numpy.asarray(stamps_ns, dtype=numpy.int64).reshape(-1)
+        attitudes = numpy.asarray(quaternions, dtype=float)
+        if attitudes.shape != (stamps.size, 4):
+            raise ParameterError('quaternions', attitudes.shape,
+                                 f'shape ({stamps.size}, 4): one per stamp')
+        numbers = self.seen + numpy.arange(stamps.size, dtype=numpy.int64)
+        self.seen += stamps.size
+        while True:
+            taken = numbers % self.stride == 0
+            numbers, stamps, attitudes = numbers[taken], stamps[taken], attitudes[taken]
+            if self._count + numbers.size <= self.capacity:
+                break
+            self.stride *= 2
+            kept = self._numbers[:self._count] % self.stride == 0
+            count = int(kept.sum())
+            for stored in (self._numbers, self._stamps, self._quaternions):
+                stored[:count] = stored[:self._count][kept]
+            self._count = count
+        end = self._count + numbers.size
+        self._numbers[self._count:end] = numbers
+        self._stamps[self._count:end] = stamps
+        self._quaternions[self._count:end] = attitudes
+        self._count = end
+
+    def estimate(self, truth: LagTruth, max_lag_ns: int = 10**9) -> LagEstimate:
+        """
+        Return the lag of the kept estimates (:func:`estimate_lag`).
+
+        :param truth: the exact truth at integer-ns instants.
+        :param max_lag_ns: the bracket, ns.
+        :raises ParameterError: as :func:`estimate_lag` does (fewer than 2 kept: ``q_est``).
+        """
+        return estimate_lag(self._quaternions[:self._count], self._stamps[:self._count], truth,
+                            max_lag_ns)
 
 
 def _checked_estimate(q_est: ArrayLike, stamps_ns: ArrayLike) -> Tuple[Array, Stamps]:
@@ -154,3 +249,53 @@ def estimate_lag(q_est: ArrayLike, stamps_ns: ArrayLike, truth: LagTruth,
     return LagEstimate(lag_ns=lag, lag_se_ns=math.sqrt(variance / information) * 1e9,
                        rms_at_stamp=rms_at_stamp, rms_at_lag=_rms_angle(errors),
                        iterations=iteration, count=int(stamps.size))
+
+
+def lag_summary(samples: LagSamples, truth: LagTruth, max_lag_ns: int = 10**9,
+                bracket: str = 'max_lag_ns') -> Dict[str, Any]:
+    """
+    Return the lag of the kept estimates as JSON-ready figures, or why it was not estimated.
+
+    Always ``estimates`` (seen), ``used`` (kept) and ``max_lag_ns``; then either ``lag_ns``,
+    ``lag_se_ns``, ``lag_bound_ns`` (at ``false_alarm``, :meth:`LagEstimate.bound_ns`),
+    ``rms_at_stamp_rad``, ``rms_at_lag_rad`` and ``iterations``, or ``not_estimated``: the
+    parameter that stopped it and what it needed.
+
+    :param samples: the estimates kept.
+    :param truth: the exact truth at integer-ns instants.
+    :param max_lag_ns: the bracket, ns.
+    :param bracket: the bracket's name as the user sets it, for ``not_estimated``.
+    """
+    figures: Dict[str, Any] = {'estimates': samples.seen, 'used': samples.kept,
+                               'max_lag_ns': max_lag_ns}
+    if samples.kept < 2:
+        return {**figures, 'not_estimated': 'fewer than 2 estimates scored'}
+    try:
+        found = samples.estimate(truth, max_lag_ns)
+    except ParameterError as error:
+        name = bracket if error.name == 'max_lag_ns' else error.name
+        return {**figures, 'not_estimated': f'{name}: expected {error.allowed}'}
+    return {**figures, 'lag_ns': found.lag_ns, 'lag_se_ns': found.lag_se_ns,
+            'lag_bound_ns': found.bound_ns(), 'false_alarm': FALSE_ALARM,
+            'rms_at_stamp_rad': found.rms_at_stamp, 'rms_at_lag_rad': found.rms_at_lag,
+            'iterations': found.iterations}
+
+
+def lag_lines(summary: Dict[str, Any]) -> List[str]:
+    """
+    Return the lines that say the lag (ms) and the RMS errors (deg) at the stamps and at it.
+
+    :param summary: what :func:`lag_summary` returned.
+    """
+    if 'not_estimated' in summary:
+        return [f'lag: not estimated: {summary["not_estimated"]}']
+    over = (f'{summary["used"]} estimates' if summary['used'] == summary['estimates'] else
+            f'{summary["used"]} of {summary["estimates"]} estimates, evenly decimated')
+    level = f'{100.0 * (1.0 - summary["false_alarm"]):g} %'
+    late = summary['lag_ns'] >= 0.0
+    return [f'lag: {summary["lag_ns"] * 1e-6:.6g} ms +- {summary["lag_bound_ns"] * 1e-6:.3g} '
+            f'ms ({level} bound; standard error {summary["lag_se_ns"] * 1e-6:.3g} ms; over '
+            f'{over}): the estimate {"is late" if late else "leads"}, it best matches the '
+            f'truth that long {"before" if late else "after"} its stamps',
+            f'error at the lag: RMS {math.degrees(summary["rms_at_lag_rad"]):.6g} deg (at the '
+            f'stamps: RMS {math.degrees(summary["rms_at_stamp_rad"]):.6g} deg)']
