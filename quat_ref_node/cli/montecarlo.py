@@ -9,8 +9,9 @@ from typing import Any, Callable, Dict, List, Tuple
 from . import CommandError, EXIT_STATUS
 from .common import Progress
 from ..core.campaign.campaign_file import MAX_RUNS, parse_campaign
-from ..core.campaign.runs import Campaign, CampaignError, RunGrid, RunResult, RunSpec
-from ..core.campaign.summary import CampaignSummary, student_quantile
+from ..core.campaign.runs import (Campaign, CampaignError, RunGrid, RunResult, RunSpec,
+                                  TIMING_FIELD)
+from ..core.campaign.summary import CampaignSummary, group_fields, student_quantile
 from ..core.errors import import_extra
 from ..formats.files import file_name
 from ..parameters import NAVIGATION_PARAMETERS, read_params_file, read_yaml, resolve
@@ -118,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     :param args: the parsed arguments.
     """
     from ..runner.engine import EngineOptions, execute, scheduler_endpoint
-    from ..runner.store import prepare_writer, ResultStore, RUN_COLUMNS, write_table
+    from ..runner.store import prepare_writer, ResultStore, run_columns, write_table
 
     if args.workers is not None and args.workers < 1:
         raise CommandError(f'--workers {args.workers}: give at least 1')
@@ -176,9 +177,11 @@ def run(args: argparse.Namespace) -> int:
     rows = [result.row for result in results]
     summary = CampaignSummary(results)
     extension = 'parquet' if args.format == 'parquet' else 'csv'
-    write_table(rows, RUN_COLUMNS, os.path.join(folder, f'runs.{extension}'), args.format)
+    timed = campaign.runs.timed
+    write_table(rows, run_columns(timed), os.path.join(folder, f'runs.{extension}'),
+                args.format)
     table = summary.table()
-    columns = list(table[0]) if table else ['estimator', 'grade', 'motion', 'duration_s']
+    columns = list(table[0]) if table else list(group_fields(timed))
     write_table(table, columns, os.path.join(folder, f'summary.{extension}'), args.format)
     _print_summary(table)
     if args.plot and summary.runs:
@@ -245,7 +248,8 @@ def _check_size(runs: RunGrid, args: argparse.Namespace) -> None:
 
 
 def _describe(row: Dict[str, Any]) -> str:
-    return (f'motion={row["motion"]} grade={row["grade"]} seed={row["seed"]} '
+    timing = f' timing={row[TIMING_FIELD]}' if TIMING_FIELD in row else ''
+    return (f'motion={row["motion"]} grade={row["grade"]}{timing} seed={row["seed"]} '
             f'duration={row["duration_s"]:g} s estimator={row["estimator"]}')
 
 
@@ -254,7 +258,8 @@ def _print_summary(table: List[Dict[str, Any]]) -> None:
     for row in table:
         nees = ('' if row['nees_mean_mean'] != row['nees_mean_mean'] else
                 f', mean NEES {row["nees_mean_mean"]:.3g}')
-        print(f'{row["estimator"]} / {row["grade"]} / {row["motion"]} / '
+        timing = f'{row[TIMING_FIELD]} / ' if TIMING_FIELD in row else ''
+        print(f'{row["estimator"]} / {row["grade"]} / {timing}{row["motion"]} / '
               f'{row["duration_s"]:g} s: {row["runs"]} runs, RMS error mean '
               f'{row["rms_rad_mean"]:.3e} rad (95 % CI {row["rms_rad_ci_low"]:.3e} .. '
               f'{row["rms_rad_ci_high"]:.3e}), median {row["rms_rad_p50"]:.3e}{nees}')

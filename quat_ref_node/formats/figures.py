@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from .files import atomic_output
 from ..core.algebra.timebase import ns_to_seconds
-from ..core.campaign.summary import CampaignSummary, GROUP_FIELDS, nees_mean_bounds
+from ..core.campaign.summary import CampaignSummary, nees_mean_bounds
 from ..core.errors import import_extra
 from ..core.estimators.attitude import AlgorithmResult
 from ..core.scoring.consistency import chi_square_interval, NEES_CONFIDENCE, NEES_DOF
@@ -273,13 +273,14 @@ def draw_bands(summary: CampaignSummary, title: str) -> Any:
     :param title: the figure's title.
     """
     groups = summary.groups()
+    fields = summary.group_fields()
     with_nees = {group: summary.bands(group) for group in groups}
     has_nees = any(bands['nees_runs'].any() for bands in with_nees.values())
     figure = new_figure(10.0, 8.0 if has_nees else 5.0)
     axes = figure.subplots(2 if has_nees else 1, 1, squeeze=False)[:, 0]
     for index, (group, bands) in enumerate(with_nees.items()):
         label = ' / '.join(f'{value:g}s' if field == 'duration_s' else str(value)
-                           for field, value in zip(GROUP_FIELDS, group))
+                           for field, value in zip(fields, group))
         colour = f'C{index % 10}'
         axes[0].plot(bands['times'], bands['p50'], color=colour, label=f'{label} (median)')
         axes[0].fill_between(bands['times'], bands['p5'], bands['p95'], color=colour,

@@ -17,7 +17,7 @@ import urllib.parse
 from . import CONNECT_TIMEOUT, SMALL_CAMPAIGN_TICKS
 from ..core.campaign.computation import compute_run
 
-from ..core.campaign.runs import METRICS, RunResult, RunSpec
+from ..core.campaign.runs import first_fields, METRICS, RunResult, RunSpec
 from ..core.errors import QuatRefError, quoted
 from ..parameters import resolve
 
@@ -164,10 +164,7 @@ def _task_key(batch: Sequence[RunSpec]) -> str:
 
 def _failed(spec: RunSpec, message: str) -> RunResult:
     """Return a ``failed`` result for a run that ended without its own result."""
-    row = {'key': spec.key(), 'motion': spec.motion, 'grade': spec.grade,
-           'seed': spec.seed, 'duration_s': spec.duration, 'ticks': 0,
-           'estimator': spec.estimator.name, 'status': 'failed',
-           'message': message, 'compute_s': 0.0,
+    row = {**first_fields(spec), 'status': 'failed', 'message': message, 'compute_s': 0.0,
            'ticks_per_s': 0.0, **dict.fromkeys(METRICS, float('nan'))}
     return RunResult(key=row['key'], row=row)
 

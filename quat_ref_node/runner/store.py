@@ -8,14 +8,12 @@ import os
 from typing import Any, Dict, Optional, Sequence, Tuple
 
 from ..core.bounded_json import parse_description
-from ..core.campaign.runs import METRICS, PARAMETER_FIELDS, RunResult, TIMINGS
+from ..core.campaign.runs import METRICS, parameter_fields, RunResult, TIMINGS
 from ..core.errors import DescriptionError, quoted
 from ..formats.files import atomic_output, OutputError
 
 #: Table formats: Parquet (pyarrow) or CSV.
 FORMATS = ('parquet', 'csv')
-#: The columns of the runs table, in order.
-RUN_COLUMNS = PARAMETER_FIELDS + METRICS + TIMINGS
 #: The ``format`` and ``format_version`` of a result file: a change of its layout is a new
 #: version, and files of another are computed again.
 RESULT_FILE_FORMAT = 'quat_ref_run_result'
@@ -127,6 +125,15 @@ def prepare_writer(table_format: str) -> None:
         import pyarrow.parquet  # noqa: F401
 
         pyarrow.array([0])  # pyarrow imports pandas when it builds its first array
+
+
+def run_columns(timed: bool) -> Tuple[str, ...]:
+    """
+    Return the columns of the runs table, in order.
+
+    :param timed: the campaign sweeps timings: a ``timing`` column after ``grade``.
+    """
+    return parameter_fields(timed) + METRICS + TIMINGS
 
 
 def write_table(rows: Sequence[Dict[str, Any]], columns: Sequence[str], path: str,

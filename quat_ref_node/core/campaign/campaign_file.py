@@ -5,6 +5,7 @@ Every entry is validated before anything runs (docs/montecarlo.md); a bad one is
 :class:`~.runs.CampaignError` naming it (``motions[2].dt``) and what is allowed.
 """
 
+from dataclasses import replace
 import importlib
 import json
 import math
@@ -16,15 +17,16 @@ import numpy
 from numpy.typing import NDArray
 
 from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, CampaignMotion,
-                   DEFAULT_CHECKPOINTS, EstimatorError, EstimatorSpec, RunGrid)
+                   CampaignTiming, DEFAULT_CHECKPOINTS, EstimatorError, EstimatorSpec, RunGrid)
 from ..errors import ParameterError, quoted
+from ..imu.timing_presets import TIMING_FIELDS, TIMING_PRESETS
 from ..motion.ticks import DEFAULT_BLOCK
 
 Array = NDArray[numpy.float64]
 
 #: Top-level keys of a campaign file.
-CAMPAIGN_KEYS = ('motions', 'errors', 'seeds', 'durations', 'estimators', 'block_size',
-                 'checkpoints')
+CAMPAIGN_KEYS = ('motions', 'errors', 'seeds', 'durations', 'estimators', 'timings',
+                 'block_size', 'checkpoints')
 #: The motion parameters a campaign takes (from a params file or inline): the rotation, the
 #: tick and gravity; the others are the node's (QoS, frames...) and change nothing here.
 MOTION_KEYS_EXTRA = ('name', 'params_file', 'node_name')
@@ -161,6 +163,79 @@ def parse_errors(entries: Any) -> List[Tuple[str, str]]:
         grades.append((name, json.dumps(spec.as_dict(), sort_keys=True)))
     _unique('errors', [name for name, _ in grades])
     return grades
+
+
+def parse_timings(entries: Any, motions: Sequence[CampaignMotion], seeds: Sequence[int]
+                  ) -> List[CampaignTiming]:
+    """
+    Return the sensor timings: preset names, or ``{name:, preset:, <field>: value, ...}``.
+
+    Each is checked at every motion's tick (a field's range may depend on it, ``jitter_ns``
+    on dt), and with jitter at every seed (sample 0 must not be taken before model time 0).
+    Its seed is each run's own, so ``seed`` is not a field here.
+
+    :param entries: the ``timings`` list of the campaign file.
+    :param motions: the campaign's motions.
+    :param seeds: the campaign's seeds.
+    :raises CampaignError: naming the entry (``timings[1].jitter_ns``) and the allowed range.
+    """
+    presets = ', '.join(TIMING_PRESETS)
+    keys = ('name', 'preset', *TIMING_FIELDS)
+    if not isinstance(entries, list) or not entries:
+        raise _entry('timings', entries, 'a non-empty list of sensor timings: a preset '
+                     f'({presets}) or a mapping with name:, preset: and timing fields such as '
+                     'frequency_error_ppm:, jitter_ns:, drop_probability:')
+    timings = []
+    for index, raw in enumerate(entries):
+        where = f'timings[{index}]'
+        entry = {'preset': raw} if isinstance(raw, str) else dict(_mapping(where, raw))
+        for key in entry:
+            if key == 'seed':
+                raise _entry(f'{where}.seed', entry[key], "no seed: each run's timing draws "
+                             'take its seed (seeds:)')
+            if key not in keys:
+                raise _entry(f'{where}.{key}', entry[key], 'one of ' + ', '.join(keys))
+        preset = entry.get('preset', 'ideal')
+        if preset not in TIMING_PRESETS:
+            raise _entry(f'{where}.preset', preset, 'one of ' + presets)
+        timing = CampaignTiming(name=_name(f'{where}.name', entry.get('name', preset)),
+                                preset=preset, fields=tuple(sorted(
+                                    (key, value) for key, value in entry.items()
+                                    if key in TIMING_FIELDS)))
+        for motion in motions:
+            try:
+                checked = timing.at(motion.dt_ns, seeds[0], where)
+            except ParameterError as error:
+                raise _entry(error.name, error.value, error.allowed + (
+                    f' (motion {motion.name})' if len(motions) > 1 else '')) from None
+            if checked is not None and checked.stamps.time_offset_ns < 0:
+                raise _entry(f'{where}.time_offset_ns', checked.stamps.time_offset_ns,
+                             'an integer in [0, 2**60] in a campaign: each estimate is scored '
+                             'against the truth at its stamp, and the truth starts at model '
+                             'time 0')
+            if checked is not None and checked.clock.jitter_ns > 0:
+                _check_first_instants(where, checked.clock, seeds)
+        timings.append(timing)
+    _unique('timings', [timing.name for timing in timings])
+    return timings
+
+
+def _check_first_instants(where: str, clock: Any, seeds: Sequence[int]) -> None:
+    """
+    Refuse a jittered clock that takes some seed's sample 0 before model time 0.
+
+    :param where: the entry, ``timings[1]``.
+    :param clock: its :class:`~quat_ref_node.core.imu.clock.SensorClock` at one seed.
+    :param seeds: the campaign's seeds (about 55 us each).
+    :raises CampaignError: naming ``offset_ns`` and the least offset that every seed allows.
+    """
+    earliest, seed = min((replace(clock, seed=seed).initial_state().last_instant_ns, seed)
+                         for seed in seeds)
+    if earliest < 0:
+        raise _entry(f'{where}.offset_ns', clock.offset_ns,
+                     f'at least {clock.offset_ns - earliest} ns: with jitter_ns '
+                     f'{clock.jitter_ns:g} seed {seed} takes sample 0 {-earliest} ns before '
+                     'model time 0, where a run starts')
 
 
 def parse_seeds(value: Any) -> Sequence[int]:
@@ -330,7 +405,10 @@ def parse_campaign(document: Any, base_dir: str,
     if isinstance(checkpoints, bool) or not isinstance(checkpoints, int) or not (
             1 <= checkpoints <= 10000):
         raise _entry('checkpoints', checkpoints, 'an integer in [1, 10000]')
-    runs = RunGrid(motions, grades, durations, estimators, seeds, block_size, checkpoints)
+    timings = (parse_timings(document['timings'], motions, seeds) if 'timings' in document
+               else (None,))
+    runs = RunGrid(motions, grades, durations, estimators, seeds, block_size, checkpoints,
+                   timings)
     if len(runs) > MAX_RUNS:
         raise _entry('seeds', document['seeds'], f'a campaign of at most {MAX_RUNS} runs (this '
                      f'one has {len(runs)})')

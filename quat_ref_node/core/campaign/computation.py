@@ -4,7 +4,9 @@ One run of a campaign: the measured-IMU stream into the estimator, scored agains
 The ticks come block by block from the stream (exact), the sensor errors from the seed
 (counter-based draws, so a tick's error does not depend on the blocks); a built-in algorithm or
 a user's step function (docs/montecarlo.md) sees the measured increments, velocity increments
-and field, and is scored against the IMU's exact attitude.
+and field, and is scored against the IMU's exact attitude. With a sensor timing it sees the
+messages as the driver delivers them, with their stamps, and each estimate is scored against
+the exact attitude at its stamp.
 """
 
 import json
@@ -16,13 +18,12 @@ import numpy
 from numpy.typing import NDArray
 
 from .campaign_file import load_factory
-from .runs import EstimatorError, METRICS, run_ticks, RunResult, RunSpec
+from .runs import EstimatorError, first_fields, METRICS, run_ticks, RunResult, RunSpec
 from ..algebra.rotation import conjugate, multiply, to_rotation_vector
 from ..algebra.timebase import ns_to_seconds
-from ..errors import quoted
+from ..errors import ParameterError, quoted
 from ..estimators.attitude import ALGORITHMS, Propagator
-from ..imu.stream import ImuStream
-from ..motion.ticks import TickBlock
+from ..imu.stream import ImuStream, MotionTruth, StreamBlock
 from ..scoring.attitude_errors import attitude_error, tilt_and_yaw
 from ..scoring.consistency import nees, NeesStatistics
 from ..scoring.error_statistics import ErrorStatistics
@@ -43,19 +44,41 @@ class _Builtin:
 
     def __init__(self, name: str, initial: Array, dt: float) -> None:
         self.propagator = Propagator(ALGORITHMS[name], initial, dt)
+        self.last_stamp_ns = 0  # the initial attitude's: model time 0
 
     def __call__(self, first: int, measured: Array) -> Tuple[NDArray[numpy.int64], Array,
                                                              Optional[Array]]:
         updates = self.propagator.feed(measured)
         return updates.ticks, updates.quaternions, None
 
+    def stamped(self, rates: Array, stamps_ns: NDArray[numpy.int64]
+                ) -> Tuple[NDArray[numpy.int64], Array]:
+        """
+        Integrate delivered messages over their stamp intervals, as a strapdown trusting them.
+
+        Message k's increment is its rate times ``stamp_k - stamp_(k-1)`` (from 0 for the
+        first): a duplicate, stamped as its original, adds nothing; a drop's gap is covered by
+        the next sample's rate; a stamp earlier than the one before is a negative interval.
+
+        :param rates: each message's measured rate, rad/s, (M, 3).
+        :param stamps_ns: each message's stamp, int64 ns of model time, (M,).
+        :returns: the messages completing an update (from 1, counted over the run) and the
+            estimates there.
+        """
+        intervals = numpy.diff(stamps_ns, prepend=self.last_stamp_ns)
+        if len(stamps_ns):
+            self.last_stamp_ns = int(stamps_ns[-1])
+        updates = self.propagator.feed(rates * ns_to_seconds(intervals)[:, None])
+        return updates.ticks, updates.quaternions
+
 
 class _User:
     """A user's step function, checked: one real unit quaternion (and covariance) per tick."""
 
-    def __init__(self, step: StepFunction, name: str) -> None:
+    def __init__(self, step: StepFunction, name: str, unit: str = 'tick') -> None:
         self.step = step
         self.name = name
+        self.unit = unit  # what an estimate is of, in the messages: a tick or a message
 
     def __call__(self, first: int, stamps: NDArray[numpy.int64], dtheta: Array,
                  dv: Optional[Array], mag: Optional[Array]
@@ -69,7 +92,7 @@ class _User:
                                      f'{len(output)}; expected quaternions or (quaternions, '
                                      'covariances)')
             output, covariances = output
-        quaternions = self._real('quaternions', output, (count, 4), 'one per tick')
+        quaternions = self._real('quaternions', output, (count, 4), f'one per {self.unit}')
         self._check_unit(first, quaternions)
         if covariances is not None:
             covariances = self._real('covariances', covariances, (count, 3, 3), '')
@@ -101,7 +124,8 @@ class _User:
         others = int(bad.sum()) - 1
         raise EstimatorError(
             f'estimator {quoted(self.name)} returned {quoted(quaternions[index].tolist())} at '
-            f'tick {first + index}' + (f' (and {others} more in its block)' if others else '')
+            f'{self.unit} {first + index}' + (f' (and {others} more in its block)' if others
+                                              else '')
             + f'; expected finite unit quaternions, | |q| - 1 | <= {UNIT_TOLERANCE:g}')
 
 
@@ -152,7 +176,8 @@ def _setup(spec: RunSpec, config: Any, initial: Array, errors: Any) -> Dict[str,
             'accel_noise_density': tuple(errors.accel.noise_density),
             'mag_noise_density': tuple(errors.mag.noise_density),
             'navigation': None if config.motion is None else config.description(0).navigation,
-            'motion': spec.motion, 'grade': spec.grade}
+            'motion': spec.motion, 'grade': spec.grade,
+            'timing': None if spec.timing is None else spec.timing.as_dict()}
 
 
 def compute_run(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any]) -> RunResult:
@@ -168,9 +193,7 @@ def compute_run(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any]) -> R
         (:func:`quat_ref_node.parameters.resolve`).
     """
     start = time.perf_counter()
-    row: Dict[str, Any] = {'key': spec.key(), 'motion': spec.motion, 'grade': spec.grade,
-                           'seed': spec.seed, 'duration_s': spec.duration, 'ticks': 0,
-                           'estimator': spec.estimator.name, 'status': 'ok', 'message': ''}
+    row = first_fields(spec)
     try:
         result = _compute(spec, resolve, row)
     except Exception as error:  # a user's estimator may raise anything: the run fails alone
@@ -180,6 +203,66 @@ def compute_run(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any]) -> R
     elapsed = time.perf_counter() - start
     row.update(compute_s=elapsed, ticks_per_s=row['ticks'] / elapsed if elapsed > 0 else 0.0)
     return result
+
+
+#: A block's estimates: the ticks (or messages' samples) they are of, the truth they are
+#: scored against and its stamps, the quaternions and the covariances (or None).
+Estimates = Tuple[NDArray[numpy.int64], Array, NDArray[numpy.int64], Array, Optional[Array]]
+
+
+def _on_ticks(block: StreamBlock, estimator: Any, dt_ns: int) -> Estimates:
+    """Run the estimator on a block's ticks (the ideal timing); score at the ticks' ends."""
+    measured = block.measured
+    if isinstance(estimator, _Builtin):
+        ticks, quaternions, covariances = estimator(block.first, measured.measured_increments)
+    else:
+        ticks, quaternions, covariances = estimator(
+            block.first, block.truth.stamps_ns, measured.measured_increments,
+            measured.measured_velocity_increments, measured.measured_magnetic_field)
+    return (ticks, block.truth.quaternions[ticks - block.first], ticks * dt_ns, quaternions,
+            covariances)
+
+
+def _on_messages(block: StreamBlock, estimator: Any, before: int,
+                 truth: MotionTruth) -> Estimates:
+    """
+    Run the estimator on a block's delivered messages; score each at its stamp.
+
+    :param block: the block, with its ``delivered`` messages.
+    :param estimator: a :class:`_Builtin` or :class:`_User`.
+    :param before: the messages of the blocks before.
+    :param truth: the stream's truth, for the attitude at the stamps.
+    """
+    delivered, measured = block.delivered, block.measured
+    rows, stamps = delivered.rows, delivered.stamps_ns
+    if isinstance(estimator, _Builtin):
+        done, quaternions = estimator.stamped(measured.measured_rates[rows], stamps)
+        covariances = None
+    else:
+        dv, mag = measured.measured_velocity_increments, measured.measured_magnetic_field
+        done, quaternions, covariances = estimator(
+            before + 1, stamps, measured.measured_increments[rows],
+            None if dv is None else dv[rows], None if mag is None else mag[rows])
+    index = done - before - 1
+    stamps = stamps[index]
+    if len(stamps) and stamps.min() < 0:
+        raise ParameterError('timing stamp', int(stamps.min()), 'a stamp at or after model '
+                             'time 0, where the truth starts')
+    return (delivered.samples[index], truth_at_stamps(truth, stamps), stamps, quaternions,
+            covariances)
+
+
+def truth_at_stamps(truth: MotionTruth, stamps_ns: NDArray[numpy.int64]) -> Array:
+    """
+    Return the IMU's exact attitude at stamps of model time (on the ticks, the ticks' bits).
+
+    :param truth: the stream's truth (its model, timebase and navigation-grade motion).
+    :param stamps_ns: the stamps, int64 ns, at or after model time 0.
+    """
+    t0_ns, dt_ns = truth.timebase.t0_ns, truth.timebase.dt_ns
+    if truth.motion is not None:
+        return truth.motion.truth_at_stamps(stamps_ns, t0_ns, dt_ns).imu_quaternion
+    return truth.model.quaternion_at_stamps(stamps_ns, t0_ns, dt_ns)
 
 
 def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
@@ -192,33 +275,30 @@ def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
     row['ticks'] = ticks
     timebase = config.timebase(0)
     errors = ErrorModelSpec.from_dict({**json.loads(spec.errors), 'seed': spec.seed})
+    timing = None if spec.timing is None else spec.timing.at(dt_ns, spec.seed)
     stream = ImuStream.of(config.model, timebase, config.modelled_gravity, config.motion,
-                          ImuErrorModel(errors, timebase), config.magnetometer)
+                          ImuErrorModel(errors, timebase), config.magnetometer, timing)
     initial = stream.initial_truth().quaternions[0]
-    estimator = spec.estimator
-    if estimator.builtin:
-        builtin = _Builtin(estimator.builtin, initial, timebase.dt)
+    if spec.estimator.builtin:
+        estimator: Any = _Builtin(spec.estimator.builtin, initial, timebase.dt)
     else:
-        factory = load_factory(estimator.entry_point, estimator.path)
-        user = _User(factory(_setup(spec, config, initial, errors)), estimator.name)
+        factory = load_factory(spec.estimator.entry_point, spec.estimator.path)
+        estimator = _User(factory(_setup(spec, config, initial, errors)), spec.estimator.name,
+                          'tick' if timing is None else 'message')
     statistics = {part: ErrorStatistics() for part in ('angle', 'tilt', 'yaw')}
     nees_statistics = NeesStatistics()
     marks = checkpoint_ticks(ticks, spec.checkpoints)
     checkpoints = _Checkpoints(marks)
-    estimates = 0
+    estimates = messages = 0
     for block in stream.blocks(1, ticks, spec.block_size):
-        measured = block.measured
-        if estimator.builtin:
-            est_ticks, quaternions, covariances = builtin(block.first,
-                                                          measured.measured_increments)
+        if timing is None:
+            scored = _on_ticks(block, estimator, dt_ns)
         else:
-            est_ticks, quaternions, covariances = user(
-                block.first, block.truth.stamps_ns, measured.measured_increments,
-                measured.measured_velocity_increments, measured.measured_magnetic_field)
-        estimates += len(est_ticks)
-        values = _score(block.truth, est_ticks, quaternions, covariances, statistics,
-                        nees_statistics, dt_ns)
-        checkpoints.add(block.first + block.count - 1, est_ticks, values[0], values[1])
+            scored = _on_messages(block, estimator, messages, stream.truth)
+            messages += block.delivered.messages
+        estimates += len(scored[0])
+        values = _score(*scored[1:], statistics, nees_statistics)
+        checkpoints.add(block.first + block.count - 1, scored[0], values[0], values[1])
     angle = statistics['angle'].summary()
     tilt = statistics['tilt'].split_summary() or {}
     yaw = statistics['yaw'].split_summary() or {}
@@ -243,20 +323,18 @@ def _or_nan(value: Optional[float]) -> float:
     return math.nan if value is None else float(value)
 
 
-def _score(block: TickBlock, ticks: NDArray[numpy.int64], quaternions: Array,
+def _score(truth: Array, stamps: NDArray[numpy.int64], quaternions: Array,
            covariances: Optional[Array], statistics: Dict[str, ErrorStatistics],
-           nees_statistics: NeesStatistics, dt_ns: int) -> Tuple[Array, Array]:
+           nees_statistics: NeesStatistics) -> Tuple[Array, Array]:
     """Add one block's estimates to the statistics; return their angles and NEES."""
-    if len(ticks) == 0:
+    if len(stamps) == 0:
         return numpy.zeros(0), numpy.zeros(0)
-    truth = block.quaternions[ticks - block.first]
     angles = numpy.linalg.norm(attitude_error(truth, quaternions), axis=1)
     tilt, yaw = tilt_and_yaw(truth, quaternions)
-    stamps = ticks * dt_ns
     statistics['angle'].add(stamps, angles)
     statistics['tilt'].add(stamps, tilt)
     statistics['yaw'].add(stamps, yaw)
-    values = numpy.full(len(ticks), numpy.nan)
+    values = numpy.full(len(stamps), numpy.nan)
     if covariances is not None:
         # The covariance is about the reference axes: the error there is e o conj(truth).
         frame_errors = to_rotation_vector(multiply(quaternions, conjugate(truth)))

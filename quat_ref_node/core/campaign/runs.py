@@ -1,7 +1,8 @@
 """
 Monte Carlo campaigns: the runs, their keys and their results.
 
-A campaign is the product motions x error grades x seeds x durations x estimators; each
+A campaign is the product motions x error grades x sensor timings x seeds x durations x
+estimators (one ideal timing when the campaign sweeps none); each
 element is a :class:`RunSpec`, a few hundred bytes of plain values from which a worker
 recomputes everything (the exact ticks block by block from the measured-IMU stream, the sensor
 errors from the seed), so nothing but specs and :class:`RunResult` summaries travel between
@@ -21,7 +22,7 @@ import hashlib
 import itertools
 import json
 import math
-from typing import Any, Dict, Iterator, List, Mapping, Tuple, Union
+from typing import Any, Dict, Iterator, List, Mapping, Optional, Tuple, TYPE_CHECKING, Union
 
 import numpy
 from numpy.typing import NDArray
@@ -30,6 +31,9 @@ from ..algebra.timebase import duration_ticks
 from ..errors import ParameterError, QuatRefError
 from ..estimators.attitude import ALGORITHMS, INCREMENTS
 from ..motion.ticks import DEFAULT_BLOCK
+
+if TYPE_CHECKING:  # the timing's stamps need scipy: loaded only where a run has a timing
+    from ..imu.sensor_timing import SensorTiming
 
 Array = NDArray[numpy.float64]
 
@@ -76,6 +80,41 @@ class EstimatorSpec:
 
 
 @dataclass(frozen=True)
+class CampaignTiming:
+    """
+    One sensor timing of a campaign: a preset and the timing fields that replace its values.
+
+    The seed of its draws is the run's seed (each timing draw has its own counter-based
+    stream, none shared with the sensor errors: docs/timing.md §11).
+
+    :param name: its name in the results.
+    :param preset: a timing preset (``ideal``, ``usb_fifo``, ...: docs/timing.md §11).
+    :param fields: the fields that replace the preset's (``frequency_error_ppm``, ...),
+        sorted by name.
+    """
+
+    name: str
+    preset: str = 'ideal'
+    fields: Tuple[Tuple[str, Any], ...] = ()
+
+    def as_dict(self) -> Dict[str, Any]:
+        """Return the timing as JSON values (its part of a run key)."""
+        return {'name': self.name, 'preset': self.preset, 'fields': dict(self.fields)}
+
+    def at(self, dt_ns: int, seed: int, name: str = 'timing') -> Optional['SensorTiming']:
+        """
+        Return the sensor timing at a tick length and seed, or None when it is ideal.
+
+        :param dt_ns: the motion's tick, ns.
+        :param seed: the seed of its draws: the run's.
+        :param name: the prefix of its fields in the messages (``timings[2]``).
+        :raises ParameterError: naming ``<name>.<field>`` and the allowed range.
+        """
+        from ..imu.sensor_timing import timing_of  # the stamps' fit needs scipy
+        return timing_of(self.preset, dt_ns, dict(self.fields), seed, name)
+
+
+@dataclass(frozen=True)
 class RunSpec:
     """
     Everything one run depends on; its :meth:`key` names its result.
@@ -91,6 +130,8 @@ class RunSpec:
     :param block_size: ticks per block (the blocks set the rounding of some algorithms, so
         they are part of the key).
     :param checkpoints: time points kept for the plots.
+    :param timing: the sensor timing of a campaign that sweeps them, or None: the ideal
+        timing, and nothing of it in the key (a campaign without ``timings:``).
     """
 
     motion: str
@@ -102,6 +143,7 @@ class RunSpec:
     estimator: EstimatorSpec
     block_size: int = DEFAULT_BLOCK
     checkpoints: int = DEFAULT_CHECKPOINTS
+    timing: Optional[CampaignTiming] = None
 
     def parameters(self, errors: bool = True) -> Dict[str, Any]:
         """
@@ -114,6 +156,8 @@ class RunSpec:
                   'seed': self.seed, 'duration': self.duration,
                   'estimator': self.estimator.as_dict(), 'block_size': self.block_size,
                   'checkpoints': self.checkpoints}
+        if self.timing is not None:
+            values['timing'] = self.timing.as_dict()
         if errors:
             values['errors'] = json.loads(self.errors)
         return values
@@ -129,7 +173,8 @@ class RunSpec:
 
     def label(self) -> str:
         """Return a short description for messages."""
-        return (f'motion={self.motion} grade={self.grade} seed={self.seed} '
+        timing = '' if self.timing is None else f' timing={self.timing.name}'
+        return (f'motion={self.motion} grade={self.grade}{timing} seed={self.seed} '
                 f'duration={self.duration:g} estimator={self.estimator.name}')
 
 
@@ -151,6 +196,34 @@ TIMINGS = ('compute_s', 'ticks_per_s')
 #: The parameter fields of a row.
 PARAMETER_FIELDS = ('key', 'motion', 'grade', 'seed', 'duration_s', 'ticks', 'estimator',
                     'status', 'message')
+#: The field of a row that names its timing, after ``grade``: only in a campaign with timings.
+TIMING_FIELD = 'timing'
+
+
+def parameter_fields(timed: bool) -> Tuple[str, ...]:
+    """
+    Return the parameter fields of a row: :data:`PARAMETER_FIELDS`, and the timing's.
+
+    :param timed: the campaign sweeps timings (``timings:``).
+    """
+    if not timed:
+        return PARAMETER_FIELDS
+    after = PARAMETER_FIELDS.index('grade') + 1
+    return PARAMETER_FIELDS[:after] + (TIMING_FIELD,) + PARAMETER_FIELDS[after:]
+
+
+def first_fields(spec: RunSpec) -> Dict[str, Any]:
+    """
+    Return a run's parameter fields before it is computed: ticks 0, status ok.
+
+    :param spec: the run.
+    """
+    row: Dict[str, Any] = {'key': spec.key(), 'motion': spec.motion, 'grade': spec.grade}
+    if spec.timing is not None:
+        row[TIMING_FIELD] = spec.timing.name
+    row.update(seed=spec.seed, duration_s=spec.duration, ticks=0,
+               estimator=spec.estimator.name, status='ok', message='')
+    return row
 
 
 @dataclass
@@ -159,7 +232,8 @@ class RunResult:
     One run's summary: its row and the error at the checkpoints (a few kB).
 
     :param key: the run's key.
-    :param row: :data:`PARAMETER_FIELDS`, :data:`METRICS` and :data:`TIMINGS` by name;
+    :param row: :data:`PARAMETER_FIELDS` (and :data:`TIMING_FIELD` with a timing),
+        :data:`METRICS` and :data:`TIMINGS` by name;
         ``status`` is ``'ok'`` or ``'failed'`` (then ``message`` says why).
     :param checkpoint_times: the checkpoint times, s.
     :param checkpoint_angles: the error angle of the latest estimate at each, rad (NaN
@@ -235,14 +309,14 @@ class RunGrid(Sequence[RunSpec]):
     """
     The runs of a campaign, each made when asked for: a product held as its factors.
 
-    The order is motions outermost, then grades, durations, estimators, seeds; ``grid[i]``
-    is the i-th run of that order without making the others, so a campaign of millions of
-    runs is counted, priced and refused before it takes any memory.
+    The order is motions outermost, then grades, timings, durations, estimators, seeds;
+    ``grid[i]`` is the i-th run of that order without making the others, so a campaign of
+    millions of runs is counted, priced and refused before it takes any memory.
     """
 
     def __init__(self, motions: Sequence, grades: Sequence, durations: Sequence,
                  estimators: Sequence, seeds: Sequence, block_size: int,
-                 checkpoints: int) -> None:
+                 checkpoints: int, timings: Sequence = (None,)) -> None:
         """
         Hold the factors.
 
@@ -253,17 +327,25 @@ class RunGrid(Sequence[RunSpec]):
         :param seeds: the seeds (a range is kept as one).
         :param block_size: ticks per block.
         :param checkpoints: time points kept per run.
+        :param timings: the :class:`CampaignTiming` s, or ``(None,)``: a campaign without
+            ``timings:``, each run of the ideal timing with nothing of it in its key.
         """
         self.motions = tuple(motions)
         self.grades = tuple(grades)
+        self.timings = tuple(timings)
         self.durations = tuple(durations)
         self.estimators = tuple(estimators)
         self.seeds = seeds
         self.block_size = block_size
         self.checkpoints = checkpoints
         # Innermost last: an index is these digits, in this mixed radix.
-        self._factors = (self.motions, self.grades, self.durations, self.estimators,
-                         self.seeds)
+        self._factors = (self.motions, self.grades, self.timings, self.durations,
+                         self.estimators, self.seeds)
+
+    @property
+    def timed(self) -> bool:
+        """Return whether the campaign sweeps timings: its rows name theirs."""
+        return self.timings != (None,)
 
     def __len__(self) -> int:
         """Return the number of runs."""
@@ -288,11 +370,13 @@ class RunGrid(Sequence[RunSpec]):
         """Return the runs in order, one at a time."""
         return itertools.starmap(self._run, itertools.product(*self._factors))
 
-    def _run(self, motion: CampaignMotion, grade: Tuple[str, str], duration: float,
-             estimator: EstimatorSpec, seed: int) -> RunSpec:
+    def _run(self, motion: CampaignMotion, grade: Tuple[str, str],
+             timing: Optional[CampaignTiming], duration: float, estimator: EstimatorSpec,
+             seed: int) -> RunSpec:
         return RunSpec(motion=motion.name, motion_values=motion.values, grade=grade[0],
                        errors=grade[1], seed=seed, duration=duration, estimator=estimator,
-                       block_size=self.block_size, checkpoints=self.checkpoints)
+                       block_size=self.block_size, checkpoints=self.checkpoints,
+                       timing=timing)
 
     def ticks_at(self, index: int) -> int:
         """
@@ -302,12 +386,14 @@ class RunGrid(Sequence[RunSpec]):
         """
         position = range(len(self))[index] // (len(self.estimators) * len(self.seeds))
         duration = self.durations[position % len(self.durations)]
-        motion = self.motions[position // (len(self.durations) * len(self.grades))]
+        motion = self.motions[position // (len(self.durations) * len(self.timings)
+                                           * len(self.grades))]
         return run_ticks(duration, motion.dt_ns)
 
     def ticks(self) -> int:
         """Return the ticks of all the runs together."""
-        per_motion_and_duration = len(self.grades) * len(self.estimators) * len(self.seeds)
+        per_motion_and_duration = (len(self.grades) * len(self.timings) * len(self.estimators)
+                                   * len(self.seeds))
         return per_motion_and_duration * sum(run_ticks(duration, motion.dt_ns)
                                              for motion in self.motions
                                              for duration in self.durations)
@@ -323,7 +409,8 @@ class Campaign:
     """
     A validated campaign: the runs in a fixed order.
 
-    :param runs: every run, motions outermost, then grades, durations, estimators, seeds.
+    :param runs: every run, motions outermost, then grades, timings, durations, estimators,
+        seeds.
     """
 
     runs: RunGrid

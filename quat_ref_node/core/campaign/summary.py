@@ -6,7 +6,7 @@ from typing import Any, Callable, Dict, Iterable, List, Tuple
 import numpy
 from numpy.typing import NDArray
 
-from .runs import RunResult
+from .runs import RunResult, TIMING_FIELD
 from ..scoring.consistency import NEES_CONFIDENCE, NEES_DOF
 
 Array = NDArray[numpy.float64]
@@ -16,11 +16,23 @@ PERCENTILES = (5.0, 50.0, 95.0)
 #: Two-sided confidence of the intervals of the means.
 MEAN_CONFIDENCE = 0.95
 
-#: What a summary groups runs by.
+#: What a summary groups runs by (and their timing, in a campaign with timings).
 GROUP_FIELDS = ('estimator', 'grade', 'motion', 'duration_s')
 #: The metrics a summary describes.
 SUMMARY_METRICS = ('rms_rad', 'max_rad', 'final_rad', 'drift_rad_per_s', 'tilt_rms_rad',
                    'yaw_rms_rad', 'nees_mean')
+
+
+def group_fields(timed: bool) -> Tuple[str, ...]:
+    """
+    Return the fields a summary groups runs by: :data:`GROUP_FIELDS`, the timing after grade.
+
+    :param timed: the campaign sweeps timings (its rows have :data:`TIMING_FIELD`).
+    """
+    if not timed:
+        return GROUP_FIELDS
+    after = GROUP_FIELDS.index('grade') + 1
+    return GROUP_FIELDS[:after] + (TIMING_FIELD,) + GROUP_FIELDS[after:]
 
 
 def student_quantile() -> Callable[[Any, Any], Any]:
@@ -66,12 +78,17 @@ class CampaignSummary:
         merged.runs = {**self.runs, **other.runs}
         return merged
 
+    def group_fields(self) -> Tuple[str, ...]:
+        """Return the fields the runs are grouped by (:func:`group_fields`)."""
+        return group_fields(any(TIMING_FIELD in result.row for result in self.runs.values()))
+
     def groups(self) -> Dict[Tuple[Any, ...], List[RunResult]]:
-        """Return the runs of each group of :data:`GROUP_FIELDS`, in key order."""
+        """Return the runs of each group of :meth:`group_fields`, in key order."""
+        fields = self.group_fields()
         grouped: Dict[Tuple[Any, ...], List[RunResult]] = {}
         for key in sorted(self.runs):
             result = self.runs[key]
-            grouped.setdefault(tuple(result.row[f] for f in GROUP_FIELDS), []).append(result)
+            grouped.setdefault(tuple(result.row[f] for f in fields), []).append(result)
         return dict(sorted(grouped.items(), key=lambda item: tuple(map(str, item[0]))))
 
     def table(self) -> List[Dict[str, Any]]:
@@ -83,8 +100,9 @@ class CampaignSummary:
         """
         stdtrit = student_quantile()
         rows = []
+        fields = self.group_fields()
         for group, results in self.groups().items():
-            row: Dict[str, Any] = dict(zip(GROUP_FIELDS, group))
+            row: Dict[str, Any] = dict(zip(fields, group))
             row['runs'] = len(results)
             for metric in SUMMARY_METRICS:
                 values = numpy.array([r.row[metric] for r in results], dtype=float)
