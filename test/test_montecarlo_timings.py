@@ -25,7 +25,6 @@ import yaml
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLES = os.path.join(REPOSITORY, 'examples')
-QUAT_REF = os.path.join(os.path.dirname(sys.executable), 'quat_ref')
 #: A spin about the body x axis at omega_s + omega_p = 0.75 rad/s (precession, theta 0).
 RATE = 0.75
 SPIN = {'name': 'spin', 'model': 'precession', 'omega_s': 0.5, 'omega_p': 0.25, 'theta': 0.0,
@@ -181,8 +180,12 @@ def test_a_jittered_timing_needs_an_offset_that_keeps_every_seeds_sample_0_after
 
 def run_command(campaign: str, out: str, engine: list) -> tuple:
     """Run the campaign on an engine; return runs.csv's header and rows (no timings), summary."""
-    completed = subprocess.run([QUAT_REF, 'montecarlo', campaign, '--out', out, '--format',
-                                'csv', *engine], capture_output=True, text=True, timeout=600)
+    # This tree's package, in the command and its workers (not an installed one).
+    environment = {**os.environ, 'PYTHONPATH': REPOSITORY}
+    completed = subprocess.run([sys.executable, '-m', 'quat_ref_node.cli', 'montecarlo',
+                                campaign, '--out', out, '--format', 'csv', *engine],
+                               capture_output=True, text=True, timeout=600, cwd=REPOSITORY,
+                               env=environment)
     assert completed.returncode == 0, completed.stderr
     with open(os.path.join(out, 'runs.csv'), encoding='utf-8', newline='') as stream:
         rows = list(csv.reader(stream))

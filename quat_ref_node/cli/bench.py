@@ -1,6 +1,10 @@
 """
 ``quat_ref bench``: run strapdown algorithms on exact increments and tabulate their errors.
 
+With a sensor timing (``timing.*``) the attitude algorithms read the delivered messages: each
+sample's exact mean rate times its stamp interval, scored against the exact attitude at the
+stamps (docs/timing.md §11).
+
 The attitude algorithms by default; with ``--strapdown``, the velocity and position algorithms
 of :mod:`quat_ref_node.core.estimators.strapdown` on the exact increments and velocity
 increments of the configured navigation-grade motion (docs/model.md §12, §15).
@@ -19,7 +23,8 @@ from . import CommandError, EXIT_STATUS
 from .common import add_config_options, configured_ticks, load_config, model_title, Progress
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import ParameterError
-from ..core.estimators.attitude import AlgorithmResult, ALGORITHMS, evaluate, select_algorithms
+from ..core.estimators.attitude import (AlgorithmResult, ALGORITHMS, evaluate, INCREMENTS,
+                                        select_algorithms)
 from ..core.estimators.strapdown import (evaluate_strapdown, LocalFrame, NavigationStates,
                                          select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
 from ..core.imu.stream import ImuStream
@@ -337,7 +342,7 @@ def run_strapdown(args: argparse.Namespace) -> int:
     except ParameterError as error:
         raise CommandError(f'--strapdown: {error}') from None
     config = load_config(args, extra={'duration': args.duration})
-    config.require_ideal_timing('quat_ref bench')
+    config.require_ideal_timing('quat_ref bench --strapdown')
     ticks = configured_ticks(config, args.duration, 'bench --params config/navigation.yaml')
     check_enough_ticks(ticks, algorithms, config.dt_ns)
     motion = bench_motion(config)
@@ -368,6 +373,19 @@ def run_strapdown(args: argparse.Namespace) -> int:
     return 0
 
 
+def timing_title(config: Any) -> str:
+    """
+    Return the heading's line of the sensor timing, or ``''`` for the ideal one.
+
+    :param config: the configuration (:class:`~quat_ref_node.parameters.GyroConfig`).
+    """
+    if config.timing is None:
+        return ''
+    values = ', '.join(f'{name} = {value}' for name, value in config.timing.values().items())
+    return (f'\nsensor timing {config.timing_preset} ({values}): the rate of each message x its '
+            'stamp interval, scored at the stamps')
+
+
 def run(args: argparse.Namespace) -> int:
     """
     Run the algorithms and report; return the exit status.
@@ -380,24 +398,29 @@ def run(args: argparse.Namespace) -> int:
         require_matplotlib('--plot')
     algorithms = select_algorithms('all' if args.algorithms is None else args.algorithms)
     config = load_config(args, extra={'duration': args.duration})
-    config.require_ideal_timing('quat_ref bench')
+    if config.timing is not None and args.algorithms is None:
+        # A message carries no rate at the tick instants: all, with a timing, is all it feeds.
+        algorithms = [algorithm for algorithm in algorithms if algorithm.reads == INCREMENTS]
     ticks = configured_ticks(config, args.duration, 'bench --params config/coning.yaml')
     check_enough_ticks(ticks, algorithms, config.dt_ns)
     duration = ns_to_seconds(ticks * config.dt_ns)
     progress = Progress(ticks, f'bench ({len(algorithms)} algorithms)')
     results = evaluate(config.model, config.timebase(0), ticks, algorithms,
-                       progress=progress.update)
+                       progress=progress.update, timing=config.timing)
     progress.close()
     title = f'{model_title(config)}, {duration:g} s'
     if args.format == 'table':
-        write_table(sys.stdout, results, f'quat_ref bench: {title} ({ticks} ticks)')
+        write_table(sys.stdout, results, f'quat_ref bench: {title} ({ticks} ticks)'
+                    + timing_title(config))
     elif args.format == 'csv':
         write_csv(sys.stdout, map(result_fields, results), FIELDS)
     else:
-        write_json(sys.stdout, results, {
-            'model': config.model_name, 'parameters': config.model_parameters,
-            'dt': ns_to_seconds(config.dt_ns), 'dt_ns': config.dt_ns, 'ticks': ticks,
-            'duration': duration})
+        header = {'model': config.model_name, 'parameters': config.model_parameters,
+                  'dt': ns_to_seconds(config.dt_ns), 'dt_ns': config.dt_ns, 'ticks': ticks,
+                  'duration': duration}
+        if config.timing is not None:
+            header['timing'] = {'preset': config.timing_preset, **config.timing.values()}
+        write_json(sys.stdout, results, header)
     if args.plot:
         save_png(draw_errors(results, title), args.plot)
         print(f'wrote {args.plot}', file=sys.stderr)

@@ -21,8 +21,9 @@ from .campaign_file import load_factory
 from .runs import EstimatorError, first_fields, METRICS, run_ticks, RunResult, RunSpec
 from ..algebra.rotation import conjugate, multiply, to_rotation_vector
 from ..algebra.timebase import ns_to_seconds
-from ..errors import ParameterError, quoted
-from ..estimators.attitude import ALGORITHMS, Propagator
+from ..errors import quoted
+from ..estimators.attitude import (ALGORITHMS, Propagator, require_stamps_from_start,
+                                   stamp_increments)
 from ..imu.stream import ImuStream, MotionTruth, StreamBlock
 from ..scoring.attitude_errors import attitude_error, tilt_and_yaw
 from ..scoring.consistency import nees, NeesStatistics
@@ -54,21 +55,17 @@ class _Builtin:
     def stamped(self, rates: Array, stamps_ns: NDArray[numpy.int64]
                 ) -> Tuple[NDArray[numpy.int64], Array]:
         """
-        Integrate delivered messages over their stamp intervals, as a strapdown trusting them.
-
-        Message k's increment is its rate times ``stamp_k - stamp_(k-1)`` (from 0 for the
-        first): a duplicate, stamped as its original, adds nothing; a drop's gap is covered by
-        the next sample's rate; a stamp earlier than the one before is a negative interval.
+        Integrate delivered messages over their stamp intervals (:func:`stamp_increments`).
 
         :param rates: each message's measured rate, rad/s, (M, 3).
         :param stamps_ns: each message's stamp, int64 ns of model time, (M,).
         :returns: the messages completing an update (from 1, counted over the run) and the
             estimates there.
         """
-        intervals = numpy.diff(stamps_ns, prepend=self.last_stamp_ns)
+        increments = stamp_increments(rates, stamps_ns, self.last_stamp_ns)
         if len(stamps_ns):
             self.last_stamp_ns = int(stamps_ns[-1])
-        updates = self.propagator.feed(rates * ns_to_seconds(intervals)[:, None])
+        updates = self.propagator.feed(increments)
         return updates.ticks, updates.quaternions
 
 
@@ -245,9 +242,7 @@ def _on_messages(block: StreamBlock, estimator: Any, before: int,
             None if dv is None else dv[rows], None if mag is None else mag[rows])
     index = done - before - 1
     stamps = stamps[index]
-    if len(stamps) and stamps.min() < 0:
-        raise ParameterError('timing stamp', int(stamps.min()), 'a stamp at or after model '
-                             'time 0, where the truth starts')
+    require_stamps_from_start(stamps)
     return (delivered.samples[index], truth_at_stamps(truth, stamps), stamps, quaternions,
             covariances)
 

@@ -24,7 +24,8 @@ the error angle.
 
 from dataclasses import dataclass, field
 import math
-from typing import Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, TypeVar
+from typing import (Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple,
+                    TYPE_CHECKING, TypeVar)
 
 import numpy
 from numpy.typing import ArrayLike, NDArray
@@ -37,6 +38,9 @@ from ..motion.models import ReferenceModel
 from ..motion.ticks import DEFAULT_BLOCK
 from ..scoring.attitude_errors import attitude_error
 from ..scoring.error_statistics import LinearFit
+
+if TYPE_CHECKING:  # the timing's stamps need scipy: loaded only where a run has a timing
+    from ..imu.sensor_timing import SensorTiming
 
 #: An entry of a registry of algorithms, selected by name.
 Named = TypeVar('Named')
@@ -466,12 +470,12 @@ class _Tracker:
         self.final_error = numpy.full(3, numpy.nan)
         self.updates = 0
 
-    def add(self, updates: Updates, truth: Array) -> None:
+    def add(self, updates: Updates, truth: Array, stamps_ns: NDArray[numpy.int64]) -> None:
         if len(updates.ticks) == 0:
             return
         error = attitude_error(truth, updates.quaternions)
         angle = numpy.linalg.norm(error, axis=1)
-        times = ns_to_seconds(updates.ticks * self.dt_ns)
+        times = ns_to_seconds(stamps_ns)
         self.fit.add(times, numpy.column_stack([error, angle]))
         self.envelope.add(times, angle)
         self.max_error = numpy.maximum(self.max_error, numpy.max(numpy.abs(error), axis=0))
@@ -493,10 +497,38 @@ class _Tracker:
             plot_times=plot_times, plot_angles=plot_angles)
 
 
+def stamp_increments(rates: Array, stamps_ns: NDArray[numpy.int64], previous_ns: int) -> Array:
+    """
+    Return what a strapdown trusting the stamps integrates: each rate times its stamp interval.
+
+    Message k's increment is ``rate_k (stamp_k - stamp_(k-1))``: a duplicate, stamped as its
+    original, adds nothing; a dropped sample's time is covered by the next one's rate; a stamp
+    earlier than the one before gives a negative interval, integrated as it is.
+
+    :param rates: each message's rate, rad/s, (M, 3).
+    :param stamps_ns: each message's stamp, int64 ns, (M,).
+    :param previous_ns: the stamp before the first (0, the initial attitude's, at the start).
+    """
+    return rates * ns_to_seconds(numpy.diff(stamps_ns, prepend=previous_ns))[:, None]
+
+
+def require_stamps_from_start(stamps_ns: NDArray[numpy.int64]) -> None:
+    """
+    Refuse stamps before model time 0: an estimate there has no truth to be scored against.
+
+    :param stamps_ns: the stamps of the estimates, int64 ns of model time.
+    :raises ParameterError: naming the earliest.
+    """
+    if len(stamps_ns) and stamps_ns.min() < 0:
+        raise ParameterError('timing stamp', int(stamps_ns.min()), 'a stamp at or after model '
+                             'time 0, where the truth starts')
+
+
 def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
              algorithms: Iterable[Algorithm], plot_points: int = 2000,
              block_size: int = DEFAULT_BLOCK,
-             progress: Optional[Callable[[int], None]] = None) -> List[AlgorithmResult]:
+             progress: Optional[Callable[[int], None]] = None,
+             timing: Optional['SensorTiming'] = None) -> List[AlgorithmResult]:
     """
     Run every algorithm from the true attitude at tick 0 over ``ticks`` ticks; return errors.
 
@@ -505,6 +537,11 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
     bounded however long the run; every algorithm sees the same blocks. Ticks after the last
     complete update of an algorithm are not used by it.
 
+    With a sensor timing the algorithms read the messages the driver delivers: each sample's
+    exact mean rate over its true interval times its stamp interval
+    (:func:`stamp_increments`), and each update is scored against the exact attitude at the
+    stamp of its last message: what a strapdown that trusts the stamps achieves.
+
     :param model: the reference model.
     :param timebase: the tick length (its stamp origin is irrelevant here).
     :param ticks: the number of ticks, >= 1.
@@ -512,6 +549,9 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
     :param plot_points: about how many points of the error angle to keep per algorithm.
     :param block_size: ticks per block.
     :param progress: called with the number of ticks done after each block.
+    :param timing: the sensor's timing, or None: each sample on its tick, stamped exactly.
+    :raises ParameterError: for a rate-fed algorithm with a timing (a message carries no rate
+        at the tick instants), or a stamp before model time 0.
     """
     ticks = require_int('ticks', ticks, 1, 10**10)
     algorithms = list(algorithms)
@@ -522,15 +562,35 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
     propagators = [Propagator(a, initial, timebase.dt, initial_rate) for a in algorithms]
     trackers = [_Tracker(a, dt_ns, ticks // a.samples, plot_points) for a in algorithms]
     needs_rates = any(a.reads == RATES for a in algorithms)
-    done = 0
-    for block in ImuStream.of(model, timebase).blocks(1, ticks, block_size):
+    if timing is not None and needs_rates:
+        raise ParameterError('algorithms', [a.name for a in algorithms if a.reads == RATES],
+                             'increment-fed algorithms with a sensor timing: a *_rate '
+                             'integrator reads the body rate at the tick instants, which no '
+                             'delivered message carries')
+    done = messages = last_stamp_ns = 0
+    for block in ImuStream.of(model, timebase, timing=timing).blocks(1, ticks, block_size):
         truth = block.truth
-        rates = (rate_harmonics.evaluate_ticks(truth.first, truth.count, dt_ns)
-                 if needs_rates else None)
-        for propagator, tracker in zip(propagators, trackers):
-            samples = rates if propagator.algorithm.reads == RATES else truth.increments
-            updates = propagator.feed(samples)
-            tracker.add(updates, truth.quaternions[updates.ticks - truth.first])
+        if timing is None:
+            rates = (rate_harmonics.evaluate_ticks(truth.first, truth.count, dt_ns)
+                     if needs_rates else None)
+            for propagator, tracker in zip(propagators, trackers):
+                samples = rates if propagator.algorithm.reads == RATES else truth.increments
+                updates = propagator.feed(samples)
+                tracker.add(updates, truth.quaternions[updates.ticks - truth.first],
+                            updates.ticks * dt_ns)
+        else:
+            delivered = block.delivered
+            stamps = delivered.stamps_ns
+            increments = stamp_increments(block.sensed.rates[delivered.rows], stamps,
+                                          last_stamp_ns)
+            for propagator, tracker in zip(propagators, trackers):
+                updates = propagator.feed(increments)
+                at = stamps[updates.ticks - messages - 1]
+                require_stamps_from_start(at)
+                tracker.add(updates, model.quaternion_at_stamps(at, timebase.t0_ns, dt_ns), at)
+            messages += delivered.messages
+            if delivered.messages:
+                last_stamp_ns = int(stamps[-1])
         done += truth.count
         if progress is not None:
             progress(done)
