@@ -220,3 +220,24 @@ def test_the_pool_and_two_dask_workers_write_the_same_bytes_for_a_timing_sweep(t
     assert pool[1] == dask[1]
     assert pool[1].splitlines()[0].startswith('estimator,grade,timing,motion,duration_s,runs')
     assert 'rotvec2 / tactical / fifo / coning / 20 s: 3 runs' in pool[2]
+
+
+def test_a_skewed_clock_with_true_stamps_scores_as_the_ideal_campaign_at_its_own_period():
+    """Coning: 200 ppm at dt = 10 ms samples every 9 998 000 ns; the errors are that tick's."""
+    coning = {'name': 'coning', 'model': 'coning', 'alpha': 0.02, 'omega': 30.0}
+    common = {'errors': ['none'], 'seeds': [5], 'estimators': ['rotvec1', 'rotvec2']}
+    timed = parse(document(motions=[{**coning, 'dt': 0.01}], durations=[10.0], timings=[
+        {'name': 'skew_true', 'frequency_error_ppm': SKEW * 1e6, 'policy': 'true'}], **common))
+    own = parse(document(motions=[{**coning, 'dt': 0.009998}], durations=[9.998], timings=None,
+                         **common))
+    nominal = parse(document(motions=[{**coning, 'dt': 0.01}], durations=[10.0], timings=None,
+                             **common))
+    for spec, expected_spec, other_spec in zip(timed, own, nominal):
+        result, expected, other = (compute_run(spec, resolve), compute_run(expected_spec, resolve),
+                                   compute_run(other_spec, resolve))
+        assert result.row['ticks'] == expected.row['ticks'] == 1000
+        assert result.row['estimates'] == expected.row['estimates']
+        for field in ('rms_rad', 'max_rad', 'final_rad', 'tilt_rms_rad', 'yaw_rms_rad'):
+            assert result.row[field] == pytest.approx(expected.row[field], rel=1e-6), field
+        # At the nominal tick the errors differ by far more: the comparison can fail.
+        assert abs(other.row['final_rad'] / expected.row['final_rad'] - 1.0) > 1e-4
