@@ -7,6 +7,7 @@ message's rate over its stamp interval is exact at every stamp whatever the timi
 sums the sensor's increments (rate x nominal dt) is off by the rate times the time the stamps
 differ from the nominal count: ``s |w| t`` for a clock of frequency error ``s`` stamped with
 the samples' true instants, nothing with the sensor's own count, ``|w| dt`` per dropped sample.
+Stamped with its own count, a skewed clock costs an oscillating rate ``s |w| t`` (coning).
 """
 
 import csv
@@ -241,3 +242,29 @@ def test_a_skewed_clock_with_true_stamps_scores_as_the_ideal_campaign_at_its_own
             assert result.row[field] == pytest.approx(expected.row[field], rel=1e-6), field
         # At the nominal tick the errors differ by far more: the comparison can fail.
         assert abs(other.row['final_rad'] / expected.row['final_rad'] - 1.0) > 1e-4
+
+
+def test_a_skewed_clock_stamped_with_its_count_costs_coning_s_times_its_oscillating_rate():
+    """
+    Stamps ``n dt`` from a clock ``s`` fast: the error grows as ``s |w_osc| t``.
+
+    The estimate at stamp ``sigma`` integrates the rates sampled at ``tau = sigma (1 - s)``
+    over the stamp intervals: about one axis its error is ``int_0^sigma w(u (1 - s)) - w(u)
+    du = s (theta(sigma) - sigma w(sigma))`` to first order in s (by parts). A constant rate
+    costs nothing (the spin above); coning's transverse rate, of constant magnitude
+    ``Omega sin(alpha)`` and turning, costs ``s Omega sin(alpha) t``, within ``s |theta_perp|
+    <= 2 s sin(alpha)``.
+    """
+    alpha, omega, duration = 0.1, 3.0, 200.0
+    coning = {'name': 'coning', 'model': 'coning', 'alpha': alpha, 'omega': omega, 'dt': 0.01}
+    runs = parse(document(motions=[coning], durations=[duration], seeds=[1], timings=[
+        {'name': 'skew_sensor', 'frequency_error_ppm': SKEW * 1e6, 'policy': 'sensor'}]))
+    ideal = parse(document(motions=[coning], durations=[duration], seeds=[1], timings=None))
+    rate = omega * math.sin(alpha)
+    for spec, ideal_spec in zip(runs, ideal):
+        result = compute_run(spec, resolve)
+        assert result.row['final_rad'] == pytest.approx(SKEW * rate * duration,
+                                                        abs=2 * SKEW * math.sin(alpha))
+        assert result.row['drift_rad_per_s'] == pytest.approx(SKEW * rate, rel=2e-3)
+        # Without the skew both estimators do far better: the skew's error is what is seen.
+        assert compute_run(ideal_spec, resolve).row['final_rad'] < 0.05 * SKEW * rate * duration
