@@ -21,7 +21,7 @@ import pytest
 from quat_ref_node.core.campaign.campaign_file import parse_campaign
 from quat_ref_node.core.campaign.computation import compute_run
 from quat_ref_node.core.campaign.runs import CampaignError, TIMINGS
-from quat_ref_node.parameters import read_params_file, resolve
+from quat_ref_node.parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
 import yaml
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -53,8 +53,8 @@ def document(**changes) -> dict:
 def parse(values: dict):
     """Return the runs of a campaign document."""
     return parse_campaign(values, REPOSITORY,
-                          lambda path, node: read_params_file(path, node).values,
-                          resolve).runs
+                          lambda path, node: read_params_file(path, node).values, resolve,
+                          [row.name for row in NAVIGATION_PARAMETERS]).runs
 
 
 def fold(angle: float) -> float:
@@ -268,3 +268,23 @@ def test_a_skewed_clock_stamped_with_its_count_costs_coning_s_times_its_oscillat
         assert result.row['drift_rad_per_s'] == pytest.approx(SKEW * rate, rel=2e-3)
         # Without the skew both estimators do far better: the skew's error is what is seen.
         assert compute_run(ideal_spec, resolve).row['final_rad'] < 0.05 * SKEW * rate * duration
+
+
+def test_stamps_on_the_ticks_give_a_user_estimator_the_ideal_runs_bits_navigation_included():
+    """
+    The sensor's count on an exact clock stamps n dt: the same inputs, truth and rows.
+
+    The navigation-grade motion (Earth rate, a circle, lever arm, mounting, magnetometer) and
+    a filter reading dtheta, dv and mag: the timed path's messages, their values and the
+    truth at their stamps are the ticks' own, bit for bit.
+    """
+    common = {'motions': [{'params_file': 'config/navigation.yaml'}], 'errors': ['tactical'],
+              'seeds': [3], 'durations': [5.0], 'estimators': [{
+                  'name': 'complementary', 'path': EXAMPLES,
+                  'entry_point': 'navigation_estimator:make_estimator'}]}
+    timed, = parse(document(**common, timings=[{'name': 'count', 'policy': 'sensor'}]))
+    plain, = parse(document(**common, timings=None))
+    assert timed.timing.at(10_000_000, 3) is not None  # not ideal: the timed path runs
+    timed_result, plain_result = compute_run(timed, resolve), compute_run(plain, resolve)
+    assert timed_result.ok and timed_result.row['estimates'] == plain_result.row['ticks']
+    assert comparable(timed_result) == comparable(plain_result)
