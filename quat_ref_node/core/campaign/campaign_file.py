@@ -11,7 +11,7 @@ import json
 import math
 import os
 import sys
-from typing import Any, Callable, Dict, List, Mapping, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Sequence, Tuple, TYPE_CHECKING
 
 import numpy
 from numpy.typing import NDArray
@@ -21,6 +21,9 @@ from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, CampaignMotion,
 from ..errors import ParameterError, quoted
 from ..imu.timing_presets import TIMING_FIELDS, TIMING_PRESETS
 from ..motion.ticks import DEFAULT_BLOCK
+
+if TYPE_CHECKING:  # the clock's draws need scipy: loaded only with a timing
+    from ..imu.clock import SensorClock
 
 Array = NDArray[numpy.float64]
 
@@ -220,12 +223,12 @@ def parse_timings(entries: Any, motions: Sequence[CampaignMotion], seeds: Sequen
     return timings
 
 
-def _check_first_instants(where: str, clock: Any, seeds: Sequence[int]) -> None:
+def _check_first_instants(where: str, clock: 'SensorClock', seeds: Sequence[int]) -> None:
     """
     Refuse a jittered clock that takes some seed's sample 0 before model time 0.
 
     :param where: the entry, ``timings[1]``.
-    :param clock: its :class:`~quat_ref_node.core.imu.clock.SensorClock` at one seed.
+    :param clock: its clock, at one seed.
     :param seeds: the campaign's seeds (about 55 us each).
     :raises CampaignError: naming ``offset_ns`` and the least offset that every seed allows.
     """

@@ -12,7 +12,7 @@ the exact attitude at its stamp.
 import json
 import math
 import time
-from typing import Any, Callable, Dict, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple, Union
 
 import numpy
 from numpy.typing import NDArray
@@ -70,7 +70,7 @@ class _Builtin:
 
 
 class _User:
-    """A user's step function, checked: one real unit quaternion (and covariance) per tick."""
+    """A user's step function, checked: a real unit quaternion (and covariance) per input."""
 
     def __init__(self, step: StepFunction, name: str, unit: str = 'tick') -> None:
         self.step = step
@@ -202,12 +202,14 @@ def compute_run(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any]) -> R
     return result
 
 
+#: A run's estimator: a built-in algorithm or a user's step function.
+Estimator = Union[_Builtin, _User]
 #: A block's estimates: the ticks (or messages' samples) they are of, the truth they are
 #: scored against and its stamps, the quaternions and the covariances (or None).
 Estimates = Tuple[NDArray[numpy.int64], Array, NDArray[numpy.int64], Array, Optional[Array]]
 
 
-def _on_ticks(block: StreamBlock, estimator: Any, dt_ns: int) -> Estimates:
+def _on_ticks(block: StreamBlock, estimator: Estimator, dt_ns: int) -> Estimates:
     """Run the estimator on a block's ticks (the ideal timing); score at the ticks' ends."""
     measured = block.measured
     if isinstance(estimator, _Builtin):
@@ -220,7 +222,7 @@ def _on_ticks(block: StreamBlock, estimator: Any, dt_ns: int) -> Estimates:
             covariances)
 
 
-def _on_messages(block: StreamBlock, estimator: Any, before: int,
+def _on_messages(block: StreamBlock, estimator: Estimator, before: int,
                  truth: MotionTruth) -> Estimates:
     """
     Run the estimator on a block's delivered messages; score each at its stamp.
@@ -275,7 +277,7 @@ def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
                           ImuErrorModel(errors, timebase), config.magnetometer, timing)
     initial = stream.initial_truth().quaternions[0]
     if spec.estimator.builtin:
-        estimator: Any = _Builtin(spec.estimator.builtin, initial, timebase.dt)
+        estimator: Estimator = _Builtin(spec.estimator.builtin, initial, timebase.dt)
     else:
         factory = load_factory(spec.estimator.entry_point, spec.estimator.path)
         estimator = _User(factory(_setup(spec, config, initial, errors)), spec.estimator.name,
