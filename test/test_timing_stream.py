@@ -349,3 +349,19 @@ def test_the_timing_options_are_the_parameters(tmp_path, capsys):
                  '--fault', 'spike gyro.y rate 5 value 1', '--faults-seed', '4']) == 0
     assert capsys.readouterr().out == from_file
     assert ',fault_kinds,fault_axes,stamp_ns,' in from_file.splitlines()[0]
+
+
+def test_a_stamp_before_the_epoch_is_refused_before_anything_is_written(tmp_path, capsys):
+    """A negative time offset past tick 0's stamp: refused by name with the least it may be."""
+    bag = tmp_path / 'early'
+    assert main(['bag', '--duration', '1', '--timing-time-offset-ns', '-20000000',
+                 '--out', str(bag)]) == 2
+    assert capsys.readouterr().err.splitlines()[0] == (
+        "quat_ref bag: error: parameter 'timing.time_offset_ns' = -20000000 is invalid; "
+        'expected at least 0 ns for a run whose tick 0 is stamped 0 ns (start_time_ns): a '
+        'stamp before the epoch does not fit a ROS message')
+    assert not bag.exists() and not list(tmp_path.iterdir())
+    assert main(['bag', '--duration', '1', '--timing-time-offset-ns', '-20000000',
+                 '--start-time-ns', '20000000', '--out', str(bag)]) == 0
+    with pytest.raises(ParameterError, match="^parameter 'timing.time_offset_ns' = -2 is"):
+        resolve({'timing.time_offset_ns': -2, 'start_time_ns': 1})

@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     count = require_int('count', args.count, 1, 10**12)
     start = require_int('start', args.start, 1, (MODEL_TIME_LIMIT_NS - 1) // config.dt_ns)
     check_ticks(start, count, config.dt_ns)  # the last tick too, before any output
+    config.check_first_stamp(0)
     # As quat_ref bag does, a params file's gravity counts as given; only the default does not.
     gravity = config.gravity if 'gravity' in configured else None
     motion = config.motion

@@ -186,6 +186,7 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
                        'params file)')
     final, staging = _output_paths(out)
     description = config.description(max(config.start_time_ns, 0))
+    config.check_first_stamp(description.t0_ns)
     stream = config.imu_stream(description.t0_ns)
     errors = stream.error_model
     writer = _staged_writer(final, staging, STORAGES[storage], description,

@@ -415,6 +415,7 @@ class VirtualGyro(Node):
         if t0_ns is None:  # stopped while waiting for the ROS clock
             return
         check_last_stamp(t0_ns, config.duration_ticks, config.dt_ns)
+        config.check_first_stamp(t0_ns)
         self._started_ns = self.pacer.start(0)  # tick n is due n dt after t0 was read
         if self.pacer.stopped:
             self._report_clock_jump()

@@ -130,6 +130,24 @@ class GyroConfig:
             f"ideal, with every timing.* unset, in {user}: the sensor's timing is not built "
             'there yet; quat_ref bag and quat_ref increments write runs with it')
 
+    def check_first_stamp(self, t0_ns: int) -> None:
+        """
+        Refuse a timing whose stamps would fall before the epoch: no ROS message holds them.
+
+        The true instants, the sensor's counts and the arrivals are at or after model time 0,
+        so the stamps are at or after ``t0 + time_offset_ns``.
+
+        :param t0_ns: the stamp of tick 0, ns (-1: decided at start; checked then).
+        :raises ParameterError: naming timing.time_offset_ns, with the least it may be.
+        """
+        if self.timing is None or t0_ns < 0:
+            return
+        offset = self.timing.stamps.time_offset_ns
+        if t0_ns + offset < 0:
+            raise ParameterError('timing.time_offset_ns', offset, f'at least {-t0_ns} ns for a '
+                                 f'run whose tick 0 is stamped {t0_ns} ns (start_time_ns): '
+                                 'a stamp before the epoch does not fit a ROS message')
+
     @property
     def lossless(self) -> bool:
         """Return True when the node holds ticks for reliable subscribers (sim mode)."""
@@ -219,8 +237,10 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
                'linger_s': checked['linger'], 'motion': navigation_motion(model, checked),
                'errors': error_spec(checked), 'timing': timing_settings(checked, dt_ns),
                'timing_preset': checked['timing.preset'], 'faults': fault_settings(checked)}
-    return GyroConfig(**derived, **{field.name: checked[field.name] for field in fields(GyroConfig)
-                                    if field.name not in derived})
+    config = GyroConfig(**derived, **{field.name: checked[field.name]
+                                      for field in fields(GyroConfig) if field.name not in derived})
+    config.check_first_stamp(config.start_time_ns)
+    return config
 
 
 def check_last_stamp(t0_ns: int, ticks: int, dt_ns: int) -> None:
