@@ -237,8 +237,9 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
                'linger_s': checked['linger'], 'motion': navigation_motion(model, checked),
                'errors': error_spec(checked), 'timing': timing_settings(checked, dt_ns),
                'timing_preset': checked['timing.preset'], 'faults': fault_settings(checked)}
-    config = GyroConfig(**derived, **{field.name: checked[field.name] for field in fields(GyroConfig)
-                                      if field.name not in derived})
+    named = {field.name: checked[field.name] for field in fields(GyroConfig)
+             if field.name not in derived}
+    config = GyroConfig(**derived, **named)
     config.check_first_stamp(config.start_time_ns)
     return config
 
