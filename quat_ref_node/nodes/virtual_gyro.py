@@ -62,7 +62,7 @@ from ..formats.ros_conversion import (diagnostic_array, message_class, Navigatio
                                       published_topic_keys, serialized_errors, serialized_model,
                                       serialized_samples, serialized_static_tf,
                                       serialized_ticks, tick_rows_without_samples)
-from ..formats.time_order import time_order_runs, TimedRows
+from ..formats.time_order import time_order_events, TimedRows
 from ..formats.topics import DESCRIPTION_TOPICS, TICK_TOPICS, TOPICS
 from ..parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
                           read_params_file, resolve, SPECS)
@@ -572,26 +572,29 @@ class VirtualGyro(Node):
             messages = pending.then(TimedRows(*serialized_samples(
                 block, t0_ns, config.frame_id, self.variances, self.navigation)))
             due, pending = messages.split(int(truth.stamps_ns[-1]))
-            yield from self._events_of(time_order_runs(ticks, due), t0_ns)
-        yield from self._events_of(time_order_runs(TimedRows.none(), pending), t0_ns)
+            yield from self._events_of(ticks, due, t0_ns)
+        yield from self._events_of(TimedRows.none(), pending, t0_ns)
 
-    def _events_of(self, runs: Iterator[Tuple[bool, TimedRows]], t0_ns: int
+    def _events_of(self, ticks: TimedRows, messages: TimedRows, t0_ns: int
                    ) -> Iterator[Tuple[Optional[int], int, List[TickMessage]]]:
-        # Each tick of a run of ticks, each delivery time of a run of the sensor's messages.
+        # Each tick, and the messages of each delivery time, in time order.
         dt_ns = self.config.dt_ns
-        for is_messages, run in runs:
-            columns = [(self.topic_publishers[key],
-                        self._middleware_publish(self.topic_publishers[key]), rows)
-                       for key, rows in run.rows if key in self.topic_publishers]
-            model_ns = run.times - t0_ns
-            starts = numpy.flatnonzero(numpy.diff(model_ns, prepend=-1)) if is_messages else (
-                numpy.arange(len(run)))
-            ends = numpy.append(starts[1:], len(run))
-            for start, end in zip(starts.tolist(), ends.tolist()):
-                due_ns = int(model_ns[start])
-                yield (None if is_messages else due_ns // dt_ns, due_ns,
-                       [(publisher, publish, rows[index].tobytes())
-                        for index in range(start, end) for publisher, publish, rows in columns])
+        tick_columns, message_columns = (
+            [(self.topic_publishers[key], self._middleware_publish(self.topic_publishers[key]),
+              rows) for key, rows in timed.rows if key in self.topic_publishers]
+            for timed in (ticks, messages))
+        first_tick = int(ticks.times[0] - t0_ns) // dt_ns if len(ticks) else 0
+        delivery_ns = (messages.times - t0_ns).tolist()
+        for is_messages, start, stop in zip(*(values.tolist() for values in time_order_events(
+                ticks.times, messages.times))):
+            if is_messages:
+                yield None, delivery_ns[start], [
+                    (publisher, publish, rows[index].tobytes()) for index in range(start, stop)
+                    for publisher, publish, rows in message_columns]
+            else:
+                yield first_tick + start, (first_tick + start) * dt_ns, [
+                    (publisher, publish, rows[start].tobytes())
+                    for publisher, publish, rows in tick_columns]
 
     def _rows(self, stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
               block: Optional[TickBlock],
