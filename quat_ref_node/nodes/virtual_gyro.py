@@ -29,6 +29,7 @@ waits up to ``linger`` s for every acknowledgement. The summary line says what w
 """
 
 import contextlib
+import gc
 import threading
 import time
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Set, Tuple
@@ -434,6 +435,10 @@ class VirtualGyro(Node):
                            None if config.motion is None else start)
         check_every = max(1, LISTENER_CHECK_NS // config.dt_ns)
         self._find_listeners()
+        # What exists now (rclpy, the modules, the publishers) lives for the run: out of the
+        # cyclic collector's sight, its full collections no longer stall the pacing thread for
+        # milliseconds (4 kHz with a FIFO timing: max lateness 10 -> 7 ms, p99 175 -> 150 us).
+        gc.freeze()
         with contextlib.ExitStack() as in_use:
             # Held for the run (a destruction waits for its end), so that each tick calls the
             # middleware directly: Publisher.publish enters the handle for every message.
