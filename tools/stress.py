@@ -27,12 +27,13 @@ REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROCESS_MODULES = (
     'test_bag_node.py', 'test_bag_signals.py', 'test_cli_robustness_signals.py',
     'test_launch.py', 'test_montecarlo_engines.py', 'test_montecarlo_scheduler.py',
-    'test_montecarlo_signals.py', 'test_montecarlo_stops.py', 'test_navigation_node.py',
-    'test_readme_echo_imu.py', 'test_sensor_errors_node.py', 'test_stop_signals.py',
-    'test_truth_monitor.py', 'test_virtual_gyro.py', 'test_virtual_gyro_clock.py',
+    'test_montecarlo_signals.py', 'test_montecarlo_stops.py', 'test_montecarlo_timings.py',
+    'test_navigation_node.py', 'test_readme_echo_imu.py', 'test_sensor_errors_node.py',
+    'test_stop_signals.py', 'test_truth_monitor.py', 'test_virtual_gyro.py',
+    'test_virtual_gyro_clock.py',
     'test_virtual_gyro_delivery.py', 'test_virtual_gyro_diagnostics.py',
     'test_virtual_gyro_held.py', 'test_virtual_gyro_process.py', 'test_virtual_gyro_qos.py',
-    'test_virtual_gyro_spinner.py')
+    'test_virtual_gyro_spinner.py', 'test_virtual_gyro_timing.py')
 CONDITIONS = ('quiet', 'burner')
 
 
