@@ -11,6 +11,7 @@ the per-tick pipeline and its description, the public entry point; :mod:`.allan_
 the error model's closed-form Allan variance; :mod:`.clock` is the sensor's own clock, the
 true instants of its samples, :mod:`.stamps` the driver's stamps of them, and :mod:`.delivery`
 what the driver hands over of them (drops, duplicates, FIFO bursts; docs/timing.md), and
-:mod:`.faults` the sensor's faults (stuck, bias steps, saturation, dead axes, spikes). scipy
-is loaded only when errors are on.
+:mod:`.faults` the sensor's faults (stuck, bias steps, saturation, dead axes, spikes);
+:mod:`.front_end` the frequency responses of a band-limited front end and the steady-state
+filtering of a series (docs/front_end.md). scipy is loaded only when errors are on.
 """
