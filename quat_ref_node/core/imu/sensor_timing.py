@@ -17,7 +17,7 @@ import numpy
 from numpy.typing import NDArray
 
 from .clock import ClockState, SensorClock
-from .delivery import Delivery, DeliveryState
+from .delivery import Delivery, DeliveryPlan, DeliveryState
 from .stamps import DriverStamps, StampState
 from .timing_presets import SEED_NAME, TIMING_FIELDS, TIMING_PRESETS
 from ..errors import ParameterError, require_seed
@@ -39,59 +39,29 @@ class TimingState:
 
 
 @dataclass(frozen=True, eq=False)
-class DeliveredMessages:
+class DeliveredMessages(DeliveryPlan):
     """
-    The messages the driver hands over of one block of samples, in order, and their truth.
+    The delivery plan of one block of samples, with each message's stamp and sample truth.
 
-    One element per message in each array; ``rows`` selects the block's sample each holds,
-    so a consumer takes the sample's values with ``values[rows]``.
+    The plan's fields (the samples, delivery times, duplicates, drops before each, burst
+    positions, bursts) and one element per message in each added array; ``rows`` selects the
+    block's sample each holds, so a consumer takes the sample's values with ``values[rows]``.
 
-    :param first: the block's first sample.
-    :param count: the block's number of samples.
-    :param rows: the index of each message's sample in the block, int64.
-    :param samples: the sample each message holds, ``first + rows``, int64.
+    :param rows: the index of each message's sample in the block, ``samples - first``, int64.
     :param stamps_ns: the stamp the driver writes, int64 ns of model time (the node adds t0).
     :param true_starts_ns: the true start ``tau_(n-1)`` of the sample's interval, int64 ns.
     :param true_instants_ns: its true instant ``tau_n``, the interval's end, int64 ns.
-    :param delivery_ns: when the driver hands it over, int64 ns of model time.
-    :param duplicate: it is the second copy of the message before it.
-    :param dropped_before: the samples dropped just before it, int64.
-    :param burst_position: its position among the messages handed over at its time, int64.
-    :param bursts: the FIFO reads whose first message is in this block (0 without a FIFO).
     """
 
-    first: int
-    count: int
     rows: NDArray[numpy.int64]
-    samples: NDArray[numpy.int64]
     stamps_ns: NDArray[numpy.int64]
     true_starts_ns: NDArray[numpy.int64]
     true_instants_ns: NDArray[numpy.int64]
-    delivery_ns: NDArray[numpy.int64]
-    duplicate: NDArray[numpy.bool_]
-    dropped_before: NDArray[numpy.int64]
-    burst_position: NDArray[numpy.int64]
-    bursts: int
 
     @property
     def messages(self) -> int:
         """Return the number of messages."""
         return len(self.rows)
-
-    @property
-    def latencies_ns(self) -> NDArray[numpy.int64]:
-        """Return each stamp's error against its sample's true instant, ns."""
-        return self.stamps_ns - self.true_instants_ns
-
-    @property
-    def drops(self) -> int:
-        """Return the number of the block's samples that were dropped."""
-        return self.count - int(numpy.count_nonzero(~self.duplicate))
-
-    @property
-    def duplicates(self) -> int:
-        """Return the number of duplicate messages."""
-        return int(numpy.count_nonzero(self.duplicate))
 
 
 @dataclass(frozen=True)
@@ -219,12 +189,9 @@ class SensorTiming:
         rows = plan.samples - first
         stamps = (plan.delivery_ns + self.stamps.time_offset_ns if plan.burst_stamps_read_time
                   else stamped.stamps_ns[rows])
-        messages = DeliveredMessages(
-            first=first, count=plan.count, rows=rows, samples=plan.samples, stamps_ns=stamps,
-            true_starts_ns=starts_ns[rows], true_instants_ns=instants_ns[rows],
-            delivery_ns=plan.delivery_ns, duplicate=plan.duplicate,
-            dropped_before=plan.dropped_before, burst_position=plan.burst_position,
-            bursts=plan.bursts)
+        messages = DeliveredMessages(**vars(plan), rows=rows, stamps_ns=stamps,
+                                     true_starts_ns=starts_ns[rows],
+                                     true_instants_ns=instants_ns[rows])
         return messages, TimingState(state.clock, stamps_state, delivery_state)
 
 
