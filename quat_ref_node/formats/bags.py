@@ -333,26 +333,19 @@ def _write_timed(writer: BagWriter, connections: Dict[str, Connection], config: 
                  progress: Callable[[int], None], block_ticks: int) -> Tuple[int, bool]:
     # Ticks 1 ... ticks on the grid and the sensor's messages at their delivery times, in one
     # time order (time_order); a message delivered after a block's last tick waits for the next.
-    navigation = ros_conversion.NavigationOutput.of(config)
     errors = stream.error_model
-    variances = None if errors is None else errors.covariance_diagonals()
-    pending = TimedRows.none()
     written = 0
-    for block in stream.blocks(1, ticks, block_ticks):
-        if should_stop():
+    for tick_rows, due in ros_conversion.timed_rows(
+            stream.blocks(1, ticks, block_ticks), t0_ns, config.frame_id,
+            config.reference_frame_id, clock=True, tf=True,
+            variances=None if errors is None else errors.covariance_diagonals(),
+            navigation=ros_conversion.NavigationOutput.of(config)):
+        if len(tick_rows) and should_stop():  # the messages left after the last tick go too
             return written, True
-        truth = block.truth
-        tick_rows = TimedRows(truth.stamps_ns, ros_conversion.tick_rows_without_samples(
-            ros_conversion.serialized_ticks(
-                truth.stamps_ns, truth.quaternions, truth, config.frame_id,
-                config.reference_frame_id, clock=True, tf=True, navigation=navigation)))
-        messages = pending.then(TimedRows(*ros_conversion.serialized_samples(
-            block, t0_ns, config.frame_id, variances, navigation)))
-        due, pending = messages.split(int(truth.stamps_ns[-1]))
         _write_runs(writer, connections, tick_rows, due)
-        written += block.count
-        progress(written)
-    _write_runs(writer, connections, TimedRows.none(), pending)
+        if len(tick_rows):
+            written += len(tick_rows)
+            progress(written)
     return written, False
 
 

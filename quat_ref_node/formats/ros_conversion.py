@@ -11,7 +11,8 @@ Quaternion order is converted only through :func:`quat_ref_node.core.algebra.rot
 from dataclasses import dataclass, fields, replace
 import functools
 import importlib
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple, TYPE_CHECKING, Union
+from typing import (Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple,
+                    TYPE_CHECKING, Union)
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -20,6 +21,7 @@ import numpy
 from numpy.typing import NDArray
 
 from . import cdr
+from .time_order import TimedRows
 from .topics import (DESCRIPTION_TOPICS, ERROR_ONLY_TOPICS, MAGNETOMETER_TOPICS, SAMPLE_TOPICS,
                      STATIC_TOPICS, TICK_TOPICS)
 from ..core.algebra.rotation import from_xyzw, to_xyzw
@@ -459,14 +461,41 @@ def serialized_samples(block: 'StreamBlock', t0_ns: int, frame_id: str,
             [(key, topics[key]) for key in TICK_TOPICS if key in topics])
 
 
-def tick_rows_without_samples(rows: Sequence[Tuple[str, NDArray[numpy.uint8]]]
-                              ) -> List[Tuple[str, NDArray[numpy.uint8]]]:
+def timed_rows(blocks: Iterable['StreamBlock'], t0_ns: int, frame_id: str,
+               reference_frame_id: str, clock: bool, tf: bool,
+               variances: Optional[Mapping[str, Sequence[float]]] = None,
+               navigation: Optional[NavigationOutput] = None
+               ) -> Iterator[Tuple[TimedRows, TimedRows]]:
     """
-    Return the per-tick rows but the sensor's: with a sensor timing those go out apart.
+    Yield, with a sensor timing, each block's per-tick rows and the sensor's messages due then.
 
-    :param rows: the rows of :func:`serialized_ticks`.
+    The per-tick rows are :func:`serialized_ticks`' but the sensor's topics
+    (:data:`SAMPLE_TOPICS`), which :func:`serialized_samples` gives at their delivery times; a
+    message delivered after a block's last tick waits for the next block, and the messages
+    left after the last block come last, with no ticks. The node and the bag writer interleave
+    each pair in the one time order of :mod:`.time_order`.
+
+    :param blocks: the stream's blocks, from tick 1.
+    :param t0_ns: the stamp of model time 0, ns.
+    :param frame_id: the IMU frame.
+    :param reference_frame_id: the reference frame of the truth.
+    :param clock: include ``/clock``.
+    :param tf: include ``/tf``.
+    :param variances: with sensor errors, the white-noise variance diagonals, else None.
+    :param navigation: the navigation output, or None.
     """
-    return [(key, topic_rows) for key, topic_rows in rows if key not in SAMPLE_TOPICS]
+    pending = TimedRows.none()
+    for block in blocks:
+        truth = block.truth
+        rows = serialized_ticks(truth.stamps_ns, truth.quaternions, truth, frame_id,
+                                reference_frame_id, clock, tf=tf, navigation=navigation)
+        ticks = TimedRows(truth.stamps_ns, [(key, topic_rows) for key, topic_rows in rows
+                                            if key not in SAMPLE_TOPICS])
+        messages = pending.then(TimedRows(*serialized_samples(block, t0_ns, frame_id,
+                                                              variances, navigation)))
+        due, pending = messages.split(int(truth.stamps_ns[-1]))
+        yield ticks, due
+    yield TimedRows.none(), pending
 
 
 def serialized_model(description: Union[ModelDescription, 'ErrorModelDescription']) -> bytes:

@@ -61,8 +61,7 @@ from ..core.imu.stream import ImuStream
 from ..core.motion.ticks import TickBlock
 from ..formats.ros_conversion import (diagnostic_array, message_class, NavigationOutput,
                                       published_topic_keys, serialized_errors, serialized_model,
-                                      serialized_samples, serialized_static_tf,
-                                      serialized_ticks, tick_rows_without_samples)
+                                      serialized_static_tf, serialized_ticks, timed_rows)
 from ..formats.time_order import time_order_events, TimedRows
 from ..formats.topics import DESCRIPTION_TOPICS, TICK_TOPICS, TOPICS
 from ..parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
@@ -566,19 +565,12 @@ class VirtualGyro(Node):
         # model time, the messages of the burst in order), in the one time order of bags
         # (time_order); a message delivered after a block's last tick waits for the next.
         config, t0_ns = self.config, stream.timebase.t0_ns
-        pending = TimedRows.none()
-        for block in stream.blocks(1, self._last_tick(stream), BLOCK_TICKS,
-                                   first_block=FIRST_BLOCK_TICKS):
-            truth = block.truth
-            ticks = TimedRows(truth.stamps_ns, tick_rows_without_samples(serialized_ticks(
-                truth.stamps_ns, truth.quaternions, truth, config.frame_id,
+        for ticks, due in timed_rows(
+                stream.blocks(1, self._last_tick(stream), BLOCK_TICKS,
+                              first_block=FIRST_BLOCK_TICKS), t0_ns, config.frame_id,
                 config.reference_frame_id, 'clock' in self.topic_publishers,
-                tf='tf' in self.topic_publishers, navigation=self.navigation)))
-            messages = pending.then(TimedRows(*serialized_samples(
-                block, t0_ns, config.frame_id, self.variances, self.navigation)))
-            due, pending = messages.split(int(truth.stamps_ns[-1]))
+                'tf' in self.topic_publishers, self.variances, self.navigation):
             yield from self._events_of(ticks, due, t0_ns)
-        yield from self._events_of(TimedRows.none(), pending, t0_ns)
 
     def _events_of(self, ticks: TimedRows, messages: TimedRows, t0_ns: int
                    ) -> Iterator[Tuple[Optional[int], int, List[TickMessage]]]:
