@@ -280,13 +280,15 @@ def test_shipped_params_files_load_and_publish(executor, context):
             process.kill()
     for path, process, listener, (status, stderr) in zip(paths, processes, listeners, results):
         assert status == 0, child_report(process, stderr)
+        # Each topic's last messages may still be queued when the process ends.
+        take_the_rest(executor, listener)
         values = read_params_file(path).values
         values['duration'] = 0.3
         ticks = resolve(values).duration_ticks
         # With sensor errors the exact values are on truth/imu (tested in
         # test_sensor_errors_node.py); imu/data_raw carries them without.
         exact = 'imu' if resolve(values).errors.is_ideal else 'truth_imu'
-        assert spin_until(executor, lambda: listener.count(exact) >= ticks), path
+        assert listener.count(exact) == ticks, path
         description = ModelDescription.from_json(listener.messages['model'][0].data)
         assert description.parameters == resolve(values).model_parameters, path
         core = core_ticks(values, description.t0_ns, ticks)
