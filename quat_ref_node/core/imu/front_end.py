@@ -6,7 +6,8 @@ A linear time-invariant filter maps, in steady state, ``A cos(f t) + B sin(f t)`
 and sine coefficient ``-Im((A - iB) H)``; a constant is scaled by ``H(0)``. :func:`filtered`
 applies that rule to :class:`~quat_ref_node.core.algebra.trig_series.Harmonics`, so that a
 filtered rate is a finite series evaluated as exactly as the unfiltered one (docs/front_end.md).
-The responses are written out from their formulas. Nothing here is wired into the stream yet.
+The responses are written out from their formulas; front_end_output.py builds each sensor's
+chain of them and its output, which the stream's front-end stage gives.
 """
 
 from dataclasses import dataclass
@@ -40,8 +41,14 @@ class FrequencyResponse(Protocol):
         """
 
 
-def _positive(name: str, value: object, unit: str) -> float:
-    """Return ``value`` as a finite float > 0, or raise :class:`ParameterError` naming it."""
+def positive_real(name: str, value: object, unit: str) -> float:
+    """
+    Return ``value`` as a finite float > 0, or raise :class:`ParameterError` naming it.
+
+    :param name: the parameter's name.
+    :param value: the candidate value.
+    :param unit: its unit, for the message (may be empty).
+    """
     allowed = f'a finite real number > 0 {unit}'
     try:
         number = require_real(name, value, unit=unit)
@@ -78,8 +85,8 @@ class FirstOrderLowPass:
 
     def __post_init__(self) -> None:
         """Validate the bandwidth (> 0 Hz)."""
-        object.__setattr__(self, 'bandwidth_hz', _positive('bandwidth_hz', self.bandwidth_hz,
-                                                           'Hz'))
+        object.__setattr__(self, 'bandwidth_hz', positive_real(
+            'bandwidth_hz', self.bandwidth_hz, 'Hz'))
 
     def response(self, frequencies_rad_s: NDArray[numpy.float64]) -> NDArray[numpy.complex128]:
         """
@@ -105,8 +112,8 @@ class ButterworthLowPass:
 
     def __post_init__(self) -> None:
         """Validate the bandwidth (> 0 Hz) and the order (1 .. 8)."""
-        object.__setattr__(self, 'bandwidth_hz', _positive('bandwidth_hz', self.bandwidth_hz,
-                                                           'Hz'))
+        object.__setattr__(self, 'bandwidth_hz', positive_real(
+            'bandwidth_hz', self.bandwidth_hz, 'Hz'))
         object.__setattr__(self, 'order', require_int('order', self.order, 1,
                                                       MAX_BUTTERWORTH_ORDER))
 
@@ -137,9 +144,9 @@ class SecondOrderLowPass:
 
     def __post_init__(self) -> None:
         """Validate the natural frequency (> 0 Hz) and the damping (> 0)."""
-        object.__setattr__(self, 'bandwidth_hz', _positive('bandwidth_hz', self.bandwidth_hz,
-                                                           'Hz'))
-        object.__setattr__(self, 'damping', _positive('damping', self.damping, ''))
+        object.__setattr__(self, 'bandwidth_hz', positive_real(
+            'bandwidth_hz', self.bandwidth_hz, 'Hz'))
+        object.__setattr__(self, 'damping', positive_real('damping', self.damping, ''))
 
     def response(self, frequencies_rad_s: NDArray[numpy.float64]) -> NDArray[numpy.complex128]:
         """
@@ -163,7 +170,7 @@ class MovingAverage:
     def __post_init__(self) -> None:
         """Validate the taps (1 .. 65536) and the sample rate (> 0 Hz)."""
         object.__setattr__(self, 'taps', require_int('taps', self.taps, 1, MAX_TAPS))
-        object.__setattr__(self, 'sample_rate_hz', _positive(
+        object.__setattr__(self, 'sample_rate_hz', positive_real(
             'sample_rate_hz', self.sample_rate_hz, 'Hz'))
 
     def response(self, frequencies_rad_s: NDArray[numpy.float64]) -> NDArray[numpy.complex128]:
@@ -192,7 +199,7 @@ class FirFilter:
                                  f'a sequence of 1 to {MAX_TAPS} finite real numbers')
         object.__setattr__(self, 'coefficients', tuple(
             require_real(f'coefficients[{k}]', h) for k, h in enumerate(values)))
-        object.__setattr__(self, 'sample_rate_hz', _positive(
+        object.__setattr__(self, 'sample_rate_hz', positive_real(
             'sample_rate_hz', self.sample_rate_hz, 'Hz'))
 
     def response(self, frequencies_rad_s: NDArray[numpy.float64]) -> NDArray[numpy.complex128]:
@@ -223,7 +230,7 @@ class Cic:
         object.__setattr__(self, 'order', require_int('order', self.order, 1, MAX_CIC_ORDER))
         object.__setattr__(self, 'decimation', require_int('decimation', self.decimation, 1,
                                                            MAX_TAPS))
-        object.__setattr__(self, 'sample_rate_hz', _positive(
+        object.__setattr__(self, 'sample_rate_hz', positive_real(
             'sample_rate_hz', self.sample_rate_hz, 'Hz'))
 
     def response(self, frequencies_rad_s: NDArray[numpy.float64]) -> NDArray[numpy.complex128]:

@@ -40,6 +40,7 @@ from ..motion.ticks import (block_ranges, check_ticks, compute_block, DEFAULT_BL
 if TYPE_CHECKING:  # the error model and the timing need scipy: loaded only when they are on
     from .error_model import ErrorModelDescription, ImuErrorModel, MeasuredBlock
     from .faults import FaultedBlock, Faults
+    from .front_end_output import FrontEndOutput, FrontEnds
     from .sensor_timing import DeliveredMessages, SensorTiming
 
 
@@ -61,6 +62,8 @@ class StreamBlock:
     :param intervals: with a sensor timing, the samples' true intervals ``(starts, ends)``,
         int64 ns of model time; None: the ticks'.
     :param faults: with faults, the truth of each sample's (the kinds and axes active).
+    :param front_end: with a band-limited front end, its exact noiseless output of each sample
+        (docs/front_end.md), the shape of the samples; None: the sensor sees the true means.
     """
 
     truth: TickBlock
@@ -69,11 +72,17 @@ class StreamBlock:
     delivered: Optional['DeliveredMessages'] = None
     intervals: Optional[Tuple[NDArray[numpy.int64], NDArray[numpy.int64]]] = None
     faults: Optional['FaultedBlock'] = None
+    front_end: Optional[TickBlock] = None
+
+    @property
+    def exact_samples(self) -> TickBlock:
+        """Return the exact samples' true means: its samples, or the ticks on an ideal clock."""
+        return self.truth if self.samples is None else self.samples
 
     @property
     def sensed(self) -> TickBlock:
-        """Return what the sensor samples: its samples, or the ticks on an ideal clock."""
-        return self.truth if self.samples is None else self.samples
+        """Return what the sensor's errors act on: the front end's output, or the samples."""
+        return self.exact_samples if self.front_end is None else self.front_end
 
     @property
     def first(self) -> int:
@@ -196,6 +205,41 @@ class RestTruth:
                          specific_force=None if empty else numpy.tile(force, (count, 1)))
 
 
+def sample_intervals(block: StreamBlock, dt_ns: int
+                     ) -> Tuple[NDArray[numpy.int64], NDArray[numpy.int64]]:
+    """
+    Return the block's samples' intervals ``(starts, ends)``, int64 ns of model time.
+
+    :param block: the block (its sensor timing's intervals, or none: the ticks').
+    :param dt_ns: the tick length, ns.
+    """
+    if block.intervals is not None:
+        return block.intervals
+    ends = dt_ns * numpy.arange(block.first, block.first + block.count, dtype=numpy.int64)
+    return ends - dt_ns, ends
+
+
+@dataclass(frozen=True)
+class FrontEndStage:
+    """
+    The stage of the band-limited front end: the exact noiseless output of each sample.
+
+    :param output: the front ends bound to the model (docs/front_end.md).
+    """
+
+    output: 'FrontEndOutput'
+
+    def initial_state(self) -> Any:
+        """Return None: the output is the steady state, exact at any sample on its own."""
+        return None
+
+    def apply(self, block: StreamBlock, state: Any) -> Tuple[StreamBlock, Any]:
+        """Return the block with the front end's output of its samples."""
+        starts, ends = sample_intervals(block, self.output.dt_ns)
+        return replace(block, front_end=self.output.block(block.exact_samples, starts,
+                                                          ends)), state
+
+
 @dataclass(frozen=True)
 class SensorErrors:
     """
@@ -243,12 +287,7 @@ class SensorFaults:
 
     def apply(self, block: StreamBlock, state: Any) -> Tuple[StreamBlock, Any]:
         """Return the block with the faulted measurement and its truth, and the state."""
-        if block.intervals is None:
-            ends = self.dt_ns * numpy.arange(block.first, block.first + block.count,
-                                             dtype=numpy.int64)
-            starts = ends - self.dt_ns
-        else:
-            starts, ends = block.intervals
+        starts, ends = sample_intervals(block, self.dt_ns)
         measured = block.measured
         faulted, state = self.faults.apply(block.first, ends, ends - starts,
                                            measured.measured_rates,
@@ -296,7 +335,8 @@ class ImuStream:
     def of(cls, model: ReferenceModel, timebase: Timebase, gravity: Optional[float] = None,
            motion: Optional[NavigationMotion] = None, errors: Optional['ImuErrorModel'] = None,
            magnetometer: bool = False, timing: Optional['SensorTiming'] = None,
-           faults: Optional['Faults'] = None) -> 'ImuStream':
+           faults: Optional['Faults'] = None, front_end: Optional['FrontEnds'] = None
+           ) -> 'ImuStream':
         """
         Return the stream of a configuration.
 
@@ -308,10 +348,16 @@ class ImuStream:
         :param magnetometer: the motion's magnetometer is on (its field is measured too).
         :param timing: the sensor's timing, or None (see :meth:`__init__`).
         :param faults: the sensor's faults, acting on the errors' measurement, or None.
-        :raises ParameterError: for faults without errors (nothing measured to fault).
+        :param front_end: the sensors' band-limited front ends, first of the stages (the errors
+            act on their output), or None.
+        :raises ParameterError: for faults or a front end without errors (nothing measured),
+            a front end with navigation, or an internal rate the tick does not divide.
         """
         stages: Tuple[StreamStage, ...] = () if errors is None else (
             SensorErrors(errors, magnetometer),)
+        if front_end is not None:
+            stages = (front_end_stage(front_end, model, timebase, gravity, motion,
+                                      errors is not None),) + stages
         if faults is not None:
             if errors is None:
                 raise ParameterError('faults', 'faults', 'none without a sensor-error model: '
@@ -347,7 +393,8 @@ class ImuStream:
         motion = None if model.navigation is None else model.build_motion()
         return cls.of(model.build_model(), model.timebase(), gravity, motion,
                       None if errors is None else errors.build(model.t0_ns), magnetometer,
-                      described_timing(model), described_faults(model))
+                      described_timing(model), described_faults(model),
+                      described_front_end(model))
 
     def starting_at(self, t0_ns: int) -> 'ImuStream':
         """
@@ -455,3 +502,46 @@ def described_faults(model: ModelDescription) -> Optional['Faults']:
     except (ParameterError, TypeError, KeyError):
         raise DescriptionError('faults', model.faults, 'the faults Faults.description '
                                'writes') from None
+
+
+def front_end_stage(front_end: 'FrontEnds', model: ReferenceModel, timebase: Timebase,
+                    gravity: Optional[float], motion: Optional[NavigationMotion],
+                    measured: bool) -> FrontEndStage:
+    """
+    Return the stage of a front end, refusing it where its output would not be measured.
+
+    :param front_end: the front ends.
+    :param model: the rotation model.
+    :param timebase: the stream's tick timing.
+    :param gravity: g, m/s^2, or None.
+    :param motion: the navigation-grade motion, or None.
+    :param measured: the stream has a sensor-error model.
+    :raises ParameterError: naming front_end.
+    """
+    if not measured:
+        raise ParameterError('front_end', 'a front end', 'none without a sensor-error model: '
+                             'its output is what the errors act on; set error_model custom '
+                             '(no terms: the exact values) to see it alone')
+    if motion is not None:
+        raise ParameterError('front_end', 'a front end', 'none with navigation-grade motion: '
+                             'its rate and force are not filtered yet (docs/front_end.md)')
+    return FrontEndStage(front_end.output(model, gravity, timebase.dt_ns))
+
+
+def described_front_end(model: ModelDescription) -> Optional['FrontEnds']:
+    """
+    Return the front ends a model description carries, or None.
+
+    :param model: the model description.
+    :raises DescriptionError: naming ``front_end.<sensor>.<field>`` out of its range.
+    """
+    if model.front_end is None:
+        return None
+    from .front_end_output import FrontEnds
+    try:
+        front_ends = FrontEnds.from_description(model.front_end)
+        front_ends.check(model.dt_ns)
+    except (ParameterError, TypeError):
+        raise DescriptionError('front_end', model.front_end, 'the front ends '
+                               'FrontEnds.description writes, for this dt_ns') from None
+    return front_ends

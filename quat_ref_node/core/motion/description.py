@@ -22,7 +22,7 @@ MAX_DESCRIPTION_DEPTH = 7
 #: Longest model, frame or version name accepted, characters (the frame is in every message).
 MAX_NAME_LENGTH = 256
 #: Fields left out of the JSON when they are None.
-OPTIONAL_FIELDS = ('navigation', 'body_frame_id', 'timing', 'faults')
+OPTIONAL_FIELDS = ('navigation', 'body_frame_id', 'timing', 'faults', 'front_end')
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,9 @@ class ModelDescription:
         its default and the seed; None (absent, as before it existed): the ideal timing.
     :param faults: the sensor's faults (docs/timing.md §9): the data of
         :meth:`~quat_ref_node.core.imu.faults.Faults.description`; None (absent): none.
+    :param front_end: the sensors' band-limited front ends (docs/front_end.md): the data of
+        :meth:`~quat_ref_node.core.imu.front_end_output.FrontEnds.description`; None (absent):
+        none.
     """
 
     model: str
@@ -62,6 +65,7 @@ class ModelDescription:
     body_frame_id: Optional[str] = None
     timing: Optional[Dict[str, Any]] = None
     faults: Optional[Dict[str, Any]] = None
+    front_end: Optional[Dict[str, Any]] = None
 
     def build_model(self) -> ReferenceModel:
         """Return the described model."""
@@ -142,9 +146,14 @@ class ModelDescription:
         faults = data.get('faults')
         if faults is not None and not isinstance(faults, dict):
             raise DescriptionError('faults', faults, 'a JSON object of the faults')
+        front_end = data.get('front_end')
+        if front_end is not None and not isinstance(front_end, dict):
+            # its fields are the front end's, checked where it is built (from_descriptions)
+            raise DescriptionError('front_end', front_end, 'a JSON object of the front ends')
         description = cls(model=model, parameters=parameters, dt_ns=data['dt_ns'],
                           t0_ns=data['t0_ns'], gravity=data.get('gravity', 0.0),
-                          navigation=navigation, timing=timing, faults=faults, **text_fields)
+                          navigation=navigation, timing=timing, faults=faults,
+                          front_end=front_end, **text_fields)
         try:
             description.build_model()  # the model's own ranges, e.g. eta^2 + xi^2 = 1
         except TypeError:  # the types are checked above: a parameter is missing

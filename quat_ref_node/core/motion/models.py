@@ -239,6 +239,10 @@ class ReferenceModel(abc.ABC):
         """Return the body rate's real harmonics (frequencies, cosine and sine coefficients)."""
         return self._rate
 
+    def force_harmonics(self) -> Harmonics:
+        """Return the specific force's real harmonics per unit g (times g: m/s^2)."""
+        return self._force
+
     def __eq__(self, other: object) -> bool:
         """Return True for a model of the same class with the same parameters."""
         if not isinstance(other, ReferenceModel):
