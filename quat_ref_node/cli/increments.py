@@ -123,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
     field = config.magnetometer
     # The stream's own gravity: a params file's, or --gravity, else no force columns.
     stream = ImuStream.of(config.model, config.timebase(0), gravity, motion,
-                          config.error_model(), field, config.timing, config.faults)
+                          config.error_model(), field, config.timing, config.faults,
+                          config.front_end)
     if stream.error_model is not None:
         columns += (GYRO_ERROR_COLUMNS
                     + (ACCEL_ERROR_COLUMNS if gravity is not None or motion is not None else [])
@@ -170,7 +171,7 @@ def _message_count(timing: 'SensorTiming', start: int, count: int) -> int:
 def _rows(block: StreamBlock, field: bool) -> Tuple[numpy.ndarray, numpy.ndarray]:
     # One block's rows: the truth's columns, then the measurement's (with errors); with a
     # timing one row per delivered message, its sample's values, then its timing.
-    truth = block.sensed
+    truth = block.exact_samples  # the true means; the front end's output is measured
     delivered = block.delivered
     rows = slice(None) if delivered is None else delivered.rows
     ticks = (numpy.arange(truth.first, truth.first + truth.count, dtype=numpy.int64)

@@ -4,6 +4,7 @@ from dataclasses import dataclass, fields
 from typing import Any, Dict, Mapping, Optional, TYPE_CHECKING
 
 from .error_rows import error_spec
+from .front_end_rows import front_end_settings
 from .navigation_config import navigation_motion, navigation_settings
 from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
 from .timing_rows import fault_settings, timing_settings
@@ -19,6 +20,7 @@ from ..core.motion.navigation import IDENTITY, NavigationMotion
 if TYPE_CHECKING:
     from ..core.imu.error_model import ImuErrorModel
     from ..core.imu.faults import Faults
+    from ..core.imu.front_end_output import FrontEnds
     from ..core.imu.sensor_timing import SensorTiming
 
 
@@ -58,6 +60,7 @@ class GyroConfig:
         ideal timing, each sample on its tick, stamped exactly, handed over once.
     :param timing_preset: the timing.preset it started from.
     :param faults: the sensor's faults (docs/timing.md §9), or None.
+    :param front_end: the sensors' band-limited front ends (docs/front_end.md), or None.
     """
 
     model: ReferenceModel
@@ -84,6 +87,7 @@ class GyroConfig:
     timing: Optional['SensorTiming']
     timing_preset: str
     faults: Optional['Faults']
+    front_end: Optional['FrontEnds']
 
     @property
     def body_transform(self) -> bool:
@@ -180,7 +184,9 @@ class GyroConfig:
                                 else self.body_frame_id,
                                 timing=None if self.timing is None else self.timing.values(),
                                 faults=None if self.faults is None
-                                else self.faults.description())
+                                else self.faults.description(),
+                                front_end=None if self.front_end is None
+                                else self.front_end.description())
 
     def error_model(self) -> Optional['ImuErrorModel']:
         """
@@ -203,7 +209,7 @@ class GyroConfig:
         """
         return ImuStream.of(self.model, self.timebase(t0_ns), self.modelled_gravity,
                             self.motion, self.error_model(), self.magnetometer, self.timing,
-                            self.faults)
+                            self.faults, self.front_end)
 
     def timebase(self, t0_ns: int) -> Timebase:
         """
@@ -233,10 +239,12 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
         raise ParameterError('duration', checked['duration'], '0 (forever) or at least one '
                              f'tick (dt = {quoted(ns_to_seconds(dt_ns))} s)')
     check_last_stamp(checked['start_time_ns'], duration_ticks, dt_ns)
+    motion = navigation_motion(model, checked)
     derived = {'model': model, 'dt_ns': dt_ns, 'duration_ticks': duration_ticks,
-               'linger_s': checked['linger'], 'motion': navigation_motion(model, checked),
+               'linger_s': checked['linger'], 'motion': motion,
                'errors': error_spec(checked), 'timing': timing_settings(checked, dt_ns),
-               'timing_preset': checked['timing.preset'], 'faults': fault_settings(checked)}
+               'timing_preset': checked['timing.preset'], 'faults': fault_settings(checked),
+               'front_end': front_end_settings(checked, dt_ns, motion is not None)}
     named = {field.name: checked[field.name] for field in fields(GyroConfig)
              if field.name not in derived}
     config = GyroConfig(**derived, **named)

@@ -7,6 +7,7 @@ The virtual gyro's parameter table: the models' rows, the error terms', the timi
 from typing import Any, Dict, Mapping, Tuple
 
 from .error_rows import ERROR_PARAMETERS
+from .front_end_rows import FRONT_END_PARAMETERS
 from .navigation_rows import NAVIGATION_PARAMETERS
 from .spec import frame_id_row, model_rows, ParameterSpec
 from .timing_rows import FAULT_PARAMETERS, TIMING_PARAMETERS
@@ -68,6 +69,7 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
     *ERROR_PARAMETERS,
     *TIMING_PARAMETERS,
     *FAULT_PARAMETERS,
+    *FRONT_END_PARAMETERS,
     *NAVIGATION_PARAMETERS,
     ParameterSpec('publish_pose', True, 'Node only: publish truth/pose each tick (the attitude '
                   'of truth/orientation as a geometry_msgs/PoseStamped at zero position, for '
