@@ -6,6 +6,7 @@ Each response is compared, at 20 frequencies, with scipy's ``freqs`` (analog) or
 is compared with the filter's ODE integrated numerically and with a direct convolution.
 """
 
+import json
 import math
 import subprocess
 import sys
@@ -17,6 +18,7 @@ from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.imu.front_end import (ButterworthLowPass, Cascade, Cic, filtered,
                                               FirFilter, FirstOrderLowPass, MovingAverage,
                                               SecondOrderLowPass)
+from quat_ref_node.core.imu.front_end_output import FrontEnd, FrontEnds
 from quat_ref_node.core.motion.models import make_model
 from scipy import integrate, signal
 
@@ -161,6 +163,72 @@ def test_bad_parameters_are_refused_by_name_and_range(build, name, allowed):
 def test_importing_the_front_end_loads_neither_rclpy_nor_scipy():
     """The module is pure numpy."""
     code = ('import sys, quat_ref_node.core.imu.front_end; '
+            "print(sorted(m for m in ('rclpy', 'scipy') if m in sys.modules))")
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            check=True, timeout=60)
+    assert result.stdout.strip() == '[]'
+
+
+@pytest.mark.parametrize('values, name, allowed', [
+    ({}, 'output', 'integrating, sampled'),
+    ({'output': 'mean'}, 'output', 'integrating, sampled'),
+    ({'output': 'sampled', 'analog': 'bessel'}, 'analog', 'butterworth'),
+    ({'output': 'sampled', 'analog': 'first_order'}, 'bandwidth_hz', 'three (x, y, z)'),
+    ({'output': 'sampled', 'bandwidth_hz': 3.0}, 'bandwidth_hz', 'analog none'),
+    ({'output': 'sampled', 'digital': 'cic'}, 'sample_rate_hz', 'whole multiple'),
+    ({'output': 'sampled', 'sample_rate_hz': 100.0}, 'sample_rate_hz', 'digital none'),
+    ({'output': 'sampled', 'digital': 'fir', 'sample_rate_hz': 100.0}, 'fir_coefficients',
+     '1 to 65536'),
+    ({'output': 'sampled', 'fir_coefficients': (1.0,)}, 'fir_coefficients', 'digital fir'),
+    ({'output': 'sampled', 'cic_order': 0}, 'cic_order', '[1, 8]'),
+    ({'output': 'sampled', 'taps': 3}, 'taps', 'a front-end field'),
+])
+def test_a_bad_front_end_is_refused_by_field(values, name, allowed):
+    """FrontEnd.of names the field and its range."""
+    with pytest.raises(ParameterError) as error:
+        FrontEnd.of(values)
+    assert error.value.name == name and allowed in error.value.allowed
+
+
+def test_the_internal_rate_must_divide_into_whole_ticks():
+    """1 kHz: M = 10 at 10 ms ticks, 3 at 3 ms; 2.5 ms is 2.5 internal periods: refused."""
+    front_end = FrontEnd('sampled', digital='cic', sample_rate_hz=1000.0)
+    assert front_end.decimation(10_000_000) == 10
+    assert front_end.decimation(3_000_000) == 3
+    with pytest.raises(ParameterError) as error:
+        front_end.decimation(2_500_000)
+    assert error.value.name == 'sample_rate_hz' and 'whole number of internal periods' \
+        in error.value.allowed
+    with pytest.raises(ParameterError) as error:
+        FrontEnds(accel=front_end).check(1_234_567)
+    assert error.value.name == 'accel.sample_rate_hz'
+
+
+def test_the_front_ends_description_rebuilds_them():
+    """description() -> from_description(): equal front ends, through JSON too."""
+    front_ends = FrontEnds(FrontEnd('sampled', 'butterworth', (1.0, 2.0, 3.0), order=5,
+                                    digital='fir', sample_rate_hz=400.0,
+                                    fir_coefficients=(0.5, 0.5)),
+                           FrontEnd('integrating', 'second_order', 4.0, damping=0.3))
+    data = json.loads(json.dumps(front_ends.description()))
+    assert FrontEnds.from_description(data) == front_ends
+    assert FrontEnds.from_description({'gyro': data['gyro']}).accel is None
+
+
+def test_per_axis_bandwidths_filter_each_axis_by_its_own():
+    """Three bandwidths: the z column is the single-bandwidth filter's z column, and so on."""
+    rate = coning_rate()
+    dt_ns = 10_000_000
+    three = FrontEnd('sampled', 'first_order', (0.5, 1.0, 2.0)).series(rate, dt_ns)
+    for axis, bandwidth in enumerate((0.5, 1.0, 2.0)):
+        one = filtered(rate, FirstOrderLowPass(bandwidth))
+        assert numpy.array_equal(three.cos_coefficients[:, axis], one.cos_coefficients[:, axis])
+        assert numpy.array_equal(three.sin_coefficients[:, axis], one.sin_coefficients[:, axis])
+
+
+def test_importing_the_front_end_output_loads_neither_rclpy_nor_scipy():
+    """The front ends and their output are pure numpy too."""
+    code = ('import sys, quat_ref_node.core.imu.front_end_output; '
             "print(sorted(m for m in ('rclpy', 'scipy') if m in sys.modules))")
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             check=True, timeout=60)

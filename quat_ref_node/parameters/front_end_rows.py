@@ -56,7 +56,7 @@ _FIELDS = (
      'filtered value at the sample instant; MEMS parts: it aliases); unset: no front end'),
     ('analog', *_text(('none', 'first_order', 'second_order', 'butterworth')),
      'the analog low pass; unset: none'),
-    ('bandwidth_hz', _number_or_three, 'a number > 0, or three (x, y, z)',
+    ('bandwidth_hz', _number_or_three, 'a number > 0 Hz, or three (x, y, z)',
      "the analog filter's -3 dB bandwidth (the second order's natural frequency), Hz"),
     ('order', _integer, 'an integer 1 .. 8', 'the Butterworth order; unset: 2'),
     ('damping', _real, 'a number > 0', "the second order's damping ratio; unset: 0.7071"),

@@ -125,7 +125,10 @@ class FrontEnd:
                                                        'Hz'))
         coefficients = self.fir_coefficients
         if self.digital == 'fir':
-            set_(self, 'fir_coefficients', FirFilter(coefficients, 1.0).coefficients)
+            try:
+                set_(self, 'fir_coefficients', FirFilter(coefficients, 1.0).coefficients)
+            except ParameterError as error:  # FirFilter's 'coefficients', by this field's name
+                raise ParameterError('fir_' + error.name, error.value, error.allowed) from None
         elif coefficients:
             raise ParameterError('fir_coefficients', coefficients, 'empty unless digital fir')
 

@@ -541,7 +541,6 @@ def described_front_end(model: ModelDescription) -> Optional['FrontEnds']:
     try:
         front_ends = FrontEnds.from_description(model.front_end)
         front_ends.check(model.dt_ns)
-    except (ParameterError, TypeError):
-        raise DescriptionError('front_end', model.front_end, 'the front ends '
-                               'FrontEnds.description writes, for this dt_ns') from None
+    except ParameterError as error:
+        raise DescriptionError(f'front_end.{error.name}', error.value, error.allowed) from None
     return front_ends
