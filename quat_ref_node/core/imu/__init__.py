@@ -13,5 +13,6 @@ true instants of its samples, :mod:`.stamps` the driver's stamps of them, and :m
 what the driver hands over of them (drops, duplicates, FIFO bursts; docs/timing.md), and
 :mod:`.faults` the sensor's faults (stuck, bias steps, saturation, dead axes, spikes);
 :mod:`.front_end` the frequency responses of a band-limited front end and the steady-state
-filtering of a series (docs/front_end.md). scipy is loaded only when errors are on.
+filtering of a series, :mod:`.front_end_output` each sensor's front end and its exact output,
+the stream's first stage (docs/front_end.md). scipy is loaded only when errors are on.
 """
