@@ -376,12 +376,15 @@ def test_a_bad_described_front_end_is_refused():
         ModelDescription.from_json(dataclasses.replace(description, front_end=[1]).to_json())
 
 
-def test_a_front_end_without_errors_or_with_navigation_is_refused_by_the_stream():
-    """The stream's own check: its output is what the errors act on; navigation not yet."""
+def test_without_errors_the_stream_gives_the_output_and_with_navigation_refuses_it():
+    """A description rebuilt without its error model: the noiseless output, nothing measured."""
+    description = resolve(PARAMETERS).description(0)
+    block = next(ImuStream.from_descriptions(description).blocks(1, 20))
+    assert block.measured is None and block.front_end is not None
+    with_errors = next(resolve(PARAMETERS).imu_stream().blocks(1, 20))
+    assert numpy.array_equal(block.front_end.rates, with_errors.front_end.rates)
     timebase = Timebase(DT_NS)
     front_ends = FrontEnds(FrontEnd('sampled'))
-    with pytest.raises(ParameterError, match='none without a sensor-error model'):
-        ImuStream.of(make_model('coning', CONING), timebase, front_end=front_ends)
     config = resolve({'earth_rate': True})
     with pytest.raises(ParameterError, match='navigation-grade motion'):
         ImuStream.of(config.model, timebase, motion=config.motion,

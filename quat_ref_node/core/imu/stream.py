@@ -350,14 +350,13 @@ class ImuStream:
         :param faults: the sensor's faults, acting on the errors' measurement, or None.
         :param front_end: the sensors' band-limited front ends, first of the stages (the errors
             act on their output), or None.
-        :raises ParameterError: for faults or a front end without errors (nothing measured),
-            a front end with navigation, or an internal rate the tick does not divide.
+        :raises ParameterError: for faults without errors (nothing measured to fault), a front
+            end with navigation, or an internal rate the tick does not divide.
         """
         stages: Tuple[StreamStage, ...] = () if errors is None else (
             SensorErrors(errors, magnetometer),)
         if front_end is not None:
-            stages = (front_end_stage(front_end, model, timebase, gravity, motion,
-                                      errors is not None),) + stages
+            stages = (front_end_stage(front_end, model, timebase, gravity, motion),) + stages
         if faults is not None:
             if errors is None:
                 raise ParameterError('faults', 'faults', 'none without a sensor-error model: '
@@ -505,23 +504,22 @@ def described_faults(model: ModelDescription) -> Optional['Faults']:
 
 
 def front_end_stage(front_end: 'FrontEnds', model: ReferenceModel, timebase: Timebase,
-                    gravity: Optional[float], motion: Optional[NavigationMotion],
-                    measured: bool) -> FrontEndStage:
+                    gravity: Optional[float], motion: Optional[NavigationMotion]
+                    ) -> FrontEndStage:
     """
-    Return the stage of a front end, refusing it where its output would not be measured.
+    Return the stage of a front end; without errors it only gives ``StreamBlock.front_end``.
+
+    The parameters refuse a front end without errors (front_end_rows), so that every
+    published sensor value is the measured one; a stream rebuilt from a description without
+    its error model still gives the noiseless output.
 
     :param front_end: the front ends.
     :param model: the rotation model.
     :param timebase: the stream's tick timing.
     :param gravity: g, m/s^2, or None.
     :param motion: the navigation-grade motion, or None.
-    :param measured: the stream has a sensor-error model.
-    :raises ParameterError: naming front_end.
+    :raises ParameterError: naming front_end, with navigation.
     """
-    if not measured:
-        raise ParameterError('front_end', 'a front end', 'none without a sensor-error model: '
-                             'its output is what the errors act on; set error_model custom '
-                             '(no terms: the exact values) to see it alone')
     if motion is not None:
         raise ParameterError('front_end', 'a front end', 'none with navigation-grade motion: '
                              'its rate and force are not filtered yet (docs/front_end.md)')
