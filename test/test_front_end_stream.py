@@ -34,27 +34,20 @@ FIR = (0.05, 0.2, 0.35, 0.3, 0.1)
 FREQUENCIES = 2.0 * math.pi * numpy.geomspace(0.05, 0.49 * OUTPUT_HZ, 20)
 
 
-class ToneModel:
-    """A stand-in model whose body rate is one tone, ``cos(f t)`` on x, y and z."""
+def tone(frequency: float, amplitude: float = 1.0) -> Harmonics:
+    """
+    Return a body rate of one tone, ``amplitude cos(f t)`` on x, y and z.
 
-    def __init__(self, frequency: float, amplitude: float = 1.0) -> None:
-        """
-        Hold the tone.
-
-        :param frequency: f, rad/s.
-        :param amplitude: its amplitude, rad/s.
-        """
-        self.tone = Harmonics(numpy.array([[1]]), [frequency], numpy.full((1, 3), amplitude),
-                              numpy.zeros((1, 3)))
-
-    def rate_harmonics(self) -> Harmonics:
-        """Return the tone."""
-        return self.tone
+    :param frequency: f, rad/s.
+    :param amplitude: its amplitude, rad/s.
+    """
+    return Harmonics(numpy.array([[1]]), [frequency], numpy.full((1, 3), amplitude),
+                     numpy.zeros((1, 3)))
 
 
 def tone_output(front_end: FrontEnd, frequency: float, count: int, amplitude: float = 1.0):
     """Return the stream's front-end rates of ticks 1 .. count for the tone at ``frequency``."""
-    output = FrontEnds(gyro=front_end).output(ToneModel(frequency, amplitude), None, DT_NS)
+    output = FrontEnds(gyro=front_end).output(tone(frequency, amplitude), None, DT_NS)
     stream = ImuStream(RestTruth(Timebase(DT_NS)), [FrontEndStage(output)])
     return numpy.concatenate([b.front_end.rates for b in stream.blocks(1, count, 97)])
 
@@ -143,27 +136,28 @@ def test_a_sampled_vibration_above_nyquist_aliases_as_predicted():
     """130 Hz sampled at 100 Hz: a 30 Hz line of amplitude |H(130 Hz)| A, nothing else."""
     count, amplitude = 4000, 0.5  # bins of 0.025 Hz: 30 Hz is bin 1200
     front_end = FrontEnd('sampled', 'first_order', 60.0)
-    tone = 2.0 * math.pi * 130.0
-    amplitudes = spectrum(tone_output(front_end, tone, count, amplitude)[:, 0])
+    vibration = 2.0 * math.pi * 130.0
+    amplitudes = spectrum(tone_output(front_end, vibration, count, amplitude)[:, 0])
     predicted = amplitude * abs(signal.freqs([2 * math.pi * 60.0], [1.0, 2 * math.pi * 60.0],
-                                             worN=[tone])[1][0])
+                                             worN=[vibration])[1][0])
     line = round(30.0 * count / OUTPUT_HZ)
     assert amplitudes[line] == pytest.approx(predicted, rel=1e-10)
     assert numpy.max(numpy.delete(amplitudes, line)) < 1e-12
     # the integrating output's alias is the interval mean's sinc attenuation of the same line
-    integrating = spectrum(tone_output(FrontEnd('integrating', 'first_order', 60.0), tone,
+    integrating = spectrum(tone_output(FrontEnd('integrating', 'first_order', 60.0), vibration,
                                        count, amplitude)[:, 0])
-    sinc = abs(math.sin(tone * DT_NS * 1e-9 / 2.0) / (tone * DT_NS * 1e-9 / 2.0))
+    half = vibration * DT_NS * 1e-9 / 2.0
+    sinc = abs(math.sin(half) / half)
     assert integrating[line] == pytest.approx(predicted * sinc, rel=1e-10)
     assert sinc < 0.2  # attenuated five times, not removed
 
 
 def test_a_tone_at_a_multiple_of_the_output_rate_is_a_dc_alias_sampled_and_zero_integrated():
     """200 Hz at 100 Hz: sampled, every sample the same (DC); integrating, zero to rounding."""
-    tone = 2.0 * math.pi * 200.0
-    sampled = tone_output(FrontEnd('sampled'), tone, 1000)[:, 0]
+    vibration = 2.0 * math.pi * 200.0
+    sampled = tone_output(FrontEnd('sampled'), vibration, 1000)[:, 0]
     assert numpy.allclose(sampled, 1.0, rtol=0.0, atol=1e-12)
-    integrating = tone_output(FrontEnd('integrating'), tone, 1000)[:, 0]
+    integrating = tone_output(FrontEnd('integrating'), vibration, 1000)[:, 0]
     assert numpy.max(numpy.abs(integrating)) < 1e-14
 
 
@@ -245,7 +239,7 @@ def test_an_integrating_cic_is_the_filtered_internal_increments_summed_over_each
     model = make_model('coning', CONING)
     front_end = FrontEnd('integrating', digital='cic', sample_rate_hz=INTERNAL_HZ,
                          cic_order=3)
-    output = FrontEnds(gyro=front_end).output(model, None, DT_NS)
+    output = FrontEnds(gyro=front_end).output(model.rate_harmonics(), None, DT_NS)
     stream = ImuStream(RestTruth(Timebase(DT_NS)), [FrontEndStage(output)])
     ticks = 40
     rates = next(stream.blocks(1, ticks)).front_end.rates
@@ -330,8 +324,6 @@ def test_the_parameters_reach_the_stream_and_the_description_round_trips():
      'front_end.gyro.analog'),
     ({'error_model': 'none'}, "'front_end.gyro.output' = 'sampled' is invalid; expected unset "
      'with error_model none'),
-    ({'earth_rate': True}, "'front_end.gyro.output' = 'sampled' is invalid; expected unset "
-     'with navigation-grade motion'),
     ({'front_end.gyro.output': 'mean'}, "'front_end.gyro.output' = 'mean' is invalid; "
      'expected one of integrating, sampled'),
     ({'front_end.gyro.sample_rate_hz': 1234.5}, "'front_end.gyro.sample_rate_hz' = 1234.5 is "
@@ -376,17 +368,55 @@ def test_a_bad_described_front_end_is_refused():
         ModelDescription.from_json(dataclasses.replace(description, front_end=[1]).to_json())
 
 
-def test_without_errors_the_stream_gives_the_output_and_with_navigation_refuses_it():
+def test_without_errors_the_stream_still_gives_the_noiseless_output():
     """A description rebuilt without its error model: the noiseless output, nothing measured."""
     description = resolve(PARAMETERS).description(0)
     block = next(ImuStream.from_descriptions(description).blocks(1, 20))
     assert block.measured is None and block.front_end is not None
     with_errors = next(resolve(PARAMETERS).imu_stream().blocks(1, 20))
     assert numpy.array_equal(block.front_end.rates, with_errors.front_end.rates)
-    timebase = Timebase(DT_NS)
-    front_ends = FrontEnds(FrontEnd('sampled'))
-    config = resolve({'earth_rate': True})
-    with pytest.raises(ParameterError, match='navigation-grade motion'):
-        ImuStream.of(config.model, timebase, motion=config.motion,
-                     errors=ImuErrorModel(error_model_spec('custom', 1), timebase),
-                     front_end=front_ends)
+
+
+def test_the_truth_stays_the_true_means():
+    """The measurement's truth (truth/imu) is the samples' means, not the filtered values."""
+    timing = timing_of('mcu_uart', DT_NS, {'frequency_error_ppm': 300.0}, seed=3)
+    for timing in (None, timing):
+        block = next(exact_stream(timing).blocks(1, 50))
+        exact = block.exact_samples
+        assert numpy.array_equal(block.measured.true_rates, exact.rates)
+        assert numpy.array_equal(block.measured.true_specific_force, exact.specific_force)
+        assert not numpy.array_equal(block.measured.measured_rates, exact.rates)
+
+
+def test_with_navigation_the_front_end_filters_the_imus_own_rate():
+    """Earth rate on: the gyro filters ``w_model + C^T w_ie``, by the ODE of a first order."""
+    from scipy.spatial.transform import Rotation
+    config = resolve({'model': 'coning', **CONING, 'earth_rate': True, 'latitude': 0.7,
+                      'gravity': GRAVITY, 'dt': DT_NS * 1e-9, 'error_model': 'custom',
+                      'front_end.gyro.output': 'integrating',
+                      'front_end.gyro.analog': 'first_order',
+                      'front_end.gyro.bandwidth_hz': GYRO_HZ})
+    block = next(config.imu_stream().blocks(1, 100))
+    model, earth = config.model, numpy.array(config.motion.earth_rate_vector())
+
+    def rate(t):
+        w, x, y, z = model.quaternion([t])[0]
+        return model.angular_velocity([t])[0] + Rotation.from_quat([x, y, z, w]).inv().apply(
+            earth)
+
+    # the input is the motion's: its tick means are the truth's, by quadrature
+    for n in (1, 57):
+        mean = [integrate.quad(lambda t: rate(t)[axis], (n - 1) * 0.01, n * 0.01,
+                               epsabs=1e-15)[0] / 0.01 for axis in range(3)]
+        assert numpy.allclose(mean, block.truth.rates[n - 1], rtol=0.0, atol=1e-13)
+    wc = 2 * math.pi * GYRO_HZ
+    instants = numpy.arange(0, 101) * 0.01
+    def derivative(t, state):
+        return numpy.concatenate([wc * (rate(t) - state[:3]), state[:3]])
+
+    solution = integrate.solve_ivp(derivative, (-SETTLE_S, 1.0), numpy.zeros(6),
+                                   method='DOP853', t_eval=instants, rtol=1e-12, atol=1e-13)
+    assert solution.success
+    expected = numpy.diff(solution.y[3:6].T, axis=0) / 0.01
+    assert numpy.max(numpy.abs(block.front_end.rates - expected)) < 1e-9
+    assert numpy.max(numpy.abs(block.truth.rates - expected)) > 0.1

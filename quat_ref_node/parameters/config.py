@@ -239,12 +239,11 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
         raise ParameterError('duration', checked['duration'], '0 (forever) or at least one '
                              f'tick (dt = {quoted(ns_to_seconds(dt_ns))} s)')
     check_last_stamp(checked['start_time_ns'], duration_ticks, dt_ns)
-    motion = navigation_motion(model, checked)
     derived = {'model': model, 'dt_ns': dt_ns, 'duration_ticks': duration_ticks,
-               'linger_s': checked['linger'], 'motion': motion,
+               'linger_s': checked['linger'], 'motion': navigation_motion(model, checked),
                'errors': error_spec(checked), 'timing': timing_settings(checked, dt_ns),
                'timing_preset': checked['timing.preset'], 'faults': fault_settings(checked),
-               'front_end': front_end_settings(checked, dt_ns, motion is not None)}
+               'front_end': front_end_settings(checked, dt_ns)}
     named = {field.name: checked[field.name] for field in fields(GyroConfig)
              if field.name not in derived}
     config = GyroConfig(**derived, **named)

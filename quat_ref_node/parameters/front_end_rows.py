@@ -85,16 +85,14 @@ FRONT_END_PARAMETERS: Tuple[ParameterSpec, ...] = tuple(
     for sensor in SENSORS for field, conversion, rule, meaning in _FIELDS)
 
 
-def front_end_settings(checked: Mapping[str, Any], dt_ns: int,
-                       navigation: bool) -> Optional['FrontEnds']:
+def front_end_settings(checked: Mapping[str, Any], dt_ns: int) -> Optional['FrontEnds']:
     """
     Return the front ends of checked parameter values, or None when every row is unset.
 
     :param checked: values by parameter name; a row absent or None is unset.
     :param dt_ns: the tick length, ns (the internal rate must be a whole multiple of 1 / dt).
-    :param navigation: navigation-grade motion is on (a front end is refused with it).
     :raises ParameterError: naming ``front_end.<sensor>.<field>``, its value and its range, or
-        ``front_end.<sensor>.output`` with error_model none or with navigation.
+        ``front_end.<sensor>.output`` with error_model none.
     """
     given = {sensor: {field: checked[f'{PREFIX}{sensor}.{field}'] for field, *_ in _FIELDS
                       if checked.get(f'{PREFIX}{sensor}.{field}') is not None}
@@ -113,10 +111,6 @@ def front_end_settings(checked: Mapping[str, Any], dt_ns: int,
         raise ParameterError(f'{PREFIX}{sensor}.output', output, 'unset with error_model none: '
                              "the errors act on the front end's output; set error_model custom "
                              '(no terms: the exact values) to see the filtered values alone')
-    if navigation:
-        raise ParameterError(f'{PREFIX}{sensor}.output', output, 'unset with navigation-grade '
-                             'motion: its rate and force are not filtered yet '
-                             '(docs/front_end.md)')
     from ..core.imu.front_end_output import FrontEnds
     try:
         front_ends = FrontEnds.from_description({s: v for s, v in given.items() if v})

@@ -24,7 +24,6 @@ from .front_end import (ButterworthLowPass, Cascade, Cic, filtered, FirFilter, F
 from ..algebra.timebase import NS_PER_S, ns_to_seconds
 from ..algebra.trig_series import Harmonics
 from ..errors import ParameterError, quoted, require_int
-from ..motion.models import ReferenceModel
 from ..motion.ticks import TickBlock
 
 #: The sensors with a front end, by their name in parameters and descriptions.
@@ -275,26 +274,24 @@ class FrontEnds:
                                      error.allowed) from None
         return cls(**built)
 
-    def output(self, model: ReferenceModel, gravity: Optional[float],
+    def output(self, rate: Harmonics, force: Optional[Harmonics],
                dt_ns: int) -> 'FrontEndOutput':
         """
-        Return the exact output of these front ends on a model's rate and force.
+        Return the exact output of these front ends on a motion's rate and force.
 
-        :param model: the rotation model (its rate and force harmonics).
-        :param gravity: g, m/s^2, or None: no force (the accelerometer's front end is unused).
+        :param rate: the body rate's series (a model's ``rate_harmonics``), rad/s.
+        :param force: the specific force's series, m/s^2, or None: no force (the
+            accelerometer's front end is unused).
         :param dt_ns: the tick length (the output interval), ns.
         :raises ParameterError: for an internal rate the tick does not divide.
         """
         self.check(dt_ns)
-        rate = None if self.gyro is None else self.gyro.series(model.rate_harmonics(), dt_ns)
-        force = None
-        if self.accel is not None and gravity is not None:
-            unit = model.force_harmonics()
-            force = self.accel.series(Harmonics(unit.vectors, unit.base,
-                                                gravity * unit.cos_coefficients,
-                                                gravity * unit.sin_coefficients), dt_ns)
-        return FrontEndOutput(rate, None if self.gyro is None else self.gyro.output,
-                              force, None if self.accel is None else self.accel.output, dt_ns)
+        gyro, accel = self.gyro, self.accel
+        return FrontEndOutput(
+            None if gyro is None else gyro.series(rate, dt_ns),
+            None if gyro is None else gyro.output,
+            None if accel is None or force is None else accel.series(force, dt_ns),
+            None if accel is None else accel.output, dt_ns)
 
 
 @dataclass(frozen=True)

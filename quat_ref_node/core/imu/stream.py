@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from ..algebra.rotation import IDENTITY
 from ..algebra.timebase import MAX_STAMP_NS, ns_to_seconds, Timebase
+from ..algebra.trig_series import Harmonics
 from ..errors import DescriptionError, ParameterError
 from ..motion.description import ModelDescription
 from ..motion.models import ReferenceModel, STANDARD_GRAVITY
@@ -259,14 +260,24 @@ class SensorErrors:
 
     def apply(self, block: StreamBlock, state: Any) -> Tuple[StreamBlock, Any]:
         """Return the block with the sensor's measurement, and the errors' state."""
-        sensed = block.sensed
-        field = sensed.navigation.mean_magnetic_field if self.magnetometer else None
-        if block.samples is not None:
-            # The errors act on each sample's mean rate and force as on a tick of the nominal
-            # length (docs/timing.md §4): its increment in the sensor's units is mean x dt.
-            sensed = replace(sensed, increments=sensed.rates * self.model.timebase.dt)
-        measured, state = self.model.apply(sensed, state, field)
+        field = block.sensed.navigation.mean_magnetic_field if self.magnetometer else None
+        measured, state = self.model.apply(self._nominal(block, block.sensed), state, field)
+        if block.front_end is not None:
+            # The errors act on the front end's output; the truth (truth/imu) stays the means.
+            exact = self._nominal(block, block.exact_samples)
+            force = exact.specific_force
+            measured = replace(measured, true_increments=exact.increments,
+                               true_rates=exact.rates, true_specific_force=force,
+                               true_velocity_increments=None if force is None
+                               else force * self.model.timebase.dt)
         return replace(block, measured=measured), state
+
+    def _nominal(self, block: StreamBlock, values: TickBlock) -> TickBlock:
+        if block.samples is None:
+            return values
+        # The errors act on each sample's mean rate and force as on a tick of the nominal
+        # length (docs/timing.md §4): its increment in the sensor's units is mean x dt.
+        return replace(values, increments=values.rates * self.model.timebase.dt)
 
 
 @dataclass(frozen=True)
@@ -350,8 +361,8 @@ class ImuStream:
         :param faults: the sensor's faults, acting on the errors' measurement, or None.
         :param front_end: the sensors' band-limited front ends, first of the stages (the errors
             act on their output), or None.
-        :raises ParameterError: for faults without errors (nothing measured to fault), a front
-            end with navigation, or an internal rate the tick does not divide.
+        :raises ParameterError: for faults without errors (nothing measured to fault), or a
+            front end's internal rate the tick does not divide.
         """
         stages: Tuple[StreamStage, ...] = () if errors is None else (
             SensorErrors(errors, magnetometer),)
@@ -507,7 +518,9 @@ def front_end_stage(front_end: 'FrontEnds', model: ReferenceModel, timebase: Tim
                     gravity: Optional[float], motion: Optional[NavigationMotion]
                     ) -> FrontEndStage:
     """
-    Return the stage of a front end; without errors it only gives ``StreamBlock.front_end``.
+    Return the stage of a front end on the motion's rate and force.
+
+    Without errors it only gives ``StreamBlock.front_end``.
 
     The parameters refuse a front end without errors (front_end_rows), so that every
     published sensor value is the measured one; a stream rebuilt from a description without
@@ -517,13 +530,17 @@ def front_end_stage(front_end: 'FrontEnds', model: ReferenceModel, timebase: Tim
     :param model: the rotation model.
     :param timebase: the stream's tick timing.
     :param gravity: g, m/s^2, or None.
-    :param motion: the navigation-grade motion, or None.
-    :raises ParameterError: naming front_end, with navigation.
+    :param motion: the navigation-grade motion (its own rate and force), or None.
+    :raises ParameterError: for an internal rate the tick does not divide.
     """
     if motion is not None:
-        raise ParameterError('front_end', 'a front end', 'none with navigation-grade motion: '
-                             'its rate and force are not filtered yet (docs/front_end.md)')
-    return FrontEndStage(front_end.output(model, gravity, timebase.dt_ns))
+        rate, force = motion.sensor_harmonics()
+    else:
+        rate, unit = model.rate_harmonics(), model.force_harmonics()
+        force = None if gravity is None else Harmonics(
+            unit.vectors, unit.base, gravity * unit.cos_coefficients,
+            gravity * unit.sin_coefficients)
+    return FrontEndStage(front_end.output(rate, force, timebase.dt_ns))
 
 
 def described_front_end(model: ModelDescription) -> Optional['FrontEnds']:

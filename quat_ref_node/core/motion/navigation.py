@@ -318,6 +318,18 @@ class NavigationMotion:
         return NavigationBlock(**self._means(integrals, ns_to_seconds(dt_ns)),
                                **_state_columns(self._states.evaluate_ticks(first, count, dt_ns)))
 
+    def sensor_harmonics(self) -> Tuple[Harmonics, Harmonics]:
+        """Return the IMU's rate (rad/s) and specific force (m/s^2) as series, for filtering."""
+        signals = self._signals
+
+        def columns(coefficients: Array) -> Tuple[Array, Array]:
+            return coefficients[:, :3], self._forces(coefficients[:, 3:6],
+                                                     coefficients[:, 9:12], 1.0)
+        (rate_cos, force_cos), (rate_sin, force_sin) = (
+            columns(signals.cos_coefficients), columns(signals.sin_coefficients))
+        return (Harmonics(signals.vectors, signals.base, rate_cos, rate_sin),
+                Harmonics(signals.vectors, signals.base, force_cos, force_sin))
+
     def means_between(self, starts_ns: ArrayLike, ends_ns: ArrayLike,
                       dt_ns: int) -> NavigationMeans:
         """
