@@ -411,6 +411,7 @@ def test_with_navigation_the_front_end_filters_the_imus_own_rate():
         assert numpy.allclose(mean, block.truth.rates[n - 1], rtol=0.0, atol=1e-13)
     wc = 2 * math.pi * GYRO_HZ
     instants = numpy.arange(0, 101) * 0.01
+
     def derivative(t, state):
         return numpy.concatenate([wc * (rate(t) - state[:3]), state[:3]])
 
