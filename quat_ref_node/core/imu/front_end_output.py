@@ -8,7 +8,8 @@ aliases) or ``integrating`` (the filtered value's mean over the sample's interva
 L``, ``dv / L``, as navigation IMUs give). The filtered rate and force are finite series
 (:func:`~quat_ref_node.core.imu.front_end.filtered`, the steady state), so both outputs are
 exact, at any integer-ns intervals. :class:`FrontEnds` holds the gyro's and the
-accelerometer's; :meth:`FrontEnds.output` binds them to a model, giving the samples' values.
+accelerometer's; :meth:`FrontEnds.output` applies them to a motion's rate and force series,
+giving each sample's value (docs/front_end.md §3-§5).
 """
 
 from dataclasses import asdict, dataclass, replace
