@@ -5,7 +5,9 @@ A ROS parameter holds a number, a string or a flat array, so a vector term is a 
 axis) or [x, y, z], a matrix term a number (every free element) or its 9 elements row by row,
 and the Gauss-Markov list two arrays gyro.markov.sigma and gyro.markov.tau (one value per
 process, the same on every axis). Other parameters may share the mag. prefix (the field itself,
-e.g. mag.intensity): only the term rows here are error terms.
+e.g. mag.intensity): only the term rows here are error terms. The IMU's temperature and its
+coefficients are ``temperature.<field>`` (a field of
+:class:`~quat_ref_node.core.imu.temperature.TemperatureSpec`), over ``temperature.preset``.
 """
 
 from typing import Any, Callable, Dict, Mapping, Tuple
@@ -13,8 +15,10 @@ from typing import Any, Callable, Dict, Mapping, Tuple
 from .spec import array_elements, ParameterSpec
 from ..core.errors import MAX_SEED, ParameterError
 from ..core.imu.error_terms import MAX_MARKOV_PROCESSES, TERM_MEANINGS, term_shape, term_unit
-from ..core.imu.presets import error_model_spec
+from ..core.imu.presets import error_model_spec, temperature_preset, TEMPERATURE_PRESET_NAMES
 from ..core.imu.sensor_specs import AccelSpec, ERROR_MODELS, ErrorModelSpec, GyroSpec, MagSpec
+from ..core.imu.temperature import (FIELD_MEANINGS, MAX_HARMONICS, PROFILES,
+                                    TemperatureSpec)
 
 #: The sensors of the error model and their terms' classes.
 ERROR_SENSORS = (('gyro', GyroSpec), ('accel', AccelSpec), ('mag', MagSpec))
@@ -91,6 +95,69 @@ def _error_term_rows() -> Tuple[ParameterSpec, ...]:
     return tuple(rows)
 
 
+def _number(name: str, value: Any) -> Any:
+    # One number, validated by the temperature with the same name.
+    if isinstance(value, (bool, str)) or array_elements(value) is not None:
+        raise ParameterError(name, value, 'a number')
+    return value
+
+
+def _numbers(name: str, value: Any) -> Any:
+    # The harmonics' lists: a number is a list of one.
+    elements = array_elements(value)
+    if elements is None and not isinstance(value, (bool, str)):
+        return [value]
+    if elements is None or len(elements) > MAX_HARMONICS:
+        raise ParameterError(name, value, f'a number or a list of at most {MAX_HARMONICS}')
+    return elements
+
+
+def _temperature_rows() -> Tuple[ParameterSpec, ...]:
+    unset = 'unset: the temperature.preset value (the default otherwise)'
+    presets = ', '.join(TEMPERATURE_PRESET_NAMES)
+    vector = _SHAPE_RULES['vector']
+    rows = [ParameterSpec('temperature.preset', None, f'temperature preset to start from: '
+                          f'{presets}; unset: none (every temperature coefficient 0); see '
+                          'docs/sensor_errors.md, Temperature.',
+                          check=_term_value('choice', 'one of ' + presets,
+                                            TEMPERATURE_PRESET_NAMES),
+                          rule='one of ' + presets)]
+    for name, meaning in FIELD_MEANINGS.items():
+        if name == 'profile':
+            rule = 'one of ' + ', '.join(PROFILES)
+            check = _term_value('choice', rule, PROFILES)
+        elif name in ('amplitudes', 'frequencies', 'phases'):
+            rule, check = f'a number or a list of at most {MAX_HARMONICS}', _numbers
+        elif '_k' in name:
+            rule, check = vector, _term_value('vector', vector, ())
+        else:
+            rule, check = 'a number', _number
+        rows.append(ParameterSpec(f'temperature.{name}', None, f'IMU {meaning}; {unset}.',
+                                  check=check, rule=rule))
+    return tuple(rows)
+
+
+#: The temperature rows (``temperature.preset``, ``temperature.profile``, ...).
+TEMPERATURE_PARAMETERS = _temperature_rows()
+
+
+def temperature_spec(values: Mapping[str, Any]) -> Any:
+    """
+    Return the temperature of checked values (``temperature.*``), or None when none is set.
+
+    :param values: values by parameter name, None for unset.
+    :raises ParameterError: naming the row of a bad value.
+    """
+    prefix = 'temperature.'
+    given = {row.name[len(prefix):]: values.get(row.name) for row in TEMPERATURE_PARAMETERS
+             if values.get(row.name) is not None}
+    if not given:
+        return None
+    name = given.pop('preset', None)
+    base = TemperatureSpec() if name is None else temperature_preset(name)
+    return base.with_fields(given)
+
+
 ERROR_PARAMETERS: Tuple[ParameterSpec, ...] = (
     ParameterSpec('error_model', 'none', 'Sensor errors on top of the exact truth: none (the '
                   'exact values), custom (only the gyro.*, accel.* and mag.* error terms '
@@ -100,6 +167,7 @@ ERROR_PARAMETERS: Tuple[ParameterSpec, ...] = (
                   'same errors at every tick, whatever the block size or the machine.', 0,
                   MAX_SEED),
     *_error_term_rows(),
+    *TEMPERATURE_PARAMETERS,
 )
 #: The names of the error-term rows (``gyro.noise_density``, ``mag.hard_iron``, ...).
 ERROR_TERM_NAMES = frozenset(row.name for row in ERROR_PARAMETERS
@@ -133,4 +201,5 @@ def error_spec(checked: Mapping[str, Any]) -> ErrorModelSpec:
             given['markov'] = list(zip(sigma, tau))
         terms[sensor] = given
     return error_model_spec(values['error_model'], values['error_seed'], gyro=terms['gyro'],
-                            accel=terms['accel'], mag=terms['mag'])
+                            accel=terms['accel'], mag=terms['mag'],
+                            temperature=temperature_spec(values))

@@ -2,16 +2,19 @@
 The deterministic stages of the IMU error pipeline: nothing is drawn per tick.
 
 Scale factor and misalignment, g-sensitivity, the magnetometer's soft iron, fixed bias and
-hard iron, and the bias ramp, from the constants the seed drew; every sum is elementwise in a
+hard iron, the bias ramp and the temperature's bias and scale factor, from the constants the
+seed drew and the temperature profile; every sum is elementwise in a
 fixed order (no BLAS), so a tick's values do not depend on how ticks are grouped into blocks.
 """
 
-from typing import Optional
+from dataclasses import replace
+from typing import Mapping, Optional, Tuple
 
 import numpy
 
 from .error_terms import Matrix, Vector
 from .stage_protocol import Array, ErrorBlock, SensorSignal, StatelessStage
+from .temperature import TemperatureSpec
 
 
 def _matrix_times(matrix: Array, vectors: Array, diagonal: Optional[Array] = None) -> Array:
@@ -134,3 +137,57 @@ class RateRampStage(StatelessStage):
         mid = ((2.0 * ticks - 1.0) * self.dt * 0.5)[:, None]
         end = (ticks * self.dt)[:, None]
         return signal.plus(self.ramp * self.dt * mid, bias=True, bias_at_end=self.ramp * end)
+
+
+class TemperatureStage(StatelessStage):
+    """
+    Adds the temperature's bias and scale factor: Δt b̄_n + s̄_n u_n, per axis.
+
+    With x = T - T_ref, b̄_n = b1 <x>_n + b2 <x^2>_n and s̄_n = s1 <x>_n + s2 <x^2>_n, the
+    tick means over [(n - 1) Δt, n Δt]: Δt b̄_n is the bias's exact tick integral, s̄_n u_n
+    the scale factor's when the rate is constant over the tick. The bias is part of the bias
+    truth (at a tick's end b1 x + b2 x^2), s̄_n is recorded as ``temperature_scale``.
+    """
+
+    name = 'temperature'
+
+    def __init__(self, sensor: str, temperature: TemperatureSpec, dt: float,
+                 dt_ns: int) -> None:
+        """
+        Keep the profile and the sensor's coefficients.
+
+        :param sensor: ``'gyro'`` or ``'accel'``.
+        :param temperature: the profile and coefficients.
+        :param dt: the tick length, s.
+        :param dt_ns: the tick length, ns.
+        """
+        super().__init__(sensor)
+        self.temperature = temperature
+        coefficients: Mapping[str, Vector] = temperature.coefficients(sensor)
+        self.bias = tuple(numpy.array(coefficients[k]) for k in ('bias_k1', 'bias_k2'))
+        self.scale = tuple(numpy.array(coefficients[k]) for k in ('scale_k1', 'scale_k2'))
+        self.dt, self.dt_ns = dt, dt_ns
+
+    def apply(self, block: ErrorBlock, state: None) -> Tuple[ErrorBlock, None]:
+        """
+        Return the block with the temperature's effect; its offsets computed once per block.
+
+        :param block: the ticks.
+        :param state: None.
+        """
+        if block.temperature is None and block.signal(self.sensor) is not None:
+            block = replace(block, temperature=self.temperature.offsets(
+                block.first, block.count, self.dt_ns))
+        return super().apply(block, state)
+
+    def transform(self, block: ErrorBlock, signal: SensorSignal) -> SensorSignal:
+        """Return the signal with the temperature's bias and scale-factor parts added."""
+        offsets = block.temperature
+        mean, mean_square = offsets.mean[:, None], offsets.mean_square[:, None]
+        at_end = offsets.at_end[:, None]
+        bias = self.bias[0] * mean + self.bias[1] * mean_square
+        scale = self.scale[0] * mean + self.scale[1] * mean_square
+        bias_at_end = self.bias[0] * at_end + self.bias[1] * (at_end * at_end)
+        added = signal.plus(scale * signal.true).plus(bias * self.dt, bias=True,
+                                                      bias_at_end=bias_at_end)
+        return replace(added, temperature_scale=scale)

@@ -6,9 +6,9 @@ increments Δθ and velocity increments Δv = f̄ Δt, and optionally the tick-m
 B̄, into what a gyro, an accelerometer and a magnetometer report, carrying its state
 (Gauss-Markov states, quantizer residuals, the next tick) from block to block, and returns
 the measurement with the truth and the injected bias side by side (:class:`MeasuredBlock`).
-The terms (:mod:`.error_terms`, :mod:`.sensor_specs`, :mod:`.presets`), the stages that apply
-them (:mod:`.stage_registry`) and the counter-based draws (:mod:`.draws`) are described in
-docs/sensor_errors.md. Typical use::
+The terms (:mod:`.error_terms`, :mod:`.sensor_specs`, :mod:`.presets`, :mod:`.temperature`),
+the stages that apply them (:mod:`.stage_registry`) and the counter-based draws
+(:mod:`.draws`) are described in docs/sensor_errors.md. Typical use::
 
     spec = preset('tactical', seed=7).with_terms(gyro={'noise_density': 1e-5})
     stream = ImuStream.of(reference, timebase, gravity, errors=ImuErrorModel(spec, timebase))
@@ -31,12 +31,14 @@ from .datasheet_units import (angle_random_walk, deg_per_hour, deg_per_second,
                               velocity_random_walk)
 from .draws import GENERATOR_LAYOUT_VERSION
 from .error_terms import MarkovProcess, SensorTerms, Vector
-from .presets import error_model_spec, preset, PRESET_NAMES
+from .presets import (error_model_spec, preset, PRESET_NAMES, temperature_preset,
+                      TEMPERATURE_PRESET_NAMES)
 from .realised_constants import realise, Realised, RealisedMag, RealisedSensor
 from .sensor_specs import (AccelSpec, ERROR_MODELS, ErrorModelSpec, GyroSpec, INERTIAL_SENSORS,
                            MagSpec, SENSORS, SensorSpec)
 from .stage_protocol import ErrorBlock, ErrorStage, SensorSignal, StageContext
 from .stage_registry import build_stages, DEFAULT_CHAIN, register_stage, STAGES
+from .temperature import TemperatureSpec
 from ..algebra.timebase import Timebase
 from ..bounded_json import parse_description, QUOTED_PREFIX
 from ..errors import ParameterError
@@ -55,10 +57,11 @@ __all__ = ['AccelSpec', 'DEFAULT_CHAIN', 'ERROR_MODELS', 'ErrorBlock', 'ErrorMod
            'ErrorModelSpec', 'ErrorStage', 'ErrorState', 'GyroSpec', 'ImuErrorModel', 'MagSpec',
            'MarkovProcess', 'MeasuredBlock', 'PRESET_NAMES', 'RealisedMag', 'RealisedSensor',
            'SENSORS', 'STAGES', 'STANDARD_GRAVITY', 'SensorSignal', 'SensorSpec', 'SensorTerms',
-           'StageContext', 'angle_random_walk', 'deg_per_hour', 'deg_per_second',
+           'StageContext', 'TEMPERATURE_PRESET_NAMES', 'TemperatureSpec',
+           'angle_random_walk', 'deg_per_hour', 'deg_per_second',
            'error_model_spec', 'ieee_bias_instability', 'micro_g', 'micro_tesla', 'milligauss',
            'noise_density_of_rms', 'ppm', 'preset', 'rate_random_walk', 'register_stage',
-           'velocity_random_walk', 'white_covariance']
+           'temperature_preset', 'velocity_random_walk', 'white_covariance']
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,10 @@ class MeasuredBlock:
         Gauss-Markov, bias instability, random walk; not white noise or soft iron).
     :param mag_bias_field_at_end: that offset at each tick's end stamp, T.
     :param mag_saturated: per axis, True where the range clamped the tick.
+    :param temperature: the tick-mean temperature, deg C, (N,), with a temperature stage on.
+    :param gyro_temperature_scale: the tick-mean scale-factor error the temperature injected
+        in the gyro, s̄_n per axis (its bias part is in ``gyro_bias_mean_rate``), or None.
+    :param accel_temperature_scale: the same for the accelerometer, or None.
     """
 
     first: int
@@ -129,6 +136,9 @@ class MeasuredBlock:
     mag_bias_mean_field: Optional[Array] = None
     mag_bias_field_at_end: Optional[Array] = None
     mag_saturated: Optional[NDArray[numpy.bool_]] = None
+    temperature: Optional[Array] = None
+    gyro_temperature_scale: Optional[Array] = None
+    accel_temperature_scale: Optional[Array] = None
 
     @property
     def count(self) -> int:
@@ -186,7 +196,8 @@ class ImuErrorModel:
             sensor: realise(getattr(spec, sensor), spec.seed) for sensor in SENSORS}
         self.stages = build_stages(self.chain, [
             StageContext(sensor=sensor, spec=getattr(spec, sensor),
-                         realised=self.realised[sensor], seed=spec.seed, dt=timebase.dt)
+                         realised=self.realised[sensor], seed=spec.seed, dt=timebase.dt,
+                         dt_ns=timebase.dt_ns, temperature=spec.temperature)
             for sensor in SENSORS])
 
     def initial_state(self) -> ErrorState:
@@ -256,6 +267,11 @@ class ImuErrorModel:
                                          else mag.measured / dt),
                 mag_bias_mean_field=mag.bias / dt, mag_bias_field_at_end=mag.bias_at_end,
                 mag_saturated=mag.saturated)
+        if work.temperature is not None:
+            optional_fields.update(
+                temperature=work.temperature.reference + work.temperature.mean,
+                gyro_temperature_scale=gyro.temperature_scale,
+                accel_temperature_scale=None if accel is None else accel.temperature_scale)
         return MeasuredBlock(
             first=block.first, stamps_ns=block.stamps_ns, true_increments=block.increments,
             true_rates=block.rates, measured_increments=gyro.measured, measured_rates=rates,

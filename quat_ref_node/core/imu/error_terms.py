@@ -177,6 +177,21 @@ def _vector(name: str, value: object, rule: _Rule, sensor: str) -> Vector:
     return (x, y, z)
 
 
+def vector_value(name: str, value: object, minimum: float, maximum: float,
+                 unit: str) -> Vector:
+    """
+    Return a vector term validated as the sensors' are: a number (every axis) or 3 numbers.
+
+    :param name: the parameter's name, in the message.
+    :param value: the candidate value.
+    :param minimum: the smallest allowed element.
+    :param maximum: the largest allowed element.
+    :param unit: the elements' unit, in the message.
+    :raises ParameterError: naming the parameter, the value and the allowed range.
+    """
+    return _vector(name, value, _Rule(minimum, maximum, unit, unit, mag_unit=unit), 'gyro')
+
+
 def _matrix(name: str, value: object, rule: _Rule, sensor: str, off_diagonal: bool,
             scalar_on_diagonal: bool = False) -> Matrix:
     shape = 'a 3x3 matrix with zero diagonal' if off_diagonal else 'a 3x3 matrix'

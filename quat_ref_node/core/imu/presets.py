@@ -2,8 +2,9 @@
 The preset error models (consumer, tactical, navigation) with their sources, and models by name.
 
 Each preset takes its figures from the datasheets of a named sensor class, those marked
-*assumed* excepted (docs/sensor_errors.md, Presets); :func:`error_model_spec` builds the model
-a user names: none, custom terms, or a preset overridden.
+*assumed* excepted (docs/sensor_errors.md, Presets); the temperature presets'
+(:func:`temperature_preset`) figures are all assumed. :func:`error_model_spec` builds the model
+a user names: none, custom terms, or a preset overridden, with a temperature.
 """
 
 from typing import Any, Dict, Mapping, Optional, Tuple
@@ -13,6 +14,7 @@ from .datasheet_units import (angle_random_walk, deg_per_hour, deg_per_second, m
                               STANDARD_GRAVITY, velocity_random_walk)
 from .error_terms import Matrix
 from .sensor_specs import AccelSpec, ErrorModelSpec, GyroSpec, MagSpec
+from .temperature import TemperatureSpec
 from ..errors import ParameterError
 
 
@@ -89,6 +91,31 @@ def _presets() -> Dict[str, Tuple[Dict[str, Any], Dict[str, Any], Dict[str, Any]
 
 PRESET_NAMES: Tuple[str, ...] = tuple(_presets())
 
+#: The temperature presets. Every figure is assumed, of the order consumer MEMS datasheets
+#: quote (none was at hand to cite): power-on at 25 deg C, self-heating to 40 deg C.
+TEMPERATURE_PRESETS: Dict[str, Dict[str, Any]] = {
+    'mems_warm_up': {
+        'profile': 'warm_up', 'reference': 25.0, 'start': 25.0, 'end': 40.0, 'tau': 300.0,
+        'gyro_bias_k1': deg_per_second(0.015), 'gyro_bias_k2': deg_per_second(1.0e-4),
+        'gyro_scale_k1': ppm(300.0), 'gyro_scale_k2': ppm(1.0),
+        'accel_bias_k1': micro_g(200.0), 'accel_bias_k2': micro_g(2.0),
+        'accel_scale_k1': ppm(100.0), 'accel_scale_k2': 0.0},
+}
+TEMPERATURE_PRESET_NAMES: Tuple[str, ...] = tuple(TEMPERATURE_PRESETS)
+
+
+def temperature_preset(name: str) -> TemperatureSpec:
+    """
+    Return a temperature preset to start from (override fields with ``with_fields``).
+
+    :param name: ``'mems_warm_up'``.
+    :raises ParameterError: for an unknown preset.
+    """
+    if name not in TEMPERATURE_PRESETS:
+        raise ParameterError('temperature.preset', name,
+                             'one of ' + ', '.join(TEMPERATURE_PRESETS))
+    return TemperatureSpec(**TEMPERATURE_PRESETS[name])
+
 
 def preset(name: str, seed: int = 0) -> ErrorModelSpec:
     """
@@ -109,7 +136,8 @@ def preset(name: str, seed: int = 0) -> ErrorModelSpec:
 def error_model_spec(error_model: str = 'none', seed: int = 0,
                      gyro: Optional[Mapping[str, Any]] = None,
                      accel: Optional[Mapping[str, Any]] = None,
-                     mag: Optional[Mapping[str, Any]] = None) -> ErrorModelSpec:
+                     mag: Optional[Mapping[str, Any]] = None,
+                     temperature: Optional[TemperatureSpec] = None) -> ErrorModelSpec:
     """
     Return the model a user names: ``'none'``, ``'custom'`` terms, or a preset overridden.
 
@@ -118,6 +146,7 @@ def error_model_spec(error_model: str = 'none', seed: int = 0,
     :param gyro: gyro terms to set (over the preset's, if any).
     :param accel: accelerometer terms to set.
     :param mag: magnetometer terms to set.
+    :param temperature: the temperature, or None (off).
     :raises ParameterError: for an unknown name or term, an invalid value, or terms given with
         ``'none'``.
     """
@@ -125,9 +154,9 @@ def error_model_spec(error_model: str = 'none', seed: int = 0,
         base = preset(error_model, seed)
     else:
         base = ErrorModelSpec(error_model=error_model, seed=seed)
-    if not gyro and not accel and not mag:
+    if not gyro and not accel and not mag and temperature is None:
         return base
     if error_model == 'none':
         raise ParameterError('error_model', 'none',
                              "'custom' or a preset when error terms are set")
-    return base.with_terms(gyro, accel, mag=mag)
+    return base.with_terms(gyro, accel, mag=mag, temperature=temperature)

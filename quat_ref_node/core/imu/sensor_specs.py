@@ -3,7 +3,8 @@ The error terms of each sensor (gyro, accelerometer, magnetometer) and of the wh
 
 :class:`GyroSpec`, :class:`AccelSpec` and :class:`MagSpec` list a sensor's terms, each
 validated by :class:`~.error_terms.SensorTerms`; :class:`ErrorModelSpec` joins them with the
-seed and reads and writes them as JSON-ready values.
+seed and the IMU's temperature (:mod:`.temperature`) and reads and writes them as JSON-ready
+values.
 """
 
 from dataclasses import dataclass
@@ -11,6 +12,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 from .error_terms import (IDENTITY, MAG_QUANTIZATION_MODES, MarkovProcess, Matrix, SensorTerms,
                           Vector, ZERO_MATRIX, ZERO_VECTOR)
+from .temperature import TemperatureSpec
 from ..errors import ParameterError, require_seed
 
 #: The inertial sensors, then the magnetometer (whose input, the field, is optional).
@@ -138,7 +140,7 @@ ERROR_MODELS = ('none', 'custom', 'consumer', 'tactical', 'navigation')
 @dataclass(frozen=True)
 class ErrorModelSpec:
     """
-    A whole IMU error model: every sensor's terms and the seed.
+    A whole IMU error model: every sensor's terms, the temperature and the seed.
 
     :param error_model: where the terms came from: ``'none'`` (no errors: every term off),
         ``'custom'``, or the preset they started from; the terms themselves are authoritative.
@@ -146,6 +148,8 @@ class ErrorModelSpec:
     :param gyro: the gyro's terms.
     :param accel: the accelerometer's terms.
     :param mag: the magnetometer's terms (applied to blocks that come with a field).
+    :param temperature: the temperature profile and the gyro's and accelerometer's
+        temperature coefficients (default: off).
     """
 
     error_model: str = 'none'
@@ -153,6 +157,7 @@ class ErrorModelSpec:
     gyro: GyroSpec = GyroSpec()
     accel: AccelSpec = AccelSpec()
     mag: MagSpec = MagSpec()
+    temperature: TemperatureSpec = TemperatureSpec()
 
     def __post_init__(self) -> None:
         """Validate the name, the seed and the sensors' types."""
@@ -163,6 +168,8 @@ class ErrorModelSpec:
         for sensor, kind in SENSOR_SPECS.items():
             if not isinstance(getattr(self, sensor), kind):
                 raise ParameterError(sensor, getattr(self, sensor), f'a {kind.__name__}')
+        if not isinstance(self.temperature, TemperatureSpec):
+            raise ParameterError('temperature', self.temperature, 'a TemperatureSpec')
         if self.error_model == 'none' and not self.is_ideal:
             raise ParameterError('error_model', 'none',
                                  "'custom' or a preset when error terms are set")
@@ -170,12 +177,14 @@ class ErrorModelSpec:
     @property
     def is_ideal(self) -> bool:
         """Return True when no term is on: the measurement is the exact truth."""
-        return all(getattr(self, sensor) == kind() for sensor, kind in SENSOR_SPECS.items())
+        return self.temperature == TemperatureSpec() and all(
+            getattr(self, sensor) == kind() for sensor, kind in SENSOR_SPECS.items())
 
     def with_terms(self, gyro: Optional[Mapping[str, Any]] = None,
                    accel: Optional[Mapping[str, Any]] = None,
                    seed: Optional[int] = None,
-                   mag: Optional[Mapping[str, Any]] = None) -> 'ErrorModelSpec':
+                   mag: Optional[Mapping[str, Any]] = None,
+                   temperature: Optional[TemperatureSpec] = None) -> 'ErrorModelSpec':
         """
         Return a copy with some terms (and the seed) replaced, e.g. a preset overridden.
 
@@ -183,38 +192,47 @@ class ErrorModelSpec:
         :param accel: accelerometer term name to new value.
         :param seed: a new seed, or None to keep it.
         :param mag: magnetometer term name to new value.
+        :param temperature: a new temperature, or None to keep it.
         :raises ParameterError: naming an unknown term or an invalid value.
         """
         name = 'custom' if self.error_model == 'none' else self.error_model
         return ErrorModelSpec(error_model=name, seed=self.seed if seed is None else seed,
                               gyro=self.gyro.with_terms(gyro or {}),
                               accel=self.accel.with_terms(accel or {}),
-                              mag=self.mag.with_terms(mag or {}))
+                              mag=self.mag.with_terms(mag or {}),
+                              temperature=(self.temperature if temperature is None
+                                           else temperature))
 
     def as_dict(self) -> Dict[str, Any]:
-        """Return the model as JSON-ready values."""
-        return {'error_model': self.error_model, 'seed': self.seed,
+        """Return the model as JSON-ready values (the temperature only when it is set)."""
+        data = {'error_model': self.error_model, 'seed': self.seed,
                 **{sensor: getattr(self, sensor).as_dict() for sensor in SENSORS}}
+        if self.temperature != TemperatureSpec():
+            data['temperature'] = self.temperature.as_dict()
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> 'ErrorModelSpec':
         """
         Return the model written by :meth:`as_dict`, every name and value validated.
 
-        A model without ``mag`` (written before the magnetometer existed) has it off.
+        A model without ``mag`` (written before the magnetometer existed) has it off, one
+        without ``temperature`` has no temperature.
 
         :param data: the mapping.
         :raises ParameterError: for a missing, unknown or invalid entry.
         """
         expected = ('error_model', 'seed') + SENSORS
         if (not isinstance(data, Mapping)
-                or set(data) not in (set(expected), set(expected) - {'mag'})):
+                or set(data) - {'temperature'} not in (set(expected), set(expected) - {'mag'})):
             raise ParameterError('error model', data, 'a mapping with exactly the keys '
-                                 + ', '.join(expected) + ' (mag optional)')
+                                 + ', '.join(expected) + ' (mag and temperature optional)')
         sensors = {}
         for sensor, kind in SENSOR_SPECS.items():
             terms = data.get(sensor, {})
             if not isinstance(terms, Mapping):
                 raise ParameterError(sensor, terms, 'a mapping of term names to values')
             sensors[sensor] = kind().with_terms(terms)
-        return cls(error_model=data['error_model'], seed=data['seed'], **sensors)
+        return cls(error_model=data['error_model'], seed=data['seed'],
+                   temperature=TemperatureSpec.from_dict(data.get('temperature', {})),
+                   **sensors)

@@ -28,6 +28,8 @@ class SensorSignal:
     :param bias: the tick integral of the bias injected so far.
     :param bias_at_end: the bias injected so far at each tick's end (rad/s or m/s^2).
     :param saturated: per axis, whether the range clamped the tick.
+    :param temperature_scale: the tick-mean scale-factor error the temperature injected, or
+        None without it.
     """
 
     true: Array
@@ -35,6 +37,7 @@ class SensorSignal:
     bias: Array
     bias_at_end: Array
     saturated: NDArray[numpy.bool_]
+    temperature_scale: Optional[Array] = None
 
     @classmethod
     def exact(cls, true: Array) -> 'SensorSignal':
@@ -75,12 +78,15 @@ class ErrorBlock:
         no specific force.
     :param mag: the magnetometer's signal (tick integrals of the field, T s), or None when the
         block comes without a field.
+    :param temperature: the offsets T - T_ref of its ticks (a
+        :class:`~.temperature.TemperatureOffsets`), once a temperature stage computed them.
     """
 
     first: int
     gyro: SensorSignal
     accel: Optional[SensorSignal]
     mag: Optional[SensorSignal] = None
+    temperature: Any = None
 
     @property
     def count(self) -> int:
@@ -115,6 +121,9 @@ class StageContext:
     :param realised: the constants drawn for it.
     :param seed: the seed of every draw.
     :param dt: the tick length, s (``Timebase.dt``).
+    :param dt_ns: the tick length, ns (``Timebase.dt_ns``; 0 when not given).
+    :param temperature: the IMU's temperature and coefficients (a
+        :class:`~.temperature.TemperatureSpec`), or None.
     """
 
     sensor: str
@@ -122,6 +131,8 @@ class StageContext:
     realised: Realised
     seed: int
     dt: float
+    dt_ns: int = 0
+    temperature: Any = None
 
 
 class ErrorStage(Protocol):

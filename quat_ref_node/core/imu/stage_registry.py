@@ -2,7 +2,7 @@
 The stages of the IMU error pipeline by name: their factories, the default chain, building.
 
 Deterministic stages (scale factor and misalignment, g-sensitivity, the magnetometer's soft
-iron, fixed bias and hard iron, ramp) come first, then the random ones (Gauss-Markov
+iron, fixed bias and hard iron, ramp, temperature) come first, then the random ones (Gauss-Markov
 processes, the bias instability, rate random walk, white noise), then saturation and
 quantization. A factory leaves its stage out when the sensor's terms are off;
 :func:`register_stage` adds one.
@@ -11,7 +11,8 @@ quantization. A factory leaves its stage out when the sensor's terms are off;
 from typing import Dict, Optional, Sequence, Tuple
 
 from .deterministic_stages import (FixedBiasStage, GSensitivityStage, HardIronStage,
-                                   RateRampStage, ScaleMisalignmentStage, SoftIronStage)
+                                   RateRampStage, ScaleMisalignmentStage, SoftIronStage,
+                                   TemperatureStage)
 from .draws import stream_number
 from .error_terms import IDENTITY
 from .random_stages import (gauss_markov_constants, IntegratedProcessStage,
@@ -64,6 +65,13 @@ def _hard_iron(context: StageContext) -> Optional[ErrorStage]:
 def _rate_ramp(context: StageContext) -> Optional[ErrorStage]:
     ramp = context.spec.rate_ramp
     return RateRampStage(context.sensor, ramp, context.dt) if any(ramp) else None
+
+
+def _temperature(context: StageContext) -> Optional[ErrorStage]:
+    temperature = context.temperature
+    if temperature is None or not temperature.is_on(context.sensor):
+        return None
+    return TemperatureStage(context.sensor, temperature, context.dt, context.dt_ns)
 
 
 def _markov(context: StageContext) -> Optional[ErrorStage]:
@@ -126,6 +134,7 @@ STAGES: Dict[str, StageFactory] = {
     'fixed_bias': _fixed_bias,
     'hard_iron': _hard_iron,
     'rate_ramp': _rate_ramp,
+    'temperature': _temperature,
     'markov': _markov,
     'bias_instability': _bias_instability,
     'random_walk': _random_walk,
