@@ -3,6 +3,7 @@ The measured IMU: its error model, the one stream of measured ticks, and Allan v
 
 :mod:`.datasheet_units` converts datasheet figures to SI units; :mod:`.error_terms` validates
 the error terms, :mod:`.sensor_specs` lists each sensor's and :mod:`.presets` holds the presets;
+:mod:`.temperature` is the temperature profile and its coefficients (docs/temperature.md);
 :mod:`.realised_constants` draws a seed's constants; :mod:`.stage_protocol` is what the stages
 share, :mod:`.deterministic_stages`, :mod:`.random_stages` and :mod:`.readout_stages` apply the
 terms and :mod:`.stage_registry` names the stages and chains them; :mod:`.draws` gives the

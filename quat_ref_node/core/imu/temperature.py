@@ -15,6 +15,7 @@ Temperature.
 """
 
 from dataclasses import asdict, dataclass, fields
+from functools import cached_property
 import math
 from typing import Any, Dict, Mapping, Optional, Tuple
 
@@ -199,10 +200,9 @@ class TemperatureSpec:
 
     def _check_profile_fields(self) -> None:
         used = PROFILE_FIELDS[self.profile]
-        default = TemperatureSpec.__dataclass_fields__
-        for name in ('start', 'end', 'tau', 'rate', 'final', 'mean', 'amplitudes',
-                     'frequencies', 'phases'):
-            if name not in used and getattr(self, name) != default[name].default:
+        defaults = {spec_field.name: spec_field.default for spec_field in fields(self)}
+        for name in dict.fromkeys(name for names in PROFILE_FIELDS.values() for name in names):
+            if name not in used and getattr(self, name) != defaults[name]:
                 raise ParameterError(f'temperature.{name}', getattr(self, name),
                                      f'unset with profile {self.profile} (it reads '
                                      + ', '.join(f'temperature.{u}' for u in used) + ')')
@@ -336,11 +336,12 @@ class TemperatureSpec:
               dt: float) -> Tuple[Array, Array, Array]:
         # x and x**2 as exact trigonometric series over the base frequencies 2 pi f_k; their
         # exact tick integrals and tick-end values with phases from the integer times.
-        harmonics = self.harmonics()
+        harmonics = self.harmonics
         integrals = harmonics.interval_integrals(first, count, dt_ns)
         values = harmonics.evaluate_ticks(first, count, dt_ns)
         return integrals[:, 0] / dt, integrals[:, 1] / dt, values[:, 0]
 
+    @cached_property
     def harmonics(self) -> Harmonics:
         """Return x = T - T_ref and x**2 of the trig profile as :class:`Harmonics` columns."""
         dimension = max(len(self.amplitudes), 1)
