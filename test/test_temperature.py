@@ -19,7 +19,8 @@ from quat_ref_node.core import compute_block, make_model, ParameterError, TickBl
 from quat_ref_node.core.imu.error_model import (ErrorModelDescription, ErrorModelSpec,
                                                 ImuErrorModel, preset, temperature_preset,
                                                 TemperatureSpec)
-from quat_ref_node.parameters import check_value, error_spec
+from quat_ref_node.core.imu.stream import ImuStream
+from quat_ref_node.parameters import check_value, error_spec, read_params_file, resolve
 
 DT_NS = 10_000_000
 TIMEBASE = Timebase(DT_NS, 1_700_000_000_000_000_000)
@@ -348,3 +349,55 @@ def test_the_description_regenerates_the_model_bit_for_bit(name):
     data['model']['temperature'] = {'oven': 1.0}
     with pytest.raises(ParameterError, match=r'temperature\.oven'):
         ErrorModelDescription.from_json(json.dumps(data))
+
+
+PARAMS_FILE = """\
+/**:
+  ros__parameters:
+    model: coning
+    dt: 0.01
+    gravity: 9.80665
+    error_model: tactical
+    error_seed: 42
+    temperature:
+      preset: mems_warm_up
+      tau: 0.5
+      gyro_bias_k1: [1.0e-4, -2.0e-4, 3.0e-4]
+      accel_scale_k2: 1.0e-6
+"""
+
+
+def test_a_params_file_run_regenerates_from_its_two_descriptions(tmp_path):
+    """
+    Nested temperature: rows resolve to the preset overridden, and the run regenerates.
+
+    The latched descriptions (quat_ref/model, quat_ref/imu_model) give the run's measurement
+    bit for bit, in other blocks.
+    """
+    path = tmp_path / 'params.yaml'
+    path.write_text(PARAMS_FILE, encoding='utf-8')
+    config = resolve(read_params_file(str(path)).values)
+    expected = temperature_preset('mems_warm_up').with_fields(
+        {'tau': 0.5, 'gyro_bias_k1': (1.0e-4, -2.0e-4, 3.0e-4), 'accel_scale_k2': 1.0e-6})
+    assert config.errors == preset('tactical', seed=42).with_terms(temperature=expected)
+    t0_ns = 1_700_000_000_000_000_000
+    published = [block.measured for block in config.imu_stream(t0_ns).blocks(1, 300)]
+    text = config.error_model().description().to_json()
+    stream = ImuStream.from_descriptions(config.description(t0_ns),
+                                         ErrorModelDescription.from_json(text))
+    again = [block.measured for block in stream.blocks(1, 64, block_size=7)] + [
+        block.measured for block in stream.blocks(65, 236)]
+    for field in ('measured_rates', 'measured_specific_force', 'gyro_bias_mean_rate',
+                  'accel_bias_force_at_end', 'temperature', 'accel_temperature_scale'):
+        assert (numpy.concatenate([getattr(b, field) for b in published]).tobytes()
+                == numpy.concatenate([getattr(b, field) for b in again]).tobytes()), field
+    # The warm-up is visible: the tick-mean temperature rises from 25 deg C towards 40.
+    temperature = numpy.concatenate([b.temperature for b in published])
+    assert 25.0 < temperature[0] < temperature[-1] < 40.0
+
+
+def test_a_description_without_temperature_reads_with_it_off():
+    """A description written before the temperature existed (no key) has it off."""
+    text = ImuErrorModel(preset('navigation', seed=1), TIMEBASE).description().to_json()
+    assert 'temperature' not in text
+    assert ErrorModelDescription.from_json(text).spec.temperature == TemperatureSpec()
