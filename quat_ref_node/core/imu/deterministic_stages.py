@@ -2,13 +2,13 @@
 The deterministic stages of the IMU error pipeline: nothing is drawn per tick.
 
 Scale factor and misalignment, g-sensitivity, the magnetometer's soft iron, fixed bias and
-hard iron, the bias ramp and the temperature's bias and scale factor, from the constants the
-seed drew and the temperature profile; every sum is elementwise in a
-fixed order (no BLAS), so a tick's values do not depend on how ticks are grouped into blocks.
+hard iron, the bias ramp, from the constants the seed drew, and the temperature's bias and
+scale factor, from its profile; every sum is elementwise in a fixed order (no BLAS), so a
+tick's values do not depend on how ticks are grouped into blocks.
 """
 
 from dataclasses import replace
-from typing import Mapping, Optional, Tuple
+from typing import Optional, Tuple
 
 import numpy
 
@@ -163,7 +163,7 @@ class TemperatureStage(StatelessStage):
         """
         super().__init__(sensor)
         self.temperature = temperature
-        coefficients: Mapping[str, Vector] = temperature.coefficients(sensor)
+        coefficients = temperature.coefficients(sensor)
         self.bias = tuple(numpy.array(coefficients[k]) for k in ('bias_k1', 'bias_k2'))
         self.scale = tuple(numpy.array(coefficients[k]) for k in ('scale_k1', 'scale_k2'))
         self.dt, self.dt_ns = dt, dt_ns
