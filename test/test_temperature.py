@@ -288,6 +288,21 @@ def test_bad_values_are_refused_naming_the_row_and_the_range(changes, name):
     assert name in str(caught.value)
 
 
+def test_the_messages_quote_the_value_and_the_allowed_range():
+    """The range and unit of the row, and the value as given."""
+    for changes, phrase in (
+            ({'profile': 'warm_up', 'tau': -1.0}, "'temperature.tau' = -1.0 is invalid; "
+             'expected a time constant in (0, 1e+12] s'),
+            ({'start': -300.0}, "'temperature.start' = -300.0 is invalid; expected a finite "
+             'real number in [-273.15, 1000.0] deg C'),
+            ({'gyro_scale_k1': [1.0, 2.0, 3.0]}, '[-1.0, 1.0] 1/K'),
+            ({'profile': 'ramp', 'tau': 5.0}, 'unset with profile ramp (it reads '
+             'temperature.start, temperature.rate, temperature.final)')):
+        with pytest.raises(ParameterError) as caught:
+            TemperatureSpec().with_fields(changes)
+        assert phrase in str(caught.value), str(caught.value)
+
+
 def test_bad_rows_are_refused_by_the_parameter_table():
     """A row's value in the wrong shape, an unknown preset, temperature with error_model none."""
     for name, value in (('temperature.start', 'hot'), ('temperature.profile', 'cubic'),

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from .error_terms import Vector, vector_value, ZERO_VECTOR
 from ..algebra.timebase import ns_to_seconds
 from ..algebra.trig_series import Harmonics, TrigSeries
-from ..errors import ParameterError, require_real
+from ..errors import ParameterError, REAL_TYPES, require_real
 
 Array = NDArray[numpy.float64]
 
@@ -101,7 +101,7 @@ class TemperatureOffsets:
 
 def _tuple(name: str, value: object, low: float, high: float, unit: str) -> Tuple[float, ...]:
     allowed = f'a list of at most {MAX_HARMONICS} numbers in [{low!r}, {high!r}] {unit}'
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    if isinstance(value, REAL_TYPES) and not isinstance(value, bool):
         value = [value]
     if not isinstance(value, (list, tuple, numpy.ndarray)) or len(value) > MAX_HARMONICS:
         raise ParameterError(name, value, allowed)
@@ -169,13 +169,18 @@ class TemperatureSpec:
                                  'one of ' + ', '.join(PROFILES))
         degrees = (MIN_TEMPERATURE, MAX_TEMPERATURE, 'deg C')
         scalars = {'reference': degrees, 'start': degrees, 'end': degrees, 'mean': degrees,
-                   'tau': (0.0, MAX_TAU, 's'), 'rate': (-MAX_RATE, MAX_RATE, 'K/s')}
+                   'rate': (-MAX_RATE, MAX_RATE, 'K/s')}
         for name, (low, high, unit) in scalars.items():
             object.__setattr__(self, name, require_real(f'temperature.{name}',
                                                         getattr(self, name), low, high, unit))
-        if self.tau <= 0.0:
-            raise ParameterError('temperature.tau', self.tau, f'a time constant in (0, '
-                                 f'{MAX_TAU!r}] s')
+        allowed = f'a time constant in (0, {MAX_TAU:g}] s'
+        try:
+            tau = require_real('temperature.tau', self.tau, 0.0, MAX_TAU)
+        except ParameterError:
+            raise ParameterError('temperature.tau', self.tau, allowed) from None
+        if tau <= 0.0:
+            raise ParameterError('temperature.tau', self.tau, allowed)
+        object.__setattr__(self, 'tau', tau)
         if self.final is not None:
             object.__setattr__(self, 'final', require_real('temperature.final', self.final,
                                                            *degrees))
