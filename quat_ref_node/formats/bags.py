@@ -53,7 +53,8 @@ INFINITE = QosTime(9223372036, 854775807)
 
 def bag_topic_keys(errors: bool = False,
                    navigation: Optional[ros_conversion.NavigationOutput] = None,
-                   timing: bool = False) -> Tuple[str, ...]:
+                   timing: bool = False, front_end: bool = False,
+                   temperature: bool = False) -> Tuple[str, ...]:
     """
     Return the keys of a bag's topics, in the order their connections are created.
 
@@ -65,9 +66,12 @@ def bag_topic_keys(errors: bool = False,
     :param errors: the sensor-error model is on (its truth topics and description are added).
     :param navigation: the navigation output (imu/mag, truth/odometry, /tf_static), or None.
     :param timing: a sensor timing is on (truth/imu_time is added).
+    :param front_end: a front end is on (truth/imu_front_end is added).
+    :param temperature: with errors, a temperature is measured (imu/temperature is added).
     """
     return ros_conversion.published_topic_keys(clock=True, errors=errors, tf=True,
-                                               navigation=navigation, timing=timing)
+                                               navigation=navigation, timing=timing,
+                                               front_end=front_end, temperature=temperature)
 
 
 def bag_topic(key: str) -> str:
@@ -103,7 +107,7 @@ def offered_qos(config: GyroConfig) -> Dict[str, Qos]:
     qos = {key: profile(reliability, QosDurability.VOLATILE)
            for key in bag_topic_keys(config.errors.error_model != 'none',
                                      ros_conversion.NavigationOutput.of(config),
-                                     config.timing is not None)}
+                                     **ros_conversion.sensor_topics(config))}
     for key in topics.DESCRIPTION_TOPICS + topics.STATIC_TOPICS:
         if key in qos:
             qos[key] = profile(QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL)
@@ -293,7 +297,7 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
     t0_ns = description.t0_ns
     navigation = ros_conversion.NavigationOutput.of(config)
     writer.write(connections['model'], t0_ns, ros_conversion.serialized_model(description))
-    errors = stream.error_model
+    errors, variances = stream.error_model, None
     if errors is not None:
         writer.write(connections['imu_model'], t0_ns,
                      ros_conversion.serialized_model(errors.description()))
@@ -320,8 +324,7 @@ def _write_messages(writer: BagWriter, connections: Dict[str, Connection], confi
     for block in stream.blocks(1, ticks, block_ticks):
         if should_stop():
             return written, True
-        rows = (None if block.measured is None else
-                ros_conversion.serialized_errors(block.measured, config.frame_id, variances))
+        rows = ros_conversion.serialized_sensor(block, config.frame_id, variances)
         write_ticks(block.truth.stamps_ns, block.truth.quaternions, rows, block.truth)
         written += block.count
         progress(written)

@@ -259,6 +259,15 @@ def time_reference_layout(frame_id: str, source: str) -> CdrLayout:
     return header(CdrLayout(), frame_id).time('time_ref').string(source)
 
 
+def temperature_layout(frame_id: str) -> CdrLayout:
+    """
+    Return the layout of sensor_msgs/Temperature: fields ``temperature`` (deg C), ``variance``.
+
+    :param frame_id: the constant header frame.
+    """
+    return header(CdrLayout(), frame_id).float64('temperature').float64('variance')
+
+
 def clock_layout() -> CdrLayout:
     """Return the layout of rosgraph_msgs/Clock: fields ``clock_sec``, ``clock_nanosec``."""
     return CdrLayout().time('clock')

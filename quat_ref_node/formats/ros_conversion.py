@@ -76,7 +76,8 @@ class NavigationOutput:
 
 def published_topic_keys(clock: bool, errors: bool, tf: bool = False,
                          navigation: Optional[NavigationOutput] = None,
-                         timing: bool = False) -> Tuple[str, ...]:
+                         timing: bool = False, front_end: bool = False,
+                         temperature: bool = False) -> Tuple[str, ...]:
     """
     Return the keys of a run's topics: descriptions, static transform, per-tick topics in order.
 
@@ -89,14 +90,33 @@ def published_topic_keys(clock: bool, errors: bool, tf: bool = False,
     :param navigation: the navigation output (imu/mag, truth/odometry, /tf_static), or None;
         with sensor errors its magnetometer adds truth/mag and truth/mag_bias.
     :param timing: a sensor timing is on: truth/imu_time is published.
+    :param front_end: a front end is on: truth/imu_front_end is published.
+    :param temperature: with sensor errors, a temperature is measured: imu/temperature is
+        published.
     """
     magnetometer = navigation is not None and navigation.magnetometer
-    wanted = {'clock': clock, 'tf': tf, 'imu_time': timing,
+    wanted = {'clock': clock, 'tf': tf, 'imu_time': timing, 'front_end': front_end,
+              'temperature': temperature,
               **dict.fromkeys(MAGNETOMETER_TOPICS, magnetometer),
               'odometry': navigation is not None and navigation.odometry,
               'tf_static': tf and navigation is not None and navigation.body_transform}
     return tuple(key for key in DESCRIPTION_TOPICS + STATIC_TOPICS + TICK_TOPICS
                  if wanted.get(key, True) and (errors or key not in ERROR_ONLY_TOPICS))
+
+
+def sensor_topics(config: GyroConfig) -> Dict[str, bool]:
+    """
+    Return the flags of :func:`published_topic_keys` for the sensor's optional topics.
+
+    ``timing``: a sensor timing; ``front_end``: a front end; ``temperature``: sensor errors
+    with a temperature a simulated sensor has coefficients for (``TemperatureSpec.is_measured``).
+
+    :param config: the configuration.
+    """
+    temperature = None if config.errors.error_model == 'none' else config.errors.temperature
+    accelerometer = config.modelled_gravity is not None or config.motion is not None
+    return {'timing': config.timing is not None, 'front_end': config.front_end is not None,
+            'temperature': temperature is not None and temperature.is_measured(accelerometer)}
 
 
 #: orientation_covariance of a raw gyro stream: element 0 = -1 means "not provided".
@@ -204,6 +224,8 @@ def serialized_errors(measured: 'MeasuredBlock', frame_id: str,
     ``imu/data_raw`` carries the measurement with the white-noise variances, ``truth/imu`` the
     exact values (what ``imu/data_raw`` carries without errors), ``truth/imu_bias`` the
     tick-mean bias injected: gyro in angular_velocity, accelerometer in linear_acceleration.
+    With a temperature (``measured.temperature``) also ``imu/temperature``: the tick-mean
+    temperature as the sensor's reading, variance 0 (unknown: it is exact).
     Without gravity only the gyro is simulated: the accelerometer's values are zeros and its
     covariance unknown. With a simulated magnetometer (a measured field in the block) also
     mag, truth_mag and mag_bias: ``imu/mag`` the measured field with its white-noise variance,
@@ -225,6 +247,11 @@ def serialized_errors(measured: 'MeasuredBlock', frame_id: str,
                                          measured.true_specific_force, frame_id),
         'imu_bias': serialized_imu_rows(stamps, measured.gyro_bias_mean_rate,
                                         measured.accel_bias_mean_force, frame_id)}
+    if measured.temperature is not None:
+        sec, nanosec = cdr.split_stamps(stamps)
+        rows['temperature'] = cdr.temperature_layout(frame_id).encode(len(sec), {
+            'stamp_sec': sec, 'stamp_nanosec': nanosec, 'temperature': measured.temperature,
+            'variance': 0.0})
     if measured.measured_magnetic_field is not None:
         rows.update(
             mag=serialized_magnetic_field_rows(stamps, measured.measured_magnetic_field,
@@ -234,6 +261,30 @@ def serialized_errors(measured: 'MeasuredBlock', frame_id: str,
             mag_bias=serialized_magnetic_field_rows(stamps, measured.mag_bias_mean_field,
                                                     frame_id))
     return rows
+
+
+def serialized_sensor(block: 'StreamBlock', frame_id: str,
+                      variances: Optional[Mapping[str, Sequence[float]]]
+                      ) -> Optional[Dict[str, NDArray[numpy.uint8]]]:
+    """
+    Return the rows of a block's sensor topics on the ticks (the ideal timing), or None.
+
+    With sensor errors :func:`serialized_errors`' rows; with a front end also
+    ``truth/imu_front_end``: its exact noiseless output (``block.front_end``), covariances
+    unknown, stamped as ``imu/data_raw``. A sensor without a front end carries its true mean
+    there. None: neither, the exact values of the ticks.
+
+    :param block: the stream's block.
+    :param frame_id: the IMU frame.
+    :param variances: with sensor errors, the white-noise variance diagonals, else None.
+    """
+    rows = ({} if block.measured is None
+            else serialized_errors(block.measured, frame_id, variances))
+    front_end = block.front_end
+    if front_end is not None:
+        rows['front_end'] = serialized_imu_rows(front_end.stamps_ns, front_end.rates,
+                                                front_end.specific_force, frame_id)
+    return rows or None
 
 
 def serialized_magnetic_field_rows(stamps_ns: NDArray[numpy.int64],
@@ -385,8 +436,9 @@ def serialized_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy
         IMU has a lever arm or a mounting: then /tf carries the body).
     :param reference_frame_id: the reference frame of the truth messages.
     :param clock: include ``/clock`` (sim mode).
-    :param errors: with sensor errors, the rows of :func:`serialized_errors` of the block; a
-        row set it holds replaces the exact one (``'mag'``: a measured magnetometer).
+    :param errors: with sensor errors or a front end, the rows of :func:`serialized_sensor` of
+        the block; a row set it holds replaces the exact one (``'mag'``: a measured
+        magnetometer).
     :param tf: include ``/tf`` (bags; the node with publish_tf).
     :param navigation: the navigation output: the block's navigation truth goes on imu/mag,
         truth/odometry, the poses and /tf; None: the plain model's topics.
@@ -410,9 +462,8 @@ def serialized_ticks(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy
     if has_imu and states is not None and navigation.magnetometer:
         rows['mag'] = serialized_magnetic_field_rows(stamps_ns, states.mean_magnetic_field,
                                                      frame_id)
-    if errors is not None:
-        rows.update(errors)
-    elif has_imu:
+    rows.update(errors or {})
+    if has_imu and 'imu' not in rows:
         rows['imu'] = serialized_imu(block, frame_id)
     return [(key, rows[key]) for key in TICK_TOPICS if rows.get(key) is not None]
 
@@ -426,7 +477,8 @@ def serialized_samples(block: 'StreamBlock', t0_ns: int, frame_id: str,
 
     One row per message the driver hands over (``block.delivered``), in order, on the
     topics of :data:`SAMPLE_TOPICS` this run has: the values of its sample, stamped as the
-    driver stamps it, and on ``truth/imu_time`` the stamp with the sample's true instant.
+    driver stamps it (``truth/imu_front_end`` too: the front end's output of the sample), and
+    on ``truth/imu_time`` the stamp with the sample's true instant.
 
     :param block: the stream's block, with its delivered messages.
     :param t0_ns: the stamp of model time 0, ns.
@@ -452,6 +504,11 @@ def serialized_samples(block: 'StreamBlock', t0_ns: int, frame_id: str,
         if navigation is not None and navigation.magnetometer:
             topics['mag'] = serialized_magnetic_field_rows(
                 stamps, sensed.navigation.mean_magnetic_field[rows], frame_id)
+    front_end = block.front_end
+    if front_end is not None:
+        force = None if front_end.specific_force is None else front_end.specific_force[rows]
+        topics['front_end'] = serialized_imu_rows(stamps, front_end.rates[rows], force,
+                                                  frame_id)
     sec, nanosec = cdr.split_stamps(stamps)
     true_sec, true_nanosec = cdr.split_stamps(delivered.true_instants_ns + t0_ns)
     topics['imu_time'] = cdr.time_reference_layout(frame_id, TRUE_INSTANT_SOURCE).encode(

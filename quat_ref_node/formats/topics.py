@@ -15,6 +15,8 @@ TOPICS = {
     'truth_imu': ('truth/imu', 'sensor_msgs/msg/Imu'),
     'imu_bias': ('truth/imu_bias', 'sensor_msgs/msg/Imu'),
     'imu_time': ('truth/imu_time', 'sensor_msgs/msg/TimeReference'),
+    'front_end': ('truth/imu_front_end', 'sensor_msgs/msg/Imu'),
+    'temperature': ('imu/temperature', 'sensor_msgs/msg/Temperature'),
     'orientation': ('truth/orientation', 'geometry_msgs/msg/QuaternionStamped'),
     'pose': ('truth/pose', 'geometry_msgs/msg/PoseStamped'),
     'odometry': ('truth/odometry', 'nav_msgs/msg/Odometry'),
@@ -29,13 +31,15 @@ TOPICS = {
 #: The per-tick topics, in the order the virtual gyro publishes them: /clock in sim mode only,
 #: imu/mag with magnetometer, truth/mag and truth/mag_bias with both magnetometer and sensor
 #: errors, truth/imu and truth/imu_bias only with sensor errors, truth/imu_time only with a
-#: sensor timing, truth/odometry with publish_odometry, /tf in bags and with publish_tf.
+#: sensor timing, truth/imu_front_end only with a front end, imu/temperature only with a
+#: temperature, truth/odometry with publish_odometry, /tf in bags and with publish_tf.
 TICK_TOPICS = ('clock', 'imu', 'mag', 'truth_mag', 'mag_bias', 'truth_imu', 'imu_bias',
-               'imu_time', 'orientation', 'pose', 'odometry', 'tf')
+               'imu_time', 'front_end', 'temperature', 'orientation', 'pose', 'odometry', 'tf')
 #: With a sensor timing, the topics of the sensor's messages, which go out at their delivery
 #: times with the driver's stamps (truth/imu_time: each one's true instant); the other
 #: per-tick topics stay on the tick grid, on true time.
-SAMPLE_TOPICS = ('imu', 'mag', 'truth_mag', 'mag_bias', 'truth_imu', 'imu_bias', 'imu_time')
+SAMPLE_TOPICS = ('imu', 'mag', 'truth_mag', 'mag_bias', 'truth_imu', 'imu_bias', 'imu_time',
+                 'front_end', 'temperature')
 #: The latched descriptions, published once before tick 0: the model, and the error model
 #: (only with sensor errors).
 DESCRIPTION_TOPICS = ('model', 'imu_model')
@@ -43,7 +47,8 @@ DESCRIPTION_TOPICS = ('model', 'imu_model')
 #: transform (with /tf, when the IMU has a lever arm or a mounting).
 STATIC_TOPICS = ('tf_static',)
 #: The topics that exist only with sensor errors.
-ERROR_ONLY_TOPICS = ('imu_model', 'truth_imu', 'imu_bias', 'truth_mag', 'mag_bias')
+ERROR_ONLY_TOPICS = ('imu_model', 'truth_imu', 'imu_bias', 'truth_mag', 'mag_bias',
+                     'temperature')
 #: The topics that exist only with the magnetometer.
 MAGNETOMETER_TOPICS = ('mag', 'truth_mag', 'mag_bias')
 

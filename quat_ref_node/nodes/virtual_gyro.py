@@ -60,8 +60,9 @@ from ..core.errors import ParameterError
 from ..core.imu.stream import ImuStream
 from ..core.motion.ticks import TickBlock
 from ..formats.ros_conversion import (diagnostic_array, message_class, NavigationOutput,
-                                      published_topic_keys, serialized_errors, serialized_model,
-                                      serialized_static_tf, serialized_ticks, timed_rows)
+                                      published_topic_keys, sensor_topics, serialized_model,
+                                      serialized_sensor, serialized_static_tf, serialized_ticks,
+                                      timed_rows)
 from ..formats.time_order import time_order_events, TimedRows
 from ..formats.topics import DESCRIPTION_TOPICS, TICK_TOPICS, TOPICS
 from ..parameters import (check_last_stamp, check_value, ignored_parameters, PARAMETERS,
@@ -142,8 +143,7 @@ class VirtualGyro(Node):
         self.navigation = NavigationOutput.of(config)
         keys = published_topic_keys(sim, self.error_model is not None,
                                     tf=config.publish_tf and self._tf_installed(),
-                                    navigation=self.navigation,
-                                    timing=config.timing is not None)
+                                    navigation=self.navigation, **sensor_topics(config))
         try:
             self.topic_publishers = {key: self._create_publisher(key) for key in keys
                                      if config.publish_pose or key != 'pose'}
@@ -550,8 +550,7 @@ class VirtualGyro(Node):
         for block in stream.blocks(1, self._last_tick(stream), BLOCK_TICKS,
                                    first_block=FIRST_BLOCK_TICKS):
             truth = block.truth
-            rows = (None if block.measured is None
-                    else serialized_errors(block.measured, config.frame_id, self.variances))
+            rows = serialized_sensor(block, config.frame_id, self.variances)
             columns = self._rows(truth.stamps_ns, truth.quaternions, truth, rows)
             for index in range(block.count):
                 tick = block.first + index
@@ -599,7 +598,7 @@ class VirtualGyro(Node):
               ) -> List[Tuple[Publisher, Callable[[bytes], None], NDArray[numpy.uint8]]]:
         # Serialized messages of many ticks, one row per tick, per publisher in publishing
         # order; block is None for tick 0 (truth only; with navigation its initial truth);
-        # errors: the rows with sensor errors.
+        # errors: the rows with sensor errors or a front end.
         config = self.config
         rows = serialized_ticks(
             stamps_ns, quaternions, block, config.frame_id, config.reference_frame_id,

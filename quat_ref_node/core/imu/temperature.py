@@ -243,6 +243,17 @@ class TemperatureSpec:
         return sensor in TEMPERATURE_SENSORS and any(
             any(getattr(self, f'{sensor}_{term}')) for term in COEFFICIENT_TERMS)
 
+    def is_measured(self, accelerometer: bool) -> bool:
+        """
+        Return True when a run measures this temperature: a simulated sensor has a coefficient.
+
+        Only a sensor's temperature stage computes the profile's tick means
+        (``MeasuredBlock.temperature``), and the accelerometer's runs only with a force.
+
+        :param accelerometer: the accelerometer is simulated (the ticks have a specific force).
+        """
+        return self.is_on('gyro') or (accelerometer and self.is_on('accel'))
+
     def coefficients(self, sensor: str) -> Dict[str, Vector]:
         """
         Return a sensor's coefficients by term (``bias_k1``, ...).
