@@ -37,6 +37,15 @@ ACCEL_ERROR_COLUMNS = [f'{name}_{axis}' for name in ('f_meas', 'accel_bias', 'ac
 #: saturation (0/1).
 MAG_ERROR_COLUMNS = [f'{name}_{axis}' for name in ('m_meas', 'mag_bias', 'mag_sat')
                      for axis in AXES]
+#: With a front end (docs/front_end.md): its exact noiseless output, the increment y L (rad)
+#: and, with the force columns, the force (m/s^2); a sensor without one gives its true mean.
+FRONT_END_COLUMNS = [f'dtheta_front_end_{axis}' for axis in AXES]
+FRONT_END_FORCE_COLUMNS = [f'f_front_end_{axis}' for axis in AXES]
+#: With a temperature (docs/temperature.md): the tick-mean temperature (deg C), and the
+#: scale-factor error it injected into each sensor that has coefficients.
+TEMPERATURE_COLUMNS = ['temperature_c']
+TEMPERATURE_SCALE_COLUMNS = {sensor: [f'{sensor}_temperature_scale_{axis}' for axis in AXES]
+                             for sensor in ('gyro', 'accel')}
 #: With faults (docs/timing.md §9): the bits of the kinds active and of the axes they act on.
 FAULT_COLUMNS = ['fault_kinds', 'fault_axes']
 #: With a sensor timing (docs/timing.md), per message the driver hands over: its stamp, its
@@ -74,7 +83,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     'interval, and stamp_ns, true_start_ns, true_end_ns, delivery_ns, '
                     'duplicate (1 = the copy of the row before), dropped_before and '
                     'burst_position. With faults (faults.schedule) fault_kinds and fault_axes, '
-                    'the bits of the kinds active and of the axes they act on.',
+                    'the bits of the kinds active and of the axes they act on. With a front '
+                    'end (front_end.*, docs/front_end.md) its exact noiseless output '
+                    'dtheta_front_end_* (rad) and, with the force, f_front_end_* (m/s^2); with '
+                    'a temperature (temperature.*, docs/temperature.md) the tick-mean '
+                    'temperature_c (deg C) and the scale-factor error it injects, '
+                    'gyro_temperature_scale_* and accel_temperature_scale_*, of each sensor '
+                    'with coefficients.',
         epilog=f'Exit status: 0 on success, {EXIT_STATUS}. Example: quat_ref increments '
                '--k1 0.048 --k2 0.012 --k3 0.012 --dt 0.1 --count 5; with errors: '
                'quat_ref increments --dt 0.01 --count 100 --gravity 9.80665 --error-model '
@@ -125,15 +140,24 @@ def run(args: argparse.Namespace) -> int:
     stream = ImuStream.of(config.model, config.timebase(0), gravity, motion,
                           config.error_model(), field, config.timing, config.faults,
                           config.front_end)
+    accelerometer = gravity is not None or motion is not None
     if stream.error_model is not None:
-        columns += (GYRO_ERROR_COLUMNS
-                    + (ACCEL_ERROR_COLUMNS if gravity is not None or motion is not None else [])
+        columns += (GYRO_ERROR_COLUMNS + (ACCEL_ERROR_COLUMNS if accelerometer else [])
                     + (MAG_ERROR_COLUMNS if field else []))
     if config.faults is not None:
         columns += FAULT_COLUMNS
+    if config.front_end is not None:
+        columns += FRONT_END_COLUMNS + (FRONT_END_FORCE_COLUMNS if accelerometer else [])
+    temperature = None if stream.error_model is None else stream.error_model.spec.temperature
+    scales: Tuple[str, ...] = ()
+    if temperature is not None and temperature.is_measured(accelerometer):
+        scales = tuple(sensor for sensor in ('gyro', 'accel') if temperature.is_on(sensor)
+                       and (sensor == 'gyro' or accelerometer))
+        columns += TEMPERATURE_COLUMNS + [column for sensor in scales
+                                          for column in TEMPERATURE_SCALE_COLUMNS[sensor]]
     if stream.timing is not None:
         columns += TIMING_COLUMNS
-    blocks = (_rows(block, field) for block in stream.blocks(start, count))
+    blocks = (_rows(block, field, scales) for block in stream.blocks(start, count))
     progress = Progress(count, 'increments')
     if args.format == 'npy':
         if not args.out:
@@ -168,9 +192,11 @@ def _message_count(timing: 'SensorTiming', start: int, count: int) -> int:
     return messages
 
 
-def _rows(block: StreamBlock, field: bool) -> Tuple[numpy.ndarray, numpy.ndarray]:
-    # One block's rows: the truth's columns, then the measurement's (with errors); with a
-    # timing one row per delivered message, its sample's values, then its timing.
+def _rows(block: StreamBlock, field: bool,
+          scales: Tuple[str, ...]) -> Tuple[numpy.ndarray, numpy.ndarray]:
+    # One block's rows: the truth's columns, then the measurement's (with errors), the front
+    # end's output, the temperature (with ``scales``: the sensors of its scale columns); with
+    # a timing one row per delivered message, its sample's values, then its timing.
     truth = block.exact_samples  # the true means; the front end's output is measured
     delivered = block.delivered
     rows = slice(None) if delivered is None else delivered.rows
@@ -199,6 +225,14 @@ def _rows(block: StreamBlock, field: bool) -> Tuple[numpy.ndarray, numpy.ndarray
                       measured.mag_saturated]
     if block.faults is not None:
         parts += [block.faults.kinds[:, None], block.faults.axes[:, None]]
+    front_end = block.front_end
+    if front_end is not None:
+        parts.append(front_end.increments)
+        if truth.specific_force is not None:
+            parts.append(front_end.specific_force)
+    if scales:
+        parts += [measured.temperature[:, None]] + [
+            getattr(measured, f'{sensor}_temperature_scale') for sensor in scales]
     values = numpy.hstack(parts)[rows]
     if delivered is not None:
         values = numpy.hstack([values, numpy.stack(
