@@ -78,8 +78,8 @@ def sim_values(**values: Any) -> Dict[str, Any]:
 
 def stream_block(values: Mapping[str, Any]):
     """Return the core's one block of the run's TICKS ticks."""
-    return next(resolve({**SENSOR, 'dt': DT, **values}).imu_stream(T0_NS).blocks(1, TICKS,
-                                                                                   TICKS))
+    stream = resolve({**SENSOR, 'dt': DT, **values}).imu_stream(T0_NS)
+    return next(stream.blocks(1, TICKS, TICKS))
 
 
 @pytest.fixture(scope='module')
