@@ -129,5 +129,5 @@ def test_with_a_sensor_timing_each_delivered_message_has_both(timed_run):
                              delivered_block.measured.temperature[rows])
     sample_calls = [key for key, _ in sent if key in SAMPLE_ORDER + ['imu_time']]
     assert sample_calls[:6] == SAMPLE_ORDER[:3] + ['imu_time', 'front_end', 'temperature']
-    assert all(stamp_ns(m) == stamp for m, stamp in zip(listener.messages['temperature'],
-                                                       stamps))
+    readings = listener.messages['temperature']
+    assert all(stamp_ns(m) == stamp for m, stamp in zip(readings, stamps))
