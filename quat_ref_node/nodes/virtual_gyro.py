@@ -4,7 +4,8 @@
 Per tick ``n >= 1``, stamped ``t0 + n dt`` exactly in integer ns, in this order: ``/clock``
 (sim mode only), ``imu/data_raw``, ``imu/mag`` (with ``magnetometer``; with sensor errors
 the measured field, followed by ``truth/mag`` and ``truth/mag_bias``), with sensor errors
-``truth/imu`` and ``truth/imu_bias``, then ``truth/orientation``, ``truth/pose`` (unless
+``truth/imu`` and ``truth/imu_bias``, with a front end ``truth/imu_front_end`` (its exact
+noiseless output), with a temperature ``imu/temperature``, then ``truth/orientation``, ``truth/pose`` (unless
 ``publish_pose`` is false), ``truth/odometry`` (with ``publish_odometry``), ``/tf`` (with
 ``publish_tf``). Tick 0 (stamp ``t0``) publishes only the truth (and ``/clock``), after the
 model description on ``quat_ref/model``, with sensor errors the error model's on
@@ -16,7 +17,8 @@ sensor-error model when it is on) and turned into messages by
 absolute deadline on the steady clock (:mod:`.pacing`), while the executor serves the
 parameter services; :mod:`.subscribers` matches the subscribers before tick 0 and waits for
 their acknowledgements at the end. With a sensor timing (``timing.*``, docs/timing.md) the
-sensor's messages (``imu/data_raw``, their truths, ``truth/imu_time``) leave the ticks: each
+sensor's messages (``imu/data_raw``, their truths, ``truth/imu_time``, the front end's output
+and the temperature) leave the ticks: each
 goes out at its delivery time with the driver's stamp, a FIFO read's burst back to back, paced
 as the ticks are, in the one time order of bags (:mod:`quat_ref_node.formats.time_order`),
 while the per-tick truth stays on the tick grid.
