@@ -7,8 +7,8 @@ the measured field, followed by ``truth/mag`` and ``truth/mag_bias``), with sens
 ``truth/imu`` and ``truth/imu_bias``, with a front end ``truth/imu_front_end`` (its exact
 noiseless output), with a temperature ``imu/temperature``, then ``truth/orientation``,
 ``truth/pose`` (unless ``publish_pose`` is false), ``truth/odometry`` (with
-``publish_odometry``), ``/tf`` (with ``publish_tf``). Tick 0 (stamp ``t0``) publishes only the truth (and ``/clock``), after the
-model description on ``quat_ref/model``, with sensor errors the error model's on
+``publish_odometry``), ``/tf`` (with ``publish_tf``). Tick 0 (stamp ``t0``) publishes only
+the truth (and ``/clock``), after the model description on ``quat_ref/model``, with sensor errors the error model's on
 ``quat_ref/imu_model`` (transient local, once) and, with a lever arm or a mounting and
 ``publish_tf``, the body -> IMU transform on ``/tf_static``. Ticks are computed block by
 block from the measured-IMU stream (:mod:`quat_ref_node.core.imu.stream`, with the
