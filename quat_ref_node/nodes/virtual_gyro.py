@@ -8,9 +8,9 @@ the measured field, followed by ``truth/mag`` and ``truth/mag_bias``), with sens
 noiseless output), with a temperature ``imu/temperature``, then ``truth/orientation``,
 ``truth/pose`` (unless ``publish_pose`` is false), ``truth/odometry`` (with
 ``publish_odometry``), ``/tf`` (with ``publish_tf``). Tick 0 (stamp ``t0``) publishes only
-the truth (and ``/clock``), after the model description on ``quat_ref/model``, with sensor errors the error model's on
-``quat_ref/imu_model`` (transient local, once) and, with a lever arm or a mounting and
-``publish_tf``, the body -> IMU transform on ``/tf_static``. Ticks are computed block by
+the truth (and ``/clock``), after the model description on ``quat_ref/model``, with sensor
+errors the error model's on ``quat_ref/imu_model`` (transient local, once) and, with a lever
+arm or a mounting and ``publish_tf``, the body -> IMU transform on ``/tf_static``. Ticks are computed block by
 block from the measured-IMU stream (:mod:`quat_ref_node.core.imu.stream`, with the
 sensor-error model when it is on) and turned into messages by
 :mod:`quat_ref_node.formats.ros_conversion`; a dedicated thread publishes each tick at its
