@@ -2,26 +2,25 @@
 ``virtual_gyro``: the rclpy node that publishes exact IMU increments and truth at 1 / dt.
 
 Per tick ``n >= 1``, stamped ``t0 + n dt`` exactly in integer ns, in this order: ``/clock``
-(sim mode only), ``imu/data_raw``, ``imu/mag`` (with ``magnetometer``; with sensor errors
-the measured field, followed by ``truth/mag`` and ``truth/mag_bias``), with sensor errors
+(sim mode only), ``imu/data_raw``, ``imu/mag`` (with ``magnetometer``; with sensor errors the
+measured field, followed by ``truth/mag`` and ``truth/mag_bias``), with sensor errors
 ``truth/imu`` and ``truth/imu_bias``, with a front end ``truth/imu_front_end`` (its exact
 noiseless output), with a temperature ``imu/temperature``, then ``truth/orientation``,
 ``truth/pose`` (unless ``publish_pose`` is false), ``truth/odometry`` (with
-``publish_odometry``), ``/tf`` (with ``publish_tf``). Tick 0 (stamp ``t0``) publishes only
-the truth (and ``/clock``), after the model description on ``quat_ref/model``, with sensor
-errors the error model's on ``quat_ref/imu_model`` (transient local, once) and, with a lever
-arm or a mounting and ``publish_tf``, the body -> IMU transform on ``/tf_static``. Ticks are computed block by
-block from the measured-IMU stream (:mod:`quat_ref_node.core.imu.stream`, with the
+``publish_odometry``), ``/tf`` (with ``publish_tf``). Tick 0 (stamp ``t0``) publishes only the
+truth (and ``/clock``), after the model description on ``quat_ref/model``, with sensor errors
+the error model's on ``quat_ref/imu_model`` (transient local, once) and, with a lever arm or a
+mounting and ``publish_tf``, the body -> IMU transform on ``/tf_static``. Ticks are computed
+block by block from the measured-IMU stream (:mod:`quat_ref_node.core.imu.stream`, with the
 sensor-error model when it is on) and turned into messages by
 :mod:`quat_ref_node.formats.ros_conversion`; a dedicated thread publishes each tick at its
-absolute deadline on the steady clock (:mod:`.pacing`), while the executor serves the
-parameter services; :mod:`.subscribers` matches the subscribers before tick 0 and waits for
-their acknowledgements at the end. With a sensor timing (``timing.*``, docs/timing.md) the
-sensor's messages (``imu/data_raw``, their truths, ``truth/imu_time``, the front end's output
-and the temperature) leave the ticks: each
-goes out at its delivery time with the driver's stamp, a FIFO read's burst back to back, paced
-as the ticks are, in the one time order of bags (:mod:`quat_ref_node.formats.time_order`),
-while the per-tick truth stays on the tick grid.
+absolute deadline on the steady clock (:mod:`.pacing`), while the executor serves the parameter
+services; :mod:`.subscribers` matches the subscribers before tick 0 and waits for their
+acknowledgements at the end. With a sensor timing (``timing.*``, docs/timing.md) the sensor's
+messages (``imu/data_raw``, their truths, ``truth/imu_time``, the front end's output and the
+temperature) leave the ticks: each goes out at its delivery time with the driver's stamp, a
+FIFO read's burst back to back, paced as the ticks are, in the one time order of bags
+(:mod:`quat_ref_node.formats.time_order`), while the per-tick truth stays on the tick grid.
 
 Delivery: a tick is published whole or not at all, and the count says what went out. With
 ``wait_for_subscribers`` the run starts only once the subscribers are matched; in sim mode with
