@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from .error_terms import Vector, vector_value, ZERO_VECTOR
 from ..algebra.timebase import ns_to_seconds
 from ..algebra.trig_series import Harmonics, TrigSeries
-from ..errors import ParameterError, REAL_TYPES, require_real
+from ..errors import ParameterError, quoted, REAL_TYPES, require_real
 
 Array = NDArray[numpy.float64]
 
@@ -215,7 +215,8 @@ class TemperatureSpec:
                 (self.final - self.start) * self.rate < 0.0):
             raise ParameterError('temperature.final', self.final,
                                  f'a temperature the ramp reaches: from temperature.start = '
-                                 f'{self.start!r} at temperature.rate = {self.rate!r} K/s')
+                                 f'{quoted(self.start)} at temperature.rate = '
+                                 f'{quoted(self.rate)} K/s')
 
     def with_fields(self, changes: Mapping[str, Any]) -> 'TemperatureSpec':
         """
