@@ -227,3 +227,29 @@ def test_increments_without_them_has_no_such_column(tmp_path):
     assert [name for name in header if 'front_end' in name or 'temperature' in name] == [
         'dtheta_front_end_x', 'dtheta_front_end_y', 'dtheta_front_end_z', 'temperature_c',
         'gyro_temperature_scale_x', 'gyro_temperature_scale_y', 'gyro_temperature_scale_z']
+
+
+def test_the_front_end_options_are_the_parameters(tmp_path, capsys):
+    """--front-end-* set the rows of the same names: the same rows as a params file."""
+    params = tmp_path / 'same.yaml'
+    params.write_text('virtual_gyro:\n  ros__parameters:\n    error_model: custom\n'
+                      '    front_end.gyro.output: sampled\n'
+                      '    front_end.gyro.analog: butterworth\n    front_end.gyro.order: 3\n'
+                      '    front_end.gyro.bandwidth_hz: [20.0, 30.0, 40.0]\n'
+                      '    front_end.gyro.digital: cic\n'
+                      '    front_end.gyro.sample_rate_hz: 800.0\n')
+    assert main(['increments', '--params', str(params), '--count', '20']) == 0
+    from_file = capsys.readouterr().out
+    assert main(['increments', '--count', '20', '--error-model', 'custom',
+                 '--front-end-gyro-output', 'sampled', '--front-end-gyro-analog', 'butterworth',
+                 '--front-end-gyro-order', '3', '--front-end-gyro-bandwidth-hz', '20,30,40',
+                 '--front-end-gyro-digital', 'cic',
+                 '--front-end-gyro-sample-rate-hz', '800']) == 0
+    assert capsys.readouterr().out == from_file
+    assert ',dtheta_front_end_x,' in from_file.splitlines()[0]
+    assert main(['increments', '--count', '20', '--error-model', 'custom',
+                 '--front-end-gyro-output', 'sampled', '--front-end-gyro-analog', 'butterworth',
+                 '--front-end-gyro-order', '3.5', '--front-end-gyro-bandwidth-hz', '20']) == 2
+    assert capsys.readouterr().err.splitlines()[0] == (
+        "quat_ref increments: error: parameter 'front_end.gyro.order' = 3.5 is invalid; "
+        'expected an integer 1 .. 8')

@@ -6,8 +6,8 @@ import sys
 import time
 
 from . import CommandError, EXIT_STATUS
-from .common import (add_config_options, add_error_options, add_timing_options, load_config,
-                     Progress)
+from .common import (add_config_options, add_error_options, add_front_end_options,
+                     add_timing_options, load_config, Progress)
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.motion.models import STANDARD_GRAVITY
 from ..signals import StopSignals
@@ -41,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_options(parser)
     add_error_options(parser)
     add_timing_options(parser)
+    add_front_end_options(parser)
     output = parser.add_argument_group('bag')
     output.add_argument('--duration', type=float, metavar='S',
                         help='model time to record, s: round(S / dt) ticks (required unless '

@@ -10,8 +10,9 @@ from . import CommandError
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import quoted
 from ..core.motion.models import model_parameter_names, MODELS
-from ..parameters import (ERROR_PARAMETERS, FAULT_PARAMETERS, GyroConfig, ignored_parameters,
-                          read_params_file, resolve, SPECS, TIMING_PARAMETERS)
+from ..parameters import (ERROR_PARAMETERS, FAULT_PARAMETERS, FRONT_END_PARAMETERS, GyroConfig,
+                          ignored_parameters, read_params_file, resolve, SPECS,
+                          TIMING_PARAMETERS)
 
 #: The sensor-error terms: every error row but the model's name and the seed.
 #: The most ticks a command computes and holds at once (the curves of quat_ref plot, the errors
@@ -153,6 +154,34 @@ def add_timing_options(parser: argparse.ArgumentParser) -> None:
                        help=f'{seed.description} (default: {seed.default!r})')
 
 
+def front_end_argument(text: str) -> object:
+    """
+    Return a front-end option's value: an integer, a number, numbers separated by commas, or a word.
+
+    The front end then checks the value and its range with the parameter's name.
+
+    :param text: the option's text.
+    """
+    if ',' in text or '[' in text:
+        return term_argument(text)
+    return timing_argument(text)
+
+
+def add_front_end_options(parser: argparse.ArgumentParser) -> None:
+    """
+    Add an option per front-end row: ``--front-end-gyro-bandwidth-hz`` sets that row.
+
+    :param parser: the subcommand's parser.
+    """
+    group = parser.add_argument_group(
+        'sensor front end', "Each sensor's band-limited front end, as the node's front_end.* "
+        'parameters (docs/front_end.md); it needs a sensor-error model (custom with no terms: '
+        'the exact filtered values). Values override the params file.')
+    for spec in FRONT_END_PARAMETERS:
+        group.add_argument(option_name(spec.name), dest=spec.name, type=front_end_argument,
+                           metavar='X', help=spec.description)
+
+
 def load_config(args: argparse.Namespace,
                 extra: Optional[Dict[str, Any]] = None) -> GyroConfig:
     """
@@ -184,7 +213,8 @@ def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = 
         notes += [note for note in [section.note()] if note]
         values.update(section.values)
     options = ['model', 'dt'] + model_option_names() + [
-        spec.name for spec in ERROR_PARAMETERS + TIMING_PARAMETERS + FAULT_PARAMETERS]
+        spec.name for spec in
+        ERROR_PARAMETERS + TIMING_PARAMETERS + FAULT_PARAMETERS + FRONT_END_PARAMETERS]
     for name in options:
         if getattr(args, name, None) is not None:
             values[name] = getattr(args, name)

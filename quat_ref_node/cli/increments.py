@@ -7,8 +7,8 @@ from typing import IO, Iterable, List, Tuple, TYPE_CHECKING
 import numpy
 
 from . import CommandError, EXIT_STATUS
-from .common import (add_config_options, add_error_options, add_timing_options, load_configured,
-                     Progress)
+from .common import (add_config_options, add_error_options, add_front_end_options,
+                     add_timing_options, load_configured, Progress)
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import require_int
 from ..core.imu.stream import ImuStream, StreamBlock
@@ -97,6 +97,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_options(parser)
     add_error_options(parser)
     add_timing_options(parser)
+    add_front_end_options(parser)
     output = parser.add_argument_group('ticks and output')
     output.add_argument('--count', type=int, required=True, metavar='M',
                         help='number of ticks (>= 1)')

@@ -15,6 +15,7 @@ navigation-grade truth, :mod:`.table` the table composed of them,
 
 from .config import check_last_stamp, GyroConfig, resolve
 from .error_rows import ERROR_PARAMETERS, error_spec, ERROR_TERM_NAMES
+from .front_end_rows import FRONT_END_PARAMETERS
 from .navigation_config import navigation_motion, navigation_settings, translation_parameters
 from .navigation_rows import NAVIGATION_PARAMETERS
 from .params_file import (flatten_parameters, ignored_parameters, MAX_PARAMS_FILE_BYTES,
@@ -28,7 +29,7 @@ from .yaml_files import rcl_scalar, read_yaml
 
 __all__ = [
     'check_last_stamp', 'check_value', 'DEFAULT_MODEL', 'defaults', 'ERROR_PARAMETERS',
-    'error_spec', 'ERROR_TERM_NAMES', 'flatten_parameters', 'frame_id_row', 'GyroConfig',
+    'error_spec', 'ERROR_TERM_NAMES', 'flatten_parameters', 'frame_id_row', 'FRONT_END_PARAMETERS', 'GyroConfig',
     'ignored_parameters', 'MAX_PARAMS_FILE_BYTES', 'model_rows', 'NAVIGATION_PARAMETERS',
     'navigation_motion', 'navigation_settings', 'PARAMETERS', 'ParameterSpec',
     'ParamsFileSection', 'QOS_OVERRIDES_PREFIX', 'RATE_MULTIPLIER_SIM_ONLY', 'rcl_scalar',
