@@ -156,7 +156,7 @@ def add_timing_options(parser: argparse.ArgumentParser) -> None:
 
 def front_end_argument(text: str) -> object:
     """
-    Return a front-end option's value: an integer, a number, numbers separated by commas, or a word.
+    Return a front-end option's value: an integer, a number, a list of numbers, or a word.
 
     The front end then checks the value and its range with the parameter's name.
 

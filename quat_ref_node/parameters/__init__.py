@@ -29,7 +29,8 @@ from .yaml_files import rcl_scalar, read_yaml
 
 __all__ = [
     'check_last_stamp', 'check_value', 'DEFAULT_MODEL', 'defaults', 'ERROR_PARAMETERS',
-    'error_spec', 'ERROR_TERM_NAMES', 'flatten_parameters', 'frame_id_row', 'FRONT_END_PARAMETERS', 'GyroConfig',
+    'error_spec', 'ERROR_TERM_NAMES', 'flatten_parameters', 'frame_id_row',
+    'FRONT_END_PARAMETERS', 'GyroConfig',
     'ignored_parameters', 'MAX_PARAMS_FILE_BYTES', 'model_rows', 'NAVIGATION_PARAMETERS',
     'navigation_motion', 'navigation_settings', 'PARAMETERS', 'ParameterSpec',
     'ParamsFileSection', 'QOS_OVERRIDES_PREFIX', 'RATE_MULTIPLIER_SIM_ONLY', 'rcl_scalar',
