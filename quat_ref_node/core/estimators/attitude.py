@@ -40,6 +40,7 @@ from ..scoring.attitude_errors import attitude_error
 from ..scoring.error_statistics import LinearFit
 
 if TYPE_CHECKING:  # the timing's stamps need scipy: loaded only where a run has a timing
+    from ..imu.front_end_output import FrontEnds
     from ..imu.sensor_timing import SensorTiming
 
 #: An entry of a registry of algorithms, selected by name.
@@ -528,7 +529,8 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
              algorithms: Iterable[Algorithm], plot_points: int = 2000,
              block_size: int = DEFAULT_BLOCK,
              progress: Optional[Callable[[int], None]] = None,
-             timing: Optional['SensorTiming'] = None) -> List[AlgorithmResult]:
+             timing: Optional['SensorTiming'] = None,
+             front_end: Optional['FrontEnds'] = None) -> List[AlgorithmResult]:
     """
     Run every algorithm from the true attitude at tick 0 over ``ticks`` ticks; return errors.
 
@@ -542,6 +544,13 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
     (:func:`stamp_increments`), and each update is scored against the exact attitude at the
     stamp of its last message: what a strapdown that trusts the stamps achieves.
 
+    With a gyro front end (docs/front_end.md) the algorithms read its exact noiseless output
+    instead of the true means: the increment-fed ones its increments (``StreamBlock.sensed``:
+    with an integrating output the filtered increments, with a sampled one the filtered rate
+    at each tick's end times the tick), the rate-fed ones its rates, starting from its output
+    of the sample that ends at tick 0; the truth stays the exact attitude. So the error holds
+    the filter's own pseudo-coning (docs/front_end.md §10) besides the algorithm's.
+
     :param model: the reference model.
     :param timebase: the tick length (its stamp origin is irrelevant here).
     :param ticks: the number of ticks, >= 1.
@@ -550,15 +559,25 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
     :param block_size: ticks per block.
     :param progress: called with the number of ticks done after each block.
     :param timing: the sensor's timing, or None: each sample on its tick, stamped exactly.
+    :param front_end: the sensors' front ends (only the gyro's counts here), or None: the
+        algorithms read the exact means.
     :raises ParameterError: for a rate-fed algorithm with a timing (a message carries no rate
-        at the tick instants), or a stamp before model time 0.
+        at the tick instants), a stamp before model time 0, or a front end's internal rate
+        the tick does not divide.
     """
     ticks = require_int('ticks', ticks, 1, 10**10)
     algorithms = list(algorithms)
     dt_ns = timebase.dt_ns
     rate_harmonics = model.rate_harmonics()
     initial = model.quaternion_at_ticks(0, 1, dt_ns)[0]
-    initial_rate = rate_harmonics.evaluate_ticks(0, 1, dt_ns)[0]
+    if front_end is not None and front_end.gyro is None:
+        front_end = None  # only the gyro's front end acts on an attitude algorithm
+    if front_end is None:
+        initial_rate = rate_harmonics.evaluate_ticks(0, 1, dt_ns)[0]
+    else:
+        filtered = front_end.output(rate_harmonics, None, dt_ns)
+        initial_rate = filtered.values(filtered.rate, filtered.rate_output,
+                                       numpy.array([-dt_ns]), numpy.array([0]))[0]
     propagators = [Propagator(a, initial, timebase.dt, initial_rate) for a in algorithms]
     trackers = [_Tracker(a, dt_ns, ticks // a.samples, plot_points) for a in algorithms]
     needs_rates = any(a.reads == RATES for a in algorithms)
@@ -568,9 +587,17 @@ def evaluate(model: ReferenceModel, timebase: Timebase, ticks: int,
                              'integrator reads the body rate at the tick instants, which no '
                              'delivered message carries')
     done = messages = last_stamp_ns = 0
-    for block in ImuStream.of(model, timebase, timing=timing).blocks(1, ticks, block_size):
+    stream = ImuStream.of(model, timebase, timing=timing, front_end=front_end)
+    for block in stream.blocks(1, ticks, block_size):
         truth = block.truth
-        if timing is None:
+        if timing is None and front_end is not None:
+            for propagator, tracker in zip(propagators, trackers):
+                sensed = block.sensed
+                updates = propagator.feed(sensed.rates if propagator.algorithm.reads == RATES
+                                          else sensed.increments)
+                tracker.add(updates, truth.quaternions[updates.ticks - truth.first],
+                            updates.ticks * dt_ns)
+        elif timing is None:
             rates = (rate_harmonics.evaluate_ticks(truth.first, truth.count, dt_ns)
                      if needs_rates else None)
             for propagator, tracker in zip(propagators, trackers):
