@@ -5,6 +5,11 @@ With a sensor timing (``timing.*``) the attitude algorithms read the delivered m
 sample's exact mean rate times its stamp interval, scored against the exact attitude at the
 stamps (docs/timing.md §11).
 
+With a band-limited front end (``front_end.*``, docs/front_end.md) the algorithms read its
+exact noiseless output (the gyro's for the attitude algorithms, both for ``--strapdown``),
+scored against the exact truth: the error then holds the filter's pseudo-coning
+(docs/front_end.md §10).
+
 The attitude algorithms by default; with ``--strapdown``, the velocity and position algorithms
 of :mod:`quat_ref_node.core.estimators.strapdown` on the exact increments and velocity
 increments of the configured navigation-grade motion (docs/model.md §12, §15).
@@ -27,6 +32,7 @@ from ..core.estimators.attitude import (AlgorithmResult, ALGORITHMS, evaluate, I
                                         select_algorithms)
 from ..core.estimators.strapdown import (evaluate_strapdown, LocalFrame, NavigationStates,
                                          select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
+from ..core.imu.front_end_output import FrontEnd
 from ..core.imu.stream import ImuStream
 from ..core.motion.navigation import NavigationMotion
 from ..formats.figures import draw_errors, require_matplotlib, save_png
@@ -298,15 +304,25 @@ def motion_increments(config: Any, motion: NavigationMotion, ticks: int, progres
     """
     Yield the exact ``(increments, velocity increments)`` of ticks 1 ... ticks, block by block.
 
-    :param config: the configuration (its model and tick length).
+    With a front end, a filtered sensor's are its noiseless output's: the increments, and the
+    output force times the tick (for an integrating output, the filtered ``dv`` itself).
+
+    :param config: the configuration (its model, tick length and front end).
     :param motion: the motion (:func:`bench_motion`).
     :param ticks: the last tick.
     :param progress: reports ticks done.
     """
-    stream = ImuStream.of(config.model, config.timebase(0), motion=motion)
+    front_end = config.front_end
+    stream = ImuStream.of(config.model, config.timebase(0), motion=motion, front_end=front_end)
+    dt = ns_to_seconds(config.dt_ns)
     for block in stream.blocks(1, ticks):
         truth = block.truth
-        yield truth.increments, truth.navigation.delta_velocity
+        if front_end is None:
+            yield truth.increments, truth.navigation.delta_velocity
+        else:
+            sensed = block.sensed
+            yield sensed.increments, (truth.navigation.delta_velocity if front_end.accel is None
+                                      else sensed.specific_force * dt)
         progress.update(block.first - 1 + block.count)
 
 
@@ -357,7 +373,8 @@ def run_strapdown(args: argparse.Namespace) -> int:
     title = f'{model_title(config)}, {duration:g} s'
     if args.format == 'table':
         write_strapdown_table(sys.stdout, results, f'quat_ref bench --strapdown: {title} '
-                              f'({ticks} ticks)\n{motion_title(motion)}')
+                              f'({ticks} ticks)\n{motion_title(motion)}'
+                              + front_end_title(config, ('gyro', 'accel')))
     elif args.format == 'csv':
         write_csv(sys.stdout, map(strapdown_fields, results), STRAPDOWN_FIELDS)
     else:
@@ -368,6 +385,8 @@ def run_strapdown(args: argparse.Namespace) -> int:
         json.dump({'model': config.model_name, 'parameters': config.model_parameters,
                    'navigation': motion.description(), 'dt': ns_to_seconds(config.dt_ns),
                    'dt_ns': config.dt_ns, 'ticks': ticks, 'duration': duration,
+                   **({} if config.front_end is None
+                      else {'front_end': config.front_end.description()}),
                    'results': records}, sys.stdout, indent=1, allow_nan=False)
         sys.stdout.write('\n')
     return 0
@@ -384,6 +403,28 @@ def timing_title(config: Any) -> str:
     values = ', '.join(f'{name} = {value}' for name, value in config.timing.values().items())
     return (f'\nsensor timing {config.timing_preset} ({values}): the rate of each message x its '
             'stamp interval, scored at the stamps')
+
+
+def front_end_title(config: Any, sensors: Sequence[str]) -> str:
+    """
+    Return the heading's line of the front ends the algorithms read, or ``''`` without.
+
+    :param config: the configuration (:class:`~quat_ref_node.parameters.GyroConfig`).
+    :param sensors: the sensors whose output the algorithms read (``gyro``, ``accel``).
+    """
+    if config.front_end is None:
+        return ''
+    parts = []
+    for sensor, fields in config.front_end.description().items():
+        if sensor in sensors:
+            defaults = FrontEnd(fields['output']).description()
+            parts.append(f'{sensor} ' + ', '.join(
+                f'{name} = {value}' for name, value in fields.items()
+                if name == 'output' or value != defaults[name]))
+    if not parts:
+        return ''
+    return ('\nfront end ' + '; '.join(parts) + ': the algorithms read its noiseless output '
+            '(docs/front_end.md §10), scored against the exact truth')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -406,12 +447,13 @@ def run(args: argparse.Namespace) -> int:
     duration = ns_to_seconds(ticks * config.dt_ns)
     progress = Progress(ticks, f'bench ({len(algorithms)} algorithms)')
     results = evaluate(config.model, config.timebase(0), ticks, algorithms,
-                       progress=progress.update, timing=config.timing)
+                       progress=progress.update, timing=config.timing,
+                       front_end=config.front_end)
     progress.close()
     title = f'{model_title(config)}, {duration:g} s'
     if args.format == 'table':
         write_table(sys.stdout, results, f'quat_ref bench: {title} ({ticks} ticks)'
-                    + timing_title(config))
+                    + timing_title(config) + front_end_title(config, ('gyro',)))
     elif args.format == 'csv':
         write_csv(sys.stdout, map(result_fields, results), FIELDS)
     else:
@@ -420,6 +462,8 @@ def run(args: argparse.Namespace) -> int:
                   'duration': duration}
         if config.timing is not None:
             header['timing'] = {'preset': config.timing_preset, **config.timing.values()}
+        if config.front_end is not None:
+            header['front_end'] = config.front_end.description()
         write_json(sys.stdout, results, header)
     if args.plot:
         save_png(draw_errors(results, title), args.plot)
