@@ -180,7 +180,8 @@ def draw(path: str) -> None:
         axes.set_xlabel('cone frequency, Hz')
         axes.set_ylabel('drift about the cone axis, rad/s')
         axes.grid(True, which='both', alpha=0.35)
-        axes.legend(fontsize='x-small', ncol=2, loc='lower right')
+        axes.legend(fontsize='x-small', ncol=2,
+                    loc='lower right' if axes is left else 'upper left')
     figure.suptitle(f'Coning alpha = {ALPHA} rad through a first-order gyro front end, '
                     f'dt = {DT_NS * 1e-9:g} s, {TICKS * DT_NS * 1e-9:g} s')
     save_png(figure, path)
