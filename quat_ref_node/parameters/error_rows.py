@@ -15,10 +15,9 @@ from typing import Any, Callable, Dict, Mapping, Tuple
 from .spec import array_elements, ParameterSpec
 from ..core.errors import MAX_SEED, ParameterError
 from ..core.imu.error_terms import MAX_MARKOV_PROCESSES, TERM_MEANINGS, term_shape, term_unit
-from ..core.imu.presets import error_model_spec, temperature_preset, TEMPERATURE_PRESET_NAMES
+from ..core.imu.presets import error_model_spec, temperature_of, TEMPERATURE_PRESET_NAMES
 from ..core.imu.sensor_specs import AccelSpec, ERROR_MODELS, ErrorModelSpec, GyroSpec, MagSpec
-from ..core.imu.temperature import (FIELD_MEANINGS, MAX_HARMONICS, PROFILES,
-                                    TemperatureSpec)
+from ..core.imu.temperature import FIELD_MEANINGS, MAX_HARMONICS, PROFILES
 
 #: The sensors of the error model and their terms' classes.
 ERROR_SENSORS = (('gyro', GyroSpec), ('accel', AccelSpec), ('mag', MagSpec))
@@ -151,11 +150,7 @@ def temperature_spec(values: Mapping[str, Any]) -> Any:
     prefix = 'temperature.'
     given = {row.name[len(prefix):]: values.get(row.name) for row in TEMPERATURE_PARAMETERS
              if values.get(row.name) is not None}
-    if not given:
-        return None
-    name = given.pop('preset', None)
-    base = TemperatureSpec() if name is None else temperature_preset(name)
-    return base.with_fields(given)
+    return temperature_of(given) if given else None
 
 
 ERROR_PARAMETERS: Tuple[ParameterSpec, ...] = (

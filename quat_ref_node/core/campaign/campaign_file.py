@@ -16,7 +16,7 @@ from typing import Any, Callable, Dict, List, Mapping, Sequence, Tuple, TYPE_CHE
 import numpy
 from numpy.typing import NDArray
 
-from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, CampaignMotion,
+from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, CampaignGrade, CampaignMotion,
                    CampaignTiming, DEFAULT_CHECKPOINTS, EstimatorError, EstimatorSpec, RunGrid)
 from ..errors import ParameterError, quoted
 from ..imu.timing_presets import TIMING_FIELDS, TIMING_PRESETS
@@ -24,6 +24,7 @@ from ..motion.ticks import DEFAULT_BLOCK
 
 if TYPE_CHECKING:  # the clock's draws need scipy: loaded only with a timing
     from ..imu.clock import SensorClock
+    from ..imu.front_end_output import FrontEnds
 
 Array = NDArray[numpy.float64]
 
@@ -127,30 +128,38 @@ def parse_motions(entries: Any, base_dir: str,
     return motions
 
 
-def parse_errors(entries: Any) -> List[Tuple[str, str]]:
+#: The keys of an ``errors:`` entry.
+GRADE_KEYS = ('name', 'error_model', 'gyro', 'accel', 'temperature', 'front_end')
+
+
+def parse_errors(entries: Any, motions: Sequence[CampaignMotion] = ()) -> List[CampaignGrade]:
     """
-    Return each error grade's name and error model (JSON of ``as_dict``, seed 0).
+    Return the error grades: each one's name, error model (seed 0) and front ends.
 
     An entry is a preset's name (``tactical``), ``none``, or a mapping with ``error_model``
-    (a preset to start from, or ``custom``), ``gyro:`` and ``accel:`` terms and a ``name``.
+    (a preset to start from, or ``custom``), ``gyro:`` and ``accel:`` terms, ``temperature:``
+    (the fields of the ``temperature.*`` rows, ``preset`` among them), ``front_end:`` (``gyro:``
+    and ``accel:``, each the fields of the ``front_end.<sensor>.*`` rows) and a ``name``.
 
     :param entries: the ``errors`` list of the campaign file.
-    :raises CampaignError: naming the entry.
+    :param motions: the campaign's motions: a front end is checked at each one's tick (its
+        internal rate must be a whole multiple of the output rate).
+    :raises CampaignError: naming the entry (``errors[1].front_end.gyro.bandwidth_hz``).
     """
-    from ..imu.presets import error_model_spec
+    from ..imu.presets import error_model_spec, temperature_of
     from ..imu.sensor_specs import ERROR_MODELS
 
     if not isinstance(entries, list) or not entries:
         raise _entry('errors', entries, 'a non-empty list of error grades: ' + ', '.join(
-            ERROR_MODELS) + ', or mappings with error_model:, gyro:, accel:')
+            ERROR_MODELS) + ', or mappings with error_model:, gyro:, accel:, temperature:, '
+            'front_end:')
     grades = []
     for index, raw in enumerate(entries):
         where = f'errors[{index}]'
         entry = {'error_model': raw} if isinstance(raw, str) else dict(_mapping(where, raw))
         for key in entry:
-            if key not in ('name', 'error_model', 'gyro', 'accel'):
-                raise _entry(f'{where}.{key}', entry[key], 'one of name, error_model, gyro, '
-                             'accel')
+            if key not in GRADE_KEYS:
+                raise _entry(f'{where}.{key}', entry[key], 'one of ' + ', '.join(GRADE_KEYS))
         model = entry.get('error_model', 'custom')
         if model not in ERROR_MODELS:
             raise _entry(f'{where}.error_model', model, 'one of ' + ', '.join(ERROR_MODELS))
@@ -158,14 +167,56 @@ def parse_errors(entries: Any) -> List[Tuple[str, str]]:
         for sensor in ('gyro', 'accel'):
             if sensor in entry:
                 terms[sensor] = dict(_mapping(f'{where}.{sensor}', entry[sensor]))
+        given = (_mapping(f'{where}.temperature', entry['temperature'])
+                 if 'temperature' in entry else None)
         try:
-            spec = error_model_spec(model, 0, terms.get('gyro'), terms.get('accel'))
+            spec = error_model_spec(model, 0, terms.get('gyro'), terms.get('accel'),
+                                    temperature=None if given is None else temperature_of(given))
         except ParameterError as error:
             raise _entry(f'{where}.{error.name}', error.value, error.allowed) from None
+        front_end = ''
+        if 'front_end' in entry:
+            front_end = json.dumps(_front_ends(f'{where}.front_end', entry['front_end'], model,
+                                               motions).description(), sort_keys=True)
         name = _name(f'{where}.name', entry.get('name', model))
-        grades.append((name, json.dumps(spec.as_dict(), sort_keys=True)))
-    _unique('errors', [name for name, _ in grades])
+        grades.append(CampaignGrade(name, json.dumps(spec.as_dict(), sort_keys=True),
+                                    front_end))
+    _unique('errors', [grade.name for grade in grades])
     return grades
+
+
+def _front_ends(where: str, value: Any, model: str, motions: Sequence[CampaignMotion]
+                ) -> 'FrontEnds':
+    """
+    Return a grade's front ends, checked by the front end itself at every motion's tick.
+
+    :param where: the entry, ``errors[1].front_end``.
+    :param value: ``{gyro: {output:, analog:, bandwidth_hz:, ...}, accel: {...}}``.
+    :param model: the grade's ``error_model``: a front end needs one (its output is what the
+        errors act on), as the ``front_end.*`` rows do.
+    :param motions: the campaign's motions.
+    :raises CampaignError: naming ``<where>.<sensor>.<field>`` and the allowed range.
+    """
+    from ..imu.front_end_output import FrontEnds
+
+    if not isinstance(value, Mapping) or not value:
+        raise _entry(where, value, "a mapping with gyro: and/or accel:, each the sensor's "
+                     'front-end fields (output:, analog:, bandwidth_hz:, ...)')
+    if model == 'none':
+        raise _entry(where, dict(value), 'unset with error_model none: the errors act on '
+                     "the front end's output; give error_model custom (no terms: the exact "
+                     'filtered values) or a preset')
+    try:
+        front_ends = FrontEnds.from_description(value)
+    except ParameterError as error:
+        raise _entry(f'{where}.{error.name}', error.value, error.allowed) from None
+    for motion in motions:
+        try:
+            front_ends.check(motion.dt_ns)
+        except ParameterError as error:
+            raise _entry(f'{where}.{error.name}', error.value, error.allowed + (
+                f' (motion {motion.name})' if len(motions) > 1 else '')) from None
+    return front_ends
 
 
 def parse_timings(entries: Any, motions: Sequence[CampaignMotion], seeds: Sequence[int]
@@ -396,7 +447,7 @@ def parse_campaign(document: Any, base_dir: str,
             raise _entry(key, None, 'an entry of the campaign file (see docs/montecarlo.md)')
     motions = parse_motions(document['motions'], base_dir, read_params, check,
                             navigation_names)
-    grades = parse_errors(document['errors'])
+    grades = parse_errors(document['errors'], motions)
     seeds = parse_seeds(document['seeds'])
     durations = parse_durations(document['durations'])
     estimators = parse_estimators(document['estimators'], base_dir)

@@ -12,7 +12,7 @@ the exact attitude at its stamp.
 import json
 import math
 import time
-from typing import Any, Callable, Dict, Mapping, Optional, Tuple, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple, TYPE_CHECKING, Union
 
 import numpy
 from numpy.typing import NDArray
@@ -28,6 +28,9 @@ from ..imu.stream import ImuStream, MotionTruth, StreamBlock
 from ..scoring.attitude_errors import attitude_error, tilt_and_yaw
 from ..scoring.consistency import nees, NeesStatistics
 from ..scoring.error_statistics import ErrorStatistics
+
+if TYPE_CHECKING:
+    from ..imu.front_end_output import FrontEnds
 
 Array = NDArray[numpy.float64]
 
@@ -174,7 +177,8 @@ def _setup(spec: RunSpec, config: Any, initial: Array, errors: Any) -> Dict[str,
             'mag_noise_density': tuple(errors.mag.noise_density),
             'navigation': None if config.motion is None else config.description(0).navigation,
             'motion': spec.motion, 'grade': spec.grade,
-            'timing': None if spec.timing is None else spec.timing.as_dict()}
+            'timing': None if spec.timing is None else spec.timing.as_dict(),
+            'front_end': json.loads(spec.front_end) if spec.front_end else None}
 
 
 def compute_run(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any]) -> RunResult:
@@ -274,7 +278,8 @@ def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
     errors = ErrorModelSpec.from_dict({**json.loads(spec.errors), 'seed': spec.seed})
     timing = None if spec.timing is None else spec.timing.at(dt_ns, spec.seed)
     stream = ImuStream.of(config.model, timebase, config.modelled_gravity, config.motion,
-                          ImuErrorModel(errors, timebase), config.magnetometer, timing)
+                          ImuErrorModel(errors, timebase), config.magnetometer, timing,
+                          front_end=_front_ends(spec.front_end))
     initial = stream.initial_truth().quaternions[0]
     if spec.estimator.builtin:
         estimator: Estimator = _Builtin(spec.estimator.builtin, initial, timebase.dt)
@@ -314,6 +319,14 @@ def _compute(spec: RunSpec, resolve: Callable[[Mapping[str, Any]], Any],
                      checkpoint_times=ns_to_seconds(marks * dt_ns).tolist(),
                      checkpoint_angles=checkpoints.angles.tolist(),
                      checkpoint_nees=checkpoints.nees.tolist())
+
+
+def _front_ends(front_end: str) -> Optional['FrontEnds']:
+    """Return a grade's front ends of their JSON description, or None for ``''``."""
+    if not front_end:
+        return None
+    from ..imu.front_end_output import FrontEnds
+    return FrontEnds.from_description(json.loads(front_end))
 
 
 def _or_nan(value: Optional[float]) -> float:

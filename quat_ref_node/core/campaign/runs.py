@@ -80,6 +80,23 @@ class EstimatorSpec:
 
 
 @dataclass(frozen=True)
+class CampaignGrade:
+    """
+    One error grade of a campaign: the sensor's errors and its band-limited front end.
+
+    :param name: its name in the results.
+    :param errors: the error model as :meth:`ErrorModelSpec.as_dict` gives it (its temperature
+        included), seed 0, as JSON.
+    :param front_end: the front ends as :meth:`FrontEnds.description` gives them, as JSON, or
+        ``''``: none, and nothing of it in a run's key.
+    """
+
+    name: str
+    errors: str
+    front_end: str = ''
+
+
+@dataclass(frozen=True)
 class CampaignTiming:
     """
     One sensor timing of a campaign: a preset and the timing fields that replace its values.
@@ -132,6 +149,8 @@ class RunSpec:
     :param checkpoints: time points kept for the plots.
     :param timing: the sensor timing of a campaign that sweeps them, or None: the ideal
         timing, and nothing of it in the key (a campaign without ``timings:``).
+    :param front_end: the grade's front ends (:attr:`CampaignGrade.front_end`), or ``''``:
+        none, and nothing of it in the key.
     """
 
     motion: str
@@ -144,6 +163,7 @@ class RunSpec:
     block_size: int = DEFAULT_BLOCK
     checkpoints: int = DEFAULT_CHECKPOINTS
     timing: Optional[CampaignTiming] = None
+    front_end: str = ''
 
     def parameters(self, errors: bool = True) -> Dict[str, Any]:
         """
@@ -158,6 +178,8 @@ class RunSpec:
                   'checkpoints': self.checkpoints}
         if self.timing is not None:
             values['timing'] = self.timing.as_dict()
+        if self.front_end:
+            values['front_end'] = json.loads(self.front_end)
         if errors:
             values['errors'] = json.loads(self.errors)
         return values
@@ -321,7 +343,7 @@ class RunGrid(Sequence[RunSpec]):
         Hold the factors.
 
         :param motions: the :class:`CampaignMotion` s.
-        :param grades: each grade's name and error model (JSON, seed 0).
+        :param grades: the :class:`CampaignGrade` s.
         :param durations: the durations, s.
         :param estimators: the :class:`EstimatorSpec` s.
         :param seeds: the seeds (a range is kept as one).
@@ -370,13 +392,13 @@ class RunGrid(Sequence[RunSpec]):
         """Return the runs in order, one at a time."""
         return itertools.starmap(self._run, itertools.product(*self._factors))
 
-    def _run(self, motion: CampaignMotion, grade: Tuple[str, str],
+    def _run(self, motion: CampaignMotion, grade: CampaignGrade,
              timing: Optional[CampaignTiming], duration: float, estimator: EstimatorSpec,
              seed: int) -> RunSpec:
-        return RunSpec(motion=motion.name, motion_values=motion.values, grade=grade[0],
-                       errors=grade[1], seed=seed, duration=duration, estimator=estimator,
+        return RunSpec(motion=motion.name, motion_values=motion.values, grade=grade.name,
+                       errors=grade.errors, seed=seed, duration=duration, estimator=estimator,
                        block_size=self.block_size, checkpoints=self.checkpoints,
-                       timing=timing)
+                       timing=timing, front_end=grade.front_end)
 
     def ticks_at(self, index: int) -> int:
         """

@@ -117,6 +117,21 @@ def temperature_preset(name: str) -> TemperatureSpec:
     return TemperatureSpec(**TEMPERATURE_PRESETS[name])
 
 
+def temperature_of(given: Mapping[str, Any]) -> TemperatureSpec:
+    """
+    Return the temperature of named fields over an optional preset (``temperature.*``).
+
+    :param given: field name to value (as in ``temperature.<field>``), and optionally
+        ``preset``, the preset the fields override.
+    :raises ParameterError: naming ``temperature.<field>`` for an unknown field, a bad value or
+        an unknown preset.
+    """
+    fields = dict(given)
+    name = fields.pop('preset', None)
+    base = TemperatureSpec() if name is None else temperature_preset(name)
+    return base.with_fields(fields)
+
+
 def preset(name: str, seed: int = 0) -> ErrorModelSpec:
     """
     Return a preset error model to start from (override terms with ``with_terms``).
