@@ -7,6 +7,7 @@ from .error_rows import error_spec
 from .navigation_config import navigation_motion, navigation_settings
 from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
 from .timing_rows import fault_settings, timing_settings
+from .vibration_rows import vibration_settings
 from .. import __version__
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
 from ..core.errors import ParameterError, quoted
@@ -15,6 +16,7 @@ from ..core.imu.stream import ImuStream
 from ..core.motion.description import ModelDescription
 from ..core.motion.models import make_model, ReferenceModel
 from ..core.motion.navigation import IDENTITY, NavigationMotion
+from ..core.motion.vibration import VibratedModel, vibration_of
 
 if TYPE_CHECKING:
     from ..core.imu.error_model import ImuErrorModel
@@ -180,7 +182,8 @@ class GyroConfig:
                                 else self.body_frame_id,
                                 timing=None if self.timing is None else self.timing.values(),
                                 faults=None if self.faults is None
-                                else self.faults.description())
+                                else self.faults.description(),
+                                vibration=vibration_of(self.model))
 
     def error_model(self) -> Optional['ImuErrorModel']:
         """
@@ -227,6 +230,10 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
     merged.update(values)
     checked = {name: check_value(name, value) for name, value in merged.items()}
     model = make_model(checked['model'], checked)  # cross-field: eta^2 + xi^2 = 1, ...
+    vibration, preset_rows = vibration_settings(checked)
+    if vibration is not None:
+        model = VibratedModel(model, vibration)
+        checked.update(preset_rows)
     dt_ns = seconds_to_ns('dt', checked['dt'])
     duration_ticks = round(checked['duration'] * NS_PER_S / dt_ns)
     if checked['duration'] > 0.0 and duration_ticks < 1:

@@ -40,6 +40,11 @@ TRANSLATION_MEANINGS = {
     'frequency': 'figure_eight: w, rad/s, in [0, 5e3]; vibration: [wx, wy, wz], rad/s, each '
                  'in [0, 1e4]',
     'amplitude': 'vibration: [ax, ay, az], m, each in [0, 1e5]',
+    'psd': 'random_vibration: one-sided acceleration PSD [Sx, Sy, Sz], (m/s^2)^2/Hz, each in '
+           '[0, 1e4]',
+    'band': 'random_vibration: [f_low, f_high] of the PSD, Hz',
+    'resolution': "random_vibration: the tones' grid step, Hz (the period is 1 / step)",
+    'seed': 'random_vibration: the seed of its amplitudes and phases',
     'terms': f'harmonics: {TERM_NUMBERS} numbers per term, frequency f (rad/s, in [0, 1e4]), '
              'then cos amplitudes x, y, z and sin amplitudes x, y, z (m), for '
              f'cos(f t) and sin(f t); at most {MAX_HARMONICS} terms',
@@ -112,7 +117,8 @@ NAVIGATION_PARAMETERS: Tuple[ParameterSpec, ...] = (
                      '[-pi/2, pi/2]; used with earth_rate.'),
     ParameterSpec('translation', 'none', 'Path of the body reference point in the reference '
                   'frame: none (at rest at position_offset), circle, figure_eight, vibration, '
-                  'harmonics; their parameters are the translation.* rows (docs/model.md §15).',
+                  'harmonics, random_vibration; their parameters are the translation.* rows '
+                  '(docs/model.md §15).',
                   choices=tuple(PRESETS)),
     *_translation_rows(),
     *(ParameterSpec(name, [0.0, 0.0, 0.0], f'{meaning}: {axes}, {unit}, each in '

@@ -10,6 +10,7 @@ from .error_rows import ERROR_PARAMETERS
 from .navigation_rows import NAVIGATION_PARAMETERS
 from .spec import frame_id_row, model_rows, ParameterSpec
 from .timing_rows import FAULT_PARAMETERS, TIMING_PARAMETERS
+from .vibration_rows import VIBRATION_PARAMETERS
 from ..core.algebra.timebase import MAX_STAMP_NS
 from ..core.errors import ParameterError, require_int, require_real
 from ..core.motion.models import GRAVITY, MODELS, ThreeFrequencyModel
@@ -69,6 +70,7 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
     *TIMING_PARAMETERS,
     *FAULT_PARAMETERS,
     *NAVIGATION_PARAMETERS,
+    *VIBRATION_PARAMETERS,
     ParameterSpec('publish_pose', True, 'Node only: publish truth/pose each tick (the attitude '
                   'of truth/orientation as a geometry_msgs/PoseStamped at zero position, for '
                   'RViz and evo); false: one message fewer per tick, for less CPU at high '

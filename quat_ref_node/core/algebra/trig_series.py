@@ -309,6 +309,7 @@ class Harmonics:
         """Return ``exp(i v_k . b t)`` (T, N) from the base phasors ``exp(i b_j t)`` (N, D)."""
         vectors = [tuple(v) for v in self.vectors.tolist()]
         dimension = self.vectors.shape[1]
+        row_of = {v: k for k, v in enumerate(vectors)}
         phasors = numpy.empty((len(vectors), len(base_phasors)), dtype=complex)
         # Products over a common prefix (v_0 .. v_j) are shared by all terms that have it;
         # None stands for the constant 1. Rows are contiguous in time, so every step is a
@@ -320,7 +321,7 @@ class Harmonics:
             level: Dict[FrequencyVector, Optional[NDArray]] = {}
             for prefix in dict.fromkeys(v[:j + 1] for v in vectors):
                 parent, factor = prefixes[prefix[:-1]], powers.get(prefix[-1])
-                out = phasors[vectors.index(prefix)] if last else None
+                out = phasors[row_of[prefix]] if last else None
                 if parent is None or factor is None:
                     value = factor if parent is None else parent
                     if out is not None:

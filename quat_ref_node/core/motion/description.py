@@ -6,6 +6,7 @@ from typing import Any, Dict, Optional
 
 from .models import GRAVITY, make_model, model_parameter_names, ReferenceModel
 from .navigation import NavigationMotion
+from .vibration import vibrated
 from ..algebra.timebase import Timebase
 from ..bounded_json import parse_description, QUOTED_PREFIX
 from ..errors import DescriptionError, ParameterError, require_text
@@ -22,7 +23,7 @@ MAX_DESCRIPTION_DEPTH = 7
 #: Longest model, frame or version name accepted, characters (the frame is in every message).
 MAX_NAME_LENGTH = 256
 #: Fields left out of the JSON when they are None.
-OPTIONAL_FIELDS = ('navigation', 'body_frame_id', 'timing', 'faults')
+OPTIONAL_FIELDS = ('navigation', 'body_frame_id', 'timing', 'faults', 'vibration')
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,9 @@ class ModelDescription:
         its default and the seed; None (absent, as before it existed): the ideal timing.
     :param faults: the sensor's faults (docs/timing.md §9): the data of
         :meth:`~quat_ref_node.core.imu.faults.Faults.description`; None (absent): none.
+    :param vibration: the angular vibration of the body (docs/vibration.md): the data of
+        :meth:`~quat_ref_node.core.motion.vibration.AngularVibration.description`; None
+        (absent): none.
     """
 
     model: str
@@ -62,15 +66,17 @@ class ModelDescription:
     body_frame_id: Optional[str] = None
     timing: Optional[Dict[str, Any]] = None
     faults: Optional[Dict[str, Any]] = None
+    vibration: Optional[Dict[str, Any]] = None
 
     def build_model(self) -> ReferenceModel:
         """Return the described model."""
-        return make_model(self.model, self.parameters)
+        return vibrated(make_model(self.model, self.parameters), self.vibration)
 
     def build_motion(self) -> NavigationMotion:
         """Return the described motion (without navigation: the model pivoting in place)."""
         return NavigationMotion.from_description({
-            'rotation': {'model': self.model, 'parameters': self.parameters},
+            'rotation': {'model': self.model, 'parameters': self.parameters,
+                         **({} if self.vibration is None else {'vibration': self.vibration})},
             'gravity': self.gravity, **(self.navigation or {})})
 
     def timebase(self) -> Timebase:
@@ -142,9 +148,13 @@ class ModelDescription:
         faults = data.get('faults')
         if faults is not None and not isinstance(faults, dict):
             raise DescriptionError('faults', faults, 'a JSON object of the faults')
+        vibration = data.get('vibration')
+        if vibration is not None and not isinstance(vibration, dict):
+            raise DescriptionError('vibration', vibration, 'a JSON object of the vibration')
         description = cls(model=model, parameters=parameters, dt_ns=data['dt_ns'],
                           t0_ns=data['t0_ns'], gravity=data.get('gravity', 0.0),
-                          navigation=navigation, timing=timing, faults=faults, **text_fields)
+                          navigation=navigation, timing=timing, faults=faults,
+                          vibration=vibration, **text_fields)
         try:
             description.build_model()  # the model's own ranges, e.g. eta^2 + xi^2 = 1
         except TypeError:  # the types are checked above: a parameter is missing

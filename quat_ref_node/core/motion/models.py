@@ -10,7 +10,7 @@ Conventions are those of :mod:`quat_ref_node.core.algebra.rotation`.
 import abc
 from dataclasses import dataclass
 import math
-from typing import Any, Callable, Dict, Mapping, Sequence, Tuple, Type
+from typing import Any, Callable, Dict, List, Mapping, Sequence, Tuple, Type
 
 import numpy
 from numpy.typing import ArrayLike, NDArray
@@ -87,12 +87,8 @@ class ReferenceModel(abc.ABC):
         """Derive the rate and specific-force series from the model's quaternion."""
         base = self.base_frequencies()
         q = self.quaternion_series()
-        rate = (q.conjugate() * q.derivative(base)).components[1:]
-        up = QuaternionSeries([0.0, 0.0, 0.0, 1.0], q.dimension)
-        # Accelerometer at the pivot of a body at rest in gravity: C^T (0, 0, g), per unit g.
-        force = (q.conjugate() * up * q).components[1:]
+        rate, force = self.rate_and_force_series()
         self._quaternion = Harmonics.from_series(q.components, base)
-        rate = [2.0 * c for c in rate]
         self._rate = Harmonics.from_series(rate, base)
         self._force = Harmonics.from_series(force, base)
         # Increments and mean force share one pass over the tick midpoints.
@@ -105,6 +101,10 @@ class ReferenceModel(abc.ABC):
     @abc.abstractmethod
     def quaternion_series(self) -> QuaternionSeries:
         """Return the attitude quaternion as an exact series over the base frequencies."""
+
+    def rate_and_force_series(self) -> Tuple[List[TrigSeries], List[TrigSeries]]:
+        """Return the body rate and the specific force per unit g, as series (docs/model.md §6)."""
+        return derived_series(self.quaternion_series(), self.base_frequencies())
 
     @abc.abstractmethod
     def parameters(self) -> Dict[str, float]:
@@ -253,6 +253,21 @@ class ReferenceModel(abc.ABC):
         """Return the model and its parameters."""
         arguments = ', '.join(f'{k}={v!r}' for k, v in self.parameters().items())
         return f'{type(self).__name__}({arguments})'
+
+
+def derived_series(q: QuaternionSeries,
+                   base: Sequence[float]) -> Tuple[List[TrigSeries], List[TrigSeries]]:
+    """
+    Return the body rate ``2 vec(conj(q) o dq/dt)`` and the force ``vec(conj(q) o e_z o q)``.
+
+    :param q: the attitude quaternion as a series.
+    :param base: its base frequencies, rad/s.
+    """
+    rate = (q.conjugate() * q.derivative(base)).components[1:]
+    up = QuaternionSeries([0.0, 0.0, 0.0, 1.0], q.dimension)
+    # Accelerometer at the pivot of a body at rest in gravity: C^T (0, 0, g), per unit g.
+    force = (q.conjugate() * up * q).components[1:]
+    return [2.0 * c for c in rate], list(force)
 
 
 def _trig(dimension: int) -> Tuple[Callable[[int], TrigSeries], Callable[[int], TrigSeries]]:

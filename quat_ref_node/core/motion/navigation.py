@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .models import GRAVITY, make_model, ModelParameter, ReferenceModel
 from .translation import checked_vector, make_translation, static, Translation
+from .vibration import vibrated, vibration_of
 from ..algebra.rotation import IDENTITY as ROTATION_IDENTITY, rotate
 from ..algebra.timebase import checked_intervals, ns_to_seconds
 from ..algebra.trig_series import Harmonics, QuaternionSeries, TrigSeries
@@ -392,7 +393,9 @@ class NavigationMotion:
     def description(self) -> Dict[str, Any]:
         """Return every parameter as JSON-ready data; :meth:`from_description` rebuilds it."""
         return {
-            'rotation': {'model': self.rotation.name, 'parameters': self.rotation.parameters()},
+            'rotation': {'model': self.rotation.name, 'parameters': self.rotation.parameters(),
+                         **({} if vibration_of(self.rotation) is None
+                            else {'vibration': vibration_of(self.rotation)})},
             'translation': {'preset': self.translation.preset,
                             'parameters': self.translation.parameters()},
             'earth_rate': self.earth_rate,
@@ -419,7 +422,8 @@ class NavigationMotion:
             if key not in keys:
                 raise ParameterError('navigation description', key, 'keys among '
                                      + ', '.join(keys))
-        rotation = _entry(description.get('rotation'), 'rotation', ('model', 'parameters'))
+        rotation = _entry(description.get('rotation'), 'rotation',
+                          ('model', 'parameters', 'vibration'))
         translation = _entry(description.get('translation', {'preset': 'none'}), 'translation',
                              ('preset', 'parameters'))
         field = description.get('magnetic_field', {})
@@ -427,13 +431,14 @@ class NavigationMotion:
             raise ParameterError('magnetic_field', field, 'a mapping of intensity, declination '
                                  'and inclination')
         options = {key: description[key] for key in keys[2:7] if key in description}
-        return cls(make_model(rotation['model'], rotation.get('parameters', {})),
+        return cls(vibrated(make_model(rotation['model'], rotation.get('parameters', {})),
+                            rotation.get('vibration')),
                    make_translation(translation['preset'], translation.get('parameters', {})),
                    magnetic_field=MagneticField(**field), **options)
 
 
-def _entry(entry: Any, name: str, keys: Tuple[str, str]) -> Mapping[str, Any]:
-    """Return ``entry``, checked to be ``{keys[0]: a name, keys[1]: {parameters}}``."""
+def _entry(entry: Any, name: str, keys: Tuple[str, ...]) -> Mapping[str, Any]:
+    """Return ``entry``, checked: ``{keys[0]: a name, keys[1]: {parameters}}``, then options."""
     if not isinstance(entry, Mapping) or keys[0] not in entry or not set(entry) <= set(keys) \
             or not isinstance(entry.get(keys[1], {}), Mapping):
         raise ParameterError(name, entry, f'a mapping {{{quoted(keys[0])}: name, '

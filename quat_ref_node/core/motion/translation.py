@@ -12,13 +12,18 @@ adds a constant ``offset`` (m, reference frame). The presets (docs/model.md §15
   counterclockwise seen from above), starting at ``offset + (radius, 0, 0)``;
 * ``figure_eight``: ``(half_length sin(w t), half_width sin(2 w t), 0)``, w = ``frequency``;
 * ``vibration``: ``amplitude[i] sin(frequency[i] t)`` on each axis i;
+* ``random_vibration``: a seeded realization of a flat one-sided acceleration PSD per axis
+  over a band, tones on a grid (docs/vibration.md §4);
 * ``harmonics``: a sum of ``cos[i] cos(f t) + sin[i] sin(f t)`` over terms ``{'frequency': f,
   'cos': [..3], 'sin': [..3]}``.
 """
 
+import cmath
+import math
 from typing import Any, Callable, Dict, Mapping, Sequence, Tuple
 
 from .models import MAX_RATE
+from .vibration import checked_axes, LINEAR_STREAM, psd_tones
 from ..algebra.trig_series import TrigSeries
 from ..errors import ParameterError, quoted, require_real
 
@@ -221,12 +226,49 @@ def harmonics(terms: Sequence[Mapping[str, Any]] = (),
                        _offset_plus(offset, parts, dimension))
 
 
+#: Largest acceleration PSD of random_vibration, (m/s^2)^2/Hz.
+MAX_ACCELERATION_PSD = 1.0e4
+
+
+def random_vibration(psd: Sequence[float] = (0.0, 0.0, 0.0),
+                     band: Sequence[float] = (10.0, 100.0), resolution: float = 1.0,
+                     seed: int = 0, offset: Sequence[float] = ZERO) -> Translation:
+    """
+    Return ``random_vibration``: acceleration ``sum_k a_k sin(2 pi k df t + phi_k)`` per axis.
+
+    The tones are :func:`~quat_ref_node.core.motion.vibration.psd_tones` of the acceleration
+    PSD (streams 3 to 5, apart from the angular vibration's); the position is their exact
+    double integral ``-sum a_k / w_k^2 sin(w_k t + phi_k)``, w_k = 2 pi k df, over one base
+    frequency 2 pi df.
+
+    :param psd: one-sided acceleration PSD per axis, (m/s^2)^2/Hz, each in [0, 1e4].
+    :param band: ``[f_low, f_high]``, Hz.
+    :param resolution: the grid step df, Hz.
+    :param seed: the seed of the draws.
+    :param offset: the mean position, m, reference frame.
+    """
+    psd = checked_axes('psd', psd, MAX_ACCELERATION_PSD, '(m/s^2)^2/Hz')
+    tones = psd_tones('', psd, band, resolution, seed, LINEAR_STREAM)
+    offset = checked_vector('offset', offset, -MAX_DISTANCE, MAX_DISTANCE, 'm')
+    step = 2.0 * math.pi * resolution
+    parts = [TrigSeries.constant(0.0, 1) for _ in range(3)]
+    for axis, k, amplitude, phase in tones:
+        # -a / w^2 sin(w t + phi) = c e^{i w t} + conj(c) e^{-i w t}, c = (i a / 2w^2) e^{i phi}
+        c = 0.5j * amplitude / (k * step) ** 2 * cmath.exp(1j * phase)
+        parts[axis] = parts[axis] + TrigSeries({(k,): c, (-k,): c.conjugate()}, 1)
+    return Translation('random_vibration', {'psd': psd, 'band': [float(f) for f in band],
+                                            'resolution': float(resolution), 'seed': seed,
+                                            'offset': offset},
+                       (step,), _offset_plus(offset, parts, 1))
+
+
 PRESETS: Dict[str, Callable[..., Translation]] = {
     'none': static,
     'circle': circle,
     'figure_eight': figure_eight,
     'vibration': vibration,
     'harmonics': harmonics,
+    'random_vibration': random_vibration,
 }
 
 #: Each preset's parameters, in its order.
