@@ -37,7 +37,10 @@ MAX_RANDOM_TONES = 400
 #: Most terms (over the four components) of the vibration quaternion. Deriving the rate
 #: multiplies the quaternion by its derivative, a cost that grows as the square of this count
 #: (docs/vibration.md §5 measures it).
-MAX_TERMS = 4000
+MAX_TERMS = 2000
+#: Largest product of the axes' sizes formed before the count is checked: on shared
+#: frequencies the products collapse, so the bound is far above the count it leads to.
+PRODUCT_GUARD = 100
 #: Random draws' streams: angular axes 0-2, linear axes 3-5 (translation.random_vibration).
 ANGULAR_STREAM, LINEAR_STREAM = 0, 3
 
@@ -319,6 +322,9 @@ class AngularVibration:
 
     def _product(self) -> QuaternionSeries:
         dimension = len(self.base)
+        sizes = [2 * len(f.terms) for f in self.factors if len(f.terms) > 1]
+        if math.prod(sizes) > PRODUCT_GUARD * MAX_TERMS:  # before the product is formed
+            self._refuse(math.prod(sizes))
         result = QuaternionSeries([1.0, 0.0, 0.0, 0.0], dimension)
         for axis, factor in enumerate(self.factors):
             if len(factor.terms) == 1 and all(v == 0 for v in next(iter(factor.terms))):
@@ -331,11 +337,15 @@ class AngularVibration:
                 axis, 0.5 * (exponential + mirrored), -0.5j * (exponential - mirrored))
         terms = sum(len(c.terms) for c in result.components)
         if terms > MAX_TERMS:
-            raise ParameterError('vibration', f'{self.tone_count} tones, {terms} terms',
-                                 f'at most {MAX_TERMS} terms of the vibration quaternion: '
-                                 'fewer tones (a coarser vibration.resolution or a narrower '
-                                 'vibration.band), smaller amplitudes or fewer vibrating axes')
+            self._refuse(terms)
         return result
+
+    def _refuse(self, terms: int) -> None:
+        raise ParameterError('vibration', f'{self.tone_count} tones, {terms} terms',
+                             f'at most {MAX_TERMS} terms of the vibration quaternion: fewer '
+                             'tones (a coarser vibration.resolution or a narrower '
+                             'vibration.band), fewer distinct frequencies, smaller amplitudes '
+                             'or fewer vibrating axes')
 
     @property
     def on(self) -> bool:
