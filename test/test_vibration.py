@@ -6,21 +6,21 @@ import mpmath
 import numpy
 import pytest
 from quat_ref_node.core import ParameterError
+from quat_ref_node.core.algebra.trig_series import Harmonics
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.models import ConingModel, ThreeFrequencyModel
 from quat_ref_node.core.motion.translation import make_translation
 from quat_ref_node.core.motion.vibration import (AngularVibration, axis_factor, psd_tones,
                                                  tail_bounds, TOLERANCE, Tone, VibratedModel)
 from quat_ref_node.parameters import resolve
+from reference import conj, hamilton
 from scipy.integrate import quad, solve_ivp
 from scipy.signal import welch
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
-from reference import conj, hamilton
-
 TONES = [Tone(0, 0.02, 7.0, 0.3), Tone(2, 0.01, 7.0, -1.0)]
-ROTOR = dict(rotor_speed=4.0, rotor_amplitudes=[[0.0, 0.003, 0.0], [0.0, 0.002, 0.0]])
+ROTOR = {'rotor_speed': 4.0, 'rotor_amplitudes': [[0.0, 0.003, 0.0], [0.0, 0.002, 0.0]]}
 
 
 def angles(vibration: AngularVibration, t, lib=math):
@@ -186,7 +186,6 @@ def test_linear_random_vibration_is_the_double_integral_of_its_tones():
     t = numpy.linspace(0.0, 1.0, 50)
     expected = -sum(a / (2 * math.pi * k) ** 2 * numpy.sin(2 * math.pi * k * t + p)
                     for _, k, a, p in tones)
-    from quat_ref_node.core.algebra.trig_series import Harmonics
     values = Harmonics.from_series(translation.position, translation.base).evaluate(t)
     assert numpy.max(numpy.abs(values[:, 1] - expected)) < 1e-15
     assert numpy.max(numpy.abs(values[:, [0, 2]])) == 0.0

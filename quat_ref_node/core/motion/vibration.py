@@ -17,7 +17,6 @@ import math
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy
-from scipy.special import jv
 
 from .models import derived_series, MAX_RATE, ReferenceModel
 from ..algebra.trig_series import FrequencyVector, QuaternionSeries, TrigSeries
@@ -192,6 +191,7 @@ def axis_factor(tones: Sequence[Tuple[int, int, float, float]], base: Sequence[f
     :param base: the base frequencies b, rad/s.
     :param tolerance: the bound asked for (value; derivative relative to max(1, rate_scale)).
     """
+    from scipy.special import jv  # only with a vibration: the parser must not load scipy
     dimension = len(base)
     rate_scale = math.fsum(0.5 * a * k * base[j] for j, k, a, _ in tones)
     derivative_tolerance = tolerance * max(1.0, rate_scale)
