@@ -103,7 +103,7 @@ def test_rate_matches_rotations_and_increments_quadrature(model):
         a, b = (n - 1) * 1e-2, n * 1e-2
         for axis in range(3):
             exact = quad(lambda x: model.angular_velocity([x])[0][axis], a, b,
-                         epsabs=1e-17, epsrel=1e-14)[0]
+                         epsabs=1e-16, epsrel=1e-13)[0]
             assert abs(increments[row, axis] - exact) < 2e-16 * max(1.0, abs(exact) / 1e-2)
 
 
@@ -252,3 +252,20 @@ def test_bad_parameters_are_named(values, name):
         resolve(values)
     assert error.value.name == name
     assert 'expected' in str(error.value)
+
+
+def test_quat_ref_increments_writes_the_vibrated_increments(capsys, tmp_path):
+    from quat_ref_node.cli import main
+    params = tmp_path / 'vibration.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    vibration.preset: coning\n'
+                      '    vibration.tones: [0.0, 0.002, 3.0, 0.5]\n    dt: 0.001\n')
+    assert main(['increments', '--params', str(params), '--count', '5', '--format',
+                 'csv']) == 0
+    rows = [line.split(',') for line in capsys.readouterr().out.splitlines()
+            if line and line[0].isdigit()]
+    expected = resolve({'vibration.preset': 'coning', 'vibration.tones': [0, 0.002, 3.0, 0.5],
+                        'dt': 0.001})
+    values = numpy.array([[float(v) for v in row[2:5]] for row in rows])
+    assert values.shape == (5, 3)
+    numpy.testing.assert_allclose(values, expected.model.increments(1, 5, 1_000_000),
+                                  rtol=1e-15, atol=0)
