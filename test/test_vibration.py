@@ -1,11 +1,13 @@
 """Angular vibration (docs/vibration.md) against closed forms, mpmath, ODEs, quadrature, chi2."""
 
+import json
 import math
 
 import mpmath
 import numpy
 import pytest
 from quat_ref_node.core import ParameterError
+from quat_ref_node.core.errors import DescriptionError
 from quat_ref_node.core.algebra.trig_series import Harmonics
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.models import ConingModel, ThreeFrequencyModel
@@ -269,3 +271,13 @@ def test_quat_ref_increments_writes_the_vibrated_increments(capsys, tmp_path):
     assert values.shape == (5, 3)
     numpy.testing.assert_allclose(values, expected.model.increments(1, 5, 1_000_000),
                                   rtol=1e-15, atol=0)
+
+
+@pytest.mark.parametrize('vibration', [{'bogus': 1}, {'tones': [[0, 0.01, 5.0]]},
+                                       {'psd': [1e-8, 0, 0], 'band': [1.0, 1000.0]}, [1]])
+def test_a_bad_described_vibration_is_refused(vibration):
+    text = resolve({'vibration.preset': 'coning'}).description(0).to_json()
+    data = json.loads(text)
+    data['vibration'] = vibration
+    with pytest.raises(DescriptionError):
+        ModelDescription.from_json(json.dumps(data))

@@ -32,7 +32,8 @@ class GyroConfig:
     The fields have no defaults: :func:`resolve` fills them from the parameter table, whose rows
     hold the defaults (a field named as a row is that row's checked value).
 
-    :param model: the reference model, built once by :func:`resolve`.
+    :param model: the reference model, built once by :func:`resolve` (with a vibration.*
+        row set, a :class:`~quat_ref_node.core.motion.vibration.VibratedModel`).
     :param dt_ns: the tick length, ns.
     :param start_time_ns: the stamp of tick 0, ns, or -1 for "decide at start".
     :param gravity: g, m/s^2 (0 = not modelled).
