@@ -7,8 +7,8 @@ import mpmath
 import numpy
 import pytest
 from quat_ref_node.core import ParameterError
-from quat_ref_node.core.errors import DescriptionError
 from quat_ref_node.core.algebra.trig_series import Harmonics
+from quat_ref_node.core.errors import DescriptionError
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.models import ConingModel, ThreeFrequencyModel
 from quat_ref_node.core.motion.translation import make_translation
@@ -281,3 +281,22 @@ def test_a_bad_described_vibration_is_refused(vibration):
     data['vibration'] = vibration
     with pytest.raises(DescriptionError):
         ModelDescription.from_json(json.dumps(data))
+
+
+def test_linear_random_vibration_psd_is_inside_the_chi2_band():
+    level, band = 0.5, (20.0, 179.0)
+    translation = make_translation('random_vibration', {'psd': [0.0, 0.0, level],
+                                                        'band': list(band), 'seed': 11})
+    acceleration = translation.position[2].derivative(translation.base) \
+        .derivative(translation.base)
+    t = numpy.arange(2000) * 1e-3
+    values = Harmonics.from_series([acceleration], translation.base).evaluate(t)[:, 0]
+    frequencies, density = welch(values, fs=1000.0, window='boxcar', nperseg=1000,
+                                 noverlap=0, detrend=False, scaling='density')
+    inside = (frequencies >= band[0]) & (frequencies <= band[1])
+    ratio = density[inside] / level
+    groups = ratio.reshape(-1, 16).mean(axis=1)
+    alpha = 0.01 / len(groups)
+    assert numpy.all((groups > chi2.ppf(alpha / 2, 32) / 32)
+                     & (groups < chi2.ppf(1 - alpha / 2, 32) / 32))
+    assert numpy.max(density[~inside & (frequencies > 0)]) < 1e-20
