@@ -8,6 +8,7 @@ from .front_end_rows import front_end_settings
 from .navigation_config import navigation_motion, navigation_settings
 from .table import check_value, defaults, RATE_MULTIPLIER_SIM_ONLY
 from .timing_rows import fault_settings, timing_settings
+from .vibration_rows import vibration_settings
 from .. import __version__
 from ..core.algebra.timebase import MAX_STAMP_NS, NS_PER_S, ns_to_seconds, seconds_to_ns, Timebase
 from ..core.errors import ParameterError, quoted
@@ -16,6 +17,7 @@ from ..core.imu.stream import ImuStream
 from ..core.motion.description import ModelDescription
 from ..core.motion.models import make_model, ReferenceModel
 from ..core.motion.navigation import IDENTITY, NavigationMotion
+from ..core.motion.vibration import VibratedModel, vibration_of
 
 if TYPE_CHECKING:
     from ..core.imu.error_model import ImuErrorModel
@@ -32,7 +34,8 @@ class GyroConfig:
     The fields have no defaults: :func:`resolve` fills them from the parameter table, whose rows
     hold the defaults (a field named as a row is that row's checked value).
 
-    :param model: the reference model, built once by :func:`resolve`.
+    :param model: the reference model, built once by :func:`resolve` (with a vibration.*
+        row set, a :class:`~quat_ref_node.core.motion.vibration.VibratedModel`).
     :param dt_ns: the tick length, ns.
     :param start_time_ns: the stamp of tick 0, ns, or -1 for "decide at start".
     :param gravity: g, m/s^2 (0 = not modelled).
@@ -186,7 +189,8 @@ class GyroConfig:
                                 faults=None if self.faults is None
                                 else self.faults.description(),
                                 front_end=None if self.front_end is None
-                                else self.front_end.description())
+                                else self.front_end.description(),
+                                vibration=vibration_of(self.model))
 
     def error_model(self) -> Optional['ImuErrorModel']:
         """
@@ -233,6 +237,10 @@ def resolve(values: Mapping[str, Any]) -> GyroConfig:
     merged.update(values)
     checked = {name: check_value(name, value) for name, value in merged.items()}
     model = make_model(checked['model'], checked)  # cross-field: eta^2 + xi^2 = 1, ...
+    vibration, preset_rows = vibration_settings(checked)
+    if vibration is not None:
+        model = VibratedModel(model, vibration)
+        checked.update(preset_rows)
     dt_ns = seconds_to_ns('dt', checked['dt'])
     duration_ticks = round(checked['duration'] * NS_PER_S / dt_ns)
     if checked['duration'] > 0.0 and duration_ticks < 1:

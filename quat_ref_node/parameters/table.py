@@ -11,6 +11,7 @@ from .front_end_rows import FRONT_END_PARAMETERS
 from .navigation_rows import NAVIGATION_PARAMETERS
 from .spec import frame_id_row, model_rows, ParameterSpec
 from .timing_rows import FAULT_PARAMETERS, TIMING_PARAMETERS
+from .vibration_rows import VIBRATION_PARAMETERS
 from ..core.algebra.timebase import MAX_STAMP_NS
 from ..core.errors import ParameterError, require_int, require_real
 from ..core.motion.models import GRAVITY, MODELS, ThreeFrequencyModel
@@ -71,6 +72,7 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
     *FAULT_PARAMETERS,
     *FRONT_END_PARAMETERS,
     *NAVIGATION_PARAMETERS,
+    *VIBRATION_PARAMETERS,
     ParameterSpec('publish_pose', True, 'Node only: publish truth/pose each tick (the attitude '
                   'of truth/orientation as a geometry_msgs/PoseStamped at zero position, for '
                   'RViz and evo); false: one message fewer per tick, for less CPU at high '
