@@ -1,5 +1,5 @@
 """
-Campaigns take every motion the node takes: navigation-grade motion, Δv and the magnetometer.
+Campaigns take every motion the node takes: navigation-grade, Δv, magnetometer, vibration.
 
 A campaign motion read from config/navigation.yaml keeps its Earth rate, circle, lever arm,
 mounting and magnetometer; a user's estimator receives the same measured increments, velocity
@@ -17,7 +17,8 @@ import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.core.campaign.campaign_file import parse_campaign
 from quat_ref_node.core.campaign.computation import compute_run
-from quat_ref_node.parameters import NAVIGATION_PARAMETERS, read_params_file, resolve
+from quat_ref_node.parameters import (NAVIGATION_PARAMETERS, read_params_file, resolve,
+                                      VIBRATION_PARAMETERS)
 import yaml
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -46,7 +47,8 @@ def parse(document):
     """Return the runs of a campaign document, read as ``quat_ref montecarlo`` reads one."""
     return parse_campaign(document, REPOSITORY,
                           lambda path, node: read_params_file(path, node).values, resolve,
-                          [row.name for row in NAVIGATION_PARAMETERS]).runs
+                          [row.name for row in NAVIGATION_PARAMETERS + VIBRATION_PARAMETERS]
+                          ).runs
 
 
 def test_a_navigation_motion_keeps_every_part_of_the_params_file():
@@ -104,6 +106,37 @@ def test_a_user_estimator_receives_the_measured_increments_velocity_and_field(tm
     initial = numpy.asarray(setup['initial_attitude'])
     angles = 2.0 * numpy.arccos(numpy.clip(numpy.abs(truth @ initial), 0.0, 1.0))
     assert result.row['max_rad'] == pytest.approx(angles.max(), rel=1e-6)
+
+
+def test_a_vibrated_motion_reaches_the_estimator_as_quat_ref_increments_prints_it(tmp_path):
+    """vibration.* of a params file and of an entry reach the run: the increments of its model."""
+    params = tmp_path / 'vibrated.yaml'
+    params.write_text('virtual_gyro:\n  ros__parameters:\n    model: coning\n    alpha: 0.02\n'
+                      '    omega: 12.0\n    dt: 0.002\n'
+                      '    vibration.tones: [0.0, 0.001, 37.0, 0.3, 2.0, 0.0005, 81.0, 0.0]\n')
+    RECEIVED.clear()
+    recorder = {'name': 'recorder', 'path': TESTS,
+                'entry_point': 'test_montecarlo_navigation:recording_estimator'}
+    spec = parse({'motions': [{'params_file': str(params)}], 'errors': ['none'], 'seeds': [5],
+                  'durations': [1.0], 'estimators': [recorder]})[0]
+    assert dict(spec.motion_values)['vibration.tones'] == [0.0, 0.001, 37.0, 0.3, 2.0, 0.0005,
+                                                           81.0, 0.0]
+    assert compute_run(spec, resolve).ok
+    out = tmp_path / 'increments.csv'
+    assert main(['increments', '--params', str(params), '--count', '500', '--out',
+                 str(out)]) == 0
+    with open(out, newline='') as stream:
+        rows = list(csv.DictReader(stream))
+    printed = numpy.array([[float(row[f'dtheta_{axis}']) for axis in 'xyz'] for row in rows])
+    assert numpy.array_equal(numpy.concatenate(RECEIVED[5]['dtheta']), printed)
+    inline = parse({'motions': [{'model': 'coning', 'alpha': 0.02, 'omega': 12.0, 'dt': 0.002,
+                                 'vibration.preset': 'coning'}], 'errors': ['none'],
+                    'seeds': [5], 'durations': [1.0], 'estimators': ['rotvec2']})[0]
+    assert dict(inline.motion_values)['vibration.preset'] == 'coning'
+    plain = parse({'motions': [{'model': 'coning', 'alpha': 0.02, 'omega': 12.0, 'dt': 0.002}],
+                   'errors': ['none'], 'seeds': [5], 'durations': [1.0],
+                   'estimators': ['rotvec2']})[0]
+    assert inline.key != plain.key
 
 
 def shortened_example(tmp_path):

@@ -14,7 +14,8 @@ from ..core.campaign.runs import (Campaign, CampaignError, RunGrid, RunResult, R
 from ..core.campaign.summary import CampaignSummary, group_fields, student_quantile
 from ..core.errors import import_extra
 from ..formats.files import file_name
-from ..parameters import NAVIGATION_PARAMETERS, read_params_file, read_yaml, resolve
+from ..parameters import (NAVIGATION_PARAMETERS, read_params_file, read_yaml, resolve,
+                          VIBRATION_PARAMETERS)
 from ..runner import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT, SMALL_CAMPAIGN_TICKS
 
 #: Largest campaign file read, bytes.
@@ -109,7 +110,7 @@ def load_campaign(path: str) -> Campaign:
     document = read_yaml(path, 'campaign file', CampaignError, MAX_CAMPAIGN_BYTES, rcl=False)
     return parse_campaign(document, os.path.dirname(os.path.abspath(path)),
                           lambda params, node: read_params_file(params, node).values, resolve,
-                          [row.name for row in NAVIGATION_PARAMETERS])
+                          [row.name for row in NAVIGATION_PARAMETERS + VIBRATION_PARAMETERS])
 
 
 def run(args: argparse.Namespace) -> int:

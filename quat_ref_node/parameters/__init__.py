@@ -25,6 +25,7 @@ from .spec import frame_id_row, model_rows, ParameterSpec, require_frame_id
 from .table import (check_value, DEFAULT_MODEL, defaults, PARAMETERS, RATE_MULTIPLIER_SIM_ONLY,
                     SPECS)
 from .timing_rows import FAULT_PARAMETERS, TIMING_PARAMETERS
+from .vibration_rows import VIBRATION_PARAMETERS
 from .yaml_files import rcl_scalar, read_yaml
 
 __all__ = [
@@ -36,4 +37,5 @@ __all__ = [
     'ParamsFileSection', 'QOS_OVERRIDES_PREFIX', 'RATE_MULTIPLIER_SIM_ONLY', 'rcl_scalar',
     'read_params_file', 'read_yaml', 'require_frame_id', 'resolve', 'ROS_NODE_PARAMETERS',
     'SPECS', 'translation_parameters', 'FAULT_PARAMETERS', 'TIMING_PARAMETERS',
+    'VIBRATION_PARAMETERS',
 ]

@@ -74,7 +74,7 @@ def _motion_parameter_names() -> Tuple[str, ...]:
 def parse_motions(entries: Any, base_dir: str,
                   read_params: Callable[[str, str], Mapping[str, Any]],
                   check: Callable[[Mapping[str, Any]], Any],
-                  navigation_names: Sequence[str] = ()) -> List[CampaignMotion]:
+                  motion_names: Sequence[str] = ()) -> List[CampaignMotion]:
     """
     Return each motion's name, parameter values and tick, checked.
 
@@ -83,15 +83,15 @@ def parse_motions(entries: Any, base_dir: str,
     :param read_params: ``(path, node_name) -> values`` of a params file.
     :param check: validates a full set of values (raises ParameterError) and returns their
         configuration, which has ``dt_ns``: ``resolve``.
-    :param navigation_names: the parameters of the navigation-grade motion (Earth rate,
-        translation, lever arm, mounting, magnetometer), taken from params files and entries
-        as the model's are.
+    :param motion_names: the parameters of the motion around the model, the navigation-grade
+        motion's (Earth rate, translation, lever arm, mounting, magnetometer) and the angular
+        vibration's, taken from params files and entries as the model's are.
     :raises CampaignError: naming the entry.
     """
     if not isinstance(entries, list) or not entries:
         raise _entry('motions', entries, 'a non-empty list of motions (params_file: or model '
                      'options such as model: coning, alpha:, omega:, dt:)')
-    known = tuple(sorted(set(_motion_parameter_names()) | set(navigation_names)))
+    known = tuple(sorted(set(_motion_parameter_names()) | set(motion_names)))
     motions = []
     for index, raw in enumerate(entries):
         where = f'motions[{index}]'
@@ -426,7 +426,7 @@ def parse_estimators(entries: Any, base_dir: str) -> List[EstimatorSpec]:
 def parse_campaign(document: Any, base_dir: str,
                    read_params: Callable[[str, str], Mapping[str, Any]],
                    check: Callable[[Mapping[str, Any]], Any],
-                   navigation_names: Sequence[str] = ()) -> Campaign:
+                   motion_names: Sequence[str] = ()) -> Campaign:
     """
     Validate a whole campaign document; return its runs. Nothing runs on an error.
 
@@ -434,7 +434,7 @@ def parse_campaign(document: Any, base_dir: str,
     :param base_dir: the campaign file's folder.
     :param read_params: reads a params file, see :func:`parse_motions`.
     :param check: validates a motion's values, see :func:`parse_motions`.
-    :param navigation_names: the navigation-grade motion's parameters, see
+    :param motion_names: the parameters of the motion around the model, see
         :func:`parse_motions`.
     :raises CampaignError: naming the first bad entry and what is allowed.
     """
@@ -445,8 +445,7 @@ def parse_campaign(document: Any, base_dir: str,
     for key in CAMPAIGN_KEYS[:5]:
         if key not in document:
             raise _entry(key, None, 'an entry of the campaign file (see docs/montecarlo.md)')
-    motions = parse_motions(document['motions'], base_dir, read_params, check,
-                            navigation_names)
+    motions = parse_motions(document['motions'], base_dir, read_params, check, motion_names)
     grades = parse_errors(document['errors'], motions)
     seeds = parse_seeds(document['seeds'])
     durations = parse_durations(document['durations'])
