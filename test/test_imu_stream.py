@@ -150,6 +150,8 @@ def test_the_error_pipeline_is_applied_in_one_place():
         ('core/imu/stream.py', 'stage'),  # the stream's stages, in order
         ('core/imu/stream.py', 'self.faults'),  # SensorFaults: the faults of a measurement
         ('core/imu/error_model.py', 'stage'),  # the pipeline's own error stages, in order
+        # TemperatureStage: the profile's offsets of the block, then the stateless stage's own
+        ('core/imu/deterministic_stages.py', 'super()'),
     }
 
 
