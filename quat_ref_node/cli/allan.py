@@ -19,7 +19,7 @@ import numpy
 from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
-from .common import add_error_options, MAX_TICKS, Progress
+from .common import add_error_options, add_front_end_options, MAX_TICKS, Progress
 from ..core.algebra.timebase import duration_ticks, ns_to_seconds, seconds_to_ns
 from ..core.errors import ParameterError, require_real
 from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
@@ -102,6 +102,7 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     :param parser: the subcommand's parser.
     """
     add_error_options(parser)
+    add_front_end_options(parser)
     group = parser.add_argument_group('run', 'Simulate the error model instead of reading a '
                                       'bag.')
     group.add_argument('--dt', type=float, default=SPECS['dt'].default, metavar='S',
@@ -110,18 +111,20 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                        help='simulated time, s (default: %(default)s)')
 
 
-def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int]:
+def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int, Any]:
     """
-    Return the error model, the tick length (ns) and the tick count of a run.
+    Return the error model, the tick length (ns), the tick count and the front ends of a run.
 
     :param args: the parsed arguments.
     :raises ParameterError: naming the option of a bad value.
     """
-    from ..parameters import check_value, ERROR_PARAMETERS, error_spec
+    from ..parameters import check_value, ERROR_PARAMETERS, error_spec, FRONT_END_PARAMETERS
+    from ..parameters.front_end_rows import front_end_settings
 
     given = {row.name: getattr(args, row.name) for row in ERROR_PARAMETERS
              if getattr(args, row.name) is not None}
-    spec = error_spec({name: check_value(name, value) for name, value in given.items()})
+    checked = {name: check_value(name, value) for name, value in given.items()}
+    spec = error_spec(checked)
     if spec.error_model == 'none':
         raise ParameterError('--error-model', 'none', 'a preset, or custom with terms: the '
                              'errors are what quat_ref allan analyses')
@@ -137,7 +140,10 @@ def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int]:
         raise ParameterError('--duration', args.duration, allowed) from None
     if not MIN_TICKS <= ticks <= MAX_TICKS:
         raise ParameterError('--duration', args.duration, allowed)
-    return spec, dt_ns, ticks
+    rows = {row.name: check_value(row.name, getattr(args, row.name))
+            for row in FRONT_END_PARAMETERS if getattr(args, row.name) is not None}
+    front_end = front_end_settings({**checked, **rows}, dt_ns) if rows else None
+    return spec, dt_ns, ticks, front_end
 
 
 # --- What is analysed.
@@ -148,17 +154,20 @@ def series_from_run(args: argparse.Namespace) -> ErrorSeries:
 
     :param args: the parsed arguments.
     """
-    spec, dt_ns, ticks = run_settings(args)
+    spec, dt_ns, ticks, front_end = run_settings(args)
     progress = Progress(ticks, 'quat_ref allan: simulating')
     try:
-        errors = simulate_at_rest(spec, dt_ns, ticks, progress.update)
+        errors = simulate_at_rest(spec, dt_ns, ticks, progress.update, front_end)
     finally:
         progress.close()
     dt = ns_to_seconds(dt_ns)
+    through = '' if front_end is None else (
+        ', white noise through the front end of the ' + ' and '.join(front_end.description()))
     return ErrorSeries(
         source=f'run of the {spec.error_model} error model (seed {spec.seed}), dt = {dt:g} s, '
-               f'{ticks * dt:g} s ({ticks:,} ticks), sensor at rest and level; errors = '
-               'measured - exact truth', dt_ns=dt_ns, errors=errors, spec=spec)
+               f'{ticks * dt:g} s ({ticks:,} ticks), sensor at rest and level{through}; '
+               'errors = measured - exact truth', dt_ns=dt_ns, errors=errors, spec=spec,
+        front_end=front_end)
 
 
 def _imu_arrays(reader: Any, topic: Any, what: str) -> Tuple[NDArray[numpy.int64], Array, Array]:

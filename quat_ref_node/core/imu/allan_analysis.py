@@ -46,6 +46,8 @@ class ErrorSeries:
     :param errors: sensor -> error increments (N, 3): rad (gyro), m/s (accelerometer).
     :param spec: the error model, for the closed form, or None.
     :param notes: what the reader should know (missing truth, no closed form ...).
+    :param front_end: the sensors' front ends (a :class:`~.front_end_output.FrontEnds`), or
+        None: the closed form's white noise goes through them.
     """
 
     source: str
@@ -53,10 +55,12 @@ class ErrorSeries:
     errors: Dict[str, Array]
     spec: Any = None
     notes: List[str] = field(default_factory=list)
+    front_end: Any = None
 
 
 def simulate_at_rest(spec: Any, dt_ns: int, ticks: int,
-                     progress: Optional[Callable[[int], None]] = None) -> Dict[str, Array]:
+                     progress: Optional[Callable[[int], None]] = None,
+                     front_end: Any = None) -> Dict[str, Array]:
     """
     Return the error increments of an error model for a sensor at rest, level.
 
@@ -68,11 +72,14 @@ def simulate_at_rest(spec: Any, dt_ns: int, ticks: int,
     :param dt_ns: the tick length, ns.
     :param ticks: the number of ticks, from tick 1.
     :param progress: told the ticks done.
+    :param front_end: the sensors' front ends (a :class:`~.front_end_output.FrontEnds`), or
+        None: their white noise goes through them (the filtered truth at rest is a constant,
+        which Allan variance removes: the truth stays unfiltered).
     """
     # Imported here: the error model needs scipy.
     from .error_model import ImuErrorModel
 
-    stream = ImuStream.at_rest(ImuErrorModel(spec, Timebase(dt_ns)))
+    stream = ImuStream.at_rest(ImuErrorModel(spec, Timebase(dt_ns), front_end=front_end))
     errors = {sensor: numpy.empty((ticks, 3)) for sensor in INERTIAL_SENSORS}
     for block in stream.blocks(1, ticks, BLOCK_TICKS):
         measured = block.measured
@@ -161,8 +168,8 @@ def measured_deviation(errors: Array, dt: float, factors: NDArray[numpy.int64],
 
 
 def closed_form_band(terms: Any, factors: NDArray[numpy.int64], dt: float, samples: int,
-                     confidence: float) -> Tuple[Array, Array, Array, NDArray[numpy.int64],
-                                                 Array]:
+                     confidence: float, front_end: Any = None
+                     ) -> Tuple[Array, Array, Array, NDArray[numpy.int64], Array]:
     """
     Return the closed form and the band the measured deviation falls in with ``confidence``.
 
@@ -177,12 +184,14 @@ def closed_form_band(terms: Any, factors: NDArray[numpy.int64], dt: float, sampl
     :param dt: the tick length, s.
     :param samples: the number of phase samples (ticks + 1).
     :param confidence: the band's probability, in (0, 1).
+    :param front_end: the sensor's front end (a :class:`~.front_end_output.FrontEnd`), or
+        None (see :func:`~.allan_variance.allan_variance_terms`).
     :returns: closed form, band low, band high, alpha, edf; each (T, 3).
     """
     allantools = allantools_module()
     taus = factors * dt
-    closed = numpy.sqrt(allan_variance(terms, taus, dt))
-    alpha = power_law_alpha(allan_variance_slope(terms, taus, dt))
+    closed = numpy.sqrt(allan_variance(terms, taus, dt, front_end))
+    alpha = power_law_alpha(allan_variance_slope(terms, taus, dt, front_end))
     edf = numpy.empty(closed.shape)
     low, high = numpy.full(closed.shape, numpy.nan), numpy.full(closed.shape, numpy.nan)
     for row, m in enumerate(factors):
@@ -238,8 +247,9 @@ def analyse(series: ErrorSeries, confidence: float,
             curve = SensorCurves(sensor, factors, taus, measured, _coefficients(taus, measured))
             terms = None if series.spec is None else getattr(series.spec, sensor)
             if terms is not None:
-                closed, low, high, alpha, edf = closed_form_band(terms, factors, dt, samples,
-                                                                 confidence)
+                closed, low, high, alpha, edf = closed_form_band(
+                    terms, factors, dt, samples, confidence,
+                    getattr(series.front_end, sensor, None))
                 if numpy.any(closed > 0.0):
                     curve.closed, curve.band_low, curve.band_high = closed, low, high
                     curve.alpha, curve.edf = alpha, edf

@@ -10,7 +10,8 @@ holds at every ``tau = m dt`` and the terms, being independent, add:
 =====================  =====================================================================
 term                   Allan variance
 =====================  =====================================================================
-white noise N          N**2 / tau
+white noise N          N**2 / tau; through a front end that filters, the exact form of
+                       :mod:`.band_limited_noise` (docs/front_end.md §11)
 ``delta`` quantum q    3 Q**2 / tau**2, Q = q / sqrt(12): white angle error (white PM)
 ``rate`` quantum q_r   (q_r**2 / 12) dt / tau: a white rate error of variance q_r**2 / 12 per
                        tick, which averages over the m = tau / dt ticks of tau
@@ -34,7 +35,7 @@ Allan deviation curve, measured or closed form, with the range of tau each came 
 
 from dataclasses import dataclass
 import math
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy
 from numpy.typing import ArrayLike, NDArray
@@ -42,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from .datasheet_units import FLICKER_FLOOR_FACTOR, STANDARD_GRAVITY
 from .error_terms import MarkovProcess
 from .sensor_specs import SensorSpec
+from ..algebra.timebase import NS_PER_S
 from ..errors import ParameterError
 
 Array = NDArray[numpy.float64]
@@ -114,13 +116,36 @@ def _markov_sum(processes: Sequence[MarkovProcess], taus: Array) -> Array:
     return total
 
 
-def allan_variance_terms(spec: SensorSpec, taus: ArrayLike, dt: float) -> Dict[str, Array]:
+def _filters_noise(spec: SensorSpec, front_end: Any) -> bool:
+    # Whether the white noise goes through a filter (its module needs scipy: loaded then).
+    if front_end is None or not any(spec.noise_density):
+        return False
+    from .band_limited_noise import has_filter
+    return has_filter(front_end)
+
+
+def _white_noise(spec: SensorSpec, taus: Array, dt: float, front_end: Any) -> Array:
+    # N**2 / tau, or through a front end the exact form at the nearest tau = m dt.
+    if not _filters_noise(spec, front_end):
+        return numpy.square(spec.noise_density) / taus[:, None]
+    from .band_limited_noise import band_limited_allan_variance
+    factors = numpy.maximum(numpy.rint(taus / dt), 1).astype(numpy.int64)
+    return band_limited_allan_variance(front_end, spec.noise_density, round(dt * NS_PER_S),
+                                       factors)
+
+
+def allan_variance_terms(spec: SensorSpec, taus: ArrayLike, dt: float,
+                         front_end: Any = None) -> Dict[str, Array]:
     """
     Return the closed-form Allan variance of each random term of a sensor, per axis.
 
     :param spec: the sensor's terms (a :class:`GyroSpec` or :class:`AccelSpec`).
     :param taus: averaging times, s, shape (T,); the forms hold at multiples of ``dt``.
     :param dt: the tick length, s (the ``rate`` quantization term depends on it).
+    :param front_end: the sensor's front end (a
+        :class:`~.front_end_output.FrontEnd`), or None: through one, the white noise's term is
+        :func:`~.band_limited_noise.band_limited_allan_variance` at the nearest multiple of
+        ``dt``.
     :returns: term name (:data:`TERMS`) to an array (T, 3); a term that is off is all zeros.
     """
     taus = _taus(taus)
@@ -134,7 +159,7 @@ def allan_variance_terms(spec: SensorSpec, taus: ArrayLike, dt: float) -> Dict[s
     else:
         quantization = numpy.zeros((len(taus), 3))
     return {
-        'white_noise': numpy.square(spec.noise_density) / column,
+        'white_noise': _white_noise(spec, taus, dt, front_end),
         'quantization': quantization,
         'bias_instability': _markov_sum(spec.flicker_processes(), taus),
         'markov': _markov_sum(spec.markov, taus),
@@ -143,34 +168,47 @@ def allan_variance_terms(spec: SensorSpec, taus: ArrayLike, dt: float) -> Dict[s
     }
 
 
-def allan_variance(spec: SensorSpec, taus: ArrayLike, dt: float) -> Array:
+def allan_variance(spec: SensorSpec, taus: ArrayLike, dt: float,
+                   front_end: Any = None) -> Array:
     """
     Return the closed-form Allan variance of a sensor, per axis: the sum of its terms.
 
     :param spec: the sensor's terms.
     :param taus: averaging times, s, shape (T,).
     :param dt: the tick length, s.
+    :param front_end: the sensor's front end, or None (see :func:`allan_variance_terms`).
     :returns: shape (T, 3), (rad/s)**2 for a gyro, (m/s**2)**2 for an accelerometer.
     """
-    return sum(allan_variance_terms(spec, taus, dt).values())
+    return sum(allan_variance_terms(spec, taus, dt, front_end).values())
 
 
-def allan_variance_slope(spec: SensorSpec, taus: ArrayLike, dt: float) -> Array:
+def allan_variance_slope(spec: SensorSpec, taus: ArrayLike, dt: float,
+                         front_end: Any = None) -> Array:
     """
     Return d log(AVAR) / d log(tau) of the closed form at each tau, per axis.
 
     NIST SP 1065 reads the power-law noise type off this slope (:func:`power_law_alpha`).
-    NaN where the closed form is zero (no random term on that axis).
+    NaN where the closed form is zero (no random term on that axis). Through a front end that
+    filters, whose white-noise form holds at multiples of ``dt`` only, the slope is that
+    between the neighbouring multiples ``m - 1`` (``m`` at 1) and ``m + 1``.
 
     :param spec: the sensor's terms.
     :param taus: averaging times, s, shape (T,).
     :param dt: the tick length, s.
+    :param front_end: the sensor's front end, or None.
     :returns: shape (T, 3).
     """
     taus = _taus(taus)
-    step = 1.0e-3
-    above = allan_variance(spec, taus * math.exp(step), dt)
-    below = allan_variance(spec, taus * math.exp(-step), dt)
+    if _filters_noise(spec, front_end):
+        factors = numpy.maximum(numpy.rint(taus / dt), 1.0)
+        upper, lower = factors + 1.0, numpy.maximum(factors - 1.0, 1.0)
+        step = (numpy.log(upper) - numpy.log(lower))[:, None] / 2.0
+        above = allan_variance(spec, upper * dt, dt, front_end)
+        below = allan_variance(spec, lower * dt, dt, front_end)
+    else:
+        step = 1.0e-3
+        above = allan_variance(spec, taus * math.exp(step), dt)
+        below = allan_variance(spec, taus * math.exp(-step), dt)
     with numpy.errstate(divide='ignore', invalid='ignore'):
         return (numpy.log(above) - numpy.log(below)) / (2.0 * step)
 

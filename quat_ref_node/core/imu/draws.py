@@ -29,7 +29,9 @@ Layout (:data:`GENERATOR_LAYOUT_VERSION` 1):
   indexed by sample, and the driver's arrival latency (term 15, :mod:`.stamps`: one uniform
   per sample, word ``n``). The sensor's faults (sensor 6, :mod:`.faults`) added their drawn
   onsets and spike signs (terms 16, 17: one uniform per sample, word ``n``; ``index`` the
-  fault's position in its list).
+  fault's position in its list). The white noise through a front end (term 18,
+  :mod:`.band_limited_noise`) added its streams, indexed by internal step: index 0 the steps,
+  index 1 the stationary start; the white noise without a front end keeps term 1.
 """
 
 from typing import Dict
@@ -65,6 +67,7 @@ TERM_CODES: Dict[str, int] = {
     'arrival_latency': 15,
     'fault_onset': 16,
     'fault_sign': 17,
+    'band_limited_noise': 18,
 }
 #: Largest process index within one term's streams.
 MAX_STREAM_INDEX = 2**16 - 1

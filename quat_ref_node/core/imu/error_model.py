@@ -25,6 +25,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 import numpy
 from numpy.typing import NDArray
 
+from .band_limited_noise import has_filter, noise_variance
 from .datasheet_units import (angle_random_walk, deg_per_hour, deg_per_second,
                               ieee_bias_instability, micro_g, micro_tesla, milligauss,
                               noise_density_of_rms, ppm, rate_random_walk, STANDARD_GRAVITY,
@@ -179,7 +180,7 @@ class ImuErrorModel:
     """
 
     def __init__(self, spec: ErrorModelSpec, timebase: Timebase,
-                 chain: Sequence[str] = DEFAULT_CHAIN) -> None:
+                 chain: Sequence[str] = DEFAULT_CHAIN, front_end: Any = None) -> None:
         """
         Draw the constants and build the stages.
 
@@ -187,18 +188,34 @@ class ImuErrorModel:
         :param timebase: the tick timing of the blocks to be applied.
         :param chain: stage names in order (keys of ``STAGES``); stages whose terms are off
             are left out, so the ``none`` model has no stage at all.
-        :raises ParameterError: for an unknown stage name.
+        :param front_end: the sensors' front ends (a
+            :class:`~.front_end_output.FrontEnds`), or None: a sensor's white noise goes
+            through its front end (docs/front_end.md §11).
+        :raises ParameterError: for an unknown stage name, or a front end's internal rate the
+            tick does not divide.
         """
         self.spec = spec
         self.timebase = timebase
         self.chain = tuple(chain)
+        self.front_end = front_end
+        if front_end is not None:
+            front_end.check(timebase.dt_ns)
         self.realised: Dict[str, Realised] = {
             sensor: realise(getattr(spec, sensor), spec.seed) for sensor in SENSORS}
         self.stages = build_stages(self.chain, [
             StageContext(sensor=sensor, spec=getattr(spec, sensor),
                          realised=self.realised[sensor], seed=spec.seed, dt=timebase.dt,
-                         dt_ns=timebase.dt_ns, temperature=spec.temperature)
+                         dt_ns=timebase.dt_ns, temperature=spec.temperature,
+                         front_end=getattr(front_end, sensor, None))
             for sensor in SENSORS])
+
+    def with_front_end(self, front_end: Any) -> 'ImuErrorModel':
+        """
+        Return the same model with its white noise through the sensors' front ends.
+
+        :param front_end: the front ends (a :class:`~.front_end_output.FrontEnds`).
+        """
+        return ImuErrorModel(self.spec, self.timebase, self.chain, front_end)
 
     def initial_state(self) -> ErrorState:
         """Return the state before tick 1."""
@@ -280,9 +297,23 @@ class ImuErrorModel:
             **optional_fields)
 
     def covariance_diagonals(self) -> Dict[str, Vector]:
-        """Return the white-noise variance diagonals of the published rate, force and field."""
-        return {sensor: white_covariance(getattr(self.spec, sensor), self.timebase.dt)
-                for sensor in SENSORS}
+        """
+        Return the white-noise variance diagonals of the published rate, force and field.
+
+        Through a front end the white noise's part is its output's exact variance
+        (:func:`~.band_limited_noise.noise_variance`) instead of N**2 / dt.
+        """
+        diagonals = {}
+        for sensor in SENSORS:
+            spec = getattr(self.spec, sensor)
+            variances = white_covariance(spec, self.timebase.dt)
+            front_end = getattr(self.front_end, sensor, None)
+            if has_filter(front_end) and any(spec.noise_density):
+                band = noise_variance(front_end, spec.noise_density, self.timebase.dt_ns)
+                variances = tuple(v + (b - n * n / self.timebase.dt) for v, n, b in
+                                  zip(variances, spec.noise_density, band))
+            diagonals[sensor] = variances
+        return diagonals
 
     def description(self) -> 'ErrorModelDescription':
         """Return the description from which the errors regenerate offline."""

@@ -124,6 +124,8 @@ class StageContext:
     :param dt_ns: the tick length, ns (``Timebase.dt_ns``; 0 when not given).
     :param temperature: the IMU's temperature and coefficients (a
         :class:`~.temperature.TemperatureSpec`), or None.
+    :param front_end: the sensor's band-limited front end (a
+        :class:`~.front_end_output.FrontEnd`), or None: its white noise goes through it.
     """
 
     sensor: str
@@ -133,6 +135,7 @@ class StageContext:
     dt: float
     dt_ns: int = 0
     temperature: Any = None
+    front_end: Any = None
 
 
 class ErrorStage(Protocol):

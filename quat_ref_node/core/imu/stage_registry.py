@@ -10,6 +10,7 @@ quantization. A factory leaves its stage out when the sensor's terms are off;
 
 from typing import Dict, Optional, Sequence, Tuple
 
+from .band_limited_noise import BandLimitedNoiseStage, has_filter
 from .deterministic_stages import (FixedBiasStage, GSensitivityStage, HardIronStage,
                                    RateRampStage, ScaleMisalignmentStage, SoftIronStage,
                                    TemperatureStage)
@@ -109,6 +110,9 @@ def _white_noise(context: StageContext) -> Optional[ErrorStage]:
     density = context.spec.noise_density
     if not any(density):
         return None
+    if has_filter(context.front_end):
+        return BandLimitedNoiseStage(context.sensor, context.seed, density, context.front_end,
+                                     context.dt_ns)
     return WhiteNoiseStage(context.sensor, context.seed, density, context.dt)
 
 

@@ -360,10 +360,13 @@ class ImuStream:
         :param timing: the sensor's timing, or None (see :meth:`__init__`).
         :param faults: the sensor's faults, acting on the errors' measurement, or None.
         :param front_end: the sensors' band-limited front ends, first of the stages (the errors
-            act on their output), or None.
+            act on their output, and the white noise goes through them: ``errors`` is rebuilt
+            with them unless it has its own), or None.
         :raises ParameterError: for faults without errors (nothing measured to fault), or a
             front end's internal rate the tick does not divide.
         """
+        if front_end is not None and errors is not None and errors.front_end is None:
+            errors = errors.with_front_end(front_end)  # its white noise goes through it
         stages: Tuple[StreamStage, ...] = () if errors is None else (
             SensorErrors(errors, magnetometer),)
         if front_end is not None:
