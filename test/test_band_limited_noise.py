@@ -9,11 +9,13 @@ over independent replicates (seeds) with those values by Student's t, one family
 (statistics_bounds.py); the Allan deviation is allantools ``oadev`` of the cumulative angle.
 """
 
+import json
 import math
 
 import allantools
 import numpy
 import pytest
+from quat_ref_node.cli import main
 from quat_ref_node.core.algebra.timebase import Timebase
 from quat_ref_node.core.imu.allan_variance import allan_variance
 from quat_ref_node.core.imu.band_limited_noise import (analog_state_space,
@@ -283,3 +285,38 @@ def test_the_state_space_is_the_analog_filter():
         got = [(c_ @ numpy.linalg.solve(1j * f * numpy.eye(len(a_)) - a_, b_))[0, 0]
                for f in frequencies]
         assert numpy.allclose(got, expected, rtol=1e-10, atol=0.0), front_end
+
+
+FRONT_END_OPTIONS = ['--error-model', 'custom', '--gyro-noise-density', '1e-4',
+                     '--front-end-gyro-output', 'sampled', '--front-end-gyro-analog',
+                     'first_order', '--front-end-gyro-bandwidth-hz', '20']
+
+
+def allan_report(capsys, tmp_path, *arguments):
+    """Return the stdout and the JSON report of ``quat_ref allan ARGUMENTS``."""
+    report = tmp_path / 'allan.json'
+    status = main(['allan', *arguments, '--report', str(report)])
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    return out, json.loads(report.read_text())
+
+
+def test_quat_ref_allan_takes_the_front_end_on_a_run_and_from_a_bag(capsys, tmp_path):
+    """The closed form of a run with front-end options and of a bag of one is the filtered."""
+    front_end = FrontEnd('sampled', 'first_order', 20.0)
+    out, document = allan_report(capsys, tmp_path, *FRONT_END_OPTIONS, '--dt', '0.001',
+                                 '--duration', '20')
+    assert 'white noise through the front end of the gyro' in out.splitlines()[0]
+    gyro = document['sensors']['gyro']
+    expected = band_limited_allan_variance(front_end, (1e-4,) * 3, DT_NS,
+                                           gyro['averaging_factors'])
+    numpy.testing.assert_allclose(numpy.square(gyro['closed_form']), expected, rtol=1e-12)
+    bag = tmp_path / 'bag'
+    assert main(['bag', *FRONT_END_OPTIONS, '--duration', '30', '--out', str(bag)]) == 0
+    capsys.readouterr()
+    out, document = allan_report(capsys, tmp_path, str(bag))
+    assert 'the truth is its noiseless output, /truth/imu_front_end' in out
+    gyro = document['sensors']['gyro']
+    expected = band_limited_allan_variance(front_end, (1e-4,) * 3, document['dt_ns'],
+                                           gyro['averaging_factors'])
+    numpy.testing.assert_allclose(numpy.square(gyro['closed_form']), expected, rtol=1e-12)

@@ -39,6 +39,8 @@ DEFAULT_CONFIDENCE = 0.95
 MIN_TICKS = 100
 #: The bag's topics read by default, as the virtual gyro publishes them.
 IMU_TOPIC, TRUTH_TOPIC, IMU_MODEL_TOPIC = map(absolute_name, ('imu', 'truth_imu', 'imu_model'))
+#: With a front end, the noiseless output the errors act on, and the model description.
+FRONT_END_TOPIC, MODEL_TOPIC = map(absolute_name, ('front_end', 'model'))
 IMU_TYPE, STRING_TYPE = TOPICS['imu'][1], TOPICS['imu_model'][1]
 #: The fields of an Imu analysed: the rate and the specific force.
 RATE, FORCE = ('angular_velocity',), ('linear_acceleration',)
@@ -214,6 +216,24 @@ def _error_model(reader: Any, name: str) -> Any:
     return None
 
 
+def _front_end(reader: Any) -> Any:
+    """Return the front ends of the bag's model description, or None (none, or no model)."""
+    from ..core.errors import DescriptionError
+    from ..core.imu.stream import described_front_end
+    from ..core.motion.description import ModelDescription
+
+    topic = reader.find_topic(MODEL_TOPIC)
+    if topic is None or topic.msgtype != STRING_TYPE:
+        return None
+    for _, message in reader.messages(topic.name):
+        try:
+            return described_front_end(ModelDescription.from_json(message.data))
+        except (DescriptionError, ParameterError) as error:
+            raise CommandError(f'{topic.name} in {reader.path} does not hold a model '
+                               f'description: {error}') from None
+    return None
+
+
 def series_from_bag(args: argparse.Namespace) -> ErrorSeries:
     """
     Return the errors of a bag's IMU: its rates and forces times the stamps' spacing.
@@ -234,7 +254,14 @@ def series_from_bag(args: argparse.Namespace) -> ErrorSeries:
                 raise CommandError(f'{args.bag} has no topic {args.imu_topic} (--imu-topic); '
                                    f'its topics: {listing}')
             stamps, rates, forces = _imu_arrays(reader, topic, 'no IMU samples to analyse')
-            truth_topic = _imu_topic(reader, args.truth_topic, '--truth-topic')
+            front_end = _front_end(reader)
+            truth_name = args.truth_topic
+            if front_end is not None and truth_name == TRUTH_TOPIC \
+                    and reader.find_topic(FRONT_END_TOPIC) is not None:
+                # The errors act on the front end's noiseless output: it is their truth.
+                truth_name = FRONT_END_TOPIC
+                notes.append(f'a front end: the truth is its noiseless output, {truth_name}')
+            truth_topic = _imu_topic(reader, truth_name, '--truth-topic')
             truth = None if truth_topic is None else _imu_arrays(reader, truth_topic,
                                                                  'no truth to subtract')
             description = _error_model(reader, args.imu_model_topic)
@@ -280,7 +307,8 @@ def series_from_bag(args: argparse.Namespace) -> ErrorSeries:
     errors = {'gyro': rates * dt, 'accel': forces * dt}
     return ErrorSeries(source=f'bag {file_name(args.bag)}: {topic.name}, {len(stamps):,} '
                               f'samples, dt = {dt:g} s ({dt * len(stamps):g} s); {what}',
-                       dt_ns=dt_ns, errors=errors, spec=spec, notes=notes)
+                       dt_ns=dt_ns, errors=errors, spec=spec, notes=notes,
+                       front_end=front_end)
 
 
 def _even_spacing(name: str, stamps: NDArray[numpy.int64]) -> int:
