@@ -197,6 +197,7 @@ class NoisePath:
     :param decimation: internal steps per tick, M.
     :param sampled: the output is the value at the tick's end (else its mean over the tick).
     :param dt: the tick, s.
+    :param roots: per axis, the square root of the covariance of the step's drawn noise.
     """
 
     axes: Tuple[StepDiscretisation, ...]
@@ -204,6 +205,7 @@ class NoisePath:
     decimation: int
     sampled: bool
     dt: float
+    roots: Tuple[Array, ...] = ()
 
     @classmethod
     def of(cls, front_end: FrontEnd, density: Vector, dt_ns: int) -> 'NoisePath':
@@ -218,8 +220,12 @@ class NoisePath:
         step = dt_ns / decimation / NS_PER_S
         axes = tuple(step_discretisation(analog_state_space(front_end, axis), density[axis],
                                          step) for axis in range(3))
-        return cls(axes, digital_taps(front_end, decimation), decimation,
-                   front_end.output == 'sampled', dt_ns / NS_PER_S)
+        sampled = front_end.output == 'sampled'
+        point = sampled and front_end.analog != 'none'
+        # Sampled: the state's noise alone; else with the step's integral (x first, z last).
+        roots = tuple(_root(a.covariance[:-1, :-1] if point else a.covariance) for a in axes)
+        return cls(axes, digital_taps(front_end, decimation), decimation, sampled,
+                   dt_ns / NS_PER_S, roots)
 
     @property
     def order(self) -> int:
@@ -237,11 +243,6 @@ class NoisePath:
         return self.order + (0 if self.point_samples else 1)
 
 
-def _lower(step: StepDiscretisation, point: bool) -> Array:
-    n = len(step.transition)
-    return _root(step.covariance[:n, :n] if point else step.covariance)
-
-
 def _steps(path: NoisePath, state: Array, normals: Array) -> Tuple[Array, Array]:
     """
     Return the internal samples of consecutive steps, (K, 3), and the state after the last.
@@ -253,15 +254,14 @@ def _steps(path: NoisePath, state: Array, normals: Array) -> Tuple[Array, Array]
     n, point = path.order, path.point_samples
     count = len(normals)
     noise = numpy.zeros((count, 3, path.draws))
-    for axis, step in enumerate(path.axes):
-        root = _lower(step, point)
+    for axis, root in enumerate(path.roots):
         for i in range(path.draws):  # elementwise, so each step's bits do not depend on K
             for k in range(path.draws):
                 noise[:, axis, i] += root[i, k] * normals[:, axis, k]
     before = numpy.empty((count, 3, n))  # x_{j-1}
     after = numpy.empty((count, 3, n))  # x_j
     x = state.copy()
-    if n == 1:
+    if n == 1 and count:
         phi = numpy.array([step.transition[0, 0] for step in path.axes])
         for axis in range(3):
             after[:, axis, 0] = lfilter([1.0], [1.0, -phi[axis]], noise[:, axis, 0],
