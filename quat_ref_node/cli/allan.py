@@ -19,7 +19,7 @@ import numpy
 from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
-from .common import add_error_options, MAX_TICKS, Progress
+from .common import add_error_options, add_front_end_options, MAX_TICKS, Progress
 from ..core.algebra.timebase import duration_ticks, ns_to_seconds, seconds_to_ns
 from ..core.errors import ParameterError, require_real
 from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
@@ -39,6 +39,8 @@ DEFAULT_CONFIDENCE = 0.95
 MIN_TICKS = 100
 #: The bag's topics read by default, as the virtual gyro publishes them.
 IMU_TOPIC, TRUTH_TOPIC, IMU_MODEL_TOPIC = map(absolute_name, ('imu', 'truth_imu', 'imu_model'))
+#: With a front end, the noiseless output the errors act on, and the model description.
+FRONT_END_TOPIC, MODEL_TOPIC = map(absolute_name, ('front_end', 'model'))
 IMU_TYPE, STRING_TYPE = TOPICS['imu'][1], TOPICS['imu_model'][1]
 #: The fields of an Imu analysed: the rate and the specific force.
 RATE, FORCE = ('angular_velocity',), ('linear_acceleration',)
@@ -102,6 +104,7 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     :param parser: the subcommand's parser.
     """
     add_error_options(parser)
+    add_front_end_options(parser)
     group = parser.add_argument_group('run', 'Simulate the error model instead of reading a '
                                       'bag.')
     group.add_argument('--dt', type=float, default=SPECS['dt'].default, metavar='S',
@@ -110,18 +113,20 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                        help='simulated time, s (default: %(default)s)')
 
 
-def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int]:
+def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int, Any]:
     """
-    Return the error model, the tick length (ns) and the tick count of a run.
+    Return the error model, the tick length (ns), the tick count and the front ends of a run.
 
     :param args: the parsed arguments.
     :raises ParameterError: naming the option of a bad value.
     """
-    from ..parameters import check_value, ERROR_PARAMETERS, error_spec
+    from ..parameters import check_value, ERROR_PARAMETERS, error_spec, FRONT_END_PARAMETERS
+    from ..parameters.front_end_rows import front_end_settings
 
     given = {row.name: getattr(args, row.name) for row in ERROR_PARAMETERS
              if getattr(args, row.name) is not None}
-    spec = error_spec({name: check_value(name, value) for name, value in given.items()})
+    checked = {name: check_value(name, value) for name, value in given.items()}
+    spec = error_spec(checked)
     if spec.error_model == 'none':
         raise ParameterError('--error-model', 'none', 'a preset, or custom with terms: the '
                              'errors are what quat_ref allan analyses')
@@ -137,7 +142,10 @@ def run_settings(args: argparse.Namespace) -> Tuple[Any, int, int]:
         raise ParameterError('--duration', args.duration, allowed) from None
     if not MIN_TICKS <= ticks <= MAX_TICKS:
         raise ParameterError('--duration', args.duration, allowed)
-    return spec, dt_ns, ticks
+    rows = {row.name: check_value(row.name, getattr(args, row.name))
+            for row in FRONT_END_PARAMETERS if getattr(args, row.name) is not None}
+    front_end = front_end_settings({**checked, **rows}, dt_ns) if rows else None
+    return spec, dt_ns, ticks, front_end
 
 
 # --- What is analysed.
@@ -148,17 +156,20 @@ def series_from_run(args: argparse.Namespace) -> ErrorSeries:
 
     :param args: the parsed arguments.
     """
-    spec, dt_ns, ticks = run_settings(args)
+    spec, dt_ns, ticks, front_end = run_settings(args)
     progress = Progress(ticks, 'quat_ref allan: simulating')
     try:
-        errors = simulate_at_rest(spec, dt_ns, ticks, progress.update)
+        errors = simulate_at_rest(spec, dt_ns, ticks, progress.update, front_end)
     finally:
         progress.close()
     dt = ns_to_seconds(dt_ns)
+    through = '' if front_end is None else (
+        ', white noise through the front end of the ' + ' and '.join(front_end.description()))
     return ErrorSeries(
         source=f'run of the {spec.error_model} error model (seed {spec.seed}), dt = {dt:g} s, '
-               f'{ticks * dt:g} s ({ticks:,} ticks), sensor at rest and level; errors = '
-               'measured - exact truth', dt_ns=dt_ns, errors=errors, spec=spec)
+               f'{ticks * dt:g} s ({ticks:,} ticks), sensor at rest and level{through}; '
+               'errors = measured - exact truth', dt_ns=dt_ns, errors=errors, spec=spec,
+        front_end=front_end)
 
 
 def _imu_arrays(reader: Any, topic: Any, what: str) -> Tuple[NDArray[numpy.int64], Array, Array]:
@@ -205,6 +216,24 @@ def _error_model(reader: Any, name: str) -> Any:
     return None
 
 
+def _front_end(reader: Any) -> Any:
+    """Return the front ends of the bag's model description, or None (none, or no model)."""
+    from ..core.errors import DescriptionError
+    from ..core.imu.stream import described_front_end
+    from ..core.motion.description import ModelDescription
+
+    topic = reader.find_topic(MODEL_TOPIC)
+    if topic is None or topic.msgtype != STRING_TYPE:
+        return None
+    for _, message in reader.messages(topic.name):
+        try:
+            return described_front_end(ModelDescription.from_json(message.data))
+        except (DescriptionError, ParameterError) as error:
+            raise CommandError(f'{topic.name} in {reader.path} does not hold a model '
+                               f'description: {error}') from None
+    return None
+
+
 def series_from_bag(args: argparse.Namespace) -> ErrorSeries:
     """
     Return the errors of a bag's IMU: its rates and forces times the stamps' spacing.
@@ -225,7 +254,14 @@ def series_from_bag(args: argparse.Namespace) -> ErrorSeries:
                 raise CommandError(f'{args.bag} has no topic {args.imu_topic} (--imu-topic); '
                                    f'its topics: {listing}')
             stamps, rates, forces = _imu_arrays(reader, topic, 'no IMU samples to analyse')
-            truth_topic = _imu_topic(reader, args.truth_topic, '--truth-topic')
+            front_end = _front_end(reader)
+            truth_name = args.truth_topic
+            if front_end is not None and truth_name == TRUTH_TOPIC \
+                    and reader.find_topic(FRONT_END_TOPIC) is not None:
+                # The errors act on the front end's noiseless output: it is their truth.
+                truth_name = FRONT_END_TOPIC
+                notes.append(f'a front end: the truth is its noiseless output, {truth_name}')
+            truth_topic = _imu_topic(reader, truth_name, '--truth-topic')
             truth = None if truth_topic is None else _imu_arrays(reader, truth_topic,
                                                                  'no truth to subtract')
             description = _error_model(reader, args.imu_model_topic)
@@ -271,7 +307,8 @@ def series_from_bag(args: argparse.Namespace) -> ErrorSeries:
     errors = {'gyro': rates * dt, 'accel': forces * dt}
     return ErrorSeries(source=f'bag {file_name(args.bag)}: {topic.name}, {len(stamps):,} '
                               f'samples, dt = {dt:g} s ({dt * len(stamps):g} s); {what}',
-                       dt_ns=dt_ns, errors=errors, spec=spec, notes=notes)
+                       dt_ns=dt_ns, errors=errors, spec=spec, notes=notes,
+                       front_end=front_end)
 
 
 def _even_spacing(name: str, stamps: NDArray[numpy.int64]) -> int:
