@@ -32,7 +32,6 @@ from ..core.estimators.attitude import (AlgorithmResult, ALGORITHMS, evaluate, I
                                         select_algorithms)
 from ..core.estimators.strapdown import (evaluate_strapdown, LocalFrame, NavigationStates,
                                          select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
-from ..core.imu.front_end_output import FrontEnd
 from ..core.imu.stream import ImuStream
 from ..core.motion.navigation import NavigationMotion
 from ..formats.figures import draw_errors, require_matplotlib, save_png
@@ -412,18 +411,10 @@ def front_end_title(config: Any, sensors: Sequence[str]) -> str:
     :param config: the configuration (:class:`~quat_ref_node.parameters.GyroConfig`).
     :param sensors: the sensors whose output the algorithms read (``gyro``, ``accel``).
     """
-    if config.front_end is None:
+    summary = '' if config.front_end is None else config.front_end.summary(sensors)
+    if not summary:
         return ''
-    parts = []
-    for sensor, fields in config.front_end.description().items():
-        if sensor in sensors:
-            defaults = FrontEnd(fields['output']).description()
-            parts.append(f'{sensor} ' + ', '.join(
-                f'{name} = {value}' for name, value in fields.items()
-                if name == 'output' or value != defaults[name]))
-    if not parts:
-        return ''
-    return ('\nfront end ' + '; '.join(parts) + ': the algorithms read its noiseless output '
+    return ('\nfront end ' + summary + ': the algorithms read its noiseless output '
             '(docs/front_end.md §10), scored against the exact truth')
 
 

@@ -60,6 +60,7 @@ from ..core.diagnostics import gyro_statuses, GyroSettings, GyroSnapshot
 from ..core.errors import ParameterError
 from ..core.imu.stream import ImuStream
 from ..core.motion.ticks import TickBlock
+from ..core.motion.vibration import VibratedModel
 from ..formats.ros_conversion import (diagnostic_array, message_class, NavigationOutput,
                                       published_topic_keys, sensor_topics, serialized_model,
                                       serialized_sensor, serialized_static_tf, serialized_ticks,
@@ -366,6 +367,9 @@ class VirtualGyro(Node):
         config = self.config
         names = ', '.join(publisher.topic_name for publisher in self.topic_publishers.values())
         model = ', '.join(f'{k}={v!r}' for k, v in config.model_parameters.items())
+        motion = f'{config.model_name}({model})'
+        if isinstance(config.model, VibratedModel):
+            motion += f' with an angular vibration of {config.model.vibration.tone_count} tones'
         if config.clock_mode == 'wall':
             pacing = 'wall clock'
         elif config.clock_mode == 'ros':
@@ -385,7 +389,11 @@ class VirtualGyro(Node):
             errors += f', sensor timing {config.timing_preset} (seed {config.timing.seed})'
         if config.faults is not None:
             errors += f', {len(config.faults.faults)} faults'
-        return (f'{config.model_name}({model}) at {NS_PER_S / config.dt_ns:g} Hz '
+        if config.front_end is not None:
+            errors += f', front end ({config.front_end.summary()})'
+        if config.errors.temperature is not None:
+            errors += ', a temperature (docs/temperature.md)'
+        return (f'{motion} at {NS_PER_S / config.dt_ns:g} Hz '
                 f'(dt = {config.dt_ns} ns), {pacing}, {length}, {errors}; publishing {names}')
 
     def _run(self) -> None:

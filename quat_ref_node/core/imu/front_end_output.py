@@ -249,6 +249,21 @@ class FrontEnds:
                     raise ParameterError(f'{sensor}.{error.name}', error.value,
                                          error.allowed) from None
 
+    def summary(self, sensors: Sequence[str] = SENSORS) -> str:
+        """
+        Return the front ends of ``sensors`` in a line: each field not at its default.
+
+        :param sensors: the sensors to name (those without a front end are left out).
+        """
+        parts = []
+        for sensor, fields in self.description().items():
+            if sensor in sensors:
+                defaults = FrontEnd(fields['output']).description()
+                parts.append(f'{sensor} ' + ', '.join(
+                    f'{name} = {value}' for name, value in fields.items()
+                    if name == 'output' or value != defaults[name]))
+        return '; '.join(parts)
+
     def description(self) -> Dict[str, Any]:
         """Return the front ends as JSON data, a sensor without one absent."""
         return {sensor: getattr(self, sensor).description() for sensor in SENSORS
