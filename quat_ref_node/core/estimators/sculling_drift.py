@@ -26,7 +26,7 @@ The algorithm adds its own error above on the effective motion (to first order i
 
 from dataclasses import dataclass
 import math
-from typing import Dict, Iterable, NamedTuple, Optional, Tuple
+from typing import Callable, Dict, Iterable, NamedTuple, Optional, Tuple
 
 import numpy
 
@@ -98,18 +98,34 @@ def own_sculling_error(name: str, motion: ClassicalSculling, dt_ns: int) -> floa
         raise ParameterError('algorithm', name, 'one of ' + ', '.join(SCULLING_NAMES))
     x = motion.omega * ns_to_seconds(require_int('dt_ns', dt_ns, 1, 10**12, 'ns'))
     half, psi = 0.5 * motion.amplitude * motion.accel, motion.psi
-    if name == 'first_order':
-        return half * ((math.sin(psi + x) - math.sin(psi)) / x - math.cos(psi))
+    # 1 - sin(x) / x and 1 - (8 sin x - sin 2x) / (6 x) by their series where they cancel.
+    sinc_loss = _series(x, lambda k: (-1) ** (k + 1)) if x < 1.0 else 1.0 - math.sin(x) / x
+    if name == 'first_order':  # (sin(psi + x) - sin psi) / x - cos psi, written out
+        return half * (-math.cos(psi) * sinc_loss
+                       - math.sin(psi) * 2.0 * math.sin(0.5 * x) ** 2 / x)
     if name == 'rotation':
-        return -half * math.cos(psi) * (1.0 - math.sin(x) / x)
-    return -half * math.cos(psi) * (1.0 - (8.0 * math.sin(x) - math.sin(2.0 * x)) / (6.0 * x))
+        return -half * math.cos(psi) * sinc_loss
+    loss = (_series(x, lambda k: (-1) ** (k + 1) * (8 - 2 * 4 ** k) / 6.0, first=2) if x < 1.0
+            else 1.0 - (8.0 * math.sin(x) - math.sin(2.0 * x)) / (6.0 * x))
+    return -half * math.cos(psi) * loss
+
+
+def _series(x: float, coefficient: Callable[[int], float], first: int = 1) -> float:
+    """Return ``sum_{k >= first} coefficient(k) x^(2k) / (2k + 1)!`` for ``x < 1``."""
+    total, k = 0.0, first
+    while True:
+        term = coefficient(k) * x ** (2 * k) / math.factorial(2 * k + 1)
+        total += term
+        if abs(term) <= 1e-18 * abs(total):
+            return total
+        k += 1
 
 
 def own_sculling_leading(name: str, motion: ClassicalSculling, dt_ns: int) -> float:
     """
     Return the leading term in ``x = W h`` of :func:`own_sculling_error`, m/s^2.
 
-    ``A a / 2`` times: ``sin(psi) x / 2`` for first_order (at ``psi = 0``: ``-x^2 / 6``),
+    ``A a / 2`` times: ``-sin(psi) x / 2`` for first_order (at ``psi = 0``: ``-x^2 / 6``),
     ``-cos(psi) x^2 / 6`` for rotation and ``-cos(psi) x^4 / 30`` for the sculling ones (for
     sculling2 ``(W T)^4 / 480``, T = 2 h).
 
@@ -122,7 +138,7 @@ def own_sculling_leading(name: str, motion: ClassicalSculling, dt_ns: int) -> fl
     x = motion.omega * ns_to_seconds(require_int('dt_ns', dt_ns, 1, 10**12, 'ns'))
     half, psi = 0.5 * motion.amplitude * motion.accel, motion.psi
     if name == 'first_order':
-        first = math.sin(psi) * x / 2.0
+        first = -math.sin(psi) * x / 2.0
         return half * (first if first != 0.0 else -math.cos(psi) * x * x / 6.0)
     if name == 'rotation':
         return -half * math.cos(psi) * x * x / 6.0
