@@ -6,7 +6,8 @@ Attitude algorithms against textbook results and independent computations.
 * Error orders: halving the tick scales the error by ``2^order`` (Taylor updates: the orders of
   the truncated series; every algorithm: the general-motion order derived by
   local_error_series.py from the exact power series of one update's attitude error, which the
-  documented ``GENERAL_ORDER`` must equal).
+  documented ``GENERAL_ORDER`` must equal); the same orders on the three-frequency model
+  under an angular vibration (docs/vibration.md).
 * The vectorized updates equal naive per-update loops written from docs/model.md §12's
   formulas with ``test/reference.py``'s Hamilton product; the statistics equal numpy.polyfit
   on full series.
@@ -24,6 +25,7 @@ from quat_ref_node.core.estimators.attitude import (ALGORITHMS, CONING_DRIFT, cu
                                                     evaluate, GENERAL_ORDER, Propagator, RATES,
                                                     select_algorithms)
 from quat_ref_node.core.motion.models import ConingModel, make_model, PrecessionModel
+from quat_ref_node.core.motion.vibration import AngularVibration, Tone, VibratedModel
 from quat_ref_node.core.scoring.attitude_errors import attitude_error
 from reference import hamilton
 
@@ -32,6 +34,12 @@ RNG_SEED = 20160501
 FIXED_AXIS = PrecessionModel(omega_p=0.0, omega_s=1.0, theta=0.3)  # constant rate about x
 GENERAL = [make_model('three_frequency', {'k1': 0.15, 'k2': 0.25, 'k3': 0.3}),
            PrecessionModel(omega_p=0.7, omega_s=-1.3, theta=1.1)]
+#: The three-frequency model under a small angular vibration on x and z (docs/vibration.md):
+#: a tone on each and a rotor's harmonic on x, at 0.4 and 0.25 Hz (the model's own base
+#: frequencies are 0.15 to 0.3 rad/s, its rate about 1 rad/s).
+VIBRATED = VibratedModel(GENERAL[0], AngularVibration(
+    [Tone(0, 0.02, 0.4, 0.3), Tone(2, 0.03, 0.4, 0.0)], rotor_speed=0.25,
+    rotor_amplitudes=[[0.01, 0.0, 0.0]]))
 
 
 def _run(model, dt_ns: int, ticks: int, name: str):
@@ -267,6 +275,14 @@ def test_general_motion_orders_match_the_theory(name):
         errors = numpy.array([_final_errors(model, dt_ns, 20.0, name)[1]
                               for dt_ns in (20_000_000, 10_000_000)])
         assert math.log2(errors[0] / errors[1]) == pytest.approx(order, abs=0.15)
+
+
+@pytest.mark.parametrize('name', list(ALGORITHMS))
+def test_general_orders_hold_under_vibration(name):
+    """Halving h on the vibrated model divides each algorithm's error by 2^GENERAL_ORDER."""
+    errors = numpy.array([_final_errors(VIBRATED, dt_ns, 20.0, name)[1]
+                          for dt_ns in (20_000_000, 10_000_000)])
+    assert math.log2(errors[0] / errors[1]) == pytest.approx(GENERAL_ORDER[name], abs=0.05)
 
 
 def test_attitude_error_is_the_body_frame_rotation_vector():
