@@ -14,7 +14,6 @@ Strapdown algorithms under classical sculling through band-limited sensors (docs
 
 import math
 
-import numpy
 import pytest
 from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.estimators.sculling_drift import (ClassicalSculling, effective_sculling,
@@ -25,7 +24,6 @@ from quat_ref_node.core.estimators.sculling_drift import (ClassicalSculling, eff
 from quat_ref_node.core.estimators.strapdown import STRAPDOWN_ALGORITHMS
 from quat_ref_node.core.imu.front_end_output import FrontEnd, FrontEnds
 from scipy import integrate
-from scipy.special import jv
 import sympy
 
 DT_NS = 1_000_000
@@ -51,14 +49,15 @@ def _increments(j):
             ACC / W * (sympy.cos(start + PSI) - sympy.cos(end + PSI)))
 
 
-def sympy_error_rate(name: str) -> sympy.Expr:
+def sympy_error_rate(name: str):
     """
-    Return the mean z velocity error rate of ``name``, estimate minus truth, from its terms.
+    Return the mean z velocity error rate of ``name`` from its terms: its A and A^3 parts.
 
-    To first order in A the frame's z increment is ``theta(u0) dv_y + (dv_sf)_z`` (the attitude
-    is exact on a fixed axis), with ``dtheta x dv = dtheta dv e_z`` and ``dv x dtheta = -dtheta
-    dv e_z``; the truth's is ``int theta f du / W``. Both are trigonometric of degree 2 in u0,
-    so their mean over u0 is exactly the mean over 4 equally spaced phases.
+    Estimate minus truth, to third order in A. The frame's z increment is ``sin theta(u0)
+    dv_y + cos theta(u0) (dv_sf)_z`` (the attitude is exact on a fixed axis), with ``dtheta x
+    dv = dtheta dv e_z`` and ``dv x dtheta = -dtheta dv e_z``; the truth's is ``int sin(theta)
+    f du / W``. Both are trigonometric of degree at most 4 in u0, so their mean over u0 is
+    exactly the mean over 8 equally spaced phases.
     """
     samples = 2 if name == 'sculling2' else 1
     (a1, v1), (a2, v2), (ap, vp) = _increments(1), _increments(2), _increments(0)
@@ -67,37 +66,46 @@ def sympy_error_rate(name: str) -> sympy.Expr:
          'rotation': alpha * upsilon / 2,
          'sculling_prev': alpha * upsilon / 2 + (ap * v1 - vp * a1) / 12,
          'sculling2': alpha * upsilon / 2 + sympy.Rational(2, 3) * (a1 * v2 - v1 * a2)}[name]
-    estimate = AMP * sympy.sin(U) * upsilon + z
+    theta = AMP * sympy.sin(U)
+    estimate = (theta - theta ** 3 / 6) * upsilon + (1 - theta ** 2 / 2) * z
     s = sympy.symbols('s', real=True)
-    truth = sympy.integrate(AMP * sympy.sin(s) * ACC * sympy.sin(s + PSI),
+    angle = AMP * sympy.sin(s)
+    truth = sympy.integrate(sympy.expand((angle - angle ** 3 / 6) * ACC * sympy.sin(s + PSI)),
                             (s, U, U + samples * X)) / W
     error = estimate - truth
-    mean = sum(error.subs(U, k * sympy.pi / 2) for k in range(4)) / 4
-    return sympy.simplify(mean / (samples * X / W))
+    mean = sum(error.subs(U, k * sympy.pi / 4) for k in range(8)) / 8
+    rate = sympy.expand(mean / (samples * X / W))
+    return rate.coeff(AMP, 1), rate.coeff(AMP, 3)
 
 
 @pytest.mark.parametrize('name', SCULLING_NAMES)
 def test_the_closed_forms_are_sympys_derivation(name):
-    """own_sculling_error equals sympy's mean error; own_sculling_leading its series' term."""
-    rate = sympy_error_rate(name)
-    assert not rate.has(W)
+    """
+    own_sculling_error is sympy's A part plus the leading x terms of its A^3 part.
+
+    own_sculling_leading is the A part's lowest power of x.
+    """
+    linear, cubic = sympy_error_rate(name)
+    linear = sympy.simplify(linear)
+    assert not (linear.has(W) or cubic.has(W))
+    cubic_leading = sympy.simplify(sympy.series(cubic, X, 0, 3).removeO())
     for frequency_hz in (3.0, 40.0, 170.0):
         for psi in (0.0, 0.4, -1.3):
             motion = ClassicalSculling(A, ACCEL, 2 * math.pi * frequency_hz, psi)
-            x = motion.omega * DT_NS * 1e-9
-            expected = float(rate.evalf(30, subs={AMP: A, ACC: ACCEL, PSI: psi, X: x}))
+            values = {ACC: ACCEL, PSI: psi, X: motion.omega * DT_NS * 1e-9}
+            expected = (A * linear.evalf(30, subs=values)
+                        + A ** 3 * cubic_leading.evalf(30, subs=values))
             assert own_sculling_error(name, motion, DT_NS) == pytest.approx(
-                expected, rel=1e-9, abs=1e-22)
+                float(expected), rel=1e-11, abs=1e-24)
     for psi in (0.0, 0.4):
-        series = sympy.series(rate.subs({AMP: 2, ACC: 1, PSI: psi}), X, 0, 6).removeO()
-        leading = sympy.Poly(series, X).terms()[-1]  # the lowest power of x
-        (power,), coefficient = leading
+        series = sympy.series(linear.subs({ACC: 2, PSI: psi}), X, 0, 6).removeO()
+        (power,), coefficient = sympy.Poly(series, X).terms()[-1]  # the lowest power of x
         motion = ClassicalSculling(A, ACCEL, 2 * math.pi * 5.0, psi)
         x = motion.omega * DT_NS * 1e-9
         assert own_sculling_leading(name, motion, DT_NS) == pytest.approx(
             A * ACCEL / 2 * float(coefficient) * x ** power, rel=1e-12)
     if name == 'sculling2':  # the literature's (W T)^4 / 480, T = 2 h
-        assert sympy.series(rate.subs({AMP: 2, ACC: 1, PSI: 0}), X, 0, 5).removeO() == \
+        assert sympy.series(linear.subs({ACC: 2, PSI: 0}), X, 0, 5).removeO() == \
             -(2 * X) ** 4 / 480
 
 
@@ -173,10 +181,12 @@ def test_measured_drifts_match_the_closed_form(case):
     motion = ClassicalSculling(A, ACCEL, 2 * math.pi * 25.0, 0.3)
     measured = measured_sculling_drifts(STRAPDOWN_ALGORITHMS.values(), motion, CASES[case],
                                         DT_NS, 12_000, 24_000)
-    # The own share is first order in A: the next terms are O(A^3 x^2), x = W h.
-    neglected = A ** 2 * abs(motion.rectified_rate()) * (motion.omega * DT_NS * 1e-9) ** 2
+    # The own share leaves O(A^3 x^3), x = W h (first_order's; the others' are smaller), and
+    # relative O(A^2) terms from the estimate's angle offset on a filtered gyro.
+    x = motion.omega * DT_NS * 1e-9
     for name, value in measured.items():
         form = filtered_sculling_drift(name, motion, CASES[case], DT_NS)
+        neglected = A ** 2 * (abs(motion.rectified_rate()) * x ** 3 + abs(form.own))
         assert abs(value - form.total) <= 1e-9 * abs(form.total) + neglected, name
         assert abs(value - form.filter_share - form.own) <= 1e-5 * abs(form.own) + neglected
 

@@ -13,6 +13,10 @@ test/test_front_end_sculling.py)::
     rotation                -A a / 2 cos psi (1 - sin x / x)
     sculling_prev, sculling2 -A a / 2 cos psi (1 - (8 sin x - sin 2x) / (6 x))
 
+plus a term of order ``A^3`` (:data:`CUBIC_DIVISOR`), which the sculling algorithms leave at
+``x^2``: it outweighs their ``A a x^4 / 60`` below ``x ~ 2 A``. (An ``A^3 x^2`` term of
+this kind is where an algorithm compensating to first order in A stops.)
+
 A front end of complex response ``H`` (at W, times ``(x / 2) / sin(x / 2) exp(i x / 2)`` for a
 sampled output, as in :mod:`~quat_ref_node.core.estimators.filtered_coning`) turns the gyro's
 angle into ``|H_g| A sin(W t + arg H_g)`` and the force into ``|H_a| a sin(W t + psi + arg
@@ -21,7 +25,7 @@ and phase ``psi' = psi + arg H_a - arg H_g``. Even an exact integrator of that o
 drifts by ``a' J1(A') cos(psi') cos(c) - a J1(A) cos psi ~ (A' a' cos psi' - A a cos psi) / 2``
 along z, ``c = A' sin(arg H_g)`` the offset of its angle (it starts at the true attitude): the
 filter's share, exact in A; a phase difference between the sensors changes the rectification.
-The algorithm adds its own error above on the effective motion (to first order in A).
+The algorithm adds its own error above on the effective motion.
 """
 
 from dataclasses import dataclass
@@ -42,6 +46,10 @@ WHOLE_PERIOD = 1e-9
 BLOCK = 8192
 #: The algorithms with a closed form here, by name.
 SCULLING_NAMES = ('first_order', 'rotation', 'sculling_prev', 'sculling2')
+#: The leading ``A^3`` term of the error rate is ``A^3 a x^2 cos(psi) / d`` with d by
+#: algorithm (first_order: ``A^3 a x (x cos psi + 3 sin psi) / 96``), sympy's expansion of
+#: ``sin theta`` and ``cos theta`` to third order in A (test/test_front_end_sculling.py).
+CUBIC_DIVISOR = {'rotation': 24.0, 'sculling_prev': 48.0, 'sculling2': 12.0}
 
 
 @dataclass(frozen=True)
@@ -87,7 +95,9 @@ def own_sculling_error(name: str, motion: ClassicalSculling, dt_ns: int) -> floa
     """
     Return algorithm ``name``'s mean z velocity error rate on exact inputs, m/s^2.
 
-    Estimate minus truth, first order in A, exact in ``x = W h`` (the module's table).
+    Estimate minus truth: the module's table (first order in A, exact in ``x = W h``) plus
+    the leading term of order ``A^3`` (:data:`CUBIC_DIVISOR`); what is left is ``O(A^3 x^4,
+    A^5 x^2)``, and ``O(A^3 x^3)`` for first_order.
 
     :param name: one of :data:`SCULLING_NAMES`.
     :param motion: the sculling motion.
@@ -100,14 +110,17 @@ def own_sculling_error(name: str, motion: ClassicalSculling, dt_ns: int) -> floa
     half, psi = 0.5 * motion.amplitude * motion.accel, motion.psi
     # 1 - sin(x) / x and 1 - (8 sin x - sin 2x) / (6 x) by their series where they cancel.
     sinc_loss = _series(x, lambda k: (-1) ** (k + 1)) if x < 1.0 else 1.0 - math.sin(x) / x
+    cubic = motion.amplitude ** 3 * motion.accel * x
     if name == 'first_order':  # (sin(psi + x) - sin psi) / x - cos psi, written out
-        return half * (-math.cos(psi) * sinc_loss
-                       - math.sin(psi) * 2.0 * math.sin(0.5 * x) ** 2 / x)
+        return (half * (-math.cos(psi) * sinc_loss
+                        - math.sin(psi) * 2.0 * math.sin(0.5 * x) ** 2 / x)
+                + cubic * (x * math.cos(psi) + 3.0 * math.sin(psi)) / 96.0)
+    cubic *= x * math.cos(psi) / CUBIC_DIVISOR[name]
     if name == 'rotation':
-        return -half * math.cos(psi) * sinc_loss
+        return -half * math.cos(psi) * sinc_loss + cubic
     loss = (_series(x, lambda k: (-1) ** (k + 1) * (8 - 2 * 4 ** k) / 6.0, first=2) if x < 1.0
             else 1.0 - (8.0 * math.sin(x) - math.sin(2.0 * x)) / (6.0 * x))
-    return -half * math.cos(psi) * loss
+    return -half * math.cos(psi) * loss + cubic
 
 
 def _series(x: float, coefficient: Callable[[int], float], first: int = 1) -> float:
@@ -261,8 +274,8 @@ def measured_sculling_drifts(algorithms: Iterable[StrapdownAlgorithm], motion: C
         periods = motion.omega * ns_to_seconds(tick * dt_ns) / (2.0 * math.pi)
         if abs(periods - round(periods)) > WHOLE_PERIOD * max(1.0, periods) or any(
                 tick % a.samples for a in algorithms):
-            raise ParameterError(name, tick, "a tick at a whole sculling period and a whole "
-                                 "number of every algorithm's updates")
+            raise ParameterError(name, tick, 'a tick at a whole sculling period and a whole '
+                                 'number of updates of every algorithm')
     rate, force = motion.harmonics()
     output = FrontEnds(front_ends.gyro or FrontEnd('integrating'),
                        front_ends.accel or FrontEnd('integrating')).output(rate, force, dt_ns)
