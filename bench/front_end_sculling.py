@@ -156,9 +156,9 @@ def draw(path: str) -> None:
                            label=name)
         right.plot(PLOT_HZ, [abs(f[name].own) for f in forms], '-', color=line.get_color(),
                    linewidth=0.8)
-    right.plot([], [], '-', color='grey', label='closed form, first order in A')
+    right.plot([], [], '-', color='grey', label='closed form (A and A^3 terms)')
     right.set_title("each algorithm's own share, gyro 100 Hz, accel 300 Hz")
-    right.set_ylim(1e-16, 1e-2)  # below, the neglected A^3 terms and rounding
+    right.set_ylim(1e-16, 1e-2)  # below, rounding
     for axes in (left, right):
         axes.set_xscale('log')
         axes.set_yscale('log')
