@@ -11,7 +11,7 @@ holds at every ``tau = m dt`` and the terms, being independent, add:
 term                   Allan variance
 =====================  =====================================================================
 white noise N          N**2 / tau; through a front end that filters, the exact form of
-                       :mod:`.band_limited_noise` (docs/front_end.md §11)
+                       :mod:`.band_limited_noise` (docs/front_end.md §12)
 ``delta`` quantum q    3 Q**2 / tau**2, Q = q / sqrt(12): white angle error (white PM)
 ``rate`` quantum q_r   (q_r**2 / 12) dt / tau: a white rate error of variance q_r**2 / 12 per
                        tick, which averages over the m = tau / dt ticks of tau

@@ -4,7 +4,7 @@ White noise through a sensor's front end, exact: the analog filter's state discr
 The sensing element's white noise (density N, the autocorrelation ``N**2 delta(t)`` of the
 no-front-end noise, whose tick mean has the variance ``N**2 / dt``) enters the analog filter;
 its output goes through the digital filter at the internal rate, then the output type
-(docs/front_end.md §11). The analog filters are rational: each axis is a state space ``(A, B,
+(docs/front_end.md §12). The analog filters are rational: each axis is a state space ``(A, B,
 C)`` (:func:`analog_state_space`), augmented with the integral of its output over one step
 ``s`` (the internal period, or the tick without a digital filter). Over a step the state and
 that integral move by ``Phi`` and a normal noise of covariance ``Qd``, both exact (Van Loan:
@@ -309,7 +309,7 @@ class NoiseState:
 
 class BandLimitedNoiseStage:
     """
-    The white noise of density N through the sensor's front end (docs/front_end.md §11).
+    The white noise of density N through the sensor's front end (docs/front_end.md §12).
 
     Adds the output (the value at each tick's end, or its mean over the tick) times the tick
     to the measurement, not to the bias truth, as the white noise without a front end.

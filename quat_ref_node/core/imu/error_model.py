@@ -190,7 +190,7 @@ class ImuErrorModel:
             are left out, so the ``none`` model has no stage at all.
         :param front_end: the sensors' front ends (a
             :class:`~.front_end_output.FrontEnds`), or None: a sensor's white noise goes
-            through its front end (docs/front_end.md §11).
+            through its front end (docs/front_end.md §12).
         :raises ParameterError: for an unknown stage name, or a front end's internal rate the
             tick does not divide.
         """
