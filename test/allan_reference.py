@@ -5,7 +5,7 @@ The closed forms are written here from IEEE 952 and docs/sensor_errors.md (the G
 in 40-digit mpmath), never taken from the package; the bounds are allantools' Greenhall
 equivalent degrees of freedom and the chi-square interval of statistics_bounds.py, at the
 confidence the calling test's family of checks gives each. Imported by
-test_sensor_errors_statistics.py and test_allan.py; not a test module itself.
+test_sensor_errors_statistics.py, test_allan.py and test_export.py; not a test module itself.
 """
 
 from dataclasses import dataclass
@@ -173,6 +173,20 @@ def flicker_avar(floor: float, tau_min: float, tau_max: float, tau: float) -> fl
     decades = round(math.log10(tau_max / tau_min)) + 1
     sigma = floor / IEEE_FACTOR * math.sqrt(math.log(10.0) / math.pi)
     return sum(gauss_markov_avar(sigma, tau_min * 10.0**k, tau) for k in range(decades))
+
+
+def closed_form_alpha(terms, tau: float, dt: float, axis: int = 0) -> int:
+    """
+    Return the power-law alpha of the closed form's slope at tau (NIST SP 1065).
+
+    :param terms: the sensor's spec.
+    :param tau: averaging time, s.
+    :param dt: the tick length, s.
+    :param axis: the axis.
+    """
+    slope = (math.log(sensor_avar(terms, tau * 1.01, True, dt, axis))
+             - math.log(sensor_avar(terms, tau / 1.01, True, dt, axis))) / (2.0 * math.log(1.01))
+    return 2 if slope < -1.5 else 0 if slope < -0.5 else -1 if slope < 0.5 else -2
 
 
 def sensor_avar(terms, tau: float, with_quantization: bool, dt: float = DT,

@@ -5,8 +5,8 @@ Each statistical test is one family of checks on seeded random draws. The family
 without a fault, with probability at most :data:`FAMILY_FALSE_ALARM`: its k checks each take
 the Šidák confidence ``(1 - FAMILY_FALSE_ALARM)**(1 / k)`` (exact for independent checks,
 and within 1 % of Bonferroni's bound, which holds for any dependence, at these rates). The
-suite has 43 such families, each run with two seeds: a change of the random stream turns it
-red with probability at most 86 * 1e-4, about 0.9 %, unless something is wrong.
+suite has 47 such families, each run with two seeds: a change of the random stream turns it
+red with probability at most 94 * 1e-4, about 0.9 %, unless something is wrong.
 
 Every statistical test takes the fixture argument ``seed_offset`` (added by conftest.py) and
 draws with ``its base seed + seed_offset``. By default two offsets run, 0 and 1000;

@@ -25,8 +25,8 @@ import json
 import math
 import os
 
-from allan_reference import (angle, assert_adev_within_bounds, bounds, DT, DT_NS,
-                             gauss_markov_avar, greenhall_edf, IEEE_FACTOR, sensor_avar,
+from allan_reference import (angle, assert_adev_within_bounds, bounds, closed_form_alpha, DT,
+                             DT_NS, gauss_markov_avar, greenhall_edf, IEEE_FACTOR, sensor_avar,
                              simulate)
 import allantools
 import matplotlib.image
@@ -188,13 +188,6 @@ LONG = (250 * 10**9, 200_000)
 CHECKED = {'short': (1, 100), 'long': (1, 4, 40, 400)}
 
 
-def _alpha(terms, tau: float, dt: float) -> int:
-    """Return the power-law alpha of the reference closed form's slope (NIST SP 1065)."""
-    slope = (math.log(sensor_avar(terms, tau * 1.01, True, dt))
-             - math.log(sensor_avar(terms, tau / 1.01, True, dt))) / (2.0 * math.log(1.01))
-    return 2 if slope < -1.5 else 0 if slope < -0.5 else -1 if slope < 0.5 else -2
-
-
 @pytest.fixture(scope='module')
 def preset_runs(seed_offset):
     """Per preset and run: (gyro terms, dt, m, axis-mean Allan variance, phase samples)."""
@@ -228,7 +221,7 @@ def test_preset_curves_lie_within_the_bounds_of_their_closed_forms(preset_runs, 
         for m in checked:
             row = int(numpy.flatnonzero(factors == m)[0])
             tau = m * dt
-            alpha = _alpha(terms, tau, dt)
+            alpha = closed_form_alpha(terms, tau, dt)
             edf = 3.0 * greenhall_edf(m, alpha, samples)
             low, high = deviation_interval(math.sqrt(variance[row]), edf, confidence)
             expected = math.sqrt(allan_variance(terms, [tau], dt)[0, 0])
@@ -275,7 +268,7 @@ def read_back_band(symbol: str, run, found, confidence: float):
     exact = getattr(read_noise_coefficients(taus, closed), READ_BACK[symbol][0])
     read = ((taus >= exact.tau_min) & (taus <= exact.tau_max)) | (
         (taus >= found.tau_min) & (taus <= found.tau_max))
-    edf = min(3.0 * greenhall_edf(int(m), _alpha(terms, m * dt, dt), samples)
+    edf = min(3.0 * greenhall_edf(int(m), closed_form_alpha(terms, m * dt, dt), samples)
               for m in factors[read])
     low, high = deviation_ratio_interval(edf, confidence)
     ratio = exact.value / figure(terms, symbol)
@@ -359,7 +352,7 @@ def check_band(entry, terms, dt, samples, confidence):
     closed = numpy.array(entry['closed_form'])
     for row, m in enumerate(factors):
         tau = m * dt
-        alpha = _alpha(terms, tau, dt)
+        alpha = closed_form_alpha(terms, tau, dt)
         for axis in range(3):
             assert closed[row, axis] == pytest.approx(
                 math.sqrt(sensor_avar(terms, tau, True, dt, axis)), rel=1e-12)

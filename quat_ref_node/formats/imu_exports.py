@@ -91,8 +91,16 @@ def random_walk_step_sigma(density: float, dt: float) -> float:
 
 
 def _number(value: float) -> str:
-    """Return a float as the shortest text that reads back to it."""
-    return repr(float(value))
+    """
+    Return a float as the shortest text that reads back to it, with a decimal point.
+
+    YAML 1.1 (PyYAML, which Kalibr uses) reads ``2e-07`` as a string: ``2.0e-07`` is a float.
+    """
+    text = repr(float(value))
+    mantissa, exponent = text.split('e') if 'e' in text else (text, None)
+    if '.' not in mantissa:
+        mantissa += '.0'
+    return mantissa if exponent is None else f'{mantissa}e{exponent}'
 
 
 def _largest(values: Sequence[float]) -> float:
