@@ -15,10 +15,10 @@ The error model in Kalibr's, OpenVINS's, VINS's, robot_localization's and MATLAB
   at 10 s, quantization off), K of the gyro's axes. Each lies within the band the reader
   gives on the closed form (computed here, allan_reference.py), widened by the chi-square
   interval of the fewest equivalent degrees of freedom among the points read, as in
-  test_allan.py (a wide band: about 0.5 ... 1.7 for N on these bags). Sharper, the measured
-  curve at tau = 0.01, 0.1 and 1 s (N), 1e4 and 1e5 s (K) lies in the chi-square band of the
-  closed form made with the exported N and K (at tau = 0.01 s about +-2 %: an N off by 3 %
-  fails). Each test is one family at the false-alarm rate of statistics_bounds.py.
+  test_allan.py (a wide band: 0.54 ... 1.53 for the tactical gyro's N on these bags, 0.21
+  ... 2.2 for the consumer's K). Sharper, the measured curve at tau = 0.01, 0.1 and 1 s (N),
+  1e4 and 1e5 s (K) lies in the chi-square band of the closed form made with the exported N
+  and K (at tau = 0.01 s about +-2 %: an N off by 3 % fails). Each test is one family at the false-alarm rate of statistics_bounds.py.
   The tactical gyro's K (2e-8 rad/s^2/sqrt(Hz)) overtakes its floor only beyond 1e6 s:
   test_allan.py reads it back from 5e7 s runs; no record short enough for this test shows it.
 - The refusal of an existing file or folder, standard output, a bad format, no errors.
