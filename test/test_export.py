@@ -152,6 +152,24 @@ def test_terms_a_format_has_no_room_for_are_named_with_their_values(capsys):
     assert '(the model has none: 0)' in text.split('accelerometer_random_walk')[1].split('\n')[0]
 
 
+def test_axes_that_differ_give_the_largest_to_one_number_formats(capsys):
+    """Kalibr takes the largest axis and says so; MATLAB and the covariance keep each axis."""
+    terms = ('--error-model', 'custom', '--gyro-noise-density', '1e-4,3e-4,2e-4')
+    text = exported(capsys, 'kalibr', *terms)
+    assert yaml_of(text)['gyroscope_noise_density'] == 3e-4
+    assert 'gyro.noise_density differs by axis, [0.0001, 0.0003, 0.0002]: the largest' in text
+    matlab = matlab_properties(exported(capsys, 'matlab', *terms))
+    assert numbers(matlab['gyro']['NoiseDensity']) == [1e-4, 3e-4, 2e-4]
+    covariance = yaml_of(exported(capsys, 'robot_localization', *terms))[
+        'imu_message_covariance']['angular_velocity_covariance']
+    numpy.testing.assert_allclose(numpy.diag(numpy.reshape(covariance, (3, 3))),
+                                  numpy.square([1e-4, 3e-4, 2e-4]) / 0.01, rtol=1e-14)
+    # The presets' magnetometer terms are named as not exported; custom without them is not.
+    assert 'magnetometer' not in text
+    assert 'not carried: the magnetometer terms' in exported(capsys, 'vins', '--error-model',
+                                                             'navigation')
+
+
 @pytest.mark.parametrize('name', PRESETS)
 @pytest.mark.parametrize('dt', (0.01, 0.005))
 def test_message_covariance_is_the_per_sample_variance(capsys, name, dt):

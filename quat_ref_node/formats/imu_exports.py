@@ -16,7 +16,9 @@ from typing import Callable, Dict, List, Mapping, Sequence, Tuple
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import ParameterError
 from ..core.imu.datasheet_units import FLICKER_FLOOR_FACTOR
+from ..core.imu.error_terms import SensorTerms
 from ..core.imu.sensor_specs import ErrorModelSpec, INERTIAL_SENSORS, SensorSpec
+from ..core.imu.temperature import TemperatureSpec
 
 #: Every export format, and the file name each takes in a folder (``--format all``).
 FILE_NAMES = {'kalibr': 'imu.yaml', 'openvins': 'kalibr_imu_chain.yaml',
@@ -107,7 +109,7 @@ def _largest(values: Sequence[float]) -> float:
     return max(float(value) for value in values)
 
 
-def _set_terms(terms: SensorSpec) -> List[str]:
+def _set_terms(terms: SensorTerms) -> List[str]:
     """Return the names of the terms that are on (differ from off), in table order."""
     off = type(terms)()
     return [name for name in terms.term_names()
@@ -146,6 +148,10 @@ def _left_out(source: ExportSource, carried: Mapping[str, Sequence[str]],
         if missing:
             lines.append(f'not carried ({why}), {sensor}:')
             lines += [f'  {_term_text(terms, name)}' for name in missing]
+    if _set_terms(source.spec.mag):
+        lines.append('not carried: the magnetometer terms (mag.*; docs/sensor_errors.md)')
+    if source.spec.temperature != TemperatureSpec():
+        lines.append('not carried: the temperature and its coefficients (docs/temperature.md)')
     return lines
 
 
