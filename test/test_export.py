@@ -18,7 +18,8 @@ The error model in Kalibr's, OpenVINS's, VINS's, robot_localization's and MATLAB
   test_allan.py (a wide band: 0.54 ... 1.53 for the tactical gyro's N on these bags, 0.21
   ... 2.2 for the consumer's K). Sharper, the measured curve at tau = 0.01, 0.1 and 1 s (N),
   1e4 and 1e5 s (K) lies in the chi-square band of the closed form made with the exported N
-  and K (at tau = 0.01 s about +-2 %: an N off by 3 % fails). Each test is one family at the false-alarm rate of statistics_bounds.py.
+  and K (at tau = 0.01 s about +-2 %: an N off by 3 % fails). Each test is one family at the
+  false-alarm rate of statistics_bounds.py.
   The tactical gyro's K (2e-8 rad/s^2/sqrt(Hz)) overtakes its floor only beyond 1e6 s:
   test_allan.py reads it back from 5e7 s runs; no record short enough for this test shows it.
 - The refusal of an existing file or folder, standard output, a bad format, no errors.
@@ -418,8 +419,8 @@ def test_writes_a_file_and_refuses_an_existing_one(capsys, tmp_path):
     assert sorted(path.name for path in folder.iterdir()) == sorted(
         ['imu.yaml', 'kalibr_imu_chain.yaml', 'vins_imu.yaml', 'imu_covariance.yaml',
          'imu_sensor.m'])
-    assert (folder / 'imu_sensor.m').read_text() == exported(capsys, 'matlab', '--error-model',
-                                                              'consumer')
+    matlab = exported(capsys, 'matlab', '--error-model', 'consumer')
+    assert (folder / 'imu_sensor.m').read_text() == matlab
     status, _, err = export(capsys, '--format', 'all', '--error-model', 'consumer', '--out',
                             folder)
     assert status == 2 and 'exists already' in err
