@@ -9,6 +9,7 @@ The error model in Kalibr's, OpenVINS's, VINS's, robot_localization's and MATLAB
   MATLAB's IEEE B = F / sqrt(2 ln 2 / pi), range and resolution; at two rates.
 - The units round-trip to the datasheets' °/√h, m/s/√h, °/s/√Hz, and the per-message variance
   scales with the rate while the densities do not.
+- The exported covariance is what ``quat_ref bag`` puts on imu/data_raw, with a front end too.
 - One Gauss-Markov process in MATLAB: its filter's stationary sigma and correlation.
 - What ``quat_ref allan`` reads back: on a bag recorded by ``quat_ref bag`` from each preset
   (30 000 ticks at 0.01 s), N of every axis of both sensors; on a consumer run (300 000 ticks
@@ -27,6 +28,7 @@ The error model in Kalibr's, OpenVINS's, VINS's, robot_localization's and MATLAB
 
 import json
 import math
+import os
 import re
 
 from allan_reference import closed_form_alpha, greenhall_edf, sensor_avar
@@ -67,6 +69,7 @@ KALIBR = {('gyro', 'N'): 'gyroscope_noise_density', ('gyro', 'K'): 'gyroscope_ra
 VINS = {('gyro', 'N'): 'gyr_n', ('gyro', 'K'): 'gyr_w', ('accel', 'N'): 'acc_n',
         ('accel', 'K'): 'acc_w'}
 SENSORS = ('gyro', 'accel')
+REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def export(capsys, *arguments):
@@ -184,6 +187,24 @@ def test_message_covariance_is_the_per_sample_variance(capsys, name, dt):
         numpy.testing.assert_allclose(numpy.diag(matrix), [expected] * 3, rtol=1e-13, atol=0.0)
         assert numpy.count_nonzero(matrix - numpy.diag(numpy.diag(matrix))) == 0
     assert covariance['orientation_covariance'] == [-1.0] + [0.0] * 8
+
+
+@pytest.mark.parametrize('params', ('config/tactical_imu.yaml', 'config/mems_vibration.yaml'))
+def test_message_covariance_is_what_the_bag_carries(capsys, tmp_path, params):
+    """The export's covariance is imu/data_raw's, bit for bit, with a front end too."""
+    from quat_ref_node.formats.bags import BagReader
+
+    path = os.path.join(REPOSITORY, params)
+    bag = tmp_path / 'bag'
+    assert main(['bag', '--params', path, '--duration', '0.05', '--out', str(bag)]) == 0
+    capsys.readouterr()
+    covariance = yaml_of(exported(capsys, 'robot_localization', '--params', path))[
+        'imu_message_covariance']
+    with BagReader(str(bag)) as reader:
+        _, message = next(iter(reader.messages('/imu/data_raw')))
+    assert covariance['angular_velocity_covariance'] == list(message.angular_velocity_covariance)
+    assert covariance['linear_acceleration_covariance'] == list(
+        message.linear_acceleration_covariance)
 
 
 @pytest.mark.parametrize('name', PRESETS)
