@@ -42,6 +42,7 @@ setup(
     extras_require={'allan': ['allantools'],
                     'campaigns': ['dask[distributed]', 'distributed', 'bokeh', 'pyarrow'],
                     'plots': ['matplotlib'],
+                    'estimators': ['vqf', 'imufusion', 'AHRS'],
                     'test': ['pytest', 'mpmath', 'sympy', 'mcap',
                              'mcap-ros2-support', 'evo', 'rosdep']},
     entry_points={

@@ -17,8 +17,10 @@ import numpy
 from numpy.typing import NDArray
 
 from .runs import (BUILTIN_ESTIMATORS, Campaign, CampaignError, CampaignGrade, CampaignMotion,
-                   CampaignTiming, DEFAULT_CHECKPOINTS, EstimatorError, EstimatorSpec, RunGrid)
-from ..errors import ParameterError, quoted
+                   CampaignTiming, DEFAULT_CHECKPOINTS, EstimatorError, EstimatorSpec,
+                   LIBRARY_ESTIMATORS, RunGrid)
+from ..errors import ExtraError, import_extra, ParameterError, quoted
+from ..estimators import library_adapters
 from ..imu.timing_presets import TIMING_FIELDS, TIMING_PRESETS
 from ..motion.ticks import DEFAULT_BLOCK
 
@@ -369,6 +371,22 @@ def load_factory(entry_point: str, path: str = '') -> Callable[..., Any]:
     return factory
 
 
+def _library_estimator(where: str, name: str) -> EstimatorSpec:
+    """
+    Return a library's filter as the user's factory it is; its library must be installed.
+
+    :param where: the entry, for the message.
+    :param name: a key of :data:`~..estimators.library_adapters.ADAPTERS`.
+    :raises CampaignError: if the library cannot be imported (the message says how to get it).
+    """
+    module = library_adapters.ADAPTERS[name][1]
+    try:
+        import_extra(module, library_adapters.EXTRA, f'the {name} estimator')
+    except ExtraError as error:
+        raise _entry(where, name, f'an installed library: {error}') from None
+    return EstimatorSpec(name=name, entry_point=library_adapters.entry_point(name))
+
+
 def parse_estimators(entries: Any, base_dir: str) -> List[EstimatorSpec]:
     """
     Return the estimators: built-in names, or ``{name:, entry_point: module:function}``.
@@ -390,7 +408,10 @@ def parse_estimators(entries: Any, base_dir: str) -> List[EstimatorSpec]:
         if isinstance(raw, str):
             if raw not in BUILTIN_ESTIMATORS:
                 raise _entry(where, raw, allowed)
-            estimators.append(EstimatorSpec(name=raw, builtin=raw))
+            if raw in LIBRARY_ESTIMATORS:
+                estimators.append(_library_estimator(where, raw))
+            else:
+                estimators.append(EstimatorSpec(name=raw, builtin=raw))
             continue
         entry = _mapping(where, raw)
         for key in entry:

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from ..algebra.timebase import duration_ticks
 from ..errors import ParameterError, QuatRefError
 from ..estimators.attitude import ALGORITHMS, INCREMENTS
+from ..estimators.library_adapters import ADAPTERS
 from ..motion.ticks import DEFAULT_BLOCK
 
 if TYPE_CHECKING:  # the timing's stamps need scipy: loaded only where a run has a timing
@@ -42,9 +43,13 @@ Array = NDArray[numpy.float64]
 RESULT_VERSION = 1
 #: Time points per run at which the error angle and NEES are kept, for the plots against time.
 DEFAULT_CHECKPOINTS = 100
-#: The built-in estimators: the increment-fed algorithms of ``quat_ref bench``.
-BUILTIN_ESTIMATORS = tuple(name for name, algorithm in ALGORITHMS.items()
-                           if algorithm.reads == INCREMENTS)
+#: The increment-fed algorithms of ``quat_ref bench``, run by the campaign itself.
+ALGORITHM_ESTIMATORS = tuple(name for name, algorithm in ALGORITHMS.items()
+                             if algorithm.reads == INCREMENTS)
+#: The libraries' filters (docs/estimators.md): user factories the package names.
+LIBRARY_ESTIMATORS = tuple(ADAPTERS)
+#: The built-in estimators: a campaign names them without an entry point.
+BUILTIN_ESTIMATORS = ALGORITHM_ESTIMATORS + LIBRARY_ESTIMATORS
 
 
 class CampaignError(ParameterError):
