@@ -19,6 +19,7 @@ from quat_ref_node.core.errors import MAX_QUOTED_CHARS, ParameterError, quoted
 
 #: Each subcommand's required arguments, so that only the option under test is wrong.
 REQUIRED = {'allan': ['run_bag'], 'bag': ['--out', 'bag'], 'bench': [],
+            'estimate': ['bag', '--estimator', 'vqf', '--out', 'new_bag'],
             'evaluate': ['bag', '--estimate', '/pose'], 'increments': ['--count', '1'],
             'montecarlo': ['campaign.yaml'],
             'plot': ['--figure', 'quasi', '--out', 'f.png'], 'timing': ['bag']}

@@ -188,7 +188,7 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     if ticks < 1:
         raise BagError('a bag needs a duration: give --duration S (or set duration in the '
                        'params file)')
-    final, staging = _output_paths(out)
+    final, staging = output_paths(out)
     description = config.description(max(config.start_time_ns, 0))
     config.check_first_stamp(description.t0_ns)
     stream = config.imu_stream(description.t0_ns)
@@ -214,11 +214,12 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     return BagResult(final, written, writer.message_count, interrupted)
 
 
-def _output_paths(out: str) -> Tuple[str, str]:
+def output_paths(out: str, command: str = 'quat_ref bag') -> Tuple[str, str]:
     """
     Return the final and the staging folder of a bag to write at ``out``.
 
     :param out: the bag folder to create, as given.
+    :param command: the command that writes it, for the message.
     :raises BagError: if it is empty, it or its staging folder exists, or its folder does not.
     """
     if not out:
@@ -226,7 +227,7 @@ def _output_paths(out: str) -> Tuple[str, str]:
     final = os.path.abspath(out)
     staging = staging_path(out)
     if os.path.lexists(final):
-        raise BagError(f'{out} exists already; quat_ref bag never overwrites: choose another '
+        raise BagError(f'{out} exists already; {command} never overwrites: choose another '
                        '--out or delete it')
     if os.path.lexists(staging):
         raise BagError(f'{staging} exists: it is left by a bag writer that was killed (or is '
@@ -373,6 +374,69 @@ def _remove_staging(writer: BagWriter, staging: str) -> None:
     shutil.rmtree(staging, ignore_errors=True)
 
 
+def write_estimate_bag(source: 'BagReader', out: str, imu_topic: str, estimate_topic: str,
+                       estimates: NDArray[numpy.uint8], description: ModelDescription,
+                       provenance: str, storage: str = 'mcap') -> BagResult:
+    """
+    Write a copy of a bag with an estimate topic added (``quat_ref estimate``).
+
+    Every message of ``source`` is copied as stored (topic, type, QoS, log time and bytes); the
+    estimate of each message of ``imu_topic`` is logged right after it, at its log time. The
+    bag is staged and renamed as :func:`write_bag`'s.
+
+    :param source: the bag to copy.
+    :param out: the bag folder to create; it must not exist.
+    :param imu_topic: the IMU topic the estimates are of, its exact name.
+    :param estimate_topic: the estimate topic's name, absolute (sensor_msgs/msg/Imu).
+    :param estimates: the serialized estimates, one row per message of ``imu_topic``.
+    :param description: the model (kept in the bag's custom data, as :func:`write_bag` does).
+    :param provenance: JSON of the estimator that made them, kept there too.
+    :param storage: a key of :data:`STORAGES`.
+    :raises BagError: as :func:`write_bag`, or if the estimates do not match the IMU messages.
+    """
+    if storage not in STORAGES:
+        raise BagError(f'unknown storage {quoted(storage)}; expected one of {", ".join(STORAGES)}')
+    final, staging = output_paths(out, 'quat_ref estimate')
+    writer = _staged_writer(final, staging, STORAGES[storage], description, None)
+    writer.set_custom_data('quat_ref_node.estimate', provenance)
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    try:
+        writer.open()
+        copies, estimate = {}, None
+        for connection in source.connections:
+            ext = connection.ext
+            copies[connection.id] = writer.add_connection(
+                connection.topic, connection.msgtype, typestore=typestore,
+                serialization_format=ext.serialization_format,
+                offered_qos_profiles=ext.offered_qos_profiles)
+            if connection.topic == imu_topic and estimate is None:
+                estimate = writer.add_connection(
+                    estimate_topic, topics.TOPICS['imu'][1], typestore=typestore,
+                    offered_qos_profiles=ext.offered_qos_profiles)
+        row = 0
+        for connection, timestamp, data in source.records():
+            writer.write(copies[connection.id], timestamp, data)
+            if connection.topic == imu_topic:
+                if row == len(estimates):
+                    raise BagError(f'{imu_topic} has more messages than were estimated')
+                writer.write(estimate, timestamp, estimates[row].tobytes())
+                row += 1
+        if row != len(estimates):
+            raise BagError(f'{imu_topic} has {row} messages, {len(estimates)} were estimated')
+        writer.close()
+        os.rename(writer.path, final)
+    except BaseException as error:
+        _remove_staging(writer, staging)
+        failure = _storage_failure(error)
+        if failure is None:
+            raise
+        kept = f'delete {staging}' if os.path.lexists(staging) else 'nothing was kept'
+        raise BagError(f'cannot write the bag {out} ({kept}): '
+                       + write_failure(staging, *failure)) from None
+    os.rmdir(staging)
+    return BagResult(final, row, writer.message_count, False)
+
+
 # --- Reading.
 
 @dataclass(frozen=True)
@@ -513,6 +577,27 @@ class BagReader:
                 undecodable(timestamp, _quote(error))
                 continue
             yield timestamp, message
+
+    def records(self) -> Iterator[Tuple[Connection, int, bytes]]:
+        """
+        Yield every message as stored: ``(connection, log time ns, CDR bytes)``, in log time.
+
+        :raises BagError: if the bag cannot be read.
+        """
+        records = iter(self._reader.messages())
+        while True:
+            try:
+                yield next(records)
+            except StopIteration:
+                return
+            except Exception as error:
+                raise BagError(f'cannot read {self.path} ({_quote(error)}); ' + DAMAGED
+                               ) from None
+
+    @property
+    def connections(self) -> Sequence[Connection]:
+        """Return the bag's connections (topic, type, QoS, serialization of each)."""
+        return tuple(self._reader.connections)
 
     def columns(self, topic: Topic, paths: Sequence[bag_records.Path],
                 undecodable: Optional[Callable[[int, str], None]] = None,

@@ -203,6 +203,29 @@ def serialized_imu_rows(stamps_ns: NDArray[numpy.int64], rates: NDArray[numpy.fl
         'linear_acceleration': force, 'linear_acceleration_covariance': accel})
 
 
+def serialized_imu_estimates(stamps_ns: NDArray[numpy.int64], quaternions: NDArray[numpy.float64],
+                             rates: NDArray[numpy.float64], forces: NDArray[numpy.float64],
+                             frame_id: str) -> NDArray[numpy.uint8]:
+    """
+    Return the CDR bytes of an attitude filter's sensor_msgs/Imu, one row each.
+
+    As imu_filter_madgwick publishes it: the input's stamp, frame, rate and force, with the
+    estimated orientation (IMU -> reference); every covariance all zeros ("unknown").
+
+    :param stamps_ns: the input messages' stamps, ns.
+    :param quaternions: the estimates, (N, 4), scalar first.
+    :param rates: the input's angular velocities, rad/s, (N, 3).
+    :param forces: the input's linear accelerations, m/s^2, (N, 3).
+    :param frame_id: the input's frame.
+    """
+    sec, nanosec = cdr.split_stamps(stamps_ns)
+    return cdr.imu_layout(frame_id).encode(len(sec), {
+        'stamp_sec': sec, 'stamp_nanosec': nanosec, 'orientation': to_xyzw(quaternions),
+        'orientation_covariance': COVARIANCE_UNKNOWN,
+        'angular_velocity': rates, 'angular_velocity_covariance': COVARIANCE_UNKNOWN,
+        'linear_acceleration': forces, 'linear_acceleration_covariance': COVARIANCE_UNKNOWN})
+
+
 def serialized_imu(block: TickBlock, frame_id: str) -> NDArray[numpy.uint8]:
     """
     Return the rows of the exact sensor_msgs/Imu of each tick of ``block`` (no sensor errors).
