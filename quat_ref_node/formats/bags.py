@@ -596,7 +596,7 @@ class BagReader:
 
     @property
     def connections(self) -> Sequence[Connection]:
-        """Return the bag's connections (topic, type, QoS, serialization of each)."""
+        """Return what the bag's topics are: name, type, QoS and serialization of each."""
         return tuple(self._reader.connections)
 
     def columns(self, topic: Topic, paths: Sequence[bag_records.Path],
