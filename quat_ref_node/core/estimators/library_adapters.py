@@ -79,12 +79,15 @@ class ForcePairing:
         forces = numpy.asarray(forces, dtype=float)
         if self.accel_timing == 'stamped' or len(forces) == 0:
             return forces
-        first = forces[:1] if self._last is None else self._last[None, :]
+        starting = self._last is None
+        first = forces[:1] if starting else self._last[None, :]
         before = numpy.concatenate([first, forces[:-1]])
         self._last = forces[-1].copy()
-        if self.pairing == 'start':
-            return (before + forces) / 2.0
-        return (3.0 * forces - before) / 2.0
+        paired = ((before + forces) / 2.0 if self.pairing == 'start'
+                  else (3.0 * forces - before) / 2.0)
+        if starting:
+            paired[0] = forces[0]
+        return paired
 
 
 class LibraryStep:
