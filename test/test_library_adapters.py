@@ -68,14 +68,14 @@ def measured_run(spec):
 
 
 def at_tick_start(force):
-    """The force at each tick's start: the mean of the tick and the one before (§9)."""
+    """Return the force at each tick's start: the mean of the tick and the one before (§9)."""
     paired = force.copy()
     paired[1:] = (force[:-1] + force[1:]) / 2.0
     return paired
 
 
 def at_tick_end(force):
-    """The force at each tick's end: the tick's mean, extrapolated half a tick (§9)."""
+    """Return the force at each tick's end: the tick's mean, extrapolated half a tick (§9)."""
     paired = force.copy()
     paired[1:] = (3.0 * force[1:] - force[:-1]) / 2.0
     return paired
@@ -136,7 +136,7 @@ def in_blocks(step, dtheta, dv):
 
 
 def error_angles(truth, estimates):
-    """The angle of conj(truth) * estimate per row, written here (Fusion's are float32s)."""
+    """Return the angle of conj(truth) * estimate per row (Fusion's are float32s)."""
     estimates = estimates / numpy.linalg.norm(estimates, axis=1, keepdims=True)
     w = numpy.abs(numpy.sum(truth * estimates, axis=1))
     return 2.0 * numpy.arccos(numpy.minimum(w, 1.0))
@@ -144,7 +144,7 @@ def error_angles(truth, estimates):
 
 @pytest.fixture(scope='module')
 def consumer_runs():
-    """The five estimators' runs on the consumer grade, with their measured data."""
+    """Return the five estimators' runs on the consumer grade, with their measured data."""
     return {spec.estimator.name: (spec, *measured_run(spec)) for spec in runs(campaign())}
 
 
@@ -181,8 +181,8 @@ def test_the_paired_force_beats_the_stamped_one_on_a_fast_spin():
     setup, truth, dtheta, dv = measured_run(spec)
     errors = {}
     for timing in library_adapters.ACCEL_TIMINGS:
-        step = library_adapters.make_mahony({**setup, 'options': {'accel_timing': timing,
-                                                                   'k_P': 1.0}})
+        options = {'accel_timing': timing, 'k_P': 1.0}
+        step = library_adapters.make_mahony({**setup, 'options': options})
         errors[timing] = error_angles(truth, step(None, dtheta, dv, None))[-200:].mean()
     assert errors['paired'] < errors['stamped'] / 10
 
