@@ -40,7 +40,8 @@ sys.meta_path.insert(0, Blocker())
 #: Every extra's modules, as the commands import them.
 EXTRA_MODULES = {'allan': ('allantools',),
                  'campaigns': ('distributed', 'dask', 'pyarrow', 'bokeh'),
-                 'plots': ('matplotlib',)}
+                 'plots': ('matplotlib',),
+                 'estimators': ('vqf', 'imufusion', 'ahrs')}
 CAMPAIGN = os.path.join(REPOSITORY, 'examples', 'campaign.yaml')
 
 
@@ -76,6 +77,7 @@ def test_the_blocker_blocks_what_it_names_only(tmp_path):
     ('plots', 'matplotlib', ['evaluate', 'no_bag', '--estimate', '/imu', '--plot', 'e.png']),
     ('plots', 'matplotlib', ['montecarlo', CAMPAIGN, '--format', 'csv', '--plot', 'mc.png']),
     ('campaigns', 'pyarrow', ['montecarlo', CAMPAIGN]),
+    ('estimators', 'vqf', ['estimate', 'no_bag', '--estimator', 'vqf', '--out', 'new_bag']),
     ('campaigns', 'distributed', ['montecarlo', CAMPAIGN, '--format', 'csv',
                                   '--engine', 'dask']),
     ('campaigns', 'distributed', ['montecarlo', CAMPAIGN, '--format', 'csv',

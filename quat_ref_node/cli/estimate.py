@@ -8,7 +8,8 @@ import numpy
 
 from . import CommandError, EXIT_STATUS
 from ..core.algebra.timebase import ns_to_seconds
-from ..core.estimators.library_adapters import ACCEL_TIMINGS, ADAPTERS
+from ..core.errors import import_extra
+from ..core.estimators.library_adapters import ACCEL_TIMINGS, ADAPTERS, EXTRA
 from ..formats.topics import TOPICS
 
 
@@ -66,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
     from ..core.scoring.truth import truth_from_model
     from ..formats import bags, ros_conversion
 
+    factory, package = ADAPTERS[args.estimator]
+    import_extra(package, EXTRA, f'the {args.estimator} estimator')  # before any work
     try:
         options = json.loads(args.options)
     except ValueError as error:
@@ -94,7 +97,6 @@ def run(args: argparse.Namespace) -> int:
                          numpy.array([description.t0_ns]))[0],
                      'dt_ns': description.dt_ns, 'dt': ns_to_seconds(description.dt_ns),
                      'gravity': description.gravity or None, 'options': options}
-            factory, package = ADAPTERS[args.estimator]
             quaternions = factory(setup).on_rates(rates, forces)
             provenance = json.dumps({'estimator': args.estimator, 'library': package,
                                      'version': importlib.metadata.version(package),
