@@ -80,8 +80,8 @@ def test_every_key_of_package_xml_resolves_on_jazzy_noble(tmp_path):
     for key in keys(package_xml):
         if key.startswith('python3-') and not key.endswith('-pip'):
             expected = f'apt-get install -y {key}'
-        elif key == 'python3-rosbags-pip':
-            expected = 'pip3 install -U -I rosbags'
+        elif key.startswith('python3-') and key.endswith('-pip'):  # rosbags, ahrs
+            expected = 'pip3 install -U -I ' + key[len('python3-'):-len('-pip')]
         elif key == 'mcap-ros2-support':
             expected = 'pip3 install -U -I mcap-ros2-support'
         else:
