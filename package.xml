@@ -41,9 +41,9 @@
        "dask[distributed]" bokeh pyarrow; requirements-extras.txt pins the versions); without
        Dask it uses a process pool, without pyarrow give it format csv -->
   <!-- the 'estimators' extra: the library filters of campaigns and quat_ref estimate
-       (docs/estimators.md); rosdep installs ahrs with pip; vqf and imufusion have no rosdep
-       key: install them with pip (pip install vqf imufusion; requirements-extras.txt pins
-       the versions) -->
+       (docs/estimators.md); rosdep installs ahrs with pip; vqf, imufusion and gtsam's Python
+       wheel have no rosdep key (Jazzy's gtsam is the C++ library): install them with pip
+       (pip install vqf imufusion gtsam; requirements-extras.txt pins the versions) -->
   <exec_depend>python3-ahrs-pip</exec_depend>
   <!-- ros2 launch quat_ref_node virtual_gyro.launch.xml -->
   <exec_depend>launch</exec_depend>

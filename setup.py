@@ -42,7 +42,7 @@ setup(
     extras_require={'allan': ['allantools'],
                     'campaigns': ['dask[distributed]', 'distributed', 'bokeh', 'pyarrow'],
                     'plots': ['matplotlib'],
-                    'estimators': ['vqf', 'imufusion', 'AHRS'],
+                    'estimators': ['vqf', 'imufusion', 'AHRS', 'gtsam'],
                     'test': ['pytest', 'mpmath', 'sympy', 'mcap',
                              'mcap-ros2-support', 'evo', 'rosdep']},
     entry_points={

@@ -41,7 +41,7 @@ sys.meta_path.insert(0, Blocker())
 EXTRA_MODULES = {'allan': ('allantools',),
                  'campaigns': ('distributed', 'dask', 'pyarrow', 'bokeh'),
                  'plots': ('matplotlib',),
-                 'estimators': ('vqf', 'imufusion', 'ahrs')}
+                 'estimators': ('vqf', 'imufusion', 'ahrs', 'gtsam')}
 CAMPAIGN = os.path.join(REPOSITORY, 'examples', 'campaign.yaml')
 
 

@@ -30,7 +30,7 @@ from rosbags.typesys import get_typestore, Stores
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PRECESSION = os.path.join(REPOSITORY, 'config', 'precession.yaml')
-NAMES = ('vqf', 'fusion', 'madgwick', 'mahony', 'ekf')
+NAMES = ('vqf', 'fusion', 'madgwick', 'mahony', 'ekf', 'gtsam')
 #: Block sizes the adapters are fed in: their state must carry across blocks.
 BLOCKS = (1, 70, 129)
 
@@ -93,6 +93,20 @@ def direct(name, setup, rates, force):
         return filter_.updateBatch(numpy.ascontiguousarray(rates),
                                    numpy.ascontiguousarray(at_tick_end(force)))['quat6D']
     out = numpy.empty((len(rates), 4))
+    if name == 'gtsam':
+        import gtsam
+        pim = gtsam.PreintegratedImuMeasurements(gtsam.PreintegrationParams.MakeSharedU(gravity),
+                                                 gtsam.imuBias.ConstantBias())
+        keyframe = gtsam.NavState(gtsam.Rot3.Quaternion(*q0), numpy.zeros(3), numpy.zeros(3))
+        window = round(0.1 / dt)  # the default window, 0.1 s
+        for n in range(len(rates)):
+            pim.integrateMeasurement(force[n], rates[n], dt)
+            state = pim.predict(keyframe, gtsam.imuBias.ConstantBias())
+            out[n] = state.attitude().toQuaternion().coeffs()[[3, 0, 1, 2]]  # x, y, z, w
+            if (n + 1) % window == 0:
+                keyframe = state
+                pim.resetIntegration()
+        return out
     if name == 'fusion':
         import imufusion
         ahrs = imufusion.Ahrs()
@@ -173,6 +187,26 @@ def test_the_campaign_runs_the_adapter_and_scores_the_librarys_output(consumer_r
     assert result.row['final_rad'] == pytest.approx(angles[-1], rel=1e-9, abs=1e-12)
     assert result.row['max_rad'] == pytest.approx(angles.max(), rel=1e-9)
     assert result.row['rms_rad'] == pytest.approx(math.sqrt(numpy.mean(angles ** 2)), rel=1e-9)
+
+
+def test_gtsam_in_windows_of_one_tick_is_the_exact_exponential_of_each_increment():
+    """A window of one tick: each tick's attitude is the last one times exp(dtheta / 2)."""
+    spec = runs(campaign(['gtsam'], grade='none', duration=1.0))[0]
+    setup, truth, dtheta, dv = measured_run(spec)
+    step = library_adapters.make_gtsam({**setup, 'options': {'window_s': 1e-9}})
+    estimates = step(None, dtheta, dv, None)
+    q = setup['initial_attitude']
+    expected = []
+    for phi in dtheta:
+        angle = math.sqrt(phi @ phi)
+        d = numpy.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) / angle * phi])
+        q = numpy.array([q[0] * d[0] - q[1:] @ d[1:],
+                         *(q[0] * d[1:] + d[0] * q[1:] + numpy.cross(q[1:], d[1:]))])
+        expected.append(q)
+    expected = numpy.array(expected)
+    # gtsam returns the quaternion with w >= 0: the same rotation as -q.
+    signs = numpy.sign(numpy.sum(estimates * expected, axis=1))[:, None]
+    assert numpy.max(numpy.abs(estimates - signs * expected)) < 1e-12
 
 
 def test_the_paired_force_beats_the_stamped_one_on_a_fast_spin():

@@ -3,9 +3,10 @@ Attitude filters users already trust, behind the user-estimator interface (docs/
 
 Each ``make_*`` is a factory of docs/montecarlo.md's interface, ``factory(setup) -> step``,
 ``step(stamps_ns, dtheta, dv, mag) -> quaternions``, so each is also an example of it:
-VQF (``vqf``), x-io's Fusion (``imufusion``), and the Madgwick, Mahony and EKF filters of the
-``ahrs`` package. Each library is imported when its factory is called, so the core loads
-without them, and a missing one is an :class:`~quat_ref_node.core.errors.ExtraError` naming
+VQF (``vqf``), x-io's Fusion (``imufusion``), the Madgwick, Mahony and EKF filters of the
+``ahrs`` package, and ``gtsam``'s IMU preintegration (strapdown: the gyro alone makes its
+attitude). Each library is imported when its factory is called, so the core loads without
+them, and a missing one is an :class:`~quat_ref_node.core.errors.ExtraError` naming
 the ``estimators`` extra.
 
 What every adapter does the same way, in one place here:
@@ -18,7 +19,7 @@ What every adapter does the same way, in one place here:
   the initial attitude goes in as it is and the estimates come out as they are;
 - the accelerometer's half-tick (docs/model.md §9): a tick's mean force is the force at the
   tick's midpoint, but each library pairs the sample it is given with one attitude:
-  :class:`ForcePairing` feeds it the force at that attitude's instant, to second order.
+  :class:`ForcePairing` feeds it the force at that attitude's instant, to second order;
 - the magnetometer is not used: these are the 6D (gyro and accelerometer) filters, whose
   heading is the initial attitude's, carried by the gyro.
 """
@@ -129,10 +130,11 @@ class LibraryStep:
 
         :param stamps_ns: the ticks' stamps (unused: the filters run at the tick ``dt``).
         :param dtheta: the measured angle increments, rad, (N, 3).
-        :param dv: the measured velocity increments, m/s, (N, 3).
+        :param dv: the measured velocity increments, m/s, (N, 3), or None (no gravity: zero).
         :param mag: the measured field (unused: these are 6D filters).
         """
-        return self.on_rates(dtheta / self.dt, dv / self.dt)
+        return self.on_rates(dtheta / self.dt,
+                             numpy.zeros_like(dtheta) if dv is None else dv / self.dt)
 
 
 def _common(setup: Dict[str, Any], name: str) -> Tuple[float, Array, Dict[str, Any], str]:
@@ -275,12 +277,62 @@ def make_ekf(setup: Dict[str, Any]) -> LibraryStep:
                       initial, dt, ForcePairing('end', accel_timing))
 
 
+def make_gtsam(setup: Dict[str, Any]) -> LibraryStep:
+    """
+    Return the step of ``gtsam``'s IMU preintegration, chained window by window: strapdown.
+
+    ``PreintegratedImuMeasurements`` (z-up gravity, ``MakeSharedU``, zero bias) integrates
+    each tick's rate and force from a window's start, as between two keyframes of a factor
+    graph; ``predict`` from the window's starting state gives each tick's attitude
+    ``R_k ΔR_kn``, returned; at the window's end the prediction is the next start and the
+    integration is reset. Its tangent-space integration is first order in the rotation
+    vector it accumulates, so a window is short (``options['window_s']``, default 0.1 s,
+    at least one tick). The force does not enter the attitude: it is fed as stamped (the
+    preintegration applies it with the attitude at the tick's start, to the velocity and
+    position only). Without gravity the force is zero.
+
+    :param setup: the run's setup; ``options`` may set ``window_s`` (the covariances do not
+        change the preintegrated mean, so they are not asked for).
+    :raises ParameterError: for a window that is not a positive number of seconds.
+    """
+    gtsam = import_extra('gtsam', EXTRA, 'the gtsam estimator')
+    dt = float(setup['dt'])
+    options = dict(setup.get('options') or {})
+    window_s = options.pop('window_s', 0.1)
+    if options:
+        raise ParameterError('options', sorted(options), 'window_s only')
+    if not isinstance(window_s, (int, float)) or not 0.0 < window_s < float('inf'):
+        raise ParameterError('options.window_s', window_s, 'a number of seconds > 0')
+    window = max(1, round(window_s / dt))
+    params = gtsam.PreintegrationParams.MakeSharedU(float(setup.get('gravity') or 0.0))
+    bias = gtsam.imuBias.ConstantBias()
+    preintegrated = gtsam.PreintegratedImuMeasurements(params, bias)
+    initial = numpy.array(setup['initial_attitude'], dtype=float)
+    start = gtsam.NavState(gtsam.Rot3.Quaternion(*initial), numpy.zeros(3), numpy.zeros(3))
+    integrated = 0
+
+    def update(rates: Array, forces: Array) -> Array:
+        nonlocal start, integrated
+        estimates = numpy.empty((len(rates), 4))
+        for index in range(len(rates)):
+            preintegrated.integrateMeasurement(forces[index], rates[index], dt)
+            integrated += 1
+            state = preintegrated.predict(start, bias)
+            q = state.attitude().toQuaternion()
+            estimates[index] = (q.w(), q.x(), q.y(), q.z())
+            if integrated == window:
+                start, integrated = state, 0
+                preintegrated.resetIntegration()
+        return estimates
+    return LibraryStep(dt, ForcePairing('start', 'stamped'), update)
+
+
 #: The adapters by their built-in names: name -> (factory, library module, the name of its
 #: pip package too).
 ADAPTERS: Dict[str, Tuple[Callable[[Dict[str, Any]], LibraryStep], str]] = {
     'vqf': (make_vqf, 'vqf'), 'fusion': (make_fusion, 'imufusion'),
     'madgwick': (make_madgwick, 'ahrs'), 'mahony': (make_mahony, 'ahrs'),
-    'ekf': (make_ekf, 'ahrs')}
+    'ekf': (make_ekf, 'ahrs'), 'gtsam': (make_gtsam, 'gtsam')}
 
 
 def entry_point(name: str) -> str:
