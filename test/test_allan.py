@@ -517,6 +517,7 @@ def test_bag_with_truth_and_model_gives_the_random_errors_and_the_closed_form(ca
         check_band(entry, getattr(spec, sensor), DT, BAG_TICKS + 1, 0.95)
     # Only the truth subtracted, the response to the coning motion (period pi s) stays in:
     # up to 5 times the random errors' deviation near tau = 1 s.
+    report = tmp_path / 'truth_only.json'
     status, out, err = run_allan(capsys, paths['truth_only'], '--report', report)
     assert status == 0, err
     assert ('note: without the error model description, scale factor and misalignment errors '

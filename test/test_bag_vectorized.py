@@ -111,6 +111,7 @@ def test_allan_reads_the_same_series_through_both_paths(bags, monkeypatch, case,
 def evaluate_report(tmp_path, path, estimate, name):
     """Return the JSON report and the output of quat_ref evaluate of ``estimate``."""
     report = tmp_path / f'{name}.json'
+    report.unlink(missing_ok=True)  # quat_ref never overwrites: a new run
     assert main(['evaluate', path, '--estimate', estimate, '--report', str(report)]) == 0
     return report.read_bytes()
 

@@ -295,6 +295,7 @@ FRONT_END_OPTIONS = ['--error-model', 'custom', '--gyro-noise-density', '1e-4',
 def allan_report(capsys, tmp_path, *arguments):
     """Return the stdout and the JSON report of ``quat_ref allan ARGUMENTS``."""
     report = tmp_path / 'allan.json'
+    report.unlink(missing_ok=True)  # quat_ref never overwrites: a new run
     status = main(['allan', *arguments, '--report', str(report)])
     out, err = capsys.readouterr()
     assert status == 0, err

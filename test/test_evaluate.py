@@ -205,9 +205,9 @@ def test_usage_errors_exit_2_with_a_clear_message(capsys, tmp_path, estimate_bag
         drop=['/quat_ref/model'])
     status, _, err = run_evaluate(capsys, tmp_path / 'bad_model', '--estimate', '/truth/pose')
     assert status == 2 and 'does not hold a quat_ref_node model description' in err
-    status, _, err = run_evaluate(capsys, truth_bag, '--estimate', '/truth/pose', '--report',
-                                  tmp_path)
-    assert status == 2 and 'it is a folder' in err
+    with pytest.raises(SystemExit) as stop:  # an existing path, a folder here, is refused
+        run_evaluate(capsys, truth_bag, '--estimate', '/truth/pose', '--report', tmp_path)
+    assert stop.value.code == 2 and 'exists already' in capsys.readouterr().err
 
 
 def test_raw_imu_has_no_orientation(capsys, truth_bag):
@@ -248,6 +248,7 @@ def bad_stamp_bags(tmp_path_factory, truth_bag):
 def evaluate_report(capsys, tmp_path, path, *options):
     """Run evaluate on /estimate with a report; return (status, stdout, report, nonzero)."""
     report = tmp_path / 'report.json'
+    report.unlink(missing_ok=True)  # evaluate never overwrites; each run writes it anew
     status, out, err = run_evaluate(capsys, path, '--estimate', '/estimate', '--report', report,
                                     *options)
     assert status == 0, err

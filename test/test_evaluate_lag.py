@@ -45,6 +45,7 @@ def coning(t: numpy.ndarray) -> Rotation:
 def run_evaluate(capsys, tmp_path, bag, *options):
     """Run evaluate on /estimate with a report; return (status, stdout, stderr, report)."""
     report = tmp_path / 'report.json'
+    report.unlink(missing_ok=True)  # quat_ref never overwrites: a new run
     status = main(['evaluate', str(bag), '--estimate', '/estimate', '--report', str(report),
                    *map(str, options)])
     captured = capsys.readouterr()

@@ -88,6 +88,7 @@ def bags(tmp_path_factory):
 def report_of(capsys, tmp_path, path, *options):
     """Run ``quat_ref evaluate`` on a bag's /estimate; return (report, stdout)."""
     report = tmp_path / 'report.json'
+    report.unlink(missing_ok=True)  # evaluate never overwrites; each run writes it anew
     status = main(['evaluate', path, '--estimate', '/estimate', '--report', str(report),
                    *options])
     out = capsys.readouterr().out

@@ -90,6 +90,7 @@ def mounted_bag(tmp_path_factory):
 def report_of(capsys, tmp_path, bag, topic, *options):
     """Run ``quat_ref evaluate``; return its report and stdout."""
     report = tmp_path / 'report.json'
+    report.unlink(missing_ok=True)  # quat_ref never overwrites: a new run
     assert main(['evaluate', bag, '--estimate', topic, '--report', str(report), *options]) == 0
     return json.loads(report.read_text()), capsys.readouterr().out
 
@@ -192,6 +193,7 @@ def test_without_a_mounting_every_truth_frame_gives_the_same_bytes(capsys, tmp_p
         for options in ((), ('--truth-frame', 'auto'), ('--truth-frame', 'imu'),
                         ('--truth-frame', 'body')):
             report = tmp_path / 'report.json'
+            report.unlink(missing_ok=True)  # quat_ref never overwrites: a new run
             assert main(['evaluate', bag, '--estimate', topic, '--report', str(report),
                          *options]) == 0
             outputs.setdefault(topic, set()).add((capsys.readouterr().out,

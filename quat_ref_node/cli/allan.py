@@ -19,7 +19,8 @@ import numpy
 from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
-from .common import add_error_options, add_front_end_options, MAX_TICKS, Progress
+from .common import (add_error_options, add_front_end_options, add_output_option, MAX_TICKS,
+                     Progress)
 from ..core.algebra.timebase import duration_ticks, ns_to_seconds, seconds_to_ns
 from ..core.errors import ParameterError, require_real
 from ..core.imu.allan_analysis import (allantools_module, analyse, AXES, ErrorSeries,
@@ -89,9 +90,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     output.add_argument('--confidence', type=float, default=DEFAULT_CONFIDENCE, metavar='P',
                         help='probability of the band around the closed form, in (0, 1) '
                              '(default: %(default)s)')
-    output.add_argument('--plot', metavar='FILE.png',
-                        help='draw the curves, log-log, as PNG')
-    output.add_argument('--report', metavar='FILE.json', help='write every number as JSON')
+    add_output_option(output, '--plot', metavar='FILE.png',
+                      help='draw the curves, log-log, as PNG')
+    add_output_option(output, '--report', metavar='FILE.json',
+                      help='write every number as JSON')
     parser.set_defaults(handler=run)
 
 

@@ -7,7 +7,7 @@ import time
 
 from . import CommandError, EXIT_STATUS
 from .common import (add_config_options, add_error_options, add_front_end_options,
-                     add_timing_options, load_config, Progress)
+                     add_output_option, add_timing_options, load_config, Progress)
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.motion.models import STANDARD_GRAVITY
 from ..signals import StopSignals
@@ -46,8 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     output.add_argument('--duration', type=float, metavar='S',
                         help='model time to record, s: round(S / dt) ticks (required unless '
                              'the params file sets duration)')
-    output.add_argument('--out', required=True, metavar='DIR',
-                        help='the bag folder to create; it must not exist')
+    add_output_option(output, '--out', required=True, metavar='DIR',
+                      help='the bag folder to create; it must not exist')
     output.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
                         help='storage format (default: %(default)s, as on Jazzy)')
     output.add_argument('--gravity', type=float, metavar='G',

@@ -25,7 +25,8 @@ from typing import Any, Dict, IO, Iterable, Iterator, List, Sequence, Tuple
 import numpy
 
 from . import CommandError, EXIT_STATUS
-from .common import add_config_options, configured_ticks, load_config, model_title, Progress
+from .common import (add_config_options, add_output_option, configured_ticks, load_config,
+                     model_title, Progress)
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import ParameterError
 from ..core.estimators.attitude import (AlgorithmResult, ALGORITHMS, evaluate, INCREMENTS,
@@ -96,9 +97,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     options.add_argument('--format', choices=FORMATS, default='table',
                          help='table: for reading; csv, json: full float64 precision '
                               '(default: %(default)s)')
-    options.add_argument('--plot', metavar='FILE.png',
-                         help='also draw the error angle of every algorithm against time '
-                              '(log scale; not with --strapdown)')
+    add_output_option(options, '--plot', metavar='FILE.png',
+                      help='also draw the error angle of every algorithm against time '
+                      '(log scale; not with --strapdown)')
     parser.set_defaults(handler=run)
 
 

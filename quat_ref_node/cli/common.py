@@ -1,6 +1,7 @@
-"""Shared by the subcommands: model options, configuration, time span and title, progress."""
+"""Shared by the subcommands: model options, configuration, outputs, time span, progress."""
 
 import argparse
+import os
 import re
 import sys
 import time
@@ -20,6 +21,51 @@ from ..parameters import (ERROR_PARAMETERS, FAULT_PARAMETERS, FRONT_END_PARAMETE
 MAX_TICKS = 10_000_000
 ERROR_TERMS = tuple(spec for spec in ERROR_PARAMETERS
                     if spec.name not in ('error_model', 'error_seed'))
+
+
+class NewOutput:
+    """
+    The argparse type of every output option: a path to create, refused when it exists.
+
+    quat_ref never replaces a file or folder: an output option naming an existing path
+    (``--out``, ``--report``, ``--plot`` ...) is a usage error (exit status 2) before anything
+    runs, so nothing is written, and the message names the path and the way on. The one
+    exception is ``quat_ref montecarlo --out``, a results folder it resumes by design.
+    """
+
+    def __init__(self, option: str) -> None:
+        """
+        Refuse existing paths given to ``option``.
+
+        :param option: the option's name, e.g. ``--report``, for the message.
+        """
+        self.option = option
+        #: argparse names the type in "invalid ... value" errors by this.
+        self.__name__ = 'output path'
+
+    def __call__(self, text: str) -> str:
+        """
+        Return ``text`` if nothing exists there.
+
+        :param text: the path given.
+        :raises argparse.ArgumentTypeError: if it exists (a file, a folder or a link).
+        """
+        if os.path.lexists(text):
+            raise argparse.ArgumentTypeError(
+                f'{quoted(text)} exists already; quat_ref never overwrites: choose another '
+                f'{self.option} or delete it')
+        return text
+
+
+def add_output_option(parser: Any, option: str, **options: Any) -> argparse.Action:
+    """
+    Add an output option that follows :class:`NewOutput`'s rule; return its action.
+
+    :param parser: the parser or argument group.
+    :param option: the option, e.g. ``--plot``.
+    :param options: passed to ``add_argument`` (metavar, help, required ...).
+    """
+    return parser.add_argument(option, type=NewOutput(option), **options)
 
 
 def model_option_names() -> list:

@@ -7,6 +7,7 @@ import math
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from . import CommandError, EXIT_STATUS
+from .common import add_output_option
 from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
 from ..core.scoring.attitude_errors import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
@@ -113,10 +114,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              'output says which (default: %(default)s)')
     parser.add_argument('--threshold-deg', type=float, metavar='X',
                         help='fail (exit 1) when the max error angle exceeds X degrees')
-    parser.add_argument('--report', metavar='FILE.json', help='write the results as JSON')
-    parser.add_argument('--plot', metavar='FILE.png',
-                        help='draw the error against time as PNG (vector, angle, tilt and yaw; '
-                             'NEES when the estimate carries a covariance)')
+    add_output_option(parser, '--report', metavar='FILE.json', help='write the results as JSON')
+    add_output_option(parser, '--plot', metavar='FILE.png',
+                      help='draw the error against time as PNG (vector, angle, tilt and yaw; '
+                      'NEES when the estimate carries a covariance)')
     parser.add_argument('--model-topic', default='/quat_ref/model', metavar='TOPIC',
                         help='the model description topic (default: %(default)s)')
     parser.add_argument('--truth-topic', default='/truth/orientation', metavar='TOPIC',

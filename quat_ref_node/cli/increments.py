@@ -8,7 +8,7 @@ import numpy
 
 from . import CommandError, EXIT_STATUS
 from .common import (add_config_options, add_error_options, add_front_end_options,
-                     add_timing_options, load_configured, Progress)
+                     add_output_option, add_timing_options, load_configured, Progress)
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import require_int
 from ..core.imu.stream import ImuStream, StreamBlock
@@ -111,8 +111,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     output.add_argument('--format', choices=('csv', 'npy'), default='csv',
                         help='csv: text, full float64 precision; npy: a structured numpy array '
                              'with the same fields (needs --out) (default: %(default)s)')
-    output.add_argument('--out', metavar='PATH',
-                        help='output file, written atomically (default: stdout for csv)')
+    add_output_option(output, '--out', metavar='PATH',
+                      help='output file, written atomically (default: stdout for csv)')
     parser.set_defaults(handler=run)
 
 

@@ -7,7 +7,7 @@ import time
 from typing import Any, Callable, Dict, List, Tuple
 
 from . import CommandError, EXIT_STATUS
-from .common import Progress
+from .common import add_output_option, Progress
 from ..core.campaign.campaign_file import MAX_RUNS, parse_campaign
 from ..core.campaign.runs import (Campaign, CampaignError, RunGrid, RunResult, RunSpec,
                                   TIMING_FIELD)
@@ -72,8 +72,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--max-ticks', type=int, default=DEFAULT_MAX_TICKS, metavar='N',
                         help='refuse a campaign of more ticks, all its runs together, before '
                              'anything runs (default: %(default)s)')
-    parser.add_argument('--plot', metavar='FILE.png',
-                        help='also draw error percentiles and the mean NEES against time')
+    add_output_option(parser, '--plot', metavar='FILE.png',
+                      help='also draw error percentiles and the mean NEES against time')
     parser.set_defaults(handler=run)
 
 

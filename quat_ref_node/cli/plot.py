@@ -7,8 +7,8 @@ import numpy
 from numpy.typing import NDArray
 
 from . import CommandError, EXIT_STATUS
-from .common import (add_config_options, configured_ticks, load_config, MAX_TICKS, model_title,
-                     Progress)
+from .common import (add_config_options, add_output_option, configured_ticks, load_config,
+                     MAX_TICKS, model_title, Progress)
 from ..core.algebra.timebase import ns_to_seconds, Timebase
 from ..core.motion.models import ReferenceModel
 from ..core.motion.ticks import iter_blocks
@@ -41,8 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     output.add_argument('--figure', choices=FIGURES, required=True,
                         help='quasi: increments per axis against time; trajectories: the six '
                              'quaternion-component trajectories')
-    output.add_argument('--out', required=True, metavar='FILE.png',
-                        help='the PNG file, written atomically')
+    add_output_option(output, '--out', required=True, metavar='FILE.png',
+                      help='the PNG file, written atomically')
     output.add_argument('--duration', type=float, metavar='S',
                         help="time span, s (default: the params file's duration); at most "
                              f'{MAX_TICKS:,} ticks (duration / dt), of which the curves show '

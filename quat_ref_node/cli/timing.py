@@ -6,6 +6,7 @@ from typing import List
 import numpy
 
 from . import CommandError, EXIT_STATUS
+from .common import add_output_option
 from ..core.errors import require_real
 from ..formats.topics import absolute_name
 
@@ -34,8 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                f'truth, {EXIT_STATUS}. Example: quat_ref bag --params usb.yaml --duration 60 '
                '--out usb_bag; quat_ref timing usb_bag --plot intervals.png')
     parser.add_argument('bag', metavar='BAG', help='the bag folder')
-    parser.add_argument('--plot', metavar='PNG',
-                        help='also draw the histograms of the stamp and the true intervals')
+    add_output_option(parser, '--plot', metavar='PNG',
+                      help='also draw the histograms of the stamp and the true intervals')
     parser.add_argument('--false-alarm', type=float, default=FALSE_ALARM, metavar='P',
                         help='the probability that a bound misses the true value, or that a '
                              'rate check fails although the rate is the configured one, in '
