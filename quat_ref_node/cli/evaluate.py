@@ -8,7 +8,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from . import CommandError, EXIT_STATUS
 from .common import add_output_option
-from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
+from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns, span_seconds_to_ns
 from ..core.scoring.attitude_errors import ALIGNMENTS
 from ..core.scoring.feed import EstimateFeed
 from ..core.scoring.lag import lag_lines, lag_summary, LagSamples, LagTruth
@@ -104,6 +104,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="none: compare as is; initial: remove the first estimate's "
                              'constant offset (reference frame); yaw: remove only its heading '
                              'part (default: %(default)s)')
+    parser.add_argument('--skip-s', type=float, default=0.0, metavar='S',
+                        help="the warm-up, s: estimates stamped before the truth's t0 + S are "
+                             'not scored, counted as skipped (default: %(default)s)')
+    parser.add_argument('--align-at-s', type=float, metavar='T',
+                        help='with --align: take the offset from the first accepted estimate '
+                             "stamped at or after the truth's t0 + T (default: the first "
+                             'scored one); the estimates scored before it are scored with it')
     parser.add_argument('--truth-frame', choices=TRUTH_FRAMES, default='auto',
                         help='the frame whose truth the estimate is scored against, when the '
                              'IMU has a mounting or lever arm (without, both are the same): '
@@ -151,6 +158,12 @@ def run(args: argparse.Namespace) -> int:
     if args.threshold_deg is not None and not args.threshold_deg >= 0.0:
         raise CommandError(f'--threshold-deg must be a number >= 0, not {args.threshold_deg}')
     horizon_ns = seconds_to_ns('--horizon-s', args.horizon_s)
+    args.skip_ns = span_seconds_to_ns('--skip-s', args.skip_s)
+    args.align_at_ns = (None if args.align_at_s is None
+                        else span_seconds_to_ns('--align-at-s', args.align_at_s))
+    if args.align_at_ns is not None and args.align == 'none':
+        raise CommandError('--align-at-s needs --align initial or --align yaw: without an '
+                           'alignment there is no offset to take')
     max_lag_ns = seconds_to_ns('--max-lag-s', args.max_lag_s)
     if args.plot:
         require_matplotlib('--plot')
@@ -167,6 +180,12 @@ def run(args: argparse.Namespace) -> int:
     found = messages.read
     if found < topic.count:
         tracker.reject('missing', topic.count - found)
+    mismatch = tracker.time_base_mismatch()
+    if mismatch is not None:
+        raise CommandError(f'{topic.name}: {mismatch}, so they are not on the time base of the '
+                           "bag's truth (stamped in wall-clock time?): run the estimator with "
+                           "use_sim_time:=true on the bag's /clock (ros2 bag play --clock), or "
+                           'stamp its output with the stamps of the IMU messages it used')
     summary = tracker.summary()
     notes = _notes(topic.name, messages, summary)
     if estimate_type in ros_conversion.TRANSLATION_ESTIMATES and 'position' not in summary:
@@ -252,7 +271,8 @@ def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int, topic: str,
                              _first_child_frame(reader, topic, estimate_type))
         lag = description.timing is not None if args.lag is None else args.lag
         return (ErrorTracker(truth_from_model(description, frame), description.t0_ns,
-                             args.align, horizon_ns=horizon_ns,
+                             args.align, horizon_ns=horizon_ns, skip_ns=args.skip_ns,
+                             align_at_ns=args.align_at_ns,
                              translation_truth=None if translation is None
                              else translation_truth_from_model(description, frame),
                              velocity=translation is not None and translation[1] is not None,
@@ -288,7 +308,8 @@ def _tracker(reader: Any, args: argparse.Namespace, horizon_ns: int, topic: str,
                            f'/truth/orientation), or record {args.model_topic} with the '
                            'estimate')
     return (ErrorTracker(truth_from_samples(stamps, quaternions), min(stamps), args.align,
-                         horizon_ns=horizon_ns),
+                         horizon_ns=horizon_ns, skip_ns=args.skip_ns,
+                         align_at_ns=args.align_at_ns),
             f'{truth.name} ({len(stamps)} messages, matched by exact stamp; no '
             f'{args.model_topic} in the bag)', None)
 

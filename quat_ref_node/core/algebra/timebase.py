@@ -70,6 +70,21 @@ def seconds_to_ns(name: str, seconds: float) -> int:
     return ns
 
 
+def span_seconds_to_ns(name: str, seconds: float) -> int:
+    """
+    Convert a time span from a start (a warm-up, an instant after t0) to integer ns.
+
+    Like :func:`seconds_to_ns`, but 0 is allowed too.
+
+    :param name: the parameter's name, for the error message.
+    :param seconds: the span, s, 0 or at least 1 ns, at most 1e6 s.
+    :returns: the span in ns.
+    """
+    if require_real(name, seconds, 0.0, 1.0e6, 's') == 0.0:
+        return 0
+    return seconds_to_ns(name, seconds)
+
+
 def checked_intervals(starts_ns: ArrayLike, ends_ns: ArrayLike) -> Tuple[IntArray, IntArray]:
     """
     Return intervals ``[a_n, b_n]`` of model time as int64 arrays, or raise naming the first bad.

@@ -17,7 +17,7 @@ import numpy
 from numpy.typing import ArrayLike, NDArray
 
 from .attitude_errors import alignment_offset, ALIGNMENTS, attitude_error, MIN_NORM, tilt_and_yaw
-from .consistency import nees, NeesStatistics
+from .consistency import COVARIANCE_NOT_PROVIDED, nees, NeesStatistics
 from .error_statistics import ErrorStatistics
 from .translation_errors import translation_errors, VectorErrorStatistics
 from .truth import FRAME_TRUTHS, TranslationTruthFunction, TruthFunction
@@ -39,6 +39,11 @@ DEFAULT_HORIZON_NS = 60 * NS_PER_S
 #: Estimates in a row, each within the horizon of the one before, that confirm a step beyond
 #: the horizon: a single bad stamp never moves the stream; a real jump costs the ones before.
 JUMP_CONFIRMATIONS = 3
+
+#: Estimate stamps all this far or farther after the truth's t0 (11.6 days: no regression run is
+#: that long), or all before it, are not on the truth's time base: wall-clock stamps against a
+#: bag whose ticks start at 0 are 1.7e9 s ahead (:meth:`ErrorTracker.time_base_mismatch`).
+FAR_AHEAD_NS = 10**6 * NS_PER_S
 
 #: Why a sample is not used: the keys of the rejection counts, and what each means. Those
 #: found before there is a quaternion are counted by :class:`EstimateFeed` (no_orientation,
@@ -109,7 +114,8 @@ class ErrorTracker:
                  horizon_ns: int = DEFAULT_HORIZON_NS,
                  translation_truth: Optional[TranslationTruthFunction] = None,
                  velocity: bool = False,
-                 truth_frame: Optional[Dict[str, str]] = None) -> None:
+                 truth_frame: Optional[Dict[str, str]] = None, skip_ns: int = 0,
+                 align_at_ns: Optional[int] = None) -> None:
         """
         Start with no samples.
 
@@ -123,16 +129,32 @@ class ErrorTracker:
         :param velocity: with ``translation_truth``, also score the estimates' velocities.
         :param truth_frame: the scored frame as :func:`truth_frame_summary` gives it, shown
             in the summary as ``truth_frame`` (None: not shown).
-        :raises ParameterError: for an unknown ``align`` or a horizon outside
-            [1, :data:`~quat_ref_node.core.motion.ticks.MODEL_TIME_LIMIT_NS`].
+        :param skip_ns: the warm-up, ns: accepted estimates stamped before ``t0_ns + skip_ns``
+            are not scored, counted as ``skipped``.
+        :param align_at_ns: with an alignment, the offset is that of the first accepted
+            estimate stamped at or after ``t0_ns + align_at_ns`` (a warm-up one too); the
+            scored estimates before it are held and scored with it once it arrives (``unaligned``
+            until then). None: the first scored estimate.
+        :raises ParameterError: for an unknown ``align``, a horizon, skip or align_at outside
+            [1 (0), :data:`~quat_ref_node.core.motion.ticks.MODEL_TIME_LIMIT_NS`], or an
+            ``align_at_ns`` without an alignment.
         """
         if align not in ALIGNMENTS:
             raise ParameterError('align', align, 'one of ' + ', '.join(ALIGNMENTS))
+        self.skip_ns = require_int('skip_ns', skip_ns, 0, MODEL_TIME_LIMIT_NS, 'ns')
+        if align_at_ns is not None:
+            if align == 'none':
+                raise ParameterError('align_at_ns', align_at_ns,
+                                     'None without an alignment (align initial or yaw)')
+            align_at_ns = require_int('align_at_ns', align_at_ns, 0, MODEL_TIME_LIMIT_NS, 'ns')
+        self.align_at_ns = align_at_ns
         self.truth = truth
         self.t0_ns = int(t0_ns)
         self.align = align
         self.horizon_ns = require_int('horizon_ns', horizon_ns, 1, MODEL_TIME_LIMIT_NS, 'ns')
         self.offset: Optional[Array] = None
+        #: The stamp of the estimate the offset was taken from.
+        self.alignment_stamp_ns: Optional[int] = None
         self.statistics = ErrorStatistics()
         self.tilt_statistics = ErrorStatistics()
         self.yaw_statistics = ErrorStatistics()
@@ -144,6 +166,12 @@ class ErrorTracker:
         self.velocity_statistics = (VectorErrorStatistics('m_per_s')
                                     if translation_truth is not None and velocity else None)
         self.rejected: Dict[str, int] = dict.fromkeys(REJECTIONS, 0)
+        #: Accepted estimates of the warm-up, not scored.
+        self.skipped = 0
+        #: Scored estimates waiting for the alignment estimate (align_at_ns), batch by batch.
+        self._held: List[Dict[str, Optional[Array]]] = []
+        #: The earliest and the latest stamp of the estimates with a usable quaternion.
+        self._stamp_span: Optional[Tuple[int, int]] = None
         self._last_stamp_ns: Optional[int] = None
         # The estimates in a row beyond the horizon: the last one's stamp and how many.
         self._jump_stamp_ns: Optional[int] = None
@@ -196,6 +224,11 @@ class ErrorTracker:
         q = _without_overflow(numpy.where(finite[:, None], q, 0.0))
         norms = numpy.linalg.norm(q, axis=1)
         nonzero = finite & (norms >= MIN_NORM)
+        if nonzero.any():
+            low, high = int(stamps[nonzero].min()), int(stamps[nonzero].max())
+            span = self._stamp_span
+            self._stamp_span = (low, high) if span is None else (min(span[0], low),
+                                                                 max(span[1], high))
         started = nonzero & (stamps >= self.t0_ns)
         truth = numpy.full((len(stamps), 4), numpy.nan)
         truth[started] = self.truth(stamps[started])
@@ -211,40 +244,60 @@ class ErrorTracker:
                               ('before_start', nonzero & ~started),
                               ('no_truth', started & ~known)):
             self.rejected[reason] += int(count.sum())
-        stamps, truth = stamps[in_order], truth[in_order]
+        scored = in_order & (stamps >= self.t0_ns + self.skip_ns)
+        self.skipped += int((in_order & ~scored).sum())
+        if self.offset is None:
+            # The alignment estimate: the first scored one, or the first at align_at_ns.
+            at = self.skip_ns if self.align_at_ns is None else self.align_at_ns
+            candidates = numpy.flatnonzero(in_order & (stamps >= self.t0_ns + at))
+            if len(candidates):
+                first = candidates[0]
+                self.offset = alignment_offset(self.align, truth[first], q[first] / norms[first])
+                self.alignment_stamp_ns = int(stamps[first])
+        batch = {'stamps': stamps[scored], 'truth': truth[scored], 'given': q[scored],
+                 'covariances': None if covariances is None else covariances[scored]}
+        for name in ('positions', 'velocities'):
+            batch[name] = given_vectors[name][scored] if name in given_vectors else None
+        if self.offset is None:
+            if scored.any():
+                self._held.append(batch)
+            return _no_samples()
+        if self._held:
+            batch = _joined([*self._held, batch])
+            self._held = []
+        return self._score(batch)
+
+    def _score(self, batch: Dict[str, Optional[Array]]) -> ErrorSamples:
+        """Return the errors of accepted, aligned estimates and add them to the statistics."""
+        stamps, truth, given = batch['stamps'], batch['truth'], batch['given']
         if not len(stamps):
-            empty = numpy.zeros(0)
-            return ErrorSamples(stamps, numpy.zeros((0, 3)), empty, empty, empty, empty,
-                                estimates=numpy.zeros((0, 4)))
+            return _no_samples()
         # The error does not depend on the estimate's norm (attitude_error), so the estimate is
         # left as it came: an estimate equal to the truth gives exactly zero error.
-        given = q[in_order]
-        if self.offset is None:
-            self.offset = alignment_offset(self.align, truth[0], given[0] / norms[in_order][0])
         estimate = multiply(conjugate(self.offset), given)
         vectors = attitude_error(truth, estimate)
         angles = numpy.linalg.norm(vectors, axis=1)
         tilt, yaw = tilt_and_yaw(truth, estimate)
         values = numpy.full(len(stamps), numpy.nan)
-        if covariances is not None:
+        if batch['covariances'] is not None:
             # The covariance is about the axes of the estimate's own reference frame: the
             # error there is that of the estimate as given against the truth carried into it
             # by the alignment offset (docs/model.md §14).
             frame_errors = to_rotation_vector(multiply(given,
                                                        conjugate(multiply(self.offset, truth))))
-            values, reasons = nees(frame_errors, covariances[in_order])
+            values, reasons = nees(frame_errors, batch['covariances'])
             self.nees_statistics.add(values, reasons)
         self.statistics.add(stamps, angles)
         self.tilt_statistics.add(stamps, tilt)
         self.yaw_statistics.add(stamps, yaw)
         position_errors = velocity_errors = None
-        if self.translation_truth is not None and 'positions' in given_vectors:
+        if self.translation_truth is not None and batch['positions'] is not None:
             true_positions, true_velocities = self.translation_truth(stamps)
-            body_velocities = given_vectors.get('velocities', numpy.full((len(q), 3),
-                                                                         numpy.nan))
+            body_velocities = (numpy.full((len(stamps), 3), numpy.nan)
+                               if batch['velocities'] is None else batch['velocities'])
             position_errors, velocity_errors = translation_errors(
-                self.offset, given, given_vectors['positions'][in_order],
-                body_velocities[in_order], true_positions, true_velocities)
+                self.offset, given, batch['positions'], body_velocities, true_positions,
+                true_velocities)
             self.position_statistics.add(stamps, position_errors)
             if self.velocity_statistics is None:
                 velocity_errors = None
@@ -252,6 +305,31 @@ class ErrorTracker:
                 self.velocity_statistics.add(stamps, velocity_errors)
         return ErrorSamples(stamps, vectors, angles, tilt, yaw, values, position_errors,
                             velocity_errors, estimate)
+
+    @property
+    def unaligned(self) -> int:
+        """Return the scored estimates held until the alignment estimate (align_at_ns)."""
+        return sum(len(batch['stamps']) for batch in self._held)
+
+    def time_base_mismatch(self) -> Optional[str]:
+        """
+        Return how far the estimates' stamps are from the truth's time base, or None if near.
+
+        They are far when every estimate with a usable quaternion is stamped before t0, or
+        :data:`FAR_AHEAD_NS` or more after it: never the case of estimates stamped on the
+        truth's clock, always that of wall-clock stamps against ticks from 0 (or the reverse).
+        """
+        if self._stamp_span is None:
+            return None
+        first, last = self._stamp_span
+        if last < self.t0_ns:
+            return (f'the estimate stamps end {ns_to_seconds(self.t0_ns - last):.6g} s before '
+                    f"the truth's t0 ({self.t0_ns} ns)")
+        if first - self.t0_ns >= FAR_AHEAD_NS:
+            return (f'the estimate stamps start {ns_to_seconds(first - self.t0_ns):.6g} s after '
+                    f"the truth's t0 ({self.t0_ns} ns), none within "
+                    f'{ns_to_seconds(FAR_AHEAD_NS):g} s of it')
+        return None
 
     def _follow(self, stamp_ns: int) -> Optional[str]:
         """Return why ``stamp_ns`` cannot follow the accepted stamps, or None: it is accepted."""
@@ -278,7 +356,12 @@ class ErrorTracker:
         while no estimate carried a covariance). With a translation truth, ``position`` holds
         those of the position error's norm (m) with its ``horizontal`` and ``vertical`` parts,
         and, when velocities are scored, ``velocity`` those of the velocity error's (m/s).
-        With a truth frame, ``truth_frame`` says which frame was scored.
+        With a truth frame, ``truth_frame`` says which frame was scored. The alignment
+        offset ``alignment_offset_rad`` is always a rotation vector, rad, of the offset removed
+        (yaw: (0, 0, psi)), and with an alignment ``alignment_stamp_ns`` is the stamp of the
+        estimate it was taken from; with a warm-up or ``align_at_ns``, ``skipped`` and
+        ``unaligned`` count the estimates not scored (they add up with ``count`` and
+        ``rejected_total``).
         """
         offset = None if self.offset is None else to_rotation_vector(self.offset).tolist()
         result = {**self.statistics.summary(), 'tilt': self.tilt_statistics.split_summary(),
@@ -287,6 +370,11 @@ class ErrorTracker:
                   'rejected': dict(self.rejected), 'rejected_total': sum(self.rejected.values()),
                   'align': self.align, 'alignment_offset_rad': offset,
                   'horizon_ns': self.horizon_ns}
+        if self.skip_ns or self.align_at_ns is not None:  # keys only these options add
+            result.update({'skip_ns': self.skip_ns, 'align_at_ns': self.align_at_ns,
+                           'skipped': self.skipped, 'unaligned': self.unaligned})
+        if self.align != 'none':
+            result['alignment_stamp_ns'] = self.alignment_stamp_ns
         if self.truth_frame is not None:  # only where the IMU and body truths differ
             result['truth_frame'] = dict(self.truth_frame)
         if self.position_statistics is not None:  # keys that attitude-only outputs never had
@@ -294,6 +382,30 @@ class ErrorTracker:
         if self.velocity_statistics is not None:
             result['velocity'] = self.velocity_statistics.summary()
         return result
+
+
+def _no_samples() -> ErrorSamples:
+    """Return the errors of no estimate."""
+    empty = numpy.zeros(0)
+    return ErrorSamples(numpy.zeros(0, dtype=numpy.int64), numpy.zeros((0, 3)), empty, empty,
+                        empty, empty, estimates=numpy.zeros((0, 4)))
+
+
+def _joined(batches: List[Dict[str, Optional[Array]]]) -> Dict[str, Optional[Array]]:
+    """Return batches of scored estimates as one; a part some lack is filled as not given."""
+    lengths = [len(batch['stamps']) for batch in batches]
+    fills = {'covariances': lambda n: numpy.broadcast_to(COVARIANCE_NOT_PROVIDED, (n, 3, 3)),
+             'positions': lambda n: numpy.full((n, 3), numpy.nan),
+             'velocities': lambda n: numpy.full((n, 3), numpy.nan)}
+    joined: Dict[str, Optional[Array]] = {}
+    for name in batches[0]:
+        parts = [batch[name] for batch in batches]
+        if all(part is None for part in parts):
+            joined[name] = None
+            continue
+        joined[name] = numpy.concatenate([fills[name](n) if part is None else part
+                                          for part, n in zip(parts, lengths)])
+    return joined
 
 
 def _without_overflow(q: Array) -> Array:
@@ -322,14 +434,28 @@ def summary_lines(summary: Dict[str, object]) -> Tuple[str, ...]:
     rejected = ', '.join(f'{count} {reason}' for reason, count in summary['rejected'].items()
                          if count)
     lost = summary.get('lost')  # only a live monitor knows what never reached it
+    t0 = summary['t0_ns']
+    warm_up = ''
+    if 'skipped' in summary:  # with a warm-up or a later alignment
+        warm_up = (f', {summary["skipped"]} skipped (warm-up, before t = '
+                   f'{ns_to_seconds(summary["skip_ns"]):g} s)')
+        if summary['unaligned']:
+            warm_up += (f', {summary["unaligned"]} unaligned (no estimate at or after t = '
+                        f'{ns_to_seconds(summary["align_at_ns"]):g} s to align with yet)')
     lines = [f'samples: {summary["count"]} used, {summary["rejected_total"]} rejected'
-             + (f' ({rejected})' if rejected else '') + (f', {lost} lost' if lost else '')]
+             + (f' ({rejected})' if rejected else '') + warm_up
+             + (f', {lost} lost' if lost else '')]
+    offset = summary['alignment_offset_rad']
+    if summary['align'] != 'none' and offset is not None and t0 is not None:
+        stamp = summary.get('alignment_stamp_ns')
+        when = '' if stamp is None else f' at t = {ns_to_seconds(stamp - t0):.6g} s'
+        lines.append(f'alignment offset ({summary["align"]}{when}): rotation vector '
+                     f'({", ".join(f"{value:.6g}" for value in offset)}) rad')
     frame = summary.get('truth_frame')
     if frame is not None:
         lines.append(f'truth frame: {frame["frame"]} ({frame["frame_id"]}: '
                      + FRAME_TRUTHS[frame['frame']] + f'; truth_frame {frame["requested"]})')
     if summary['count']:
-        t0 = summary['t0_ns']
         drift = summary['drift_rate_rad_per_s']
         for name, part, largest in (('error angle', summary, 'max'),
                                     ('tilt', summary['tilt'], 'max'),
