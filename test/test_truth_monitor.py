@@ -261,7 +261,8 @@ class Rig:
         """Return how many estimates the monitor has used, rejected or failed on."""
         summary = self.monitor.summary()
         return (summary['count'] + summary['rejected_total'] + summary['waiting_for_model']
-                + summary['callback_errors'])
+                + summary['callback_errors'] + summary.get('skipped', 0)
+                + summary.get('unaligned', 0))
 
     def send_model(self, text):
         """Publish a model description and wait until the monitor has taken or refused it."""
@@ -1001,3 +1002,96 @@ def test_the_summary_reports_an_injected_latency_as_the_lag(context, tmp_path, l
     assert found['rms_at_lag_rad'] < 1e-9
     assert found['rms_at_stamp_rad'] == pytest.approx(summary['rms_rad'], rel=1e-9)
     assert f'lag: 3.5 ms +- {found["lag_bound_ns"] * 1e-6:.3g} ms' in text
+
+
+#: The hand-made estimator's start-up error and its frame's settled offset (reference frame).
+START_UP = Rotation.from_rotvec([0.3, -0.2, 1.1])
+SETTLED = Rotation.from_rotvec([0.05, 0.02, -0.4])
+
+
+def settling_estimates(ticks, warm_up_ticks):
+    """Return estimates at ticks 1 ... ``ticks``: START_UP * truth before ``warm_up_ticks``."""
+    stamps = [T0_NS + n * 10_000_000 for n in range(1, ticks + 1)]
+    truth = DESCRIPTION.build_model().quaternion((numpy.array(stamps) - T0_NS) * 1e-9)
+    messages = []
+    for n, stamp, q in zip(range(1, ticks + 1), stamps, truth):
+        turned = (START_UP if n < warm_up_ticks else SETTLED) * rotation(q)
+        x, y, z, w = turned.as_quat()
+        messages.append(quaternion_stamped(stamp, (w, x, y, z)))
+    return stamps, messages
+
+
+@pytest.mark.parametrize('parameters, skipped, aligned_tick', [
+    ({'skip_s': 0.1}, 9, 10),
+    ({'align_at_s': 0.2}, 0, 20),
+    ({'skip_s': 0.1, 'align_at_s': 0.0}, 9, 1),
+])
+def test_a_warm_up_is_skipped_and_the_alignment_taken_when_asked(context, tmp_path,
+                                                                 parameters, skipped,
+                                                                 aligned_tick):
+    """skip_s leaves the start-up out; align_at_s takes the offset of its estimate."""
+    stamps, messages = settling_estimates(40, 10)
+    with Rig(context, tmp_path, align='initial', **parameters) as rig:
+        rig.wait_for_estimates()
+        rig.send_model(DESCRIPTION.to_json())
+        rig.send_estimates(messages)
+        summary = rig.monitor.summary()
+        text = rig.monitor.summary_text()
+    assert summary['skipped'] == skipped and summary['unaligned'] == 0
+    assert summary['count'] == 40 - skipped and summary['rejected_total'] == 0
+    assert summary['alignment_stamp_ns'] == stamps[aligned_tick - 1]
+    offset = START_UP if aligned_tick < 10 else SETTLED
+    assert summary['alignment_offset_rad'] == pytest.approx(offset.as_rotvec(), abs=1e-9)
+    # Scored against the other offset, the error's angle is that of conj(R) * E at each stamp.
+    expected_max = (0.0 if aligned_tick >= 10 and skipped
+                    else (SETTLED.inv() * START_UP).magnitude())
+    assert summary['max_rad'] == pytest.approx(expected_max, abs=1e-9)
+    assert f', {skipped} skipped (warm-up, before t = ' in text
+    assert 'alignment offset (initial at t = ' in text
+
+
+def test_align_at_without_an_alignment_is_refused(context, tmp_path):
+    """align_at_s needs align initial or yaw; a value in (-1, 0) is no time."""
+    for values, allowed in (({'align_at_s': 1.0}, '-1 without an alignment'),
+                            ({'align': 'yaw', 'align_at_s': -0.5}, '-1, or 0 to 1e6 s')):
+        with pytest.raises(ParameterError, match=allowed):
+            TruthMonitor(context=context,
+                         parameter_overrides=monitor_parameters(tmp_path, **values))
+
+
+@pytest.mark.parametrize('shift_ns, first, phrase', [
+    (1_797_273_892 * 10**9, 'start 1.79727e+09 s after', 'start 1.79727e+09 s after'),
+    (-T0_NS, 'end 4.99 s before', 'end 4.61 s before'),
+])
+def test_stamps_off_the_truths_time_base_are_warned_once_and_diagnosed(context, tmp_path,
+                                                                       shift_ns, first, phrase):
+    """
+    Wall-clock stamps against ticks from t0 (or before t0): a throttled warning, WARN.
+
+    The warning names the offset of the first estimate; the summary and /diagnostics that of
+    all so far.
+    """
+    logged = []
+    with Rig(context, tmp_path) as rig:
+        rig.monitor.warnings._warn = logged.append
+        listener = DiagnosticsListener(context)
+        rig.executor.add_node(listener)
+        rig.wait_for_estimates()
+        rig.send_model(DESCRIPTION.to_json())
+        rig.send_estimates([quaternion_stamped(T0_NS + n * 10_000_000 + shift_ns,
+                                               offset_estimate(T0_NS + n * 10_000_000))
+                            for n in range(1, 40)])
+
+        def warned():
+            return next((status for status in listener.statuses(ESTIMATE_STATUS)
+                         if status.level == DiagnosticStatus.WARN and phrase in status.message),
+                        None)
+        assert spin_until(rig.executor, lambda: warned() is not None)
+        summary = rig.monitor.summary()
+        rig.executor.remove_node(listener)
+        listener.destroy_node()
+    assert f"the estimate stamps {phrase} the truth's t0" in summary['time_base']
+    warnings = [text for text in logged if 'the estimate stamps' in text]
+    assert len(warnings) == 1 and first in warnings[0]  # once: throttled
+    assert 'use_sim_time:=true' in warnings[0]
+    assert summary['count'] + summary['rejected_total'] == 39  # and the monitor lives on

@@ -233,6 +233,7 @@ class MonitorSnapshot:
     :param max_rad: the largest error angle, rad, or None.
     :param silent_s: time since the last estimate arrived (since the start if none has), s.
     :param type_mismatch: why estimates of the topic's type cannot be used, or None.
+    :param time_base: how far the estimate stamps are off the truth's time base, or None.
     """
 
     steady_ns: int
@@ -246,6 +247,7 @@ class MonitorSnapshot:
     max_rad: Optional[float] = None
     silent_s: float = 0.0
     type_mismatch: Optional[str] = None
+    time_base: Optional[str] = None
 
 
 @dataclass(frozen=True)
@@ -303,6 +305,9 @@ def monitor_status(settings: MonitorSettings, hardware_id: str, now: MonitorSnap
             now.error_rad > threshold_rad):
         findings.append((ERROR, f'error {_deg(now.error_rad)} deg is above threshold_deg '
                          f'{settings.threshold_deg:g}'))
+    if now.time_base:
+        findings.append((WARN, f"{now.time_base}: not the truth's time base (wall-clock "
+                         'stamps? use_sim_time:=true on the estimator)'))
     if not now.model:
         findings.append((WARN, f'no model description on quat_ref/model yet, {now.waiting} '
                          'estimate(s) waiting: is virtual_gyro running?'))

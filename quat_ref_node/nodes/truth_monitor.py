@@ -55,7 +55,7 @@ from std_msgs.msg import Float64, String
 from .node_support import (create_diagnostics, declare_table, LATCHED, parameter_help,
                            parse_node_arguments, shutdown_ends_spinning)
 from .. import __version__
-from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns
+from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns, span_seconds_to_ns
 from ..core.diagnostics import monitor_status, MonitorSettings, MonitorSnapshot
 from ..core.errors import ParameterError
 from ..core.motion.description import ModelDescription
@@ -101,6 +101,12 @@ PARAMETERS: Tuple[ParameterSpec, ...] = (
     ParameterSpec('align', 'none', "none: compare as is; initial: remove the first estimate's "
                   'constant offset (reference frame); yaw: remove only its heading part, for '
                   'estimators whose heading is arbitrary.', choices=ALIGNMENTS),
+    ParameterSpec('skip_s', 0.0, "The warm-up, s: estimates stamped before the model's t0 + "
+                  'skip_s are not scored, counted as skipped.', 0.0, 1.0e6),
+    ParameterSpec('align_at_s', -1.0, 'With align initial or yaw: take the offset from the '
+                  "first accepted estimate stamped at or after the model's t0 + align_at_s "
+                  '(the estimates scored before it wait for it, counted as unaligned); -1 = '
+                  'the first scored estimate.', -1.0, 1.0e6),
     ParameterSpec('truth_frame', 'auto', 'The frame whose truth estimates are scored against '
                   'when the IMU has a mounting or lever arm (without, both are the same): imu: '
                   'attitude q o q_m and the IMU point (truth/pose); body: the body attitude and '
@@ -250,6 +256,11 @@ class TruthMonitor(Node):
         #: (position path, velocity path or None) when the estimates carry a position.
         self.translation = ros_conversion.TRANSLATION_ESTIMATES.get(self.estimate_type)
         self.horizon_ns = seconds_to_ns('horizon', self.settings['horizon'])
+        self.skip_ns = span_seconds_to_ns('skip_s', self.settings['skip_s'])
+        self.align_at_ns = (None if self.settings['align_at_s'] < 0.0 else
+                            span_seconds_to_ns('align_at_s', self.settings['align_at_s']))
+        #: Why the estimate stamps are off the truth's time base, once they are found so.
+        self.time_base: Optional[str] = None
         self.description: Optional[ModelDescription] = None
         #: The frame scored ('imu' or 'body'), once the model is known and, where the first
         #: estimate's child frame decides it, that estimate has arrived.
@@ -308,6 +319,11 @@ class TruthMonitor(Node):
                                  f'a file in an existing folder ({folder} does not exist)')
         if os.path.isdir(values['report']):
             raise ParameterError('report', values['report'], 'a file name, not a folder')
+        if values['align_at_s'] >= 0.0 and values['align'] == 'none':
+            raise ParameterError('align_at_s', values['align_at_s'],
+                                 '-1 without an alignment (align:=initial or align:=yaw)')
+        if -1.0 < values['align_at_s'] < 0.0:
+            raise ParameterError('align_at_s', values['align_at_s'], '-1, or 0 to 1e6 s')
         try:
             validate_topic_name(values['estimate_topic'])
         except InvalidTopicNameException as error:
@@ -320,6 +336,7 @@ class TruthMonitor(Node):
                      translation_truth: TranslationTruthFunction, t0_ns: int,
                      truth_frame: Optional[Dict[str, str]] = None) -> ErrorTracker:
         return ErrorTracker(truth, t0_ns, self.settings['align'], horizon_ns=self.horizon_ns,
+                            skip_ns=self.skip_ns, align_at_ns=self.align_at_ns,
                             translation_truth=None if self.translation is None
                             else translation_truth,
                             velocity=self.translation is not None
@@ -388,8 +405,21 @@ class TruthMonitor(Node):
                     self._start_scoring(self.description)
             self.feed.add(ros_conversion.estimate_sample(self.estimate_type, message),
                           ros_conversion.estimate_translation(self.estimate_type, message))
+            self._check_time_base()
         except Exception as error:  # a monitor outlives any message: count, warn, go on
             self._callback_failed('estimate', error)
+
+    def _check_time_base(self) -> None:
+        """Warn, throttled, while the estimate stamps are off the truth's time base."""
+        if self.feed.holding:
+            return  # no t0 yet
+        self.time_base = self.feed.tracker.time_base_mismatch()
+        if self.time_base is not None:
+            self.warnings.warn('time base', f'{self.estimate_subscription.topic_name}: '
+                               f"{self.time_base}, so they are not on the truth's time base "
+                               '(stamped in wall-clock time against a sim-mode virtual_gyro, or '
+                               'the reverse?): run the estimator with use_sim_time:=true, or '
+                               'stamp its output with the stamps of the IMU messages it used')
 
     def _callback_failed(self, what: str, error: Exception) -> None:
         self.callback_errors += 1
@@ -445,6 +475,8 @@ class TruthMonitor(Node):
             results['t0_ns'] = None
         if self.lag_samples is not None:  # a key that outputs without the lag never had
             results['lag'] = lag_summary(self.lag_samples, self._lag_truth)
+        if self.time_base is not None:  # only for stamps off the truth's time base
+            results['time_base'] = self.time_base
         return {'node': self.get_fully_qualified_name(), 'version': __version__,
                 'estimate_topic': self.estimate_subscription.topic_name,
                 'estimate_type': self.estimate_type,
@@ -464,7 +496,8 @@ class TruthMonitor(Node):
             summary = self.summary()
             lines = [*summary_lines(summary),
                      *(lag_lines(summary['lag']) if 'lag' in summary else [])]
-        return '; '.join(lines + ([self.type_mismatch] if self.type_mismatch else []))
+        extra = [text for text in (self.type_mismatch, self.time_base) if text]
+        return '; '.join(lines + extra)
 
     def publish_summary(self) -> None:
         """Log the summary and publish it as JSON on ``truth_monitor/summary``."""
@@ -481,7 +514,8 @@ class TruthMonitor(Node):
             now, self.description is not None, statistics['count'], dict(tracker.rejected),
             self.gaps.lost, self.feed.held, statistics['final_rad'], statistics['rms_rad'],
             statistics['max_rad'],
-            ns_to_seconds(now - (self._last_estimate_ns or self._started_ns)), self.type_mismatch)
+            ns_to_seconds(now - (self._last_estimate_ns or self._started_ns)), self.type_mismatch,
+            self.time_base)
         settings = MonitorSettings(self.get_name(), self.estimate_subscription.topic_name,
                                    ns_to_seconds(self.horizon_ns), self.settings['threshold_deg'],
                                    tuple(REJECTIONS))
