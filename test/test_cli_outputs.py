@@ -72,7 +72,7 @@ def arguments(command: str, option: str, path: str) -> list:
     if (command, option) not in EXEMPT])
 @pytest.mark.parametrize('kind', ['file', 'folder', 'dangling link'])
 def test_an_existing_output_is_refused_naming_it_and_left_alone(capsys, tmp_path, command,
-                                                                 option, kind):
+                                                                option, kind):
     """Exit 2 before anything runs: the message names the path and the way on."""
     path = tmp_path / 'existing'
     if kind == 'file':
