@@ -10,6 +10,7 @@ rotation's rotation vector.
 import json
 
 from derived_bags import derive_bag, estimate_messages, read_truth
+import numpy
 import pytest
 from quat_ref_node.cli import main
 from quat_ref_node.formats.bags import write_bag
@@ -169,3 +170,15 @@ def test_stamps_near_the_truth_are_not_flagged(capsys, tmp_path, bags):
     status, _, err, data = evaluate(capsys, tmp_path, paths['sim_stamps'].replace(
         'sim_stamps', 'truth'), '--estimate', '/truth/orientation')
     assert status == 0 and err == '' and data['max_rad'] == 0.0
+
+
+def test_the_yaw_offset_is_the_rotation_vector_of_the_heading_part(capsys, tmp_path, bags):
+    """A tilted frame offset under --align yaw: the offset reported is (0, 0, psi) alone."""
+    _, _, paths = bags
+    status, _, _, data = evaluate(capsys, tmp_path, paths['initial'], '--align', 'yaw',
+                                  '--skip-s', str(WARM_UP_S))
+    assert status == 0
+    x, y, z, w = SETTLED.as_quat()
+    psi = 2.0 * numpy.arctan2(z, w)  # the twist about reference z of the settled offset
+    assert data['alignment_offset_rad'] == [0.0, 0.0, pytest.approx(psi, abs=1e-12)]
+    assert data['yaw']['max_rad'] < 1e-9 < data['tilt']['max_rad']  # the tilt part stays
