@@ -57,11 +57,11 @@ def bags(tmp_path_factory):
     return grid, warm, paths
 
 
-def evaluate(capsys, tmp_path, bag, *options):
-    """Run evaluate on /estimate; return (status, stdout, stderr, report or None)."""
+def evaluate(capsys, tmp_path, bag, *options, estimate='/estimate'):
+    """Run evaluate on ``estimate``; return (status, stdout, stderr, report or None)."""
     report = tmp_path / 'report.json'
     report.unlink(missing_ok=True)
-    status = main(['evaluate', bag, '--estimate', '/estimate', '--report', str(report),
+    status = main(['evaluate', bag, '--estimate', estimate, '--report', str(report),
                    *options])
     captured = capsys.readouterr()
     data = json.loads(report.read_text()) if report.exists() else None
@@ -168,7 +168,7 @@ def test_stamps_near_the_truth_are_not_flagged(capsys, tmp_path, bags):
     """The estimates of the truth bag itself: no time-base error, zero error."""
     _, _, paths = bags
     status, _, err, data = evaluate(capsys, tmp_path, paths['sim_stamps'].replace(
-        'sim_stamps', 'truth'), '--estimate', '/truth/orientation')
+        'sim_stamps', 'truth'), estimate='/truth/orientation')
     assert status == 0 and err == '' and data['max_rad'] == 0.0
 
 
