@@ -427,11 +427,13 @@ def test_writes_a_file_and_refuses_an_existing_one(capsys, tmp_path):
     assert printed == f'wrote {out} (kalibr)\n'
     assert out.read_text() == exported(capsys, 'kalibr', '--error-model', 'tactical')
     out.write_text('mine\n')
-    status, printed, err = export(capsys, '--format', 'vins', '--error-model', 'tactical',
-                                  '--out', out)
-    assert status == 2 and printed == ''
-    assert err == (f'quat_ref export: error: {out} exists already; quat_ref export never '
-                   'overwrites: choose another --out or delete it\n')
+    with pytest.raises(SystemExit) as stop:
+        main(['export', '--format', 'vins', '--error-model', 'tactical', '--out', str(out)])
+    captured = capsys.readouterr()
+    assert stop.value.code == 2 and captured.out == ''
+    assert captured.err.splitlines()[0] == (
+        f"quat_ref export: error: argument --out: '{out}' exists already; quat_ref never "
+        'overwrites: choose another --out or delete it')
     assert out.read_text() == 'mine\n'
     folder = tmp_path / 'all'
     status, printed, err = export(capsys, '--format', 'all', '--error-model', 'consumer',
@@ -442,9 +444,9 @@ def test_writes_a_file_and_refuses_an_existing_one(capsys, tmp_path):
          'imu_sensor.m'])
     matlab = exported(capsys, 'matlab', '--error-model', 'consumer')
     assert (folder / 'imu_sensor.m').read_text() == matlab
-    status, _, err = export(capsys, '--format', 'all', '--error-model', 'consumer', '--out',
-                            folder)
-    assert status == 2 and 'exists already' in err
+    with pytest.raises(SystemExit) as stop:
+        main(['export', '--format', 'all', '--error-model', 'consumer', '--out', str(folder)])
+    assert stop.value.code == 2 and 'exists already' in capsys.readouterr().err
     assert not (tmp_path / 'all.part').exists()
 
 

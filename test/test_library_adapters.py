@@ -317,10 +317,12 @@ def test_estimate_refuses_an_existing_output_and_a_bag_without_model(tmp_path, c
     assert main(['bag', '--duration', '0.2', '--error-model', 'tactical', '--out',
                  str(raw)]) == 0
     capsys.readouterr()
-    assert main(['estimate', str(raw), '--estimator', 'vqf', '--out', str(raw)]) == 2
-    assert capsys.readouterr().err == (f'quat_ref estimate: error: {raw} exists already; '
-                                       'quat_ref estimate never overwrites: choose another '
-                                       '--out or delete it\n')
+    with pytest.raises(SystemExit) as stop:
+        main(['estimate', str(raw), '--estimator', 'vqf', '--out', str(raw)])
+    assert stop.value.code == 2
+    assert capsys.readouterr().err.splitlines()[0] == (
+        f"quat_ref estimate: error: argument --out: '{raw}' exists already; quat_ref never "
+        'overwrites: choose another --out or delete it')
     assert main(['estimate', str(raw), '--estimator', 'vqf', '--out', str(tmp_path / 'x'),
                  '--model-topic', '/none']) == 2
     assert 'has no /none' in capsys.readouterr().err

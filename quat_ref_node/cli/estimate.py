@@ -7,6 +7,7 @@ import json
 import numpy
 
 from . import CommandError, EXIT_STATUS
+from .common import add_output_option
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import import_extra
 from ..core.estimators.library_adapters import ACCEL_TIMINGS, ADAPTERS, EXTRA
@@ -40,8 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--estimator', required=True, choices=tuple(ADAPTERS),
                         help='the filter: ' + ', '.join(
                             f'{name} ({package})' for name, (_, package) in ADAPTERS.items()))
-    parser.add_argument('--out', required=True, metavar='DIR',
-                        help='the bag folder to create; it must not exist')
+    add_output_option(parser, '--out', required=True, metavar='DIR',
+                      help='the bag folder to create; it must not exist')
     parser.add_argument('--topic', default='estimate/imu', metavar='TOPIC',
                         help='the estimate topic to add (default: %(default)s)')
     parser.add_argument('--imu-topic', default=TOPICS['imu'][0], metavar='TOPIC',

@@ -6,7 +6,7 @@ import shutil
 import sys
 
 from . import CommandError, EXIT_STATUS
-from .common import add_error_options, load_config
+from .common import add_error_options, add_output_option, load_config
 from ..formats.imu_exports import FILE_NAMES, FORMATS
 from ..parameters import SPECS
 
@@ -38,9 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help='the consumer; all: every format, one file each in the folder '
                              '--out (' + ', '.join(f'{name}: {file}' for name, file in
                                                    FILE_NAMES.items()) + ')')
-    parser.add_argument('--out', metavar='FILE',
-                        help='the file to create (a folder to create with --format all); it '
-                             'must not exist (default: standard output)')
+    add_output_option(parser, '--out', metavar='FILE',
+                      help='the file to create (a folder to create with --format all); it '
+                           'must not exist (default: standard output)')
     source = parser.add_argument_group(
         'sensor', 'The IMU: a params file as the node reads it, overridden by the options.')
     source.add_argument('--params', metavar='FILE.yaml',
@@ -79,8 +79,6 @@ def run(args: argparse.Namespace) -> int:
     if args.format == 'all' and not args.out:
         raise CommandError('--format all writes one file per format: give the folder to '
                            'create with --out DIR')
-    if args.out:
-        _refuse_existing(args.out)
     config = load_config(args, extra={'gravity': args.gravity})
     if config.errors.is_ideal:
         raise CommandError('the error model has no error to export: give --error-model PRESET '
