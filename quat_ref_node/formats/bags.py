@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 import shutil
 import sqlite3
-from typing import Callable, Dict, Iterator, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterator, Optional, Sequence, Tuple
 
 import numpy
 from numpy.typing import NDArray
@@ -182,8 +182,7 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     :raises BagError: if ``out`` or its staging folder exists, the storage is unknown, or
         writing fails (no space left, I/O error ...), which leaves nothing behind.
     """
-    if storage not in STORAGES:
-        raise BagError(f'unknown storage {quoted(storage)}; expected one of {", ".join(STORAGES)}')
+    plugin = _storage_plugin(storage)
     ticks = config.duration_ticks if ticks is None else ticks
     if ticks < 1:
         raise BagError('a bag needs a duration: give --duration S (or set duration in the '
@@ -193,24 +192,14 @@ def write_bag(config: GyroConfig, out: str, storage: str = 'mcap', ticks: Option
     config.check_first_stamp(description.t0_ns)
     stream = config.imu_stream(description.t0_ns)
     errors = stream.error_model
-    writer = _staged_writer(final, staging, STORAGES[storage], description,
+    writer = _staged_writer(final, staging, plugin, description,
                             None if errors is None else errors.description().to_json())
-    try:
+
+    def write() -> Tuple[int, bool]:
         connections = _open_connections(writer, offered_qos(config))
-        written, interrupted = _write_messages(writer, connections, config, stream,
-                                               description, ticks, should_stop, progress,
-                                               block_ticks)
-        writer.close()
-        os.rename(writer.path, final)
-    except BaseException as error:
-        _remove_staging(writer, staging)
-        failure = _storage_failure(error)
-        if failure is None:
-            raise
-        kept = f'delete {staging}' if os.path.lexists(staging) else 'nothing was kept'
-        raise BagError(f'cannot write the bag {out} ({kept}): '
-                       + write_failure(staging, *failure)) from None
-    os.rmdir(staging)
+        return _write_messages(writer, connections, config, stream, description, ticks,
+                               should_stop, progress, block_ticks)
+    written, interrupted = _finish_staged(writer, staging, final, out, write)
     return BagResult(final, written, writer.message_count, interrupted)
 
 
@@ -235,6 +224,17 @@ def output_paths(out: str, command: str = 'quat_ref bag') -> Tuple[str, str]:
     if not os.path.isdir(os.path.dirname(final)):
         raise BagError(f'cannot write {out}: folder {os.path.dirname(final)} does not exist')
     return final, staging
+
+
+def _storage_plugin(storage: str) -> StoragePlugin:
+    """
+    Return the storage back-end of a name, or raise a :class:`BagError` naming the choices.
+
+    :param storage: a key of :data:`STORAGES`.
+    """
+    if storage not in STORAGES:
+        raise BagError(f'unknown storage {quoted(storage)}; expected one of {", ".join(STORAGES)}')
+    return STORAGES[storage]
 
 
 def _staged_writer(final: str, staging: str, plugin: StoragePlugin,
@@ -362,6 +362,36 @@ def _write_runs(writer: BagWriter, connections: Dict[str, Connection], ticks: Ti
                               [rows for _, rows in run.rows])
 
 
+def _finish_staged(writer: BagWriter, staging: str, final: str, out: str,
+                   write: Callable[[], Any]) -> Any:
+    """
+    Run ``write`` on a staged writer, then close it and rename it to ``final``; return its value.
+
+    On any failure the staging folder goes; a storage failure (no space, I/O error) becomes a
+    :class:`BagError` that names the bag and what was kept, anything else is raised as is.
+
+    :param writer: the writer of :func:`_staged_writer`.
+    :param staging: its staging folder.
+    :param final: the bag's final path.
+    :param out: the bag as the user named it.
+    :param write: writes the messages.
+    """
+    try:
+        result = write()
+        writer.close()
+        os.rename(writer.path, final)
+    except BaseException as error:
+        _remove_staging(writer, staging)
+        failure = _storage_failure(error)
+        if failure is None:
+            raise
+        kept = f'delete {staging}' if os.path.lexists(staging) else 'nothing was kept'
+        raise BagError(f'cannot write the bag {out} ({kept}): '
+                       + write_failure(staging, *failure)) from None
+    os.rmdir(staging)
+    return result
+
+
 def _remove_staging(writer: BagWriter, staging: str) -> None:
     """
     Abort the writer and remove the staging folder, as far as a failing disk allows.
@@ -394,13 +424,13 @@ def write_estimate_bag(source: 'BagReader', out: str, imu_topic: str, estimate_t
     :param storage: a key of :data:`STORAGES`.
     :raises BagError: as :func:`write_bag`, or if the estimates do not match the IMU messages.
     """
-    if storage not in STORAGES:
-        raise BagError(f'unknown storage {quoted(storage)}; expected one of {", ".join(STORAGES)}')
+    plugin = _storage_plugin(storage)
     final, staging = output_paths(out, 'quat_ref estimate')
-    writer = _staged_writer(final, staging, STORAGES[storage], description, None)
+    writer = _staged_writer(final, staging, plugin, description, None)
     writer.set_custom_data('quat_ref_node.estimate', provenance)
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    try:
+
+    def write() -> int:
         writer.open()
         copies, estimate = {}, None
         for connection in source.connections:
@@ -423,17 +453,8 @@ def write_estimate_bag(source: 'BagReader', out: str, imu_topic: str, estimate_t
                 row += 1
         if row != len(estimates):
             raise BagError(f'{imu_topic} has {row} messages, {len(estimates)} were estimated')
-        writer.close()
-        os.rename(writer.path, final)
-    except BaseException as error:
-        _remove_staging(writer, staging)
-        failure = _storage_failure(error)
-        if failure is None:
-            raise
-        kept = f'delete {staging}' if os.path.lexists(staging) else 'nothing was kept'
-        raise BagError(f'cannot write the bag {out} ({kept}): '
-                       + write_failure(staging, *failure)) from None
-    os.rmdir(staging)
+        return row
+    row = _finish_staged(writer, staging, final, out, write)
     return BagResult(final, row, writer.message_count, False)
 
 
