@@ -74,6 +74,19 @@ def model_option_names() -> list:
     return [spec.name for spec in SPECS.values() if spec.name in names]
 
 
+def add_params_file_options(group: Any) -> None:
+    """
+    Add ``--params`` and ``--node-name``: the params file and the node whose section to read.
+
+    :param group: the parser or argument group.
+    """
+    group.add_argument('--params', metavar='FILE.yaml',
+                       help='ROS 2 params file, as the node reads it (--params-file)')
+    group.add_argument('--node-name', default='virtual_gyro', metavar='NAME',
+                       help='node whose section of the params file to read (default: '
+                            '%(default)s)')
+
+
 def add_config_options(parser: argparse.ArgumentParser) -> None:
     """
     Add ``--params``, ``--node-name``, ``--model``, each model parameter and ``--dt``.
@@ -84,11 +97,7 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
     """
     group = parser.add_argument_group(
         'model', 'The rotation. Values override the params file, which overrides the defaults.')
-    group.add_argument('--params', metavar='FILE.yaml',
-                       help='ROS 2 params file, as the node reads it (--params-file)')
-    group.add_argument('--node-name', default='virtual_gyro', metavar='NAME',
-                       help='node whose section of the params file to read (default: '
-                            '%(default)s)')
+    add_params_file_options(group)
     group.add_argument('--model', choices=sorted(MODELS),
                        help=f'reference model (default: {SPECS["model"].default})')
     for name in model_option_names():

@@ -6,7 +6,8 @@ import shutil
 import sys
 
 from . import CommandError, EXIT_STATUS
-from .common import add_error_options, add_output_option, load_config
+from .common import (add_error_options, add_output_option, add_params_file_options,
+                     load_config)
 from ..formats.imu_exports import FILE_NAMES, FORMATS
 from ..parameters import SPECS
 
@@ -43,11 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                            'must not exist (default: standard output)')
     source = parser.add_argument_group(
         'sensor', 'The IMU: a params file as the node reads it, overridden by the options.')
-    source.add_argument('--params', metavar='FILE.yaml',
-                        help='ROS 2 params file, as the node reads it (--params-file)')
-    source.add_argument('--node-name', default='virtual_gyro', metavar='NAME',
-                        help='node whose section of the params file to read (default: '
-                             '%(default)s)')
+    add_params_file_options(source)
     source.add_argument('--dt', type=float, metavar='S',
                         help='tick length (1 / the IMU rate), s, rounded to integer ns '
                              f'(default: the params file, else {SPECS["dt"].default!r})')
