@@ -131,3 +131,24 @@ def test_with_a_sensor_timing_each_delivered_message_has_both(timed_run):
     assert sample_calls[:6] == SAMPLE_ORDER[:3] + ['imu_time', 'front_end', 'temperature']
     readings = listener.messages['temperature']
     assert all(stamp_ns(m) == stamp for m, stamp in zip(readings, stamps))
+
+
+@pytest.mark.parametrize('values, named', [
+    ({}, ()),
+    ({'error_model': 'tactical'}, ()),
+    ({**SENSOR, 'vibration.preset': 'coning'},
+     ('with an angular vibration of 2 tones', 'front end (gyro output = integrating',
+      ', a temperature (docs/temperature.md)')),
+])
+def test_the_start_line_names_what_is_on_and_nothing_else(context, values, named):
+    """Vibration, front end and temperature appear in the start-up line only when they are on."""
+    node = VirtualGyro(context=context, namespace='/start_line',
+                       parameter_overrides=overrides(**values))
+    try:
+        line = node.describe_start()
+    finally:
+        node.destroy_node()
+    for words in ('angular vibration', 'front end', 'temperature'):
+        assert (words in line) == any(words in phrase for phrase in named), line
+    for phrase in named:
+        assert phrase in line, line

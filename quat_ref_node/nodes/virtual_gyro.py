@@ -391,7 +391,7 @@ class VirtualGyro(Node):
             errors += f', {len(config.faults.faults)} faults'
         if config.front_end is not None:
             errors += f', front end ({config.front_end.summary()})'
-        if config.errors.temperature is not None:
+        if sensor_topics(config)['temperature']:
             errors += ', a temperature (docs/temperature.md)'
         return (f'{motion} at {NS_PER_S / config.dt_ns:g} Hz '
                 f'(dt = {config.dt_ns} ns), {pacing}, {length}, {errors}; publishing {names}')
