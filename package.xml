@@ -64,5 +64,7 @@
 
   <export>
     <build_type>ament_python</build_type>
+    <!-- how rosdoc2, the tool of docs.ros.org's package pages, builds the documentation -->
+    <rosdoc2>rosdoc2.yaml</rosdoc2>
   </export>
 </package>

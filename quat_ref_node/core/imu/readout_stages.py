@@ -21,7 +21,7 @@ from ..errors import ParameterError
 SUB_LSB_BITS = 40
 #: Ticks accumulated per integer cumulative sum: (2**20 + 1) 2**40 stays below 2**63.
 QUANTIZER_CHUNK = 2**20
-#: Largest |increment| / quantum a delta quantizer accepts per tick (float64 integers).
+#: Largest ``|increment| / quantum`` a delta quantizer accepts per tick (float64 integers).
 MAX_COUNTS_PER_TICK = 2.0**52
 
 

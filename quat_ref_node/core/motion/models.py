@@ -21,8 +21,8 @@ from ..errors import ParameterError, quoted, require_int, require_real
 
 Array = NDArray[numpy.float64]
 
-#: Largest |rate| accepted for any model frequency, rad/s: far beyond any rigid body, and small
-#: enough that phases at long times keep their digits.
+#: Largest ``|rate|`` accepted for any model frequency, rad/s: far beyond any rigid body, and
+#: small enough that phases at long times keep their digits.
 MAX_RATE = 1.0e4
 
 

@@ -1,0 +1,56 @@
+"""
+Sphinx configuration of the documentation site, as rosdoc2 builds it (rosdoc2.yaml).
+
+rosdoc2 copies this folder next to the pages that sphinx-apidoc wrote for the package, runs
+this file from its own conf.py and then adds its settings (the theme, autodoc, MyST for the
+Markdown guides). The site holds the guides (docs/*.md) with their figures, the API of the core
+(quat_ref_node/core/) from its docstrings, and the package's license, changelog and
+package.xml. autodoc imports the package: it must be installed or on PYTHONPATH (``make docs``
+puts the checkout there).
+"""
+
+import os
+
+# The build reads from no other host: no intersphinx (rosdoc2 would add the extension and map
+# the inventories of the other packages it finds).
+rosdoc2_settings = {
+    'enable_intersphinx': False,
+    'automatically_extend_intersphinx_mapping': False,
+}
+
+master_doc = 'index'
+source_suffix = {'.rst': 'restructuredtext', '.md': 'markdown'}
+html_theme = 'sphinx_rtd_theme'
+# Each object once, on the page of the module that defines it (a package's __all__ names
+# objects of its modules again).
+autodoc_default_options = {'ignore-module-all': True}
+
+#: The package whose API pages the site keeps; sphinx-apidoc wrote a page for every module.
+API_ROOT = 'quat_ref_node.core'
+# Sphinx reads this file in the folder it builds. Left out: the API pages of the other layers
+# (ROS nodes, CLI, formats), and rosdoc2's copy of the README, whose links point at the
+# repository's files (docs/*.md, the sources): its guides are pages of the site.
+exclude_patterns = [
+    'modules.rst', '__readme_include.rst', 'standard_docs/README.rst',
+    'standard_docs/original/README.md',
+] + sorted(
+    name for name in os.listdir('.')
+    if name.startswith('quat_ref_node') and name.endswith('.rst')
+    and name != API_ROOT + '.rst' and not name.startswith(API_ROOT + '.'))
+
+#: The line of docs/index.rst that stands for the guides, one entry per docs/*.md.
+GUIDES = '   @guides@'
+
+
+def list_guides(app, docname, source):
+    """Put every Markdown guide of the folder into the index page's table of contents."""
+    if docname != master_doc:
+        return
+    guides = sorted(os.path.splitext(name)[0] for name in os.listdir(app.srcdir)
+                    if name.endswith('.md'))
+    source[0] = source[0].replace(GUIDES, '\n'.join('   ' + guide for guide in guides))
+
+
+def setup(app):
+    """Connect the guides' table of contents."""
+    app.connect('source-read', list_guides)
