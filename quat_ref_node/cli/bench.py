@@ -17,6 +17,7 @@ increments of the configured navigation-grade motion (docs/model.md §12, §15).
 
 import argparse
 import csv
+import importlib.metadata
 import json
 import math
 import sys
@@ -25,12 +26,13 @@ from typing import Any, Dict, IO, Iterable, Iterator, List, Sequence, Tuple
 import numpy
 
 from . import CommandError, EXIT_STATUS
-from .common import (add_config_options, add_output_option, configured_ticks, load_config,
-                     model_title, Progress)
+from .common import (add_config_options, add_output_option, configured_ticks,
+                     configured_values, load_config, model_title, Progress)
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import ParameterError
 from ..core.estimators.attitude import (AlgorithmResult, ALGORITHMS, evaluate, INCREMENTS,
-                                        select_algorithms)
+                                        select_algorithms, select_named)
+from ..core.estimators.library_adapters import ADAPTERS
 from ..core.estimators.strapdown import (evaluate_strapdown, LocalFrame, NavigationStates,
                                          select_strapdown, STRAPDOWN_ALGORITHMS, StrapdownResult)
 from ..core.imu.stream import ImuStream
@@ -55,6 +57,10 @@ STRAPDOWN_FIELDS = ['algorithm', 'samples', 'update_interval_s', 'updates',
                     'velocity_drift_x', 'velocity_drift_y', 'velocity_drift_z',
                     'position_drift_x', 'position_drift_y', 'position_drift_z',
                     'max_attitude_angle', 'final_attitude_angle']
+
+#: The per-filter metrics of ``--filters``, the campaign's (rad, rad/s), in the table's order.
+FILTER_METRICS = ('rms_rad', 'max_rad', 'final_rad', 'tilt_rms_rad', 'yaw_rms_rad',
+                  'drift_rad_per_s')
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -97,6 +103,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     options.add_argument('--format', choices=FORMATS, default='table',
                          help='table: for reading; csv, json: full float64 precision '
                               '(default: %(default)s)')
+    options.add_argument('--filters', metavar='LIST',
+                         help="also run these libraries' attitude filters (comma-separated, "
+                              'or all: ' + ', '.join(ADAPTERS) + ') on the exact gyro and '
+                              'accelerometer, from the true attitude with default gains, and '
+                              'report their error angles as quat_ref montecarlo scores a run '
+                              "(docs/estimators.md; the 'estimators' extra)")
     add_output_option(options, '--plot', metavar='FILE.png',
                       help='also draw the error angle of every algorithm against time '
                       '(log scale; not with --strapdown)')
@@ -252,6 +264,97 @@ def write_strapdown_table(stream: IO[str], results: List[StrapdownResult], headi
     stream.write('\n'.join(lines) + '\n')
 
 
+def filter_runs(args: argparse.Namespace, config: Any, ticks: int) -> List[Any]:
+    """
+    Return the campaign runs of the library filters of ``--filters``, checked before any runs.
+
+    A filter's run is the campaign's (:class:`~quat_ref_node.core.campaign.runs.RunSpec`) of
+    the bench's motion with exact sensors (the grade ``none``, seed 0) and the ideal timing,
+    so that its figures are those ``quat_ref montecarlo`` gives for it.
+
+    :param args: the parsed arguments.
+    :param config: the configuration (:class:`~quat_ref_node.parameters.GyroConfig`).
+    :param ticks: the run's ticks.
+    :raises CommandError: with a timing or front end, without gravity, or for an unknown or
+        missing library.
+    """
+    from ..core.campaign.campaign_file import library_estimator, parse_errors
+    from ..core.campaign.runs import CampaignError, RunSpec
+    from ..parameters import SPECS
+
+    if config.timing is not None or config.front_end is not None:
+        raise CommandError('--filters runs the filters on the exact IMU at its ticks: leave out '
+                           'the timing.* and front_end.* parameters (a campaign sweeps them: '
+                           'docs/montecarlo.md)')
+    if config.modelled_gravity is None:
+        raise CommandError('--filters: the filters correct their tilt with the accelerometer: '
+                           'give the motion a gravity (gravity: in the params file), not 0')
+    try:
+        names = select_named(args.filters, {name: name for name in ADAPTERS})
+        estimators = [library_estimator('--filters', name) for name in names]
+    except (CampaignError, ParameterError) as error:
+        raise CommandError(f'--filters: {error}') from None
+    values = configured_values(args, {'duration': args.duration})[0]
+    motion_values = tuple(sorted((k, v) for k, v in values.items() if k in SPECS))
+    exact = parse_errors(['none'])[0]
+    return [RunSpec(motion='bench', motion_values=motion_values, grade=exact.name,
+                    errors=exact.errors, seed=0, duration=ns_to_seconds(ticks * config.dt_ns),
+                    estimator=estimator) for estimator in estimators]
+
+
+def run_filters(runs: List[Any]) -> List[Dict[str, Any]]:
+    """
+    Compute the filters' runs (:func:`filter_runs`); return their records.
+
+    :param runs: the runs.
+    :raises CommandError: if a filter fails.
+    """
+    from ..core.campaign.computation import compute_run
+    from ..parameters import resolve
+
+    progress = Progress(len(runs), f'bench --filters ({len(runs)} filters)')
+    records = []
+    for spec in runs:
+        row = compute_run(spec, resolve).row
+        name = spec.estimator.name
+        if row['status'] != 'ok':
+            raise CommandError(f'--filters: {name} failed: {row["message"]}')
+        package = ADAPTERS[name][1]
+        records.append({'filter': name, 'library': package,
+                        'version': importlib.metadata.version(package),
+                        'estimates': row['estimates'],
+                        **{k: None if not math.isfinite(row[k]) else row[k]
+                           for k in FILTER_METRICS}})
+        progress.update(len(records))
+    progress.close()
+    return records
+
+
+def write_filter_table(stream: IO[str], records: List[Dict[str, Any]]) -> None:
+    """
+    Write the library filters' section of the report: one row per filter, then the best.
+
+    :param stream: where to write.
+    :param records: the filters' records (:func:`run_filters`).
+    """
+    lines = ['', 'library filters on the exact gyro and accelerometer, from the true attitude, '
+             "each library's default gains (docs/estimators.md)",
+             'error angle of conj(truth) o estimate at every tick, as quat_ref montecarlo scores '
+             'a run; drift = its least-squares slope against time', '',
+             f'{"error angle, rad":<26}{"rms":>10}{"max":>10}{"final":>10}{"tilt rms":>10}'
+             f'{"yaw rms":>10}{"drift/s":>10}']
+    for record in records:
+        label = f'{record["filter"]} ({record["library"]} {record["version"]})'
+        lines.append(f'{label:<26} '
+                     + ' '.join(_number(record[metric]) for metric in FILTER_METRICS))
+    known = [r for r in records if r['rms_rad'] is not None]
+    if known:
+        best = min(known, key=lambda r: r['rms_rad'])
+        lines.append(f'smallest rms error of the filters: {best["filter"]} '
+                     f'({best["rms_rad"]:.2e} rad)')
+    stream.write('\n'.join(lines) + '\n')
+
+
 def check_enough_ticks(ticks: int, algorithms: Sequence[Any], dt_ns: int) -> None:
     """
     Refuse a run too short for two updates of the algorithm with the most samples per update.
@@ -353,6 +456,9 @@ def run_strapdown(args: argparse.Namespace) -> int:
     if args.plot:
         raise CommandError('--plot draws the attitude algorithms: leave it out with '
                            '--strapdown (the table, csv and json report the errors)')
+    if args.filters is not None:
+        raise CommandError('--filters runs attitude filters beside the attitude algorithms: '
+                           'leave it out with --strapdown')
     try:
         algorithms = select_strapdown(args.strapdown)
     except ParameterError as error:
@@ -429,6 +535,9 @@ def run(args: argparse.Namespace) -> int:
         return run_strapdown(args)
     if args.plot:
         require_matplotlib('--plot')
+    if args.filters is not None and args.format == 'csv':
+        raise CommandError('--format csv writes one table, of the algorithms: with --filters, '
+                           'give --format json or table')
     algorithms = select_algorithms('all' if args.algorithms is None else args.algorithms)
     config = load_config(args, extra={'duration': args.duration})
     if config.timing is not None and args.algorithms is None:
@@ -436,16 +545,20 @@ def run(args: argparse.Namespace) -> int:
         algorithms = [algorithm for algorithm in algorithms if algorithm.reads == INCREMENTS]
     ticks = configured_ticks(config, args.duration, 'bench --params config/coning.yaml')
     check_enough_ticks(ticks, algorithms, config.dt_ns)
+    runs = None if args.filters is None else filter_runs(args, config, ticks)
     duration = ns_to_seconds(ticks * config.dt_ns)
     progress = Progress(ticks, f'bench ({len(algorithms)} algorithms)')
     results = evaluate(config.model, config.timebase(0), ticks, algorithms,
                        progress=progress.update, timing=config.timing,
                        front_end=config.front_end)
     progress.close()
+    filters = None if runs is None else run_filters(runs)
     title = f'{model_title(config)}, {duration:g} s'
     if args.format == 'table':
         write_table(sys.stdout, results, f'quat_ref bench: {title} ({ticks} ticks)'
                     + timing_title(config) + front_end_title(config, ('gyro',)))
+        if filters is not None:
+            write_filter_table(sys.stdout, filters)
     elif args.format == 'csv':
         write_csv(sys.stdout, map(result_fields, results), FIELDS)
     else:
@@ -456,6 +569,8 @@ def run(args: argparse.Namespace) -> int:
             header['timing'] = {'preset': config.timing_preset, **config.timing.values()}
         if config.front_end is not None:
             header['front_end'] = config.front_end.description()
+        if filters is not None:
+            header['filters'] = filters
         write_json(sys.stdout, results, header)
     if args.plot:
         save_png(draw_errors(results, title), args.plot)

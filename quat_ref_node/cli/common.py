@@ -248,13 +248,10 @@ def load_config(args: argparse.Namespace,
     return load_configured(args, extra)[0]
 
 
-def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
-                    ) -> Tuple[GyroConfig, FrozenSet[str]]:
+def configured_values(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
+                      ) -> Tuple[Dict[str, Any], List[str]]:
     """
-    Return what :func:`load_config` returns, and the names the params file or options set.
-
-    The names tell a value that was asked for from a default, e.g. gravity: a params file that
-    sets it asks for the specific force as ``--gravity`` does.
+    Return the values the params file and the options set, by name, and the notes on them.
 
     :param args: parsed arguments with the options of :func:`add_config_options`.
     :param extra: further command-line values (e.g. gravity), None entries ignored.
@@ -276,6 +273,21 @@ def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = 
     for name, value in (extra or {}).items():
         if value is not None:
             values[name] = value
+    return values, notes
+
+
+def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
+                    ) -> Tuple[GyroConfig, FrozenSet[str]]:
+    """
+    Return what :func:`load_config` returns, and the names the params file or options set.
+
+    The names tell a value that was asked for from a default, e.g. gravity: a params file that
+    sets it asks for the specific force as ``--gravity`` does.
+
+    :param args: parsed arguments with the options of :func:`add_config_options`.
+    :param extra: further command-line values (e.g. gravity), None entries ignored.
+    """
+    values, notes = configured_values(args, extra)
     config = resolve({name: value for name, value in values.items() if name in SPECS})
     ignored = ignored_parameters(values, config.model_name, SPECS)
     if ignored:

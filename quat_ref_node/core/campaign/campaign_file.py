@@ -371,7 +371,7 @@ def load_factory(entry_point: str, path: str = '') -> Callable[..., Any]:
     return factory
 
 
-def _library_estimator(where: str, name: str) -> EstimatorSpec:
+def library_estimator(where: str, name: str) -> EstimatorSpec:
     """
     Return a library's filter as the user's factory it is; its library must be installed.
 
@@ -409,7 +409,7 @@ def parse_estimators(entries: Any, base_dir: str) -> List[EstimatorSpec]:
             if raw not in BUILTIN_ESTIMATORS:
                 raise _entry(where, raw, allowed)
             if raw in LIBRARY_ESTIMATORS:
-                estimators.append(_library_estimator(where, raw))
+                estimators.append(library_estimator(where, raw))
             else:
                 estimators.append(EstimatorSpec(name=raw, builtin=raw))
             continue
