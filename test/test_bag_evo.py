@@ -3,8 +3,8 @@ evo, a third-party trajectory evaluator, reads ``truth/pose`` from a ``quat_ref 
 
 Its APE (rotation angle) is zero for the truth against itself, and equals the angle of a known
 constant rotation for a copy of the truth rotated by it (written as a second PoseStamped topic).
-``quat_ref evaluate`` reports the same angle for that copy, and so does the README's
-``evo_ape bag2`` command line run as written, in degrees; evo's default relation, the
+``quat_ref evaluate`` reports the same angle for that copy, and so does the ``evo_ape bag2``
+command line of docs/evaluation.md run as written, in degrees; evo's default relation, the
 translation part, shows only zeros (the truth has zero position).
 """
 
@@ -81,9 +81,9 @@ def test_evo_and_evaluate_agree_on_a_rotated_copy(bag, capsys, tmp_path):
     assert data['rms_rad'] == pytest.approx(stats['rmse'], rel=1e-9)
 
 
-def readme_evo_command() -> list:
-    """Return the README's ``evo_ape`` command line, split into words."""
-    with open(os.path.join(REPOSITORY, 'README.md'), encoding='utf-8') as stream:
+def documented_evo_command() -> list:
+    """Return docs/evaluation.md's ``evo_ape`` command line, split into words."""
+    with open(os.path.join(REPOSITORY, 'docs', 'evaluation.md'), encoding='utf-8') as stream:
         lines = [line for line in stream.read().splitlines() if line.startswith('evo_ape ')]
     assert len(lines) == 1
     return lines[0].split()
@@ -106,9 +106,10 @@ def run_evo_ape(arguments: list, home: str) -> dict:
             and row[0] in ('max', 'mean', 'min', 'rmse', 'std')}
 
 
-def test_the_readme_evo_command_reports_the_rotation_and_the_default_only_zeros(bag, tmp_path):
-    """The README's evo_ape gives |ROTATION| in degrees; without --pose_relation, zeros."""
-    words = readme_evo_command()
+def test_the_documented_evo_command_reports_the_rotation_and_the_default_only_zeros(
+        bag, tmp_path):
+    """The docs' evo_ape gives |ROTATION| in degrees; without --pose_relation, zeros."""
+    words = documented_evo_command()
     assert words[:2] == ['evo_ape', 'bag2'] and words[3] == '/truth/pose'
     arguments = ['bag2', bag[1], '/truth/pose', '/estimate/pose', *words[5:]]
     stats = run_evo_ape(arguments, str(tmp_path))

@@ -16,7 +16,7 @@ from test_cli_messages import REQUIRED
 #: First words of an option's name that make it an output (--out, --out-dir, --report,
 #: --plot-file, --save ...); --front-end-gyro-output is a choice, not a path.
 OUTPUT_WORDS = ('out', 'output', 'report', 'plot', 'save', 'write', 'dump')
-#: Output options exempt from the rule, and why (the README says so too).
+#: Output options exempt from the rule, and why (docs/bags.md says so too).
 EXEMPT = {('montecarlo', '--out'): 'a results folder the campaign resumes by design'}
 
 

@@ -1,8 +1,9 @@
 """
 The levels, messages and values of /diagnostics, from plain numbers, and their message.
 
-Every combination of the conditions that set a level is tried against the rules as the README
-states them; then the numbers in the values and the message's advice are checked one by one.
+Every combination of the conditions that set a level is tried against the rules as
+docs/nodes.md and docs/evaluation.md state them; then the numbers in the values and the
+message's advice are checked one by one.
 """
 
 import itertools

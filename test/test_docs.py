@@ -3,8 +3,8 @@ The documentation is the project's own: no pointer to files a reader does not ha
 
 Every tracked file is searched for the names of documents outside the repository, and every
 ``docs/model.md §N`` reference (in code, configs, tests and docs) must name a section that
-docs/model.md has. The README's layout table names every module of the package, and only
-modules that exist.
+docs/model.md has. The layout table (docs/layout.md) names every module of the package, and
+only modules that exist.
 """
 
 import os
@@ -13,7 +13,7 @@ import subprocess
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODEL_DOC = os.path.join(REPOSITORY, 'docs', 'model.md')
-README = os.path.join(REPOSITORY, 'README.md')
+LAYOUT_DOC = os.path.join(REPOSITORY, 'docs', 'layout.md')
 PACKAGE = 'quat_ref_node'
 CODE = re.compile(r'`([^`]+)`')
 #: Documents that readers of the project never have (spelled so that this file matches none).
@@ -90,12 +90,11 @@ def test_a_reference_to_a_missing_section_is_caught():
 
 
 def layout_rows():
-    """Return ``(paths, names)`` of each row of the README's layout table, from its backticks."""
-    with open(README, encoding='utf-8') as stream:
+    """Return ``(paths, names)`` of each row of docs/layout.md's table, from its backticks."""
+    with open(LAYOUT_DOC, encoding='utf-8') as stream:
         text = stream.read()
-    section = text.split('\n## Layout\n', 1)[1].split('\n## ', 1)[0]
     rows = []
-    for line in section.splitlines():
+    for line in text.splitlines():
         cells = line.split(' | ')
         if line.startswith('| `') and len(cells) == 2:
             rows.append((CODE.findall(cells[0]), CODE.findall(cells[1])))
@@ -120,15 +119,15 @@ def named_in_layout(module: str, rows) -> bool:
                for paths, names in rows)
 
 
-def test_the_readme_layout_names_every_module_of_the_package():
-    """Each .py file under quat_ref_node/ is in the README's layout table, so it stays whole."""
+def test_the_layout_names_every_module_of_the_package():
+    """Each .py file under quat_ref_node/ is in docs/layout.md's table, so it stays whole."""
     rows = layout_rows()
     modules = package_modules()
     assert len(rows) >= 8 and len(modules) >= 30
     assert [module for module in modules if not named_in_layout(module, rows)] == []
 
 
-def test_the_readme_layout_names_no_module_that_does_not_exist():
+def test_the_layout_names_no_module_that_does_not_exist():
     """Every file.py a package folder's row names exists in that folder."""
     stale = [os.path.join(path, name) for paths, names in layout_rows() for path in paths
              if path.startswith(PACKAGE) for name in names

@@ -1,7 +1,7 @@
 """
-The README's ``echo_imu.py``, run as written against the installed ``virtual_gyro``.
+The ``echo_imu.py`` of docs/nodes.md, run as written against the installed ``virtual_gyro``.
 
-The snippet is taken from the README itself, so the test runs what a reader copies: it must
+The snippet is taken from that page itself, so the test runs what a reader copies: it must
 receive from the gyro's default reliable publisher and from a best-effort one, and end on
 SIGINT (Ctrl-C) with exit status 0 and nothing on stderr. Each run has its own namespace, given
 to both processes with ``--ros-args -r __ns:=...`` (``rclpy.init()`` reads ``sys.argv``).
@@ -23,23 +23,25 @@ from virtual_gyro_listener import REPOSITORY, start_node, TIMEOUT_S
 
 DOMAIN_ID = domain_id()
 DT_NS = 10_000_000
+#: The page whose "Looking at the output from Python" holds the snippet (the README links it).
+NODES_DOC = os.path.join(REPOSITORY, 'docs', 'nodes.md')
 #: Messages the snippet must print before it is stopped.
 WANTED = 20
 
 
-def readme_snippet() -> str:
-    """Return the first Python block of the README's "Looking at the output from Python"."""
-    with open(os.path.join(REPOSITORY, 'README.md'), encoding='utf-8') as stream:
+def echo_imu_snippet() -> str:
+    """Return the first Python block of docs/nodes.md's "Looking at the output from Python"."""
+    with open(NODES_DOC, encoding='utf-8') as stream:
         text = stream.read()
-    section = text.split('### Looking at the output from Python\n', 1)[1].split('\n### ')[0]
+    section = text.split('\n## Looking at the output from Python\n', 1)[1].split('\n## ')[0]
     return re.search(r'```python\n(.*?)```', section, re.DOTALL).group(1)
 
 
 @pytest.mark.parametrize('reliability', ['reliable', 'best_effort'])
-def test_the_readme_echo_imu_receives_and_ends_cleanly_on_ctrl_c(tmp_path, reliability):
+def test_the_documented_echo_imu_receives_and_ends_cleanly_on_ctrl_c(tmp_path, reliability):
     """Exact rates of the ticks received from either publisher; SIGINT: status 0, no stderr."""
     script = tmp_path / 'echo_imu.py'
-    script.write_text(readme_snippet(), encoding='utf-8')
+    script.write_text(echo_imu_snippet(), encoding='utf-8')
     namespace = f'/readme_echo_{reliability}'
     gyro = start_node(DOMAIN_ID, ['-r', f'__ns:={namespace}', '-p', 'clock_mode:=sim',
                                   '-p', 'duration:=600.0', '-p', 'linger:=0.0',
@@ -65,7 +67,7 @@ def test_the_readme_echo_imu_receives_and_ends_cleanly_on_ctrl_c(tmp_path, relia
     rows = [line.split() for line in reader.text(TIMEOUT_S).splitlines()]
     assert all(len(row) == 5 for row in rows)
     stamps = numpy.array([int(row[0]) * 10**9 + int(row[1]) for row in rows])
-    # A best-effort subscription may miss messages under load (the README says so): the ticks
+    # A best-effort subscription may miss messages under load (docs/nodes.md says so): the ticks
     # received need not be consecutive, but each must be on the grid and in order.
     assert numpy.all(stamps % DT_NS == 0) and numpy.all(numpy.diff(stamps) > 0)
     # Sim mode starts at 0: the message of stamp n dt carries tick n's exact mean rate.
@@ -116,11 +118,11 @@ runpy.run_path(script, run_name='__main__')
 
 
 @pytest.mark.parametrize('wait_sets', [1, 40])
-def test_the_readme_echo_imu_ends_cleanly_on_ctrl_c_while_spin_builds_a_wait_set(tmp_path,
-                                                                                 wait_sets):
+def test_the_documented_echo_imu_ends_cleanly_on_ctrl_c_while_spin_builds_a_wait_set(
+        tmp_path, wait_sets):
     """The first wait set (before any message), or one between messages: status 0, no stderr."""
     script = tmp_path / 'echo_imu.py'
-    script.write_text(readme_snippet(), encoding='utf-8')
+    script.write_text(echo_imu_snippet(), encoding='utf-8')
     wrapper = tmp_path / 'interrupting.py'
     wrapper.write_text(INTERRUPTING_WRAPPER.format(wait_sets=wait_sets), encoding='utf-8')
     namespace = f'/readme_echo_interrupted_{wait_sets}'

@@ -1,8 +1,8 @@
 """
-The README's "Navigation-grade truth" example, run as written.
+The example of docs/navigation.md ("Navigation-grade truth"), run as written.
 
 Its ``sh`` block records a bag with ``quat_ref bag`` and ``config/navigation.yaml``; its
-``python`` block reads the bag back; what that prints must be the README's ``text`` block, so
+``python`` block reads the bag back; what that prints must be the page's ``text`` block, so
 the example a reader copies stays true.
 """
 
@@ -13,15 +13,14 @@ import subprocess
 import sys
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+NAVIGATION_DOC = os.path.join(REPOSITORY, 'docs', 'navigation.md')
 BLOCK = re.compile(r'```(\w+)\n(.*?)```', re.DOTALL)
 
 
 def section_blocks():
-    """Return ``[(language, text)]`` of the code blocks of the README's section."""
-    with open(os.path.join(REPOSITORY, 'README.md'), encoding='utf-8') as stream:
-        text = stream.read()
-    section = text.split('\n## Navigation-grade truth\n', 1)[1].split('\n## ', 1)[0]
-    return BLOCK.findall(section)
+    """Return ``[(language, text)]`` of the code blocks of docs/navigation.md."""
+    with open(NAVIGATION_DOC, encoding='utf-8') as stream:
+        return BLOCK.findall(stream.read())
 
 
 def run_quat_ref(block: str, directory) -> str:
@@ -42,8 +41,8 @@ def run_quat_ref(block: str, directory) -> str:
                           text=True, timeout=300).stdout
 
 
-def test_the_readme_navigation_example_prints_what_it_says(tmp_path):
-    """Record the bag, read it back: the output is the README's, line for line."""
+def test_the_navigation_example_prints_what_it_says(tmp_path):
+    """Record the bag, read it back: the output is the page's, line for line."""
     blocks = section_blocks()
     assert [language for language, _ in blocks] == ['sh', 'python', 'text', 'sh', 'text']
     run_quat_ref(blocks[0][1], tmp_path)
@@ -53,8 +52,8 @@ def test_the_readme_navigation_example_prints_what_it_says(tmp_path):
     assert printed == blocks[2][1]
 
 
-def test_the_readme_strapdown_table_is_what_the_bench_prints(tmp_path):
-    """The README's part of the strapdown bench's table: those lines, as printed."""
+def test_the_documented_strapdown_table_is_what_the_bench_prints(tmp_path):
+    """The page's part of the strapdown bench's table: those lines, as printed."""
     blocks = section_blocks()
     printed = run_quat_ref(blocks[3][1], tmp_path)
     assert '\n' + blocks[4][1] in printed

@@ -315,7 +315,7 @@ def monitor_status(settings: MonitorSettings, hardware_id: str, now: MonitorSnap
         reasons = ', '.join(f'{count} {reason}' for reason, count in rejected.items())
         findings.append((WARN, f'{sum(rejected.values())} estimate(s) rejected in the last '
                          f'{period_s:.0f} s ({reasons}): see the rejection reasons of '
-                         'truth_monitor in the README'))
+                         'truth_monitor in docs/evaluation.md'))
     if lost > 0:
         findings.append((WARN, f'{lost} estimate(s) lost in the last {period_s:.0f} s '
                          '(publication sequence gaps): raise qos_depth, or publish and '
