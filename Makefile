@@ -4,6 +4,8 @@
 #   make test   run the whole test suite (adds the extras and the test tools to the same .venv
 #               on first use: requirements-extras.txt, requirements-test.txt)
 #   make extras add the package's extras (allan, campaigns, plots) to the venv of make run
+#   make docs   build the documentation site with rosdoc2 (as docs.ros.org does) into
+#               build/docs and print the page to open
 # Anything else here is a helper of those two.
 
 # pip --no-compile: Python compiles a module when it is first imported, so the start does not
@@ -14,12 +16,14 @@ VENV := .venv
 STAMP := $(VENV)/.installed
 EXTRAS_STAMP := $(VENV)/.installed-extras
 TEST_STAMP := $(VENV)/.installed-test
+CHROMIUM_HELP := test/test_rosdoc2.py needs Chromium: as root, apt-get update && apt-get install \
+	-y chromium
 # The first Python 3.11 or 3.12 found (the ROS 2 Jazzy wheels exist for those).
 PYTHON ?= $(shell for p in python3.12 python3.11 python3; do \
 	  $$p -c 'import sys; sys.exit(sys.version_info[:2] not in ((3, 11), (3, 12)))' \
 	  2>/dev/null && { echo $$p; break; }; done)
 
-.PHONY: run test bench stress venv extras test-venv clean
+.PHONY: run test bench stress venv extras test-venv docs clean
 
 venv: $(STAMP)
 
@@ -46,6 +50,11 @@ $(EXTRAS_STAMP): $(STAMP) requirements-extras.txt
 $(TEST_STAMP): $(EXTRAS_STAMP) requirements-test.txt
 	@echo "Adding the test tools to $(VENV) (requirements-test.txt)..."
 	$(VENV)/bin/python -m pip install --quiet --no-compile -r requirements-test.txt
+	@# test/test_rosdoc2.py checks the documentation site in a real browser: Debian's
+	@# Chromium (CI runs as root; elsewhere, install it as root the same way).
+	@command -v chromium > /dev/null || { echo 'Installing Chromium (apt-get install chromium)...'; \
+	  apt-get update -q > /dev/null && apt-get install -y -q chromium > /dev/null; } || \
+	  { echo 'error: $(CHROMIUM_HELP)'; exit 1; }
 	@# The tests start hundreds of interpreters: where PYTHONDONTWRITEBYTECODE is set, each
 	@# compiled numpy, scipy and rclpy from source again (a campaign's start took 7.6 s, not
 	@# 2.7 s). Compiled once here, in about 20 s.
@@ -64,6 +73,12 @@ test: $(TEST_STAMP)
 N ?= 10
 stress: $(TEST_STAMP)
 	$(VENV)/bin/python tools/stress.py --runs $(N)
+
+# A new site each time (rosdoc2 leaves the files of a previous build in place).
+DOCS := build/docs
+docs: $(TEST_STAMP)
+	rm -rf $(DOCS)
+	$(VENV)/bin/python tools/build_docs.py $(DOCS)
 
 bench: $(EXTRAS_STAMP)
 	@for script in bench/*.py; do echo "== $$script"; $(VENV)/bin/python $$script || exit 1; done

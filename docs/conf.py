@@ -21,6 +21,9 @@ rosdoc2_settings = {
 master_doc = 'index'
 source_suffix = {'.rst': 'restructuredtext', '.md': 'markdown'}
 html_theme = 'sphinx_rtd_theme'
+# A link to a heading of a guide names it by the anchor the repository's web view gives it
+# (lower case, '-' for spaces; docs/*.md are read there too): MyST makes the same.
+myst_heading_anchors = 6
 # Each object once, on the page of the module that defines it (a package's __all__ names
 # objects of its modules again).
 autodoc_default_options = {'ignore-module-all': True}
@@ -31,8 +34,7 @@ API_ROOT = 'quat_ref_node.core'
 # (ROS nodes, CLI, formats), and rosdoc2's copy of the README, whose links point at the
 # repository's files (docs/*.md, the sources): its guides are pages of the site.
 exclude_patterns = [
-    'modules.rst', '__readme_include.rst', 'standard_docs/README.rst',
-    'standard_docs/original/README.md',
+    'modules.rst', '__readme_include.rst', 'standard_docs/README.rst', 'standard_docs/original',
 ] + sorted(
     name for name in os.listdir('.')
     if name.startswith('quat_ref_node') and name.endswith('.rst')
