@@ -10,6 +10,9 @@ puts the checkout there).
 """
 
 import os
+from typing import List
+
+from sphinx.application import Sphinx
 
 # The build reads from no other host: no intersphinx (rosdoc2 would add the extension and map
 # the inventories of the other packages it finds).
@@ -18,7 +21,7 @@ rosdoc2_settings = {
     'automatically_extend_intersphinx_mapping': False,
 }
 
-master_doc = 'index'
+root_doc = 'index'
 source_suffix = {'.rst': 'restructuredtext', '.md': 'markdown'}
 html_theme = 'sphinx_rtd_theme'
 # A link to a heading of a guide names it by the anchor the repository's web view gives it
@@ -31,8 +34,9 @@ autodoc_default_options = {'ignore-module-all': True}
 #: The package whose API pages the site keeps; sphinx-apidoc wrote a page for every module.
 API_ROOT = 'quat_ref_node.core'
 # Sphinx reads this file in the folder it builds. Left out: the API pages of the other layers
-# (ROS nodes, CLI, formats), and rosdoc2's copy of the README, whose links point at the
-# repository's files (docs/*.md, the sources): its guides are pages of the site.
+# (ROS nodes, CLI, formats); rosdoc2's page of the README, whose links point at the
+# repository's files (docs/*.md: here they are pages at other paths); and its copies of the
+# standard documents, which the pages of the license, changelog and package.xml include.
 exclude_patterns = [
     'modules.rst', '__readme_include.rst', 'standard_docs/README.rst', 'standard_docs/original',
 ] + sorted(
@@ -44,15 +48,25 @@ exclude_patterns = [
 GUIDES = '   @guides@'
 
 
-def list_guides(app, docname, source):
-    """Put every Markdown guide of the folder into the index page's table of contents."""
-    if docname != master_doc:
+def list_guides(app: Sphinx, docname: str, source: List[str]) -> None:
+    """
+    Put every Markdown guide of the folder into the landing page's table of contents.
+
+    :param app: the Sphinx application.
+    :param docname: the page read.
+    :param source: its text, one string, replaced in place.
+    """
+    if docname != root_doc:
         return
     guides = sorted(os.path.splitext(name)[0] for name in os.listdir(app.srcdir)
                     if name.endswith('.md'))
     source[0] = source[0].replace(GUIDES, '\n'.join('   ' + guide for guide in guides))
 
 
-def setup(app):
-    """Connect the guides' table of contents."""
+def setup(app: Sphinx) -> None:
+    """
+    Connect the guides' table of contents.
+
+    :param app: the Sphinx application.
+    """
     app.connect('source-read', list_guides)

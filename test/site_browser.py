@@ -29,16 +29,20 @@ import urllib.parse
 CHROMIUM_FLAGS = [
     '--headless', '--no-sandbox', '--disable-gpu', '--window-size=1280,900',
     '--hide-scrollbars', '--mute-audio', '--no-first-run', '--no-default-browser-check',
-    # Nothing but the loopback address resolves; no traffic of the browser's own.
-    '--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1',
+    # Nothing but the loopback address resolves, no proxy, no traffic of the browser's own.
+    # (Traced with strace on a crawl of the site: TCP connections to the loopback server only;
+    # its other sockets are UDP ones it connects, sending nothing, to learn its addresses.)
+    '--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1', '--no-proxy-server',
     '--disable-background-networking', '--disable-component-update', '--disable-sync',
     '--disable-extensions', '--disable-default-apps', '--disable-domain-reliability',
     '--disable-breakpad', '--no-pings', '--disable-features=Translate,OptimizationHints,'
     'MediaRouter,AutofillServerCommunication,CertificateTransparencyComponentUpdater',
 ]
 #: What Chromium asks every site for by itself, for a page that names no icon (the site's pages
-#: name none): the browser's request, not the page's, and left out of the page's requests.
+#: name none): the browser's request, not the page's, left out (it may never report an end).
 BROWSER_ICON_PATH = '/favicon.ico'
+#: How long the browser may keep what the loopback server sent, s (longer than any check).
+CACHE_LIFETIME_S = 3600
 #: The longest wait for one answer or event of the browser, s.
 ANSWER_TIMEOUT_S = 60.0
 #: What the page hands back after its load: every link's and image's resolved address, each
@@ -64,6 +68,8 @@ class Request:
 
     url: str
     kind: str
+    #: The navigation the request belongs to (Chromium's loader id of the document).
+    loader: str
     status: Optional[int] = None
     failure: Optional[str] = None
     finished: bool = False
@@ -109,7 +115,17 @@ class SiteServer:
 
 
 class QuietHandler(http.server.SimpleHTTPRequestHandler):
-    """The standard file handler, without a log line per request on stderr."""
+    """The standard file handler, its answers cacheable, without a log line per request."""
+
+    def end_headers(self) -> None:
+        """
+        Let the browser keep what it loaded, as from a web host.
+
+        Each page's shared files load once, then come from the browser's cache, still
+        reported as the page's requests.
+        """
+        self.send_header('Cache-Control', f'max-age={CACHE_LIFETIME_S}')
+        super().end_headers()
 
     def log_message(self, format: str, *args: object) -> None:  # noqa: A002 (the base's name)
         """Log nothing."""
@@ -203,8 +219,8 @@ class Browser:
         try:
             self.command('Browser.close')
             self.wait(lambda: False)
-        except BrowserError:
-            pass  # it closed the pipe as it ended, or hangs: the kill below ends it
+        except (BrowserError, OSError):
+            pass  # it closed the pipe as it ended, had ended, or hangs: the kill ends it
         finally:
             try:
                 os.killpg(self.pid, signal.SIGKILL)
@@ -246,8 +262,8 @@ class Tab:
         if method == 'Network.requestWillBeSent':
             if urllib.parse.urlsplit(params['request']['url']).path == BROWSER_ICON_PATH:
                 return
-            self._requests[params['requestId']] = Request(params['request']['url'],
-                                                          params.get('type', ''))
+            self._requests[params['requestId']] = Request(
+                params['request']['url'], params.get('type', ''), params.get('loaderId', ''))
         elif method == 'Network.responseReceived' and params['requestId'] in self._requests:
             self._requests[params['requestId']].status = params['response']['status']
         elif method == 'Network.loadingFinished' and params['requestId'] in self._requests:
@@ -272,17 +288,22 @@ class Tab:
         navigation = self._command('Page.navigate', {'url': url})
         if 'errorText' in navigation:
             raise BrowserError(f'loading {url}: {navigation["errorText"]}')
+
+        def requests() -> List[Request]:
+            # The page's own: not a late one of the page before.
+            return [request for request in self._requests.values()
+                    if request.loader == navigation['loaderId']]
+
         try:
             self._browser.wait(lambda: self._loaded and all(
-                request.finished for request in self._requests.values()))
+                request.finished for request in requests()))
         except BrowserError as error:
-            unfinished = [request.url for request in self._requests.values()
-                          if not request.finished]
+            unfinished = [request.url for request in requests() if not request.finished]
             raise BrowserError(f'loading {url}: {error}; load event: {self._loaded}, '
                                f'unfinished requests: {unfinished}') from error
         content = json.loads(self._command('Runtime.evaluate', {
             'expression': PAGE_CONTENT_SCRIPT, 'returnByValue': True})['result']['value'])
-        requests = list(self._requests.values())
+        requests = requests()
         status = next((request.status for request in requests
                        if request.kind == 'Document' and request.url == url), None)
         return PageVisit(url, status, content['title'], content['links'], content['images'],
