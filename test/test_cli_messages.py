@@ -22,7 +22,7 @@ REQUIRED = {'allan': ['run_bag'], 'bag': ['--out', 'bag'], 'bench': [],
             'export': ['--format', 'kalibr'],
             'estimate': ['bag', '--estimator', 'vqf', '--out', 'new_bag'],
             'evaluate': ['bag', '--estimate', '/pose'], 'increments': ['--count', '1'],
-            'montecarlo': ['campaign.yaml'],
+            'leaderboard': ['campaign.yaml'], 'montecarlo': ['campaign.yaml'],
             'plot': ['--figure', 'quasi', '--out', 'f.png'], 'timing': ['bag']}
 NODE_COMMANDS = ('virtual_gyro', 'truth_monitor')
 PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),

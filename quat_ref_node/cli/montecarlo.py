@@ -113,6 +113,15 @@ def load_campaign(path: str) -> Campaign:
                           [row.name for row in NAVIGATION_PARAMETERS + VIBRATION_PARAMETERS])
 
 
+def default_results_folder(campaign: str) -> str:
+    """
+    Return the results folder of a campaign without ``--out``: its name, plus ``_results``.
+
+    :param campaign: the campaign file.
+    """
+    return os.path.splitext(os.path.basename(campaign))[0] + '_results'
+
+
 def run(args: argparse.Namespace) -> int:
     """
     Run the campaign; return the exit status.
@@ -138,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
         scheduler_endpoint(args.scheduler)
     campaign = load_campaign(args.campaign)
     _check_size(campaign.runs, args)
-    folder = args.out or os.path.splitext(os.path.basename(args.campaign))[0] + '_results'
+    folder = args.out or default_results_folder(args.campaign)
     store = ResultStore(folder)
 
     def note(message: str) -> None:

@@ -3,8 +3,9 @@ Every figure the package draws, as PNG: one look for all of them (matplotlib, lo
 
 The ``quat_ref`` subcommands compute the data and draw it here: ``plot`` the paper's
 quasi-coordinates and trajectories, ``bench`` every algorithm's error angle, ``evaluate`` an
-estimate's error against the truth, ``allan`` the Allan deviations in their bands, and
-``montecarlo`` a campaign's error percentiles and mean NEES. matplotlib is imported when a
+estimate's error against the truth, ``allan`` the Allan deviations in their bands,
+``montecarlo`` a campaign's error percentiles and mean NEES, and ``leaderboard`` its
+estimators' means and spreads. matplotlib is imported when a
 figure is made (:func:`new_figure`), never by importing this module.
 """
 
@@ -15,6 +16,7 @@ from numpy.typing import NDArray
 
 from .files import atomic_output
 from ..core.algebra.timebase import ns_to_seconds
+from ..core.campaign.ranking import Board
 from ..core.campaign.summary import CampaignSummary, nees_mean_bounds
 from ..core.errors import import_extra
 from ..core.estimators.attitude import AlgorithmResult
@@ -302,4 +304,61 @@ def draw_bands(summary: CampaignSummary, title: str) -> Any:
         axes[1].grid(True, which='both', alpha=0.35)
         axes[1].legend(fontsize='small', loc='best')
     axes[-1].set_xlabel('t, s')
+    return figure
+
+
+# --- quat_ref leaderboard: a campaign's estimators ranked.
+
+def draw_leaderboard(boards: Sequence[Board], estimators: Sequence[str], durations: int,
+                     metric: str, title: str) -> Any:
+    """
+    Return the figure: a panel per motion, each estimator's mean and spread per condition.
+
+    Each estimator is a marker at its mean over the seeds with a bar of one standard
+    deviation, log scale, the conditions (grade, timing, duration) along x; a mean of 0 (exact
+    data) is not drawn on the log scale.
+
+    :param boards: the boards, in the campaign's order.
+    :param estimators: the estimators, in the legend's order (the campaign's).
+    :param durations: the campaign's number of durations (:meth:`Board.condition`).
+    :param metric: the ranked metric's name.
+    :param title: the figure's title.
+    """
+    motions = list(dict.fromkeys(board.motion for board in boards))
+    conditions = list(dict.fromkeys(board.condition(durations) for board in boards))
+    columns = min(2, len(motions))
+    rows = -(-len(motions) // columns)
+    figure = new_figure(6.0 * columns, 3.6 * rows + 1.0)
+    panels = list(figure.subplots(rows, columns, squeeze=False).flat)
+    width = 0.8 / max(len(estimators), 1)
+    markers = 'osD^v<>Ph*X'
+    for panel, motion in zip(panels, motions):
+        for index, estimator in enumerate(estimators):
+            points = [(position + (index - (len(estimators) - 1) / 2) * width, standing)
+                      for position, condition in enumerate(conditions)
+                      for board in boards
+                      if board.motion == motion and board.condition(durations) == condition
+                      for standing in board.standings if standing.estimator == estimator
+                      and standing.mean > 0.0]
+            if not points:
+                continue
+            spread = numpy.array([0.0 if not numpy.isfinite(s.std) else s.std
+                                  for _, s in points])
+            means = numpy.array([s.mean for _, s in points])
+            low = numpy.minimum(spread, means * 0.999)  # a log axis takes no bar below zero
+            panel.errorbar([x for x, _ in points], means, yerr=[low, spread],
+                           fmt=markers[index % len(markers)], color=f'C{index % 10}',
+                           markersize=4, capsize=2, linewidth=0.8, label=estimator)
+        panel.set_yscale('log')
+        panel.set_xticks(range(len(conditions)), conditions)
+        panel.set_xlim(-0.5, len(conditions) - 0.5)
+        panel.set_title(motion, fontsize=10)
+        panel.set_ylabel(f'{metric}, rad')
+        panel.grid(True, which='both', axis='y', alpha=0.35)
+    for panel in panels[len(motions):]:
+        panel.set_visible(False)
+    handles, labels = figure.axes[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc='outside lower center', ncol=min(len(labels), 9),
+                  fontsize='small')
+    figure.suptitle(title)
     return figure
