@@ -354,7 +354,7 @@ def draw_leaderboard(boards: Sequence[Board], estimators: Sequence[str], duratio
         panel.set_xlim(-0.5, len(conditions) - 0.5)
         panel.set_title(motion, fontsize=10)
         panel.set_ylabel(f'{metric}, rad')
-        panel.grid(True, which='both', axis='y', alpha=0.35)
+        panel.grid(True, axis='y', alpha=0.35)
     for panel in panels[len(motions):]:
         panel.set_visible(False)
     handles, labels = figure.axes[0].get_legend_handles_labels()
