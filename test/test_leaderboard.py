@@ -5,10 +5,10 @@ A reduced copy of examples/leaderboard.yaml (two motions, three seeds of 1 s) is
 its pages rendered twice are byte-identical (the PNG too), and every cell of every board is
 recomputed here from the run results of runs.csv (mean, standard deviation, Student-t interval
 from scipy.stats, median) and the ranking checked against them. The committed
-docs/leaderboard.md is checked against the committed campaign file on one motion of it
-(paper_fig1_2, every grade, estimator and seed, as the campaign runs them): its section and
-its row of the winners are rendered again byte for byte, with the documented command's
-header. Bad inputs are refused with one line each.
+docs/leaderboard.md is checked against the committed campaign file on the paper's four cases
+(every grade, estimator and seed, as the campaign runs them): their sections and their rows of
+the winners are rendered again byte for byte, with the documented command's header. Bad
+inputs are refused with one line each.
 """
 
 import csv
@@ -28,8 +28,9 @@ REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLE = os.path.join(REPOSITORY, 'examples', 'leaderboard.yaml')
 NOTES = os.path.join(REPOSITORY, 'examples', 'leaderboard_notes.md')
 COMMITTED = os.path.join(REPOSITORY, 'docs', 'leaderboard.md')
-#: The motion of the committed campaign whose rows are rendered again (its runs are short).
-RERUN_MOTION = 'paper_fig1_2'
+#: The motions of the committed campaign whose rows are rendered again: the paper's four cases
+#: (200 ticks a run: 20 s of the campaign's 2 minutes).
+RERUN_MOTIONS = ('paper_fig1_2', 'paper_fig3_4', 'paper_fig5_6', 'paper_fig7_8')
 #: The commands docs/leaderboard.md gives, as its first lines show them.
 COMMANDS = ['quat_ref montecarlo examples/leaderboard.yaml --out leaderboard_results',
             'quat_ref leaderboard examples/leaderboard.yaml --results leaderboard_results '
@@ -134,6 +135,14 @@ def expected_board(rows: list) -> list:
     return ranked
 
 
+def same_spread(shown: list, expected: list) -> bool:
+    """Return whether a row's std and interval are the expected ones to their digits."""
+    mean = float(expected[2])
+    pairs = [(shown[3], expected[3]), *zip(shown[4].split(' .. '), expected[4].split(' .. '))]
+    return all(abs(float(a) - float(b)) <= 1e-12 * mean + 5e-3 * abs(float(b))
+               for a, b in pairs)
+
+
 def test_rendered_twice_the_pages_and_the_plot_are_the_same_bytes(small, tmp_path, monkeypatch):
     """The same results, rendered again to the same paths: md, html and png identical."""
     campaign, results = small
@@ -160,7 +169,10 @@ def test_every_cell_is_the_runs_statistics_recomputed_here(small, tmp_path):
     for (motion, grade), rows in found.items():
         board_runs = [run for run in runs if run['motion'] == motion and run['grade'] == grade]
         assert len(board_runs) == 27
-        assert rows == expected_board(board_runs), (motion, grade)
+        expected = expected_board(board_runs)
+        # The spread of equal values is 0 here and numpy's rounding, 1e-16 of the mean, there.
+        assert [same_spread(row, want) for row, want in zip(rows, expected)] == [True] * 9
+        assert [row[:3] + row[5:] for row in rows] == [row[:3] + row[5:] for row in expected]
     # The winners' table names each board's first places, with their mean.
     for (motion, grade), rows in found.items():
         winners = ', '.join(f'**{row[1]}**' for row in rows if row[0].endswith('★'))
@@ -206,17 +218,17 @@ def test_the_html_page_is_well_formed_and_self_contained(small, tmp_path):
 
 def test_the_committed_leaderboard_is_what_the_committed_campaign_gives(tmp_path,
                                                                         monkeypatch):
-    """paper_fig1_2's runs of examples/leaderboard.yaml: its section and row, byte for byte."""
+    """The paper's cases of examples/leaderboard.yaml: their sections and rows, byte for byte."""
     document = example_document()
     document['motions'] = [entry for entry in document['motions']
-                           if motion_name(entry) == RERUN_MOTION]
-    assert len(document['motions']) == 1
+                           if motion_name(entry) in RERUN_MOTIONS]
+    assert [motion_name(entry) for entry in document['motions']] == list(RERUN_MOTIONS)
     for folder in ('examples', 'config', 'docs'):
         os.makedirs(tmp_path / folder)
     (tmp_path / 'examples' / 'leaderboard.yaml').write_text(yaml.safe_dump(document))
     shutil.copy(NOTES, tmp_path / 'examples')
-    shutil.copy(os.path.join(REPOSITORY, 'config', f'{RERUN_MOTION}.yaml'),
-                tmp_path / 'config')
+    for motion in RERUN_MOTIONS:
+        shutil.copy(os.path.join(REPOSITORY, 'config', f'{motion}.yaml'), tmp_path / 'config')
     monkeypatch.chdir(tmp_path)
     montecarlo('examples/leaderboard.yaml', 'leaderboard_results')
     assert main(COMMANDS[1].split()[1:]) == 0
@@ -226,9 +238,10 @@ def test_the_committed_leaderboard_is_what_the_committed_campaign_gives(tmp_path
     header = committed[:committed.index('## Winners')]
     assert rendered.startswith(header)
     assert header.splitlines()[4:7] == ['```sh', *COMMANDS]
-    assert section(rendered, RERUN_MOTION) == section(committed, RERUN_MOTION)
-    row = next(line for line in rendered.splitlines() if line.startswith(f'| {RERUN_MOTION} |'))
-    assert row in committed.splitlines()
+    for motion in RERUN_MOTIONS:
+        assert section(rendered, motion) == section(committed, motion)
+        row = next(line for line in rendered.splitlines() if line.startswith(f'| {motion} |'))
+        assert row in committed.splitlines()
 
 
 def section(markdown: str, motion: str) -> str:
@@ -291,6 +304,10 @@ def test_no_output_an_existing_output_and_bad_notes_are_refused(small, tmp_path,
     campaign, results = small
     assert refused(capsys, [campaign, '--results', results]) == (
         'quat_ref leaderboard: error: nothing to write: give --markdown, --html or --plot')
+    assert refused(capsys, [campaign, '--results', results, '--markdown',
+                            str(tmp_path / 'b'), '--html', str(tmp_path / 'b')]) == (
+        'quat_ref leaderboard: error: --markdown, --html and --plot name the same file: give '
+        'each its own')
     existing = tmp_path / 'there.md'
     existing.write_text('kept')
     with pytest.raises(SystemExit) as stop:

@@ -70,8 +70,13 @@ def run(args: argparse.Namespace) -> int:
     """
     from ..formats.leaderboard_pages import Leaderboard, markdown, page_html
 
-    if not any(getattr(args, output) for output in OUTPUTS):
+    paths = [os.path.abspath(getattr(args, output)) for output in OUTPUTS
+             if getattr(args, output)]
+    if not paths:
         raise CommandError('nothing to write: give --markdown, --html or --plot')
+    if len(set(paths)) < len(paths):
+        raise CommandError('--markdown, --html and --plot name the same file: give each its '
+                           'own')
     if args.plot:
         from ..formats.figures import require_matplotlib
 
