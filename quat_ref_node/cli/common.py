@@ -1,24 +1,29 @@
-"""Shared by the subcommands: model options, configuration, outputs, time span, progress."""
+"""Shared by the subcommands: options, configuration, outputs, time span, progress, campaigns."""
 
 import argparse
 import os
 import re
 import sys
 import time
-from typing import Any, Dict, FrozenSet, IO, List, Optional, Tuple
+from typing import Any, Dict, FrozenSet, IO, List, Optional, Tuple, TYPE_CHECKING
 
 from . import CommandError
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import quoted
 from ..core.motion.models import model_parameter_names, MODELS
 from ..parameters import (ERROR_PARAMETERS, FAULT_PARAMETERS, FRONT_END_PARAMETERS, GyroConfig,
-                          ignored_parameters, read_params_file, resolve, SPECS,
-                          TIMING_PARAMETERS)
+                          ignored_parameters, NAVIGATION_PARAMETERS, read_params_file, read_yaml,
+                          resolve, SPECS, TIMING_PARAMETERS, VIBRATION_PARAMETERS)
+
+if TYPE_CHECKING:  # the campaign's modules are imported by the commands that read one
+    from ..core.campaign.runs import Campaign
 
 #: The sensor-error terms: every error row but the model's name and the seed.
 #: The most ticks a command computes and holds at once (the curves of quat_ref plot, the errors
 #: of quat_ref allan, about 60 bytes a tick): a few seconds of work; more are refused.
 MAX_TICKS = 10_000_000
+#: Largest campaign file read, bytes.
+MAX_CAMPAIGN_BYTES = 1 << 20
 ERROR_TERMS = tuple(spec for spec in ERROR_PARAMETERS
                     if spec.name not in ('error_model', 'error_seed'))
 
@@ -357,3 +362,31 @@ class Progress:
         if self.shown:
             self.stream.write('\n')
             self.stream.flush()
+
+
+# --- campaigns: quat_ref montecarlo runs them, quat_ref leaderboard ranks their results.
+
+def load_campaign(path: str) -> 'Campaign':
+    """
+    Read and validate a campaign file; nothing runs when an entry is wrong.
+
+    :param path: the YAML file.
+    :raises CampaignError: naming the file (and the line of a YAML error or a key given
+        twice) or the entry.
+    """
+    from ..core.campaign.campaign_file import parse_campaign
+    from ..core.campaign.runs import CampaignError
+
+    document = read_yaml(path, 'campaign file', CampaignError, MAX_CAMPAIGN_BYTES, rcl=False)
+    return parse_campaign(document, os.path.dirname(os.path.abspath(path)),
+                          lambda params, node: read_params_file(params, node).values, resolve,
+                          [row.name for row in NAVIGATION_PARAMETERS + VIBRATION_PARAMETERS])
+
+
+def default_results_folder(campaign: str) -> str:
+    """
+    Return the results folder of a campaign without ``--out``: its name, plus ``_results``.
+
+    :param campaign: the campaign file.
+    """
+    return os.path.splitext(os.path.basename(campaign))[0] + '_results'

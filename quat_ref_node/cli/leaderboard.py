@@ -8,8 +8,7 @@ import sys
 from typing import List, Optional, Tuple, TYPE_CHECKING
 
 from . import CommandError, EXIT_STATUS
-from .common import add_output_option
-from .montecarlo import default_results_folder, load_campaign
+from .common import add_output_option, default_results_folder, load_campaign
 from ..core.campaign.ranking import DEFAULT_RANKING_METRIC, rank_boards, RANKING_METRICS
 from ..core.campaign.runs import RunGrid, RunResult
 from ..core.campaign.summary import CampaignSummary

@@ -7,19 +7,14 @@ import time
 from typing import Any, Callable, Dict, List, Tuple
 
 from . import CommandError, EXIT_STATUS
-from .common import add_output_option, Progress
-from ..core.campaign.campaign_file import MAX_RUNS, parse_campaign
-from ..core.campaign.runs import (Campaign, CampaignError, RunGrid, RunResult, RunSpec,
-                                  TIMING_FIELD)
+from .common import add_output_option, default_results_folder, load_campaign, Progress
+from ..core.campaign.campaign_file import MAX_RUNS
+from ..core.campaign.runs import RunGrid, RunResult, RunSpec, TIMING_FIELD
 from ..core.campaign.summary import CampaignSummary, group_fields, student_quantile
 from ..core.errors import import_extra
 from ..formats.files import file_name
-from ..parameters import (NAVIGATION_PARAMETERS, read_params_file, read_yaml, resolve,
-                          VIBRATION_PARAMETERS)
 from ..runner import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT, SMALL_CAMPAIGN_TICKS
 
-#: Largest campaign file read, bytes.
-MAX_CAMPAIGN_BYTES = 1 << 20
 #: Largest campaign run without --max-runs: a typo in a seed range should ask first.
 DEFAULT_MAX_RUNS = 100_000
 #: Most ticks of all the runs together without --max-ticks: hours of one worker (1e5 to 1e6
@@ -97,29 +92,6 @@ def require_campaign_extras(args: argparse.Namespace) -> None:
         from ..formats.figures import require_matplotlib
 
         require_matplotlib('--plot')
-
-
-def load_campaign(path: str) -> Campaign:
-    """
-    Read and validate a campaign file; nothing runs when an entry is wrong.
-
-    :param path: the YAML file.
-    :raises CampaignError: naming the file (and the line of a YAML error or a key given
-        twice) or the entry.
-    """
-    document = read_yaml(path, 'campaign file', CampaignError, MAX_CAMPAIGN_BYTES, rcl=False)
-    return parse_campaign(document, os.path.dirname(os.path.abspath(path)),
-                          lambda params, node: read_params_file(params, node).values, resolve,
-                          [row.name for row in NAVIGATION_PARAMETERS + VIBRATION_PARAMETERS])
-
-
-def default_results_folder(campaign: str) -> str:
-    """
-    Return the results folder of a campaign without ``--out``: its name, plus ``_results``.
-
-    :param campaign: the campaign file.
-    """
-    return os.path.splitext(os.path.basename(campaign))[0] + '_results'
 
 
 def run(args: argparse.Namespace) -> int:
