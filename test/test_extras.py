@@ -76,6 +76,7 @@ def test_the_blocker_blocks_what_it_names_only(tmp_path):
     ('plots', 'matplotlib', ['bench', '--duration', '1', '--plot', 'bench.png']),
     ('plots', 'matplotlib', ['evaluate', 'no_bag', '--estimate', '/imu', '--plot', 'e.png']),
     ('plots', 'matplotlib', ['montecarlo', CAMPAIGN, '--format', 'csv', '--plot', 'mc.png']),
+    ('plots', 'matplotlib', ['leaderboard', CAMPAIGN, '--plot', 'board.png']),
     ('campaigns', 'pyarrow', ['montecarlo', CAMPAIGN]),
     ('estimators', 'vqf', ['estimate', 'no_bag', '--estimator', 'vqf', '--out', 'new_bag']),
     ('campaigns', 'distributed', ['montecarlo', CAMPAIGN, '--format', 'csv',
