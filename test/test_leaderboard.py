@@ -179,6 +179,29 @@ def test_every_cell_is_the_runs_statistics_recomputed_here(small, tmp_path):
         assert f'{winners} {rows[0][2]}' in text
 
 
+def test_another_metric_ranks_by_its_mean_and_is_not_repeated(small, tmp_path):
+    """--metric yaw_rms_rad: each board sorted by the runs' yaw RMS mean, one yaw column."""
+    campaign, results = small
+    board = str(tmp_path / 'yaw.md')
+    assert main(['leaderboard', campaign, '--results', results, '--metric', 'yaw_rms_rad',
+                 '--markdown', board]) == 0
+    with open(board, encoding='utf-8') as stream:
+        text = stream.read()
+    assert ('| rank | estimator | yaw_rms_rad mean | std over seeds | 95 % CI of the mean | '
+            'median | tilt_rms_rad mean | runs |') in text
+    with open(os.path.join(results, 'runs.csv'), newline='', encoding='utf-8') as stream:
+        runs = list(csv.DictReader(stream))
+    for (motion, grade), rows in boards(text).items():
+        means = {}
+        for run in runs:
+            if run['motion'] == motion and run['grade'] == grade:
+                means.setdefault(run['estimator'], []).append(float(run['yaw_rms_rad']))
+        order = sorted(means, key=lambda name: (float(sig(statistics.fmean(means[name]))),
+                                                name))
+        assert [row[1] for row in rows] == order
+        assert [row[2] for row in rows] == [sig(statistics.fmean(means[n])) for n in order]
+
+
 def test_the_html_page_is_well_formed_and_self_contained(small, tmp_path):
     """Every element closed in order, one style inline, no script and no outside address."""
     campaign, results = small

@@ -85,26 +85,34 @@ def interval(standing: Standing) -> str:
     return f'{number(standing.ci_low)} .. {number(standing.ci_high)}'
 
 
+#: The split columns besides the ranked metric's: each is left out when it is the one ranked.
+SPLITS = ('tilt_rms_rad', 'yaw_rms_rad')
+
+
 def columns(metric: str) -> Tuple[str, ...]:
     """
     Return the headings of a board's table.
 
     :param metric: the ranked metric's name.
     """
-    return ('rank', 'estimator', f'{metric} mean', 'std over seeds', '95 % CI of the mean',
-            'median', 'tilt_rms_rad mean', 'yaw_rms_rad mean', 'runs')
+    return (('rank', 'estimator', f'{metric} mean', 'std over seeds', '95 % CI of the mean',
+             'median') + tuple(f'{split} mean' for split in SPLITS if split != metric)
+            + ('runs',))
 
 
-def cells(standing: Standing) -> Tuple[str, ...]:
+def cells(standing: Standing, metric: str) -> Tuple[str, ...]:
     """
     Return a standing's cells, in the order of :func:`columns`.
 
     :param standing: the standing.
+    :param metric: the ranked metric's name.
     """
     rank = f'{standing.rank} {WINNER_MARK}' if standing.winner else str(standing.rank)
-    return (rank, standing.estimator, number(standing.mean), number(standing.std),
-            interval(standing), number(standing.median), number(standing.tilt_rms),
-            number(standing.yaw_rms), str(standing.runs))
+    splits = {'tilt_rms_rad': standing.tilt_rms, 'yaw_rms_rad': standing.yaw_rms}
+    return ((rank, standing.estimator, number(standing.mean), number(standing.std),
+             interval(standing), number(standing.median))
+            + tuple(number(splits[split]) for split in SPLITS if split != metric)
+            + (str(standing.runs),))
 
 
 def motions(board: Leaderboard) -> List[str]:
@@ -180,7 +188,7 @@ def markdown(page: Leaderboard) -> str:
             lines += [f'### {motion} / {board.condition(page.durations)}', '',
                       '| ' + ' | '.join(heads) + ' |', '|' + ' --- |' * len(heads)]
             for standing in board.standings:
-                row_cells = [_md(cell) for cell in cells(standing)]
+                row_cells = [_md(cell) for cell in cells(standing, page.metric)]
                 if standing.winner:
                     row_cells = [f'**{cell}**' for cell in row_cells]
                 lines.append('| ' + ' | '.join(row_cells) + ' |')
@@ -291,7 +299,7 @@ def page_html(page: Leaderboard) -> str:
             out += [f'<h3>{html.escape(motion)} / '
                     f'{html.escape(board.condition(page.durations))}</h3>',
                     '<table>', '<thead>', _row(heads, 'th'), '</thead>', '<tbody>']
-            out += [_row(cells(s), 'td', 'winner' if s.winner else None)
+            out += [_row(cells(s, page.metric), 'td', 'winner' if s.winner else None)
                     for s in board.standings]
             out += ['</tbody>', '</table>']
     out += ['</body>', '</html>', '']
