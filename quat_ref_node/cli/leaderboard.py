@@ -86,8 +86,8 @@ def run(args: argparse.Namespace) -> int:
     summary = CampaignSummary(_stored_results(campaign.runs, folder, args.campaign))
     boards = tuple(rank_boards(summary, campaign.runs, args.metric))
     durations = len(campaign.runs.durations)
-    name = os.path.splitext(file_name(args.campaign))[0]
-    page = Leaderboard(title=f'Leaderboard: {name}', commands=_commands(args, folder),
+    name = file_name(args.campaign)
+    page = Leaderboard(title=f'Leaderboard of {name}', commands=_commands(args, folder),
                        notes=notes, metric=args.metric, boards=boards, durations=durations)
     if args.markdown:
         _write_text(args.markdown, markdown(_with_plot(page, args.plot, args.markdown)))
