@@ -12,7 +12,9 @@ Imported by the tests that use a browser; not a test module itself.
 """
 
 import base64
+import ctypes
 from dataclasses import dataclass, field
+import errno
 import fcntl
 import functools
 import http.server
@@ -20,6 +22,8 @@ import json
 import os
 import select
 import signal
+import socket
+import struct
 import threading
 import time
 from typing import Callable, Dict, List, Optional
@@ -90,6 +94,40 @@ class PageVisit:
     requests: List[Request] = field(default_factory=list)
     #: The JavaScript exceptions the page threw.
     exceptions: List[str] = field(default_factory=list)
+
+
+#: unshare(2)'s flags: a network namespace of one's own, and (for one who is not root) a user
+#: namespace in which one is, to be allowed to make it.
+CLONE_NEWNET = 0x40000000
+CLONE_NEWUSER = 0x10000000
+#: ioctl(2) requests on an interface's flags, and the flag that brings it up.
+SIOCGIFFLAGS, SIOCSIFFLAGS, IFF_UP = 0x8913, 0x8914, 0x1
+
+
+def loopback_only_network() -> None:
+    """
+    Move this process into a network namespace of its own, whose one interface, lo, is up.
+
+    Nothing started after it can send a packet to any address but this namespace's loopback
+    ones: the browser then reaches the loopback server and nothing else, whatever it tries.
+
+    :raises OSError: if the kernel refuses the namespace.
+    """
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.unshare(CLONE_NEWNET) != 0:
+        if ctypes.get_errno() != errno.EPERM:
+            raise OSError(ctypes.get_errno(), 'unshare(CLONE_NEWNET)')
+        uid, gid = os.getuid(), os.getgid()
+        if libc.unshare(CLONE_NEWUSER | CLONE_NEWNET) != 0:
+            raise OSError(ctypes.get_errno(), 'unshare(CLONE_NEWUSER | CLONE_NEWNET)')
+        for name, text in (('setgroups', 'deny'), ('uid_map', f'0 {uid} 1'),
+                           ('gid_map', f'0 {gid} 1')):
+            with open(f'/proc/self/{name}', 'w', encoding='ascii') as stream:
+                stream.write(text)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        request = struct.pack('16sH14s', b'lo', 0, b'')
+        flags = struct.unpack('16sH14s', fcntl.ioctl(probe, SIOCGIFFLAGS, request))[1]
+        fcntl.ioctl(probe, SIOCSIFFLAGS, struct.pack('16sH14s', b'lo', flags | IFF_UP, b''))
 
 
 class SiteServer:

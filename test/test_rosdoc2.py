@@ -13,7 +13,9 @@ and no request goes to another host. Links to other hosts are listed, not follow
 
 import glob
 import os
+import pickle
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -35,6 +37,10 @@ BUILD_TIMEOUT_S = 600
 PROBLEM_MARKS = ('WARNING:', 'ERROR:', 'CRITICAL:', 'SEVERE:')
 #: How tools/build_docs.py's last line starts, before the landing page's path.
 LANDING_PAGE_LINE = 'The documentation: '
+#: The bound on one crawl of the site, s (it takes about 40 s).
+BROWSE_TIMEOUT_S = 900
+#: The file in the browser's folder that the crawling child leaves its crawl in.
+CRAWL_FILE = 'crawl.pickle'
 #: How to install the browser, where it is missing.
 CHROMIUM_MISSING = ('the documentation check needs Chromium, which is not installed: as root, '
                     'apt-get update && apt-get install -y chromium (make test does it)')
@@ -118,6 +124,8 @@ class Crawl:
         self.external: Set[str] = set()
         #: Files inside the site that are not pages (page sources), and their HTTP status.
         self.files: Dict[str, int] = {}
+        #: The network interfaces the browser had (its namespace's).
+        self.interfaces: List[str] = []
 
 
 def file_status(url: str) -> int:
@@ -161,21 +169,46 @@ def crawl_site(tab: site_browser.Tab, origin: str) -> Crawl:
 
 def browse(root: str, folder: str, screenshot: bool = False) -> Crawl:
     """
-    Crawl the site in ``root`` in headless Chromium, served on 127.0.0.1.
+    Crawl the site in ``root`` in headless Chromium, in a child with a network of its own.
+
+    The child (this module run as a script) moves into a network namespace whose only
+    interface is loopback (:func:`site_browser.loopback_only_network`) before it starts the
+    server and the browser, so no request can reach another address; it hands the crawl back
+    pickled.
 
     :param root: the site's folder, with its ``index.html``.
     :param folder: a new folder for the browser's profile and log (and the screenshot).
     :param screenshot: also save the landing page as ``index.png`` in ``folder``.
     """
-    executable = shutil.which('chromium')
-    if executable is None:
+    if shutil.which('chromium') is None:
         pytest.fail(CHROMIUM_MISSING)
+    os.makedirs(folder, exist_ok=True)
+    environment = dict(os.environ)
+    environment['PYTHONPATH'] = os.pathsep.join(
+        [os.path.dirname(os.path.abspath(__file__)), environment.get('PYTHONPATH', '')])
+    child = subprocess.run([sys.executable, os.path.abspath(__file__), root, folder,
+                            'screenshot' if screenshot else ''], capture_output=True, text=True,
+                           env=environment, timeout=BROWSE_TIMEOUT_S)
+    assert child.returncode == 0, child_report(child)
+    with open(os.path.join(folder, CRAWL_FILE), 'rb') as stream:
+        return pickle.load(stream)
+
+
+def browse_here(root: str, folder: str, screenshot: bool) -> Crawl:
+    """
+    Crawl the site in ``root`` in headless Chromium, served on 127.0.0.1, in this process.
+
+    :param root: the site's folder, with its ``index.html``.
+    :param folder: a folder for the browser's profile and log (and the screenshot).
+    :param screenshot: also save the landing page as ``index.png`` in ``folder``.
+    """
     server = site_browser.SiteServer(root)
-    browser = site_browser.Browser(executable, os.path.join(folder, 'profile'),
+    browser = site_browser.Browser(shutil.which('chromium'), os.path.join(folder, 'profile'),
                                    os.path.join(folder, 'chromium.log'))
     try:
         tab = site_browser.Tab(browser)
         crawl = crawl_site(tab, server.origin)
+        crawl.interfaces = [name for _, name in socket.if_nameindex()]
         if screenshot:
             tab.visit(f'{server.origin}/index.html')
             tab.screenshot(os.path.join(folder, 'index.png'))
@@ -264,6 +297,8 @@ def test_the_crawl_reached_every_guide_and_api_page(crawl):
 
 def test_no_request_leaves_the_loopback_server(crawl, site_problems):
     """Pages load only from the loopback server; links elsewhere are listed, not followed."""
+    # The browser's network namespace has no interface but loopback: nothing else is reachable.
+    assert crawl.interfaces == ['lo']
     assert site_problems['requests to other hosts'] == []
     print('not followed (other hosts):\n' + '\n'.join(sorted(crawl.external)))
     assert crawl.external and all(
@@ -309,3 +344,13 @@ def test_a_broken_link_a_missing_image_and_a_request_elsewhere_are_caught(tmp_pa
     assert [(url, len(exceptions)) for url, exceptions in found['exceptions']] == [(index, 1)]
     assert 'thrown by the page' in found['exceptions'][0][1][0]
     assert crawl.external == {'https://example.invalid/'}
+
+
+if __name__ == '__main__':
+    # The crawling child of browse(): ROOT FOLDER [screenshot].
+    site_browser.loopback_only_network()
+    import test_rosdoc2  # the crawl's classes under their module's name, for the parent
+
+    crawled = test_rosdoc2.browse_here(sys.argv[1], sys.argv[2], sys.argv[3] == 'screenshot')
+    with open(os.path.join(sys.argv[2], CRAWL_FILE), 'wb') as output:
+        pickle.dump(crawled, output)
