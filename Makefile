@@ -53,7 +53,7 @@ $(TEST_STAMP): $(EXTRAS_STAMP) requirements-test.txt
 	@# test/test_rosdoc2.py checks the documentation site in a real browser: Debian's
 	@# Chromium (CI runs as root; elsewhere, install it as root the same way).
 	@command -v chromium > /dev/null || { echo 'Installing Chromium (apt-get install chromium)...'; \
-	  apt-get update -q > /dev/null && apt-get install -y -q chromium > /dev/null; } || \
+	  apt-get update -q > /dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium > /dev/null; } || \
 	  { echo 'error: $(CHROMIUM_HELP)'; exit 1; }
 	@# The tests start hundreds of interpreters: where PYTHONDONTWRITEBYTECODE is set, each
 	@# compiled numpy, scipy and rclpy from source again (a campaign's start took 7.6 s, not
