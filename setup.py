@@ -50,6 +50,7 @@ setup(
             'quat_ref = quat_ref_node.cli:main',
             'virtual_gyro = quat_ref_node.nodes.virtual_gyro_main:main',
             'truth_monitor = quat_ref_node.nodes.truth_monitor:main',
+            'estimator = quat_ref_node.nodes.estimator:main',
         ],
     },
 )

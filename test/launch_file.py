@@ -1,12 +1,15 @@
 """
-Reading launch/virtual_gyro.launch.xml without the ROS launch packages (not installable here).
+Reading the package's launch files without the ROS launch packages (not installable here).
 
 :data:`GRAMMAR` is the part of the ROS 2 launch XML frontend (Jazzy) that a package's launch
 file uses, written from the ``parse`` methods of ``launch`` (``arg``, ``group``, ``let``,
 ``include``, ``set_env``, ``executable``, conditions) and ``launch_ros`` (``node``, ``param``,
 ``remap``, ``push-ros-namespace``, ``set_parameter``, ``set_remap``): for each element, the
 attributes it reads and the child elements it accepts. :func:`node_commands` evaluates the two
-substitutions the file uses and builds each node's command line as ``launch_ros`` does:
+substitutions the files use, follows ``<include>`` (the included file's arguments take the
+values of the including file's launch configurations of the same name, command-line ones
+too, then the include's ``<arg>`` values, as ``launch`` sets them) and builds each node's
+command line as ``launch_ros`` does:
 ``--ros-args``, the node name and namespace, then one ``--params-file`` per parameter source in
 order (the parameters of ``set_parameter`` first, as a ``/**`` file; consecutive ``name`` /
 ``value`` params as one ``/**`` file, each value typed by YAML; a ``from`` file as it is).
@@ -15,6 +18,7 @@ order (the parameters of ``set_parameter`` first, as a ``/**`` file; consecutive
 
 import os
 import re
+import sys
 from typing import Dict, List, Mapping, Optional, Tuple
 import xml.etree.ElementTree as ElementTree
 
@@ -33,6 +37,8 @@ GRAMMAR: Dict[str, Tuple[set, set]] = {
     'group': ({'scoped', 'forwarding'} | CONDITIONS, ACTIONS | {'keep'}),
     'keep': ({'name', 'value'}, set()),
     'include': ({'file'} | CONDITIONS, {'arg'}),
+    # An <arg> inside an <include> gives the included file an argument's value.
+    'include/arg': ({'name', 'value'}, set()),
     'push-ros-namespace': ({'namespace'} | CONDITIONS, set()),
     'set_parameter': ({'name', 'value'} | CONDITIONS, set()),
     'set_remap': ({'from', 'to'} | CONDITIONS, set()),
@@ -65,8 +71,9 @@ def grammar_errors(root: ElementTree.Element) -> List[str]:
     if root.tag != 'launch':
         errors.append(f'root element <{root.tag}>, expected <launch>')
 
-    def visit(element: ElementTree.Element) -> None:
-        attributes, children = GRAMMAR.get(element.tag, (set(), set()))
+    def visit(element: ElementTree.Element, parent: str = '') -> None:
+        attributes, children = GRAMMAR.get(f'{parent}/{element.tag}',
+                                           GRAMMAR.get(element.tag, (set(), set())))
         if element.tag not in GRAMMAR:
             errors.append(f'unknown element <{element.tag}>')
         errors.extend(f'<{element.tag}> has no attribute {name!r}'
@@ -80,14 +87,15 @@ def grammar_errors(root: ElementTree.Element) -> List[str]:
         for child in element:
             if child.tag not in children:
                 errors.append(f'<{child.tag}> is not allowed in <{element.tag}>')
-            visit(child)
+            visit(child, element.tag)
     visit(root)
     return errors
 
 
 def arguments(root: ElementTree.Element) -> Dict[str, ElementTree.Element]:
-    """Return the declared <arg> elements of the launch file by name."""
-    return {arg.get('name'): arg for arg in root.iter('arg')}
+    """Return the declared <arg> elements of the launch file by name (not an include's)."""
+    given = {arg for include in root.iter('include') for arg in include.iter('arg')}
+    return {arg.get('name'): arg for arg in root.iter('arg') if arg not in given}
 
 
 #: Where an argument is a parameter's value: ``(executable, parameter)``, executable None for every
@@ -139,7 +147,12 @@ def substitute(text: str, values: Mapping[str, str], share: str) -> str:
 
 def launch_values(root: ElementTree.Element, given: Mapping[str, str],
                   share: str) -> Dict[str, str]:
-    """Return every argument's value: ``given`` ones, else the defaults; checks choices."""
+    """Return every argument's value: ``given`` ones, else the defaults; checks choices.
+
+    :param root: the parsed launch file.
+    :param given: the values given (names the file does not declare are not used).
+    :param share: the package's share folder.
+    """
     values: Dict[str, str] = {}
     for name, arg in arguments(root).items():
         value = given.get(name)
@@ -148,7 +161,6 @@ def launch_values(root: ElementTree.Element, given: Mapping[str, str],
         choices = [choice.get('value') for choice in arg.iter('choice')]
         assert not choices or value in choices, (name, value, choices)
         values[name] = value
-    assert set(given) <= set(values), set(given) - set(values)
     return values
 
 
@@ -177,21 +189,36 @@ def node_commands(root: ElementTree.Element, given: Mapping[str, str], share: st
     Return ``(package, executable, ros arguments)`` of every node the launch starts.
 
     :param root: the parsed launch file.
-    :param given: the ``name:=value`` launch arguments given on the command line.
+    :param given: the ``name:=value`` launch arguments given on the command line (arguments
+        of the included files too).
     :param share: the package's share folder (what find-pkg-share returns).
     :param folder: where the generated params files go.
     """
-    values = launch_values(root, given, share)
-    commands = []
+    commands: List[Tuple[str, str, List[str]]] = []
+    declared: set = set()
     serial = [0]
 
-    def run(element: ElementTree.Element, namespace: str,
+    def run_file(file_root: ElementTree.Element, given_here: Mapping[str, str],
+                 namespace: str, global_parameters: Dict[str, object]) -> None:
+        values = launch_values(file_root, given_here, share)
+        declared.update(values)
+        run(file_root, values, namespace, global_parameters)
+
+    def run(element: ElementTree.Element, values: Dict[str, str], namespace: str,
             global_parameters: Dict[str, object]) -> None:
         for child in element:
             if not _condition(child, values, share):
                 continue
             if child.tag == 'group':
-                run(child, namespace, dict(global_parameters))
+                run(child, values, namespace, dict(global_parameters))
+            elif child.tag == 'include':
+                included = parse(substitute(child.get('file'), values, share))
+                # Launch configurations are the context's: the command line's, the including
+                # file's, then the include's own <arg> values.
+                forwarded = {**given, **values, **{
+                    arg.get('name'): substitute(arg.get('value'), values, share)
+                    for arg in child.iter('arg')}}
+                run_file(included, forwarded, namespace, global_parameters)
             elif child.tag == 'push-ros-namespace':
                 pushed = substitute(child.get('namespace'), values, share)
                 namespace = pushed if pushed.startswith('/') else namespace + '/' + pushed
@@ -202,7 +229,8 @@ def node_commands(root: ElementTree.Element, given: Mapping[str, str], share: st
             elif child.tag == 'node':
                 commands.append(_node_command(child, namespace, global_parameters, values,
                                               share, folder, serial))
-    run(root, '', {})
+    run_file(root, given, '', {})
+    assert set(given) <= declared, set(given) - declared
     return commands
 
 
@@ -235,3 +263,36 @@ def _node_command(node: ElementTree.Element, namespace: str,
         arguments_ += ['-r', substitute(remap.get('from'), values, share) + ':='
                        + substitute(remap.get('to'), values, share)]
     return node.get('pkg'), substitute(node.get('exec'), values, share), arguments_
+
+
+#: A console script of setup.py: ``name = module:function``.
+CONSOLE_SCRIPT = re.compile(r"'(\w+) = ([\w.]+):(\w+)'")
+
+
+def executable_command(executable: str, repository: str) -> List[str]:
+    """
+    Return the command that runs a console script of ``repository``'s setup.py from its code.
+
+    The interpreter is this one; the caller puts ``repository`` first on PYTHONPATH
+    (:func:`checkout_environment`), so that the checkout's own code runs, not an installed copy.
+
+    :param executable: the console script, e.g. ``estimator``.
+    :param repository: the checkout.
+    """
+    with open(os.path.join(repository, 'setup.py'), encoding='utf-8') as stream:
+        scripts = {name: (module, function)
+                   for name, module, function in CONSOLE_SCRIPT.findall(stream.read())}
+    module, function = scripts[executable]
+    return [sys.executable, '-c', f'import sys; sys.argv[0] = {executable!r}; '
+            f'from {module} import {function}; sys.exit({function}())']
+
+
+def checkout_environment(repository: str, **variables: str) -> Dict[str, str]:
+    """
+    Return this process's environment with ``repository`` first on PYTHONPATH.
+
+    :param repository: the checkout.
+    :param variables: further variables to set.
+    """
+    path = os.pathsep.join([repository] + [p for p in [os.environ.get('PYTHONPATH')] if p])
+    return dict(os.environ, PYTHONPATH=path, **variables)

@@ -1,51 +1,61 @@
 """
-launch/virtual_gyro.launch.xml: valid launch XML, documented arguments, commands the nodes take.
+The launch files: valid launch XML, documented arguments, commands the nodes take.
+
+launch/virtual_gyro.launch.xml starts the virtual gyro (and truth_monitor); launch/used_by.launch.xml
+includes it with truth_monitor on the output of an estimator node, the used-by loop.
 
 ros2 launch itself is not installable here (test_colcon_build checks the installed copy), so
 the file is read as the launch XML frontend reads it (:mod:`launch_file`): every element and
 attribute is one that frontend defines, every argument is declared with a description and used,
 every argument that sets a node parameter is named as it and has its default and choices (so
 the launch cannot drift from the parameter tables), and the command line each node gets (as
-launch_ros builds it) starts that node without a warning, with the defaults and with every
-argument changed.
+launch_ros builds it, run from this checkout's code) starts that node without a warning,
+with the defaults and with every argument changed.
 """
 
 import os
 import signal
 import subprocess
-import sys
 import time
 
 from child_process import child_report
 import launch_file
-from quat_ref_node.nodes import truth_monitor
+import pytest
+from quat_ref_node.nodes import estimator, truth_monitor
 from quat_ref_node.parameters import PARAMETERS, ParameterSpec, ROS_NODE_PARAMETERS, SPECS
 import yaml
 
 REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LAUNCH_FILE = os.path.join(REPOSITORY, 'launch', 'virtual_gyro.launch.xml')
-BIN = os.path.dirname(sys.executable)
+USED_BY = os.path.join(REPOSITORY, 'launch', 'used_by.launch.xml')
 DECLARED = {
     'virtual_gyro': {spec.name for spec in PARAMETERS} | set(ROS_NODE_PARAMETERS),
     'truth_monitor': set(truth_monitor.SPECS) | set(ROS_NODE_PARAMETERS),
+    'estimator': set(estimator.SPECS) | set(ROS_NODE_PARAMETERS),
 }
 #: Every argument changed from its default.
 CHANGED = {'namespace': 'sim', 'clock_mode': 'sim', 'rate_multiplier': '0.0',
            'use_sim_time': 'true', 'truth_monitor': 'true', 'estimate_topic': '/ekf/pose',
            'estimate_type': 'pose_stamped',
            'params_file': os.path.join(REPOSITORY, 'config', 'paper_fig5_6.yaml')}
+#: used_by.launch.xml's own arguments changed, and those of virtual_gyro.launch.xml it passes on.
+USED_BY_CHANGED = {'estimator': 'madgwick', 'namespace': 'loop', 'clock_mode': 'sim',
+                   'rate_multiplier': '0.0', 'use_sim_time': 'true',
+                   'params_file': os.path.join(REPOSITORY, 'config', 'paper_fig5_6.yaml')}
 TIMEOUT_S = 120
 #: The arguments that set no node parameter: the params file, the namespace, the monitor's start.
 LAUNCH_ONLY = {'params_file', 'namespace', 'truth_monitor'}
 #: The tables of the parameters an argument may set: each node's, and for a <set_parameter>
 #: (every node) rclpy's own use_sim_time, which rclpy declares false.
 TABLES = {'virtual_gyro': SPECS, 'truth_monitor': truth_monitor.SPECS,
+          'estimator': estimator.SPECS,
           None: {'use_sim_time': ParameterSpec('use_sim_time', False, 'Follow /clock.')}}
 
 
-def test_only_elements_and_attributes_of_the_launch_xml_grammar():
+@pytest.mark.parametrize('path', [LAUNCH_FILE, USED_BY])
+def test_only_elements_and_attributes_of_the_launch_xml_grammar(path):
     """No unknown element, attribute, child or substitution (ros2 launch would refuse it)."""
-    assert launch_file.grammar_errors(launch_file.parse(LAUNCH_FILE)) == []
+    assert launch_file.grammar_errors(launch_file.parse(path)) == []
 
 
 def test_the_grammar_check_can_fail(tmp_path):
@@ -58,6 +68,9 @@ def test_the_grammar_check_can_fail(tmp_path):
                       '<rosparam> is not allowed in <node>', 'unknown element <rosparam>',
                       "<arg> has no attribute 'value'",
                       "unknown substitution $(find ...) in '$(find p)'"]
+    path.write_text('<launch><include file="f"><arg name="a" default="1"/></include></launch>')
+    assert launch_file.grammar_errors(launch_file.parse(str(path))) == [
+        "<arg> has no attribute 'default'"]
 
 
 def test_every_argument_is_documented_used_and_named_in_the_brief():
@@ -76,22 +89,65 @@ def test_every_argument_is_documented_used_and_named_in_the_brief():
     assert used == set(declared)
 
 
-def test_node_parameters_are_ones_the_nodes_declare(tmp_path):
+def test_used_by_arguments_are_documented_and_used():
+    """used_by.launch.xml's own arguments: the estimator and the namespace, each described."""
+    root = launch_file.parse(USED_BY)
+    declared = launch_file.arguments(root)
+    assert set(declared) == {'estimator', 'namespace'}
+    for name, arg in declared.items():
+        assert len(arg.get('description', '').split()) >= 4, name
+    with open(USED_BY, encoding='utf-8') as stream:
+        text = stream.read()
+    assert {argument.strip() for kind, argument in launch_file.SUBSTITUTION.findall(text)
+            if kind == 'var'} == set(declared)
+    included = launch_file.arguments(launch_file.parse(LAUNCH_FILE))
+    assert set(USED_BY_CHANGED) == set(declared) | (set(included) - {
+        'truth_monitor', 'estimate_topic', 'estimate_type'})
+
+
+def launched_parameters(arguments, folder):
+    """Return the parameters of the params files the launch wrote for one node, merged."""
+    found = {}
+    for index, word in enumerate(arguments):
+        if word == '--params-file' and arguments[index + 1].startswith(str(folder)):
+            with open(arguments[index + 1], encoding='utf-8') as stream:
+                found.update(yaml.safe_load(stream)['/**']['ros__parameters'])
+    return found
+
+
+@pytest.mark.parametrize('path, cases', [
+    (LAUNCH_FILE, [({}, ['virtual_gyro']), (CHANGED, ['virtual_gyro', 'truth_monitor'])]),
+    (USED_BY, [(given, ['virtual_gyro', 'truth_monitor', 'estimator'])
+               for given in ({}, USED_BY_CHANGED)])])
+def test_node_parameters_are_ones_the_nodes_declare(tmp_path, path, cases):
     """Every <param name> and set_parameter is a parameter of the node it reaches."""
-    root = launch_file.parse(LAUNCH_FILE)
-    for given in ({}, CHANGED):
+    root = launch_file.parse(path)
+    for given, executables in cases:
         commands = launch_file.node_commands(root, given, REPOSITORY, str(tmp_path))
-        assert [(pkg, executable) for pkg, executable, _ in commands] == (
-            [('quat_ref_node', 'virtual_gyro')]
-            + [('quat_ref_node', 'truth_monitor')] * (given == CHANGED))
+        assert [(pkg, executable) for pkg, executable, _ in commands] == [
+            ('quat_ref_node', executable) for executable in executables]
         for _, executable, arguments in commands:
-            files = [arguments[i + 1] for i, word in enumerate(arguments)
-                     if word == '--params-file']
-            for path in files:
-                if path.startswith(str(tmp_path)):
-                    with open(path, encoding='utf-8') as stream:
-                        names = set(yaml.safe_load(stream)['/**']['ros__parameters'])
-                    assert names <= DECLARED[executable], names - DECLARED[executable]
+            names = set(launched_parameters(arguments, tmp_path))
+            assert names <= DECLARED[executable], names - DECLARED[executable]
+
+
+@pytest.mark.parametrize('given', [{}, USED_BY_CHANGED])
+def test_used_by_scores_the_estimators_output_in_one_namespace(tmp_path, given):
+    """truth_monitor reads the estimator's output_topic as imu; all three share the namespace."""
+    commands = launch_file.node_commands(launch_file.parse(USED_BY), given, REPOSITORY,
+                                         str(tmp_path))
+    parameters = {executable: launched_parameters(arguments, tmp_path)
+                  for _, executable, arguments in commands}
+    assert parameters['truth_monitor']['estimate_topic'] == (
+        estimator.SPECS['output_topic'].default)
+    assert parameters['truth_monitor']['estimate_type'] == 'imu'
+    assert parameters['estimator']['estimator'] == given.get('estimator', 'vqf')
+    namespaces = {executable: [word for word in arguments if word.startswith('__ns:=')]
+                  for _, executable, arguments in commands}
+    wanted = ['__ns:=/loop'] if given else []
+    assert namespaces == dict.fromkeys(['virtual_gyro', 'truth_monitor', 'estimator'], wanted)
+    assert parameters['virtual_gyro'].get('clock_mode', 'wall') == given.get('clock_mode',
+                                                                             'wall')
 
 
 def default_drift(root, tables=TABLES):
@@ -131,12 +187,15 @@ def default_drift(root, tables=TABLES):
     return drift
 
 
-def test_arguments_have_the_defaults_and_choices_of_the_parameters_they_set():
-    """clock_mode, rate_multiplier, use_sim_time, estimate_topic and estimate_type do."""
-    root = launch_file.parse(LAUNCH_FILE)
+@pytest.mark.parametrize('path, arguments', [
+    (LAUNCH_FILE, {'clock_mode', 'rate_multiplier', 'use_sim_time', 'estimate_topic',
+                   'estimate_type'}),
+    (USED_BY, {'estimator'})])
+def test_arguments_have_the_defaults_and_choices_of_the_parameters_they_set(path, arguments):
+    """Each argument that sets a node parameter has its default and choices."""
+    root = launch_file.parse(path)
     assert default_drift(root) == []
-    assert set(launch_file.parameters_set(root)[0]) == {
-        'clock_mode', 'rate_multiplier', 'use_sim_time', 'estimate_topic', 'estimate_type'}
+    assert set(launch_file.parameters_set(root)[0]) == arguments
 
 
 def test_the_default_check_can_fail(tmp_path):
@@ -179,21 +238,29 @@ def run_until_first_log_line(command, environment, cwd):
     return process, first + rest
 
 
-def test_the_nodes_start_from_the_command_lines_the_launch_builds(tmp_path):
+@pytest.mark.parametrize('path, cases', [
+    (LAUNCH_FILE, [({}, ['[virtual_gyro]: three_frequency', 'wall clock']),
+                   (CHANGED, ['[sim.virtual_gyro]: three_frequency(k1=0.048',
+                              'sim time on /clock, as fast as possible',
+                              '[sim.truth_monitor]: comparing /ekf/pose (pose_stamped'])]),
+    (USED_BY, [({}, ['[virtual_gyro]: three_frequency', '[truth_monitor]: comparing '
+                     '/estimate/imu (imu', '[estimator]: vqf (vqf ']),
+               (USED_BY_CHANGED, ['[loop.virtual_gyro]: three_frequency(k1=0.048',
+                                  '[loop.truth_monitor]: comparing /loop/estimate/imu (imu',
+                                  '[loop.estimator]: madgwick (ahrs ',
+                                  '/loop/imu/data_raw -> /loop/estimate/imu'])])])
+def test_the_nodes_start_from_the_command_lines_the_launch_builds(tmp_path, path, cases):
     """Defaults, then every argument changed: each node starts, says what it does, no warning."""
-    root = launch_file.parse(LAUNCH_FILE)
-    environment = dict(os.environ)
-    cases = [({}, ['[virtual_gyro]: three_frequency', 'wall clock']),
-             (CHANGED, ['[sim.virtual_gyro]: three_frequency(k1=0.048',
-                        'sim time on /clock, as fast as possible',
-                        '[sim.truth_monitor]: comparing /ekf/pose (pose_stamped'])]
+    root = launch_file.parse(path)
+    environment = launch_file.checkout_environment(REPOSITORY)
     for given, expected in cases:
         outputs = []
         for _, executable, arguments in launch_file.node_commands(root, given, REPOSITORY,
                                                                   str(tmp_path)):
             started = time.monotonic()
             process, output = run_until_first_log_line(
-                [os.path.join(BIN, executable), *arguments], environment, tmp_path)
+                launch_file.executable_command(executable, REPOSITORY) + arguments,
+                environment, tmp_path)
             assert process.returncode == 0, child_report(process, output)
             assert 'WARN' not in output and 'ERROR' not in output, output
             assert time.monotonic() - started < TIMEOUT_S

@@ -33,7 +33,8 @@ from quat_ref_node.core.errors import ParameterError
 from quat_ref_node.core.motion.description import ModelDescription
 from quat_ref_node.core.motion.ticks import compute_block
 from quat_ref_node.formats.ros_conversion import ns_from_time, time_from_ns
-from quat_ref_node.nodes.truth_monitor import PublicationGaps, ThrottledWarnings, TruthMonitor
+from quat_ref_node.nodes.node_support import ThrottledWarnings
+from quat_ref_node.nodes.truth_monitor import PublicationGaps, TruthMonitor
 from quat_ref_node.nodes.virtual_gyro import VirtualGyro
 from quat_ref_node.parameters import resolve
 from rclpy.executors import SingleThreadedExecutor

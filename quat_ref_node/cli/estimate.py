@@ -4,13 +4,11 @@ import argparse
 import importlib.metadata
 import json
 
-import numpy
-
 from . import CommandError, EXIT_STATUS
 from .common import add_output_option
-from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import import_extra
-from ..core.estimators.library_adapters import ACCEL_TIMINGS, ADAPTERS, EXTRA
+from ..core.estimators.library_adapters import (ACCEL_TIMINGS, ADAPTERS, EXTRA,
+                                                setup_from_description)
 from ..formats.topics import TOPICS
 
 
@@ -65,7 +63,6 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed arguments.
     """
-    from ..core.scoring.truth import truth_from_model
     from ..formats import bags, ros_conversion
 
     factory, package = ADAPTERS[args.estimator]
@@ -94,11 +91,8 @@ def run(args: argparse.Namespace) -> int:
             columns = reader.columns(imu, [('angular_velocity',), ('linear_acceleration',)])
             rates = columns.values[('angular_velocity',)]
             forces = columns.values[('linear_acceleration',)]
-            setup = {'initial_attitude': truth_from_model(description)(
-                         numpy.array([description.t0_ns]))[0],
-                     'dt_ns': description.dt_ns, 'dt': ns_to_seconds(description.dt_ns),
-                     'gravity': description.gravity or None, 'options': options}
-            quaternions = factory(setup).on_rates(rates, forces)
+            quaternions = factory(setup_from_description(description, options)).on_rates(
+                rates, forces)
             provenance = json.dumps({'estimator': args.estimator, 'library': package,
                                      'version': importlib.metadata.version(package),
                                      'options': options, 'imu_topic': imu.name},

@@ -226,6 +226,42 @@ def serialized_imu_estimates(stamps_ns: NDArray[numpy.int64], quaternions: NDArr
         'linear_acceleration': forces, 'linear_acceleration_covariance': COVARIANCE_UNKNOWN})
 
 
+def serialized_imu_estimate(stamp_ns: int, quaternion: NDArray[numpy.float64],
+                            rate: NDArray[numpy.float64], force: NDArray[numpy.float64],
+                            frame_id: str) -> bytes:
+    """
+    Return the CDR bytes of one estimate of :func:`serialized_imu_estimates` (the live node's).
+
+    :param stamp_ns: the input message's stamp, ns.
+    :param quaternion: the estimate, scalar first.
+    :param rate: the input's angular velocity, rad/s.
+    :param force: the input's linear acceleration, m/s^2.
+    :param frame_id: the input's frame.
+    """
+    return serialized_imu_estimates(numpy.array([stamp_ns], dtype=numpy.int64),
+                                    numpy.asarray(quaternion, dtype=float)[None, :],
+                                    numpy.asarray(rate, dtype=float)[None, :],
+                                    numpy.asarray(force, dtype=float)[None, :],
+                                    frame_id)[0].tobytes()
+
+
+#: A measured IMU message's stamp (ns), frame, mean rate (rad/s) and mean force (m/s^2).
+ImuReading = Tuple[int, str, NDArray[numpy.float64], NDArray[numpy.float64]]
+
+
+def imu_reading(message: object) -> ImuReading:
+    """
+    Return the stamp, frame, angular velocity and linear acceleration of a sensor_msgs/Imu.
+
+    The values are returned as given, unchecked (the estimator node checks them).
+
+    :param message: the message (rclpy or rosbags).
+    """
+    return (ns_from_time(message.header.stamp), str(message.header.frame_id),
+            numpy.array(field_values(message, ('angular_velocity',)), dtype=float),
+            numpy.array(field_values(message, ('linear_acceleration',)), dtype=float))
+
+
 def serialized_imu(block: TickBlock, frame_id: str) -> NDArray[numpy.uint8]:
     """
     Return the rows of the exact sensor_msgs/Imu of each tick of ``block`` (no sensor errors).

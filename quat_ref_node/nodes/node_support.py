@@ -10,22 +10,26 @@ shortens the wait.
 """
 
 import argparse
+from collections import Counter
 import contextlib
 import textwrap
 import threading
+import time
 from types import TracebackType
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Type
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Type
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              InvalidTopicNameException)
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
+from rclpy.validate_topic_name import validate_topic_name
 
 from .. import __version__
 from ..core.diagnostics import PERIOD_S
@@ -103,6 +107,60 @@ def declare_table(node: Node, specs: Sequence[ParameterSpec]) -> Dict[str, Any]:
             node.declare_parameter(spec.name, spec.default, ParameterDescriptor(
                 description=spec.description, read_only=True, dynamic_typing=True))
     return {spec.name: node.get_parameter(spec.name).value for spec in specs}
+
+
+def require_topic_name(name: str, value: str) -> str:
+    """
+    Return ``value`` if rclpy accepts it as a topic name, or raise :class:`ParameterError`.
+
+    :param name: the parameter's name.
+    :param value: the candidate topic name.
+    """
+    try:
+        validate_topic_name(value)
+    except InvalidTopicNameException as error:
+        raise ParameterError(name, value, 'a valid ROS topic name ('
+                             + str(error).splitlines()[0].rstrip(':') + ')') from None
+    return value
+
+
+class ThrottledWarnings:
+    """Log the first warning of each kind, then at most one per period, saying how many."""
+
+    def __init__(self, warn: Callable[[str], Any], period_s: float,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        """
+        Start with nothing logged.
+
+        :param warn: logs one warning, e.g. a node logger's ``warning``.
+        :param period_s: the shortest time between two warnings of one kind, s.
+        :param clock: the time, s (a steady clock).
+        """
+        self._warn = warn
+        self.period_s = period_s
+        self._clock = clock
+        #: Per kind: when it was last logged and how many were held back since.
+        self._kinds: Dict[str, Tuple[float, int]] = {}
+        #: Per kind: how many warnings were logged.
+        self.logged: Counter[str] = Counter()
+
+    def warn(self, kind: str, text: str) -> None:
+        """
+        Log ``text`` unless a warning of ``kind`` was logged less than a period ago.
+
+        :param kind: what went wrong, e.g. the name of a refused field.
+        :param text: the warning.
+        """
+        now = self._clock()
+        last, held = self._kinds.get(kind, (None, 0))
+        if last is not None and now - last < self.period_s:
+            self._kinds[kind] = (last, held + 1)
+            return
+        if held:
+            text += f' ({held} more like it in the last {now - last:.0f} s)'
+        self._warn(text)
+        self._kinds[kind] = (now, 0)
+        self.logged[kind] += 1
 
 
 def parameter_help(specs: Sequence[ParameterSpec]) -> List[str]:

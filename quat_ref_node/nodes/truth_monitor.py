@@ -43,17 +43,16 @@ from geometry_msgs.msg import Vector3Stamped
 import numpy
 from numpy.typing import NDArray
 import rclpy
-from rclpy.exceptions import InvalidTopicNameException
 from rclpy.executors import SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rclpy.validate_topic_name import validate_topic_name
 from std_msgs.msg import Float64, String
 
 from .node_support import (create_diagnostics, declare_table, LATCHED, parameter_help,
-                           parse_node_arguments, shutdown_ends_spinning)
+                           parse_node_arguments, require_topic_name, shutdown_ends_spinning,
+                           ThrottledWarnings)
 from .. import __version__
 from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns, span_seconds_to_ns
 from ..core.diagnostics import monitor_status, MonitorSettings, MonitorSnapshot
@@ -154,45 +153,6 @@ def no_translation_truth(
     :param stamps_ns: the stamps.
     """
     return numpy.full((len(stamps_ns), 3), numpy.nan), numpy.full((len(stamps_ns), 3), numpy.nan)
-
-
-class ThrottledWarnings:
-    """Log the first warning of each kind, then at most one per period, saying how many."""
-
-    def __init__(self, warn: Callable[[str], Any], period_s: float,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        """
-        Start with nothing logged.
-
-        :param warn: logs one warning, e.g. a node logger's ``warning``.
-        :param period_s: the shortest time between two warnings of one kind, s.
-        :param clock: the time, s (a steady clock).
-        """
-        self._warn = warn
-        self.period_s = period_s
-        self._clock = clock
-        #: Per kind: when it was last logged and how many were held back since.
-        self._kinds: Dict[str, Tuple[float, int]] = {}
-        #: Per kind: how many warnings were logged.
-        self.logged: Counter[str] = Counter()
-
-    def warn(self, kind: str, text: str) -> None:
-        """
-        Log ``text`` unless a warning of ``kind`` was logged less than a period ago.
-
-        :param kind: what went wrong, e.g. the name of a refused field.
-        :param text: the warning.
-        """
-        now = self._clock()
-        last, held = self._kinds.get(kind, (None, 0))
-        if last is not None and now - last < self.period_s:
-            self._kinds[kind] = (last, held + 1)
-            return
-        if held:
-            text += f' ({held} more like it in the last {now - last:.0f} s)'
-        self._warn(text)
-        self._kinds[kind] = (now, 0)
-        self.logged[kind] += 1
 
 
 class PublicationGaps:
@@ -324,12 +284,7 @@ class TruthMonitor(Node):
                                  '-1 without an alignment (align:=initial or align:=yaw)')
         if -1.0 < values['align_at_s'] < 0.0:
             raise ParameterError('align_at_s', values['align_at_s'], '-1, or 0 to 1e6 s')
-        try:
-            validate_topic_name(values['estimate_topic'])
-        except InvalidTopicNameException as error:
-            raise ParameterError('estimate_topic', values['estimate_topic'],
-                                 'a valid ROS topic name (' + str(error).splitlines()[0].rstrip(
-                                     ':') + ')') from None
+        require_topic_name('estimate_topic', values['estimate_topic'])
         return values
 
     def _new_tracker(self, truth: Callable[[NDArray[numpy.int64]], NDArray[numpy.float64]],

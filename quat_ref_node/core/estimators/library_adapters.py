@@ -29,7 +29,10 @@ from typing import Any, Callable, Dict, Optional, Tuple
 import numpy
 from numpy.typing import NDArray
 
+from ..algebra.timebase import ns_to_seconds
 from ..errors import import_extra, ParameterError
+from ..motion.description import ModelDescription
+from ..scoring.truth import truth_from_model
 
 Array = NDArray[numpy.float64]
 
@@ -135,6 +138,24 @@ class LibraryStep:
         """
         return self.on_rates(dtheta / self.dt,
                              numpy.zeros_like(dtheta) if dv is None else dv / self.dt)
+
+
+def setup_from_description(description: ModelDescription,
+                           options: Dict[str, Any]) -> Dict[str, Any]:
+    """
+    Return the setup of a filter run on a recorded or live stream of ``description``'s model.
+
+    The filter starts at the true attitude at t0 and runs at the model's tick; its gravity is
+    the model's (None when it is not modelled), as ``quat_ref estimate`` and the
+    ``estimator`` node start it.
+
+    :param description: the model description (``/quat_ref/model``).
+    :param options: the filter's options (docs/estimators.md).
+    """
+    return {'initial_attitude': truth_from_model(description)(
+                numpy.array([description.t0_ns]))[0],
+            'dt_ns': description.dt_ns, 'dt': ns_to_seconds(description.dt_ns),
+            'gravity': description.gravity or None, 'options': options}
 
 
 def _common(setup: Dict[str, Any], name: str) -> Tuple[float, Array, Dict[str, Any], str]:
