@@ -147,7 +147,8 @@ def substitute(text: str, values: Mapping[str, str], share: str) -> str:
 
 def launch_values(root: ElementTree.Element, given: Mapping[str, str],
                   share: str) -> Dict[str, str]:
-    """Return every argument's value: ``given`` ones, else the defaults; checks choices.
+    """
+    Return every argument's value: ``given`` ones, else the defaults; checks choices.
 
     :param root: the parsed launch file.
     :param given: the values given (names the file does not declare are not used).

@@ -1,8 +1,9 @@
 """
 The launch files: valid launch XML, documented arguments, commands the nodes take.
 
-launch/virtual_gyro.launch.xml starts the virtual gyro (and truth_monitor); launch/used_by.launch.xml
-includes it with truth_monitor on the output of an estimator node, the used-by loop.
+launch/virtual_gyro.launch.xml starts the virtual gyro (and truth_monitor);
+launch/used_by.launch.xml includes it with truth_monitor on the output of an estimator node, the
+used-by loop.
 
 ros2 launch itself is not installable here (test_colcon_build checks the installed copy), so
 the file is read as the launch XML frontend reads it (:mod:`launch_file`): every element and

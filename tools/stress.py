@@ -26,7 +26,7 @@ REPOSITORY = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: The test modules that start ROS nodes or processes, in the order pytest runs them.
 PROCESS_MODULES = (
     'test_bag_node.py', 'test_bag_signals.py', 'test_cli_robustness_signals.py',
-    'test_front_end_node.py',
+    'test_estimator_node.py', 'test_front_end_node.py',
     'test_launch.py', 'test_montecarlo_engines.py', 'test_montecarlo_scheduler.py',
     'test_montecarlo_signals.py', 'test_montecarlo_stops.py', 'test_montecarlo_timings.py',
     'test_navigation_node.py', 'test_readme_echo_imu.py', 'test_sensor_errors_node.py',

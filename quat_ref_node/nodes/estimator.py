@@ -76,13 +76,14 @@ def options_object(name: str, value: Any) -> Dict[str, Any]:
         raise ParameterError(name, value, OPTIONS_RULE)
     return options
 
+
 #: The estimator's one declarative parameter table.
 PARAMETERS: Tuple[ParameterSpec, ...] = (
     ParameterSpec('estimator', 'vqf', 'The library filter (docs/estimators.md): ' + ', '.join(
         f'{name} ({package})' for name, (_, package) in ADAPTERS.items()) + '.',
         choices=tuple(ADAPTERS)),
     ParameterSpec('options', '{}', "The filter's options, a JSON object: its library's keyword "
-                  "parameters and accel_timing (" + ' or '.join(ACCEL_TIMINGS) + ', default '
+                  'parameters and accel_timing (' + ' or '.join(ACCEL_TIMINGS) + ', default '
                   'paired), as quat_ref estimate --options; on the command line quote it as a '
                   'string: -p \'options:="{\\"tauAcc\\": 1.0}"\'.', check=options_object,
                   rule=OPTIONS_RULE),
@@ -143,10 +144,12 @@ class Estimator(Node):
             else ReliabilityPolicy.BEST_EFFORT))
         imu_class = ros_conversion.message_class(TOPICS['imu'][1])
         self.publisher = self.create_publisher(imu_class, self.settings['output_topic'], stream)
-        self.model_subscription = self.create_subscription(
-            String, self.settings['model_topic'], self._on_model, LATCHED)
+        # The IMU first: an executor takes ready messages in this order, so IMU messages that
+        # came before the model are held, not estimated after it (deterministic holding).
         self.imu_subscription = self.create_subscription(
             imu_class, self.settings['input_topic'], self._on_imu, stream)
+        self.model_subscription = self.create_subscription(
+            String, self.settings['model_topic'], self._on_model, LATCHED)
 
     def _on_model(self, message: String) -> None:
         try:
@@ -204,10 +207,11 @@ class Estimator(Node):
             reason = 'backwards'
         else:
             quaternion = self.step.on_rates(rate[None, :], force[None, :])[0]
-            self.publisher.publish(ros_conversion.serialized_imu_estimate(
-                stamp_ns, quaternion, rate, force, frame_id))
+            # Counted before it goes out: a Ctrl-C right after the publish would skip the count.
             self.last_stamp_ns = stamp_ns
             self.estimated += 1
+            self.publisher.publish(ros_conversion.serialized_imu_estimate(
+                stamp_ns, quaternion, rate, force, frame_id))
             return
         self.skipped[reason] += 1
         self.warnings.warn(reason, f'skipped an IMU message on {self.imu_subscription.topic_name}'
