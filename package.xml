@@ -40,12 +40,12 @@
        dask, distributed and pyarrow have no rosdep key, install them with pip (pip install
        "dask[distributed]" bokeh pyarrow; requirements-extras.txt pins the versions); without
        Dask it uses a process pool, without pyarrow give it format csv -->
-  <!-- the 'estimators' extra: the library filters of campaigns and quat_ref estimate
-       (docs/estimators.md); rosdep installs ahrs with pip; vqf, imufusion and gtsam's Python
-       wheel have no rosdep key (Jazzy's gtsam is the C++ library): install them with pip
+  <!-- the 'estimators' extra: the library filters of campaigns, quat_ref estimate and the
+       estimator node (docs/estimators.md); rosdep installs ahrs with pip; vqf, imufusion and
+       gtsam's Python wheel have no rosdep key (Jazzy's gtsam is the C++ library): install them with pip
        (pip install vqf imufusion gtsam; requirements-extras.txt pins the versions) -->
   <exec_depend>python3-ahrs-pip</exec_depend>
-  <!-- ros2 launch quat_ref_node virtual_gyro.launch.xml -->
+  <!-- ros2 launch quat_ref_node virtual_gyro.launch.xml (or used_by.launch.xml) -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>launch_xml</exec_depend>

@@ -1,8 +1,8 @@
 """
 ``colcon build`` and ``colcon test`` of the package, as on a ROS 2 install.
 
-The installed executables run, and the installed launch file names only what the install
-holds (its nodes' executables, its params file).
+The installed executables run, and the installed launch files name only what the install
+holds (its nodes' executables, its params file, the launch file the used-by loop includes).
 """
 
 import glob
@@ -38,7 +38,7 @@ def test_colcon_build_installs_a_runnable_virtual_gyro(tmp_path):
     prefix = tmp_path / 'install' / 'quat_ref_node'
     executable = prefix / 'lib' / 'quat_ref_node' / 'virtual_gyro'
     assert os.access(executable, os.X_OK)
-    for other in ('truth_monitor', 'quat_ref'):  # ros2 run finds them there too
+    for other in ('truth_monitor', 'estimator', 'quat_ref'):  # ros2 run finds them there too
         assert os.access(prefix / 'lib' / 'quat_ref_node' / other, os.X_OK), other
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
             / 'quat_ref_node').is_file()
@@ -62,6 +62,14 @@ def test_colcon_build_installs_a_runnable_virtual_gyro(tmp_path):
             if word == '--params-file':
                 assert os.path.isfile(arguments[index + 1]), arguments[index + 1]
     assert str(installed_config / 'quat_ref.yaml') in commands[0][2]
+    # The used-by loop includes the installed virtual_gyro.launch.xml (find-pkg-share).
+    installed_loop = share / 'launch' / 'used_by.launch.xml'
+    with open(os.path.join(REPOSITORY, 'launch', 'used_by.launch.xml'), 'rb') as source:
+        assert installed_loop.read_bytes() == source.read()
+    loop = launch_file.node_commands(launch_file.parse(str(installed_loop)), {}, str(share),
+                                     str(tmp_path))
+    assert [name for _, name, _ in loop] == ['virtual_gyro', 'truth_monitor', 'estimator']
+    assert all(os.access(prefix / 'lib' / package / name, os.X_OK) for package, name, _ in loop)
 
     # As "source install/setup.sh" would: the installed package comes first on the path.
     site_packages = glob.glob(str(prefix / 'lib' / 'python3*' / 'site-packages'))
@@ -80,6 +88,10 @@ def test_colcon_build_installs_a_runnable_virtual_gyro(tmp_path):
     shown = subprocess.run([str(executable), '--help'], cwd=tmp_path, env=environment,
                            capture_output=True, text=True, timeout=TIMEOUT_S)
     assert shown.returncode == 0 and 'wait_for_subscribers' in shown.stdout
+    shown = subprocess.run([str(prefix / 'lib' / 'quat_ref_node' / 'estimator'), '--help'],
+                           cwd=tmp_path, env=environment, capture_output=True, text=True,
+                           timeout=TIMEOUT_S)
+    assert shown.returncode == 0 and 'output_topic' in shown.stdout, shown.stderr
     run = subprocess.run([str(executable), '--ros-args', '--params-file',
                           str(installed_config / 'quat_ref.yaml'), '-p', 'clock_mode:=sim',
                           '-p', 'rate_multiplier:=0.0', '-p', 'duration:=0.5'],

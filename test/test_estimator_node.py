@@ -437,3 +437,18 @@ def test_help_lists_the_parameters():
     for name in ('estimator', 'options', 'input_topic', 'output_topic', 'model_topic',
                  'used_by.launch.xml'):
         assert name in result.stdout
+
+
+@pytest.mark.parametrize('number', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_it_with_its_counts(processes, number):
+    """Ctrl-C or SIGTERM while it waits for the model: status 0, the summary line, no trace."""
+    stderr = processes.start('estimator', 'estimator', f'/estimator_signal_{int(number)}')
+    assert stderr.wait_until(lambda lines: any('waiting for the model' in line
+                                               for line in lines), 4 * TIMEOUT_S)
+    process = processes.children['estimator'][0]
+    process.send_signal(number)
+    process.wait(timeout=4 * TIMEOUT_S)
+    output = stderr.text(TIMEOUT_S)
+    assert process.returncode == 0, child_report(process, output)
+    assert '0 estimate(s) of vqf' in output and 'no model description' in output, output
+    assert 'Traceback' not in output and 'KeyboardInterrupt' not in output, output
