@@ -29,7 +29,7 @@ from typing import Any, Deque, Dict, Optional, Sequence, Tuple
 
 import numpy
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -37,7 +37,7 @@ from rclpy.task import Future
 from std_msgs.msg import String
 
 from .node_support import (declare_table, LATCHED, parameter_help, parse_node_arguments,
-                           require_topic_name, ThrottledWarnings)
+                           require_topic_name, shutdown_ends_spinning, ThrottledWarnings)
 from ..core.errors import ExtraError, import_extra, ParameterError, quoted
 from ..core.estimators.library_adapters import (ACCEL_TIMINGS, ADAPTERS, EXTRA, LibraryStep,
                                                 setup_from_description)
@@ -266,17 +266,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     node: Optional[Estimator] = None
     status = 0
     try:
-        node = Estimator()
-        logger = rclpy.logging.get_logger(node.get_logger().name)
-        logger.info(f'{node.settings["estimator"]} ({node.package} {node.version}) on '
-                    f'{node.imu_subscription.topic_name} -> {node.publisher.topic_name}; '
-                    f'waiting for the model on {node.model_subscription.topic_name}')
-        rclpy.spin_until_future_complete(node, node.failed)
-        if node.failed.done():
-            logger.error(node.failed.result())
-            status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        # Ctrl-C and SIGTERM (rclpy's handlers) end the spinning with KeyboardInterrupt or
+        # ExternalShutdownException, at any point from here: shutdown_ends_spinning takes both.
+        with shutdown_ends_spinning():
+            node = Estimator()
+            logger = rclpy.logging.get_logger(node.get_logger().name)
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            logger.info(f'{node.settings["estimator"]} ({node.package} {node.version}) on '
+                        f'{node.imu_subscription.topic_name} -> {node.publisher.topic_name}; '
+                        f'waiting for the model on {node.model_subscription.topic_name}')
+            executor.spin_until_future_complete(node.failed)
+            if node.failed.done():
+                logger.error(node.failed.result())
+                status = 2
     except ParameterError as error:
         logger.error(f'{error}. See "estimator --help".')
         status = 2
