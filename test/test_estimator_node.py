@@ -11,7 +11,10 @@ The estimator node as a process: the live used-by loop against the offline one, 
 * Malformed IMU messages (NaN, another frame, stamps going backwards) and a bad model are
   skipped and counted; the node lives on and estimates the next good message. IMU messages
   sent before the model are held and estimated once it arrives.
-* A missing library, bad options and a model without gravity end it with one clear line.
+* Started after the gyro (ticks missed), it starts at the truth of the tick before its first
+  message, not at t0's.
+* A missing library, bad options and a model without gravity end it with one clear line;
+  Ctrl-C and SIGTERM end it with status 0 and its counts.
 """
 
 import json
@@ -20,6 +23,7 @@ import signal
 import subprocess
 
 from child_process import child_report, LineReader
+from geometry_msgs.msg import QuaternionStamped
 import launch_file
 import numpy
 import pytest
@@ -34,6 +38,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_test_domain import domain_id
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
+from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, String
 from test_extras import run_blocked
@@ -452,3 +457,48 @@ def test_a_signal_ends_it_with_its_counts(processes, number):
     assert process.returncode == 0, child_report(process, output)
     assert '0 estimate(s) of vqf' in output and 'no model description' in output, output
     assert 'Traceback' not in output and 'KeyboardInterrupt' not in output, output
+
+
+def test_an_estimator_started_after_the_gyro_starts_at_the_truth_of_its_first_tick(
+        context, processes):
+    """Ticks 1..100 missed: it starts one tick before its first message, not at t0's attitude."""
+    namespace = '/estimator_late'
+    executor = SingleThreadedExecutor(context=context)
+    recorder = Recorder(context, namespace, ('estimate/imu',))
+    truth = {}
+    recorder.create_subscription(
+        QuaternionStamped, 'truth/orientation',
+        lambda m: truth.__setitem__(ns_from_time(m.header.stamp), m.quaternion), RELIABLE)
+    executor.add_node(recorder)
+    try:
+        processes.start('virtual_gyro', 'virtual_gyro', namespace, '--params-file',
+                        os.path.join(REPOSITORY, 'config', 'quat_ref.yaml'), '-p',
+                        'clock_mode:=sim', '-p', 'linger:=0.0')
+        assert spin_until(executor, lambda: recorder.count('imu/data_raw') >= 100,
+                          4 * TIMEOUT_S)
+        processes.start('estimator', 'estimator', namespace)
+
+        def scored():
+            stamps = orientations(recorder.messages['estimate/imu'])[0].tolist()
+            return len(stamps) >= 100 and all(stamp in truth for stamp in stamps)
+        assert spin_until(executor, scored, 4 * TIMEOUT_S)
+        stopped = {key: processes.stop(key) for key in ('estimator', 'virtual_gyro')}
+    finally:
+        executor.remove_node(recorder)
+        recorder.destroy_node()
+        executor.shutdown()
+    process, output = stopped['estimator']
+    assert process.returncode == 0, child_report(process, output)
+    assert 'the filter starts at the true attitude one tick before' in output, output
+    stamps, estimates = orientations(recorder.messages['estimate/imu'][:100])
+    assert stamps[0] > 100 * 10_000_000  # t0 = 0 in sim mode: it joined after tick 100
+
+    def rotation(stamp):
+        return Rotation.from_quat([truth[stamp].x, truth[stamp].y, truth[stamp].z,
+                                   truth[stamp].w])
+    angles = numpy.array([(rotation(stamp).inv() * Rotation.from_quat(q[[1, 2, 3, 0]]))
+                          .magnitude() for stamp, q in zip(stamps, estimates)])
+    # Exact data: VQF's start-up transient only (its accelerometer filter settling), well
+    # below the offset a start at an earlier tick's attitude would carry.
+    missed = (rotation(min(truth)).inv() * rotation(stamps[0] - 10_000_000)).magnitude()
+    assert missed > 5e-3 and angles.max() < 1e-3, (missed, angles.max())

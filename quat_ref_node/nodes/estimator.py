@@ -3,14 +3,16 @@
 
 Subscribes to ``quat_ref/model`` (transient local: the virtual gyro's model description) and to
 the measured IMU (``input_topic``, sensor_msgs/Imu). Once the model has arrived it builds the
-adapter as ``quat_ref estimate`` does (the filter starts at the true attitude at t0 and runs at
-the model's tick, :func:`~quat_ref_node.core.estimators.library_adapters.setup_from_description`)
-and, for each IMU message, runs one step on its rate and force and publishes a sensor_msgs/Imu
-on ``output_topic``: the message's stamp, frame, rate and force, with the estimated
-orientation, as imu_filter_madgwick publishes it (every covariance all zeros: unknown, as
-``quat_ref estimate`` writes it; the adapters give none). IMU messages that arrive before the
-model are held (up to :data:`PENDING_LIMIT`, the oldest dropped and counted beyond) and run,
-in arrival order, once it arrives.
+adapter as ``quat_ref estimate`` does
+(:func:`~quat_ref_node.core.estimators.library_adapters.setup_from_description`: the filter
+starts at the true attitude at t0 and runs at the model's tick; when its first IMU message is
+not tick 1, as when it starts after the gyro, it starts at the true attitude of the tick before
+that message) and, for each IMU message, runs one step on its rate and force and publishes a
+sensor_msgs/Imu on ``output_topic``: the message's stamp, frame, rate and force, with the
+estimated orientation, as imu_filter_madgwick publishes it (every covariance all zeros:
+unknown, as ``quat_ref estimate`` writes it; the adapters give none). IMU messages that arrive
+before the model are held (up to :data:`PENDING_LIMIT`, the oldest dropped and counted beyond)
+and run, in arrival order, once it arrives.
 
 Any node on the ROS domain can publish on its topics, so no message may stop it: an IMU
 message with a non-finite rate or force, another frame than the model's, or a stamp not after
@@ -129,6 +131,8 @@ class Estimator(Node):
         self.failed: Future = Future()
         self.description: Optional[ModelDescription] = None
         self.step: Optional[LibraryStep] = None
+        #: Whether the filter has taken its first IMU message (of this model).
+        self.started = False
         self.last_stamp_ns: Optional[int] = None
         self.pending: Deque[object] = deque()
         self.dropped = 0
@@ -179,6 +183,7 @@ class Estimator(Node):
             self.get_logger().warning('the model description changed (virtual_gyro restarted?):'
                                       ' the filter starts again at its t0')
         self.description, self.step, self.last_stamp_ns = description, step, None
+        self.started = False
         self.get_logger().info(f'model {description.model}, dt = {description.dt_ns} ns, t0 = '
                                f'{description.t0_ns} ns; {len(self.pending)} IMU message(s) '
                                'were waiting for it')
@@ -206,6 +211,8 @@ class Estimator(Node):
         elif self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
             reason = 'backwards'
         else:
+            if not self.started:
+                self._start_at(stamp_ns)
             quaternion = self.step.on_rates(rate[None, :], force[None, :])[0]
             # Counted before it goes out: a Ctrl-C right after the publish would skip the count.
             self.last_stamp_ns = stamp_ns
@@ -216,6 +223,18 @@ class Estimator(Node):
         self.skipped[reason] += 1
         self.warnings.warn(reason, f'skipped an IMU message on {self.imu_subscription.topic_name}'
                            f' stamped {stamp_ns} ns, frame {quoted(frame_id)}: {SKIPS[reason]}')
+
+    def _start_at(self, stamp_ns: int) -> None:
+        """Start the filter at the truth of the tick before its first IMU message."""
+        self.started = True
+        start_ns = stamp_ns - self.description.dt_ns
+        if start_ns != self.description.t0_ns:
+            # It joined late (ticks published before it subscribed): the truth at t0 would
+            # be the attitude of another instant.
+            self.step = self.factory(setup_from_description(
+                self.description, self.settings['options'], start_ns))
+            self.get_logger().info(f'the first IMU message is stamped {stamp_ns} ns, not t0 + '
+                                   'dt: the filter starts at the true attitude one tick before')
 
     def _callback_failed(self, what: str, error: Exception) -> None:
         self.callback_errors += 1

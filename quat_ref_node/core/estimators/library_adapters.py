@@ -140,20 +140,23 @@ class LibraryStep:
                              numpy.zeros_like(dtheta) if dv is None else dv / self.dt)
 
 
-def setup_from_description(description: ModelDescription,
-                           options: Dict[str, Any]) -> Dict[str, Any]:
+def setup_from_description(description: ModelDescription, options: Dict[str, Any],
+                           start_ns: Optional[int] = None) -> Dict[str, Any]:
     """
     Return the setup of a filter run on a recorded or live stream of ``description``'s model.
 
-    The filter starts at the true attitude at t0 and runs at the model's tick; its gravity is
-    the model's (None when it is not modelled), as ``quat_ref estimate`` and the
+    The filter starts at the true attitude at ``start_ns`` and runs at the model's tick; its
+    gravity is the model's (None when it is not modelled), as ``quat_ref estimate`` and the
     ``estimator`` node start it.
 
     :param description: the model description (``/quat_ref/model``).
     :param options: the filter's options (docs/estimators.md).
+    :param start_ns: the instant the first sample fed starts from, ns: t0 (the default) for
+        a stream from tick 1; the tick before the first one received for a filter that joins
+        a stream late.
     """
-    return {'initial_attitude': truth_from_model(description)(
-                numpy.array([description.t0_ns]))[0],
+    start_ns = description.t0_ns if start_ns is None else start_ns
+    return {'initial_attitude': truth_from_model(description)(numpy.array([start_ns]))[0],
             'dt_ns': description.dt_ns, 'dt': ns_to_seconds(description.dt_ns),
             'gravity': description.gravity or None, 'options': options}
 
