@@ -1,24 +1,29 @@
-"""Shared by the subcommands: model options, configuration, outputs, time span, progress."""
+"""Shared by the subcommands: options, configuration, outputs, time span, progress, campaigns."""
 
 import argparse
 import os
 import re
 import sys
 import time
-from typing import Any, Dict, FrozenSet, IO, List, Optional, Tuple
+from typing import Any, Dict, FrozenSet, IO, List, Optional, Tuple, TYPE_CHECKING
 
 from . import CommandError
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import quoted
 from ..core.motion.models import model_parameter_names, MODELS
 from ..parameters import (ERROR_PARAMETERS, FAULT_PARAMETERS, FRONT_END_PARAMETERS, GyroConfig,
-                          ignored_parameters, read_params_file, resolve, SPECS,
-                          TIMING_PARAMETERS)
+                          ignored_parameters, NAVIGATION_PARAMETERS, read_params_file, read_yaml,
+                          resolve, SPECS, TIMING_PARAMETERS, VIBRATION_PARAMETERS)
+
+if TYPE_CHECKING:  # the campaign's modules are imported by the commands that read one
+    from ..core.campaign.runs import Campaign
 
 #: The sensor-error terms: every error row but the model's name and the seed.
 #: The most ticks a command computes and holds at once (the curves of quat_ref plot, the errors
 #: of quat_ref allan, about 60 bytes a tick): a few seconds of work; more are refused.
 MAX_TICKS = 10_000_000
+#: Largest campaign file read, bytes.
+MAX_CAMPAIGN_BYTES = 1 << 20
 ERROR_TERMS = tuple(spec for spec in ERROR_PARAMETERS
                     if spec.name not in ('error_model', 'error_seed'))
 
@@ -248,13 +253,10 @@ def load_config(args: argparse.Namespace,
     return load_configured(args, extra)[0]
 
 
-def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
-                    ) -> Tuple[GyroConfig, FrozenSet[str]]:
+def configured_values(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
+                      ) -> Tuple[Dict[str, Any], List[str]]:
     """
-    Return what :func:`load_config` returns, and the names the params file or options set.
-
-    The names tell a value that was asked for from a default, e.g. gravity: a params file that
-    sets it asks for the specific force as ``--gravity`` does.
+    Return the values the params file and the options set, by name, and the notes on them.
 
     :param args: parsed arguments with the options of :func:`add_config_options`.
     :param extra: further command-line values (e.g. gravity), None entries ignored.
@@ -276,6 +278,21 @@ def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = 
     for name, value in (extra or {}).items():
         if value is not None:
             values[name] = value
+    return values, notes
+
+
+def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
+                    ) -> Tuple[GyroConfig, FrozenSet[str]]:
+    """
+    Return what :func:`load_config` returns, and the names the params file or options set.
+
+    The names tell a value that was asked for from a default, e.g. gravity: a params file that
+    sets it asks for the specific force as ``--gravity`` does.
+
+    :param args: parsed arguments with the options of :func:`add_config_options`.
+    :param extra: further command-line values (e.g. gravity), None entries ignored.
+    """
+    values, notes = configured_values(args, extra)
     config = resolve({name: value for name, value in values.items() if name in SPECS})
     ignored = ignored_parameters(values, config.model_name, SPECS)
     if ignored:
@@ -357,3 +374,31 @@ class Progress:
         if self.shown:
             self.stream.write('\n')
             self.stream.flush()
+
+
+# --- campaigns: quat_ref montecarlo runs them, quat_ref leaderboard ranks their results.
+
+def load_campaign(path: str) -> 'Campaign':
+    """
+    Read and validate a campaign file; nothing runs when an entry is wrong.
+
+    :param path: the YAML file.
+    :raises CampaignError: naming the file (and the line of a YAML error or a key given
+        twice) or the entry.
+    """
+    from ..core.campaign.campaign_file import parse_campaign
+    from ..core.campaign.runs import CampaignError
+
+    document = read_yaml(path, 'campaign file', CampaignError, MAX_CAMPAIGN_BYTES, rcl=False)
+    return parse_campaign(document, os.path.dirname(os.path.abspath(path)),
+                          lambda params, node: read_params_file(params, node).values, resolve,
+                          [row.name for row in NAVIGATION_PARAMETERS + VIBRATION_PARAMETERS])
+
+
+def default_results_folder(campaign: str) -> str:
+    """
+    Return the results folder of a campaign without ``--out``: its name, plus ``_results``.
+
+    :param campaign: the campaign file.
+    """
+    return os.path.splitext(os.path.basename(campaign))[0] + '_results'
