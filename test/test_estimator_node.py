@@ -36,12 +36,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_test_domain import domain_id
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import get_typestore, Stores
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64, String
 from test_extras import run_blocked
+from test_library_adapters import read_topic
 from virtual_gyro_listener import REPOSITORY, spin_until, TIMEOUT_S
 import yaml
 
@@ -149,15 +148,9 @@ def orientations(messages):
 
 def read_estimates(bag, topic='/estimate/imu'):
     """Return the stamps and orientations of an estimate topic, read with rosbags alone."""
-    stamps, quaternions = [], []
-    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        connections = [c for c in reader.connections if c.topic == topic]
-        for connection, _, data in reader.messages(connections):
-            message = reader.deserialize(data, connection.msgtype)
-            stamps.append(message.header.stamp.sec * 10 ** 9 + message.header.stamp.nanosec)
-            o = message.orientation
-            quaternions.append([o.w, o.x, o.y, o.z])
-    return numpy.array(stamps), numpy.array(quaternions)
+    stamps, messages = read_topic(bag, topic)
+    return stamps, numpy.array([[m.orientation.w, m.orientation.x, m.orientation.y,
+                                 m.orientation.z] for m in messages])
 
 
 @pytest.fixture(scope='module')

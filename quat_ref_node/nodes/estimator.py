@@ -38,8 +38,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from std_msgs.msg import String
 
-from .node_support import (declare_table, LATCHED, parameter_help, parse_node_arguments,
-                           require_topic_name, shutdown_ends_spinning, ThrottledWarnings)
+from .node_support import (declare_table, LATCHED, new_model_description, parameter_help,
+                           parse_node_arguments, require_topic_name, shutdown_ends_spinning,
+                           ThrottledWarnings)
 from ..core.errors import ExtraError, import_extra, ParameterError, quoted
 from ..core.estimators.library_adapters import (ACCEL_TIMINGS, ADAPTERS, EXTRA, LibraryStep,
                                                 setup_from_description)
@@ -157,20 +158,14 @@ class Estimator(Node):
 
     def _on_model(self, message: String) -> None:
         try:
-            self._use_model(message.data)
+            description = new_model_description(self, message.data,
+                                                self.model_subscription.topic_name)
+            if description is not None:
+                self._use_model(description)
         except Exception as error:  # the node outlives any message: count, warn, go on
             self._callback_failed('model', error)
 
-    def _use_model(self, text: str) -> None:
-        try:
-            description = ModelDescription.from_json(text)
-        except ParameterError as error:
-            self.bad_models += 1
-            self.warnings.warn(f'bad model ({error.name})', 'ignoring a bad model description '
-                               f'on {self.model_subscription.topic_name}: {error}')
-            return
-        if description == self.description:
-            return
+    def _use_model(self, description: ModelDescription) -> None:
         try:
             step = self.factory(setup_from_description(description, self.settings['options']))
         except (ParameterError, TypeError, ValueError) as error:  # TypeError: an unknown option

@@ -34,6 +34,7 @@ from rclpy.validate_topic_name import validate_topic_name
 from .. import __version__
 from ..core.diagnostics import PERIOD_S
 from ..core.errors import ParameterError
+from ..core.motion.description import ModelDescription
 from ..formats.ros_conversion import message_class
 from ..formats.topics import TOPICS
 from ..parameters import ParameterSpec, read_params_file
@@ -296,3 +297,24 @@ class BackgroundSpinner:
             self._error = error
         finally:
             self._ended.set()
+
+
+def new_model_description(node: Any, text: str, topic: str) -> Optional[ModelDescription]:
+    """
+    Return the model description a model message carries, or None if there is none to take.
+
+    A bad description is counted (``node.bad_models``) and warned of, throttled
+    (``node.warnings``); one equal to the node's own (``node.description``) is none to take.
+
+    :param node: the node that reads the model topic.
+    :param text: the message's text (JSON).
+    :param topic: the model topic's name, for the warning.
+    """
+    try:
+        description = ModelDescription.from_json(text)
+    except ParameterError as error:
+        node.bad_models += 1
+        node.warnings.warn(f'bad model ({error.name})', 'ignoring a bad model description on '
+                           f'{topic}: {error}')
+        return None
+    return None if description == node.description else description

@@ -50,9 +50,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64, String
 
-from .node_support import (create_diagnostics, declare_table, LATCHED, parameter_help,
-                           parse_node_arguments, require_topic_name, shutdown_ends_spinning,
-                           ThrottledWarnings)
+from .node_support import (create_diagnostics, declare_table, LATCHED, new_model_description,
+                           parameter_help, parse_node_arguments, require_topic_name,
+                           shutdown_ends_spinning, ThrottledWarnings)
 from .. import __version__
 from ..core.algebra.timebase import ns_to_seconds, seconds_to_ns, span_seconds_to_ns
 from ..core.diagnostics import monitor_status, MonitorSettings, MonitorSnapshot
@@ -320,20 +320,13 @@ class TruthMonitor(Node):
 
     def _on_model(self, message: String) -> None:
         try:
-            self._use_model(message.data)
+            description = new_model_description(self, message.data, topics.TOPICS['model'][0])
+            if description is not None:
+                self._use_model(description)
         except Exception as error:  # a monitor outlives any message: count, warn, go on
             self._callback_failed('model', error)
 
-    def _use_model(self, text: str) -> None:
-        try:
-            description = ModelDescription.from_json(text)
-        except ParameterError as error:
-            self.bad_models += 1
-            self.warnings.warn(f'bad model ({error.name})', f'ignoring a bad model description on '
-                               f'{topics.TOPICS["model"][0]}: {error}')
-            return
-        if description == self.description:
-            return
+    def _use_model(self, description: ModelDescription) -> None:
         if self.description is not None:
             self.model_changes += 1
             self.get_logger().warning('the model description changed (virtual_gyro restarted?):'
