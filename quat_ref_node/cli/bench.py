@@ -26,8 +26,8 @@ from typing import Any, Dict, IO, Iterable, Iterator, List, Sequence, Tuple
 import numpy
 
 from . import CommandError, EXIT_STATUS
-from .common import (add_config_options, add_output_option, configured_ticks,
-                     configured_values, load_config, model_title, Progress)
+from .common import (add_config_options, add_output_option, configured_ticks, load_config,
+                     load_configured, model_title, Progress)
 from ..core.algebra.timebase import ns_to_seconds
 from ..core.errors import ParameterError
 from ..core.estimators.attitude import (AlgorithmResult, ALGORITHMS, evaluate, INCREMENTS,
@@ -264,7 +264,8 @@ def write_strapdown_table(stream: IO[str], results: List[StrapdownResult], headi
     stream.write('\n'.join(lines) + '\n')
 
 
-def filter_runs(args: argparse.Namespace, config: Any, ticks: int) -> List[Any]:
+def filter_runs(args: argparse.Namespace, config: Any, values: Dict[str, Any], ticks: int
+                ) -> List[Any]:
     """
     Return the campaign runs of the library filters of ``--filters``, checked before any runs.
 
@@ -274,13 +275,13 @@ def filter_runs(args: argparse.Namespace, config: Any, ticks: int) -> List[Any]:
 
     :param args: the parsed arguments.
     :param config: the configuration (:class:`~quat_ref_node.parameters.GyroConfig`).
+    :param values: the values it was resolved from (:func:`~.common.load_configured`).
     :param ticks: the run's ticks.
     :raises CommandError: with a timing or front end, without gravity, or for an unknown or
         missing library.
     """
     from ..core.campaign.campaign_file import library_estimator, parse_errors
     from ..core.campaign.runs import CampaignError, RunSpec
-    from ..parameters import SPECS
 
     if config.timing is not None or config.front_end is not None:
         raise CommandError('--filters runs the filters on the exact IMU at its ticks: leave out '
@@ -294,8 +295,7 @@ def filter_runs(args: argparse.Namespace, config: Any, ticks: int) -> List[Any]:
         estimators = [library_estimator('--filters', name) for name in names]
     except (CampaignError, ParameterError) as error:
         raise CommandError(f'--filters: {error}') from None
-    values = configured_values(args, {'duration': args.duration})[0]
-    motion_values = tuple(sorted((k, v) for k, v in values.items() if k in SPECS))
+    motion_values = tuple(sorted(values.items()))
     exact = parse_errors(['none'])[0]
     return [RunSpec(motion='bench', motion_values=motion_values, grade=exact.name,
                     errors=exact.errors, seed=0, duration=ns_to_seconds(ticks * config.dt_ns),
@@ -539,13 +539,13 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError('--format csv writes one table, of the algorithms: with --filters, '
                            'give --format json or table')
     algorithms = select_algorithms('all' if args.algorithms is None else args.algorithms)
-    config = load_config(args, extra={'duration': args.duration})
+    config, values = load_configured(args, extra={'duration': args.duration})
     if config.timing is not None and args.algorithms is None:
         # A message carries no rate at the tick instants: all, with a timing, is all it feeds.
         algorithms = [algorithm for algorithm in algorithms if algorithm.reads == INCREMENTS]
     ticks = configured_ticks(config, args.duration, 'bench --params config/coning.yaml')
     check_enough_ticks(ticks, algorithms, config.dt_ns)
-    runs = None if args.filters is None else filter_runs(args, config, ticks)
+    runs = None if args.filters is None else filter_runs(args, config, values, ticks)
     duration = ns_to_seconds(ticks * config.dt_ns)
     progress = Progress(ticks, f'bench ({len(algorithms)} algorithms)')
     results = evaluate(config.model, config.timebase(0), ticks, algorithms,

@@ -5,7 +5,7 @@ import os
 import re
 import sys
 import time
-from typing import Any, Dict, FrozenSet, IO, List, Optional, Tuple, TYPE_CHECKING
+from typing import Any, Dict, IO, List, Optional, Tuple, TYPE_CHECKING
 
 from . import CommandError
 from ..core.algebra.timebase import ns_to_seconds
@@ -253,10 +253,14 @@ def load_config(args: argparse.Namespace,
     return load_configured(args, extra)[0]
 
 
-def configured_values(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
-                      ) -> Tuple[Dict[str, Any], List[str]]:
+def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
+                    ) -> Tuple[GyroConfig, Dict[str, Any]]:
     """
-    Return the values the params file and the options set, by name, and the notes on them.
+    Return what :func:`load_config` returns, and the values the params file or options set.
+
+    The values, by name, tell a value that was asked for from a default, e.g. gravity: a
+    params file that sets it asks for the specific force as ``--gravity`` does; they are also
+    what a campaign's motion is made of (``quat_ref bench --filters``).
 
     :param args: parsed arguments with the options of :func:`add_config_options`.
     :param extra: further command-line values (e.g. gravity), None entries ignored.
@@ -278,28 +282,14 @@ def configured_values(args: argparse.Namespace, extra: Optional[Dict[str, Any]] 
     for name, value in (extra or {}).items():
         if value is not None:
             values[name] = value
-    return values, notes
-
-
-def load_configured(args: argparse.Namespace, extra: Optional[Dict[str, Any]] = None
-                    ) -> Tuple[GyroConfig, FrozenSet[str]]:
-    """
-    Return what :func:`load_config` returns, and the names the params file or options set.
-
-    The names tell a value that was asked for from a default, e.g. gravity: a params file that
-    sets it asks for the specific force as ``--gravity`` does.
-
-    :param args: parsed arguments with the options of :func:`add_config_options`.
-    :param extra: further command-line values (e.g. gravity), None entries ignored.
-    """
-    values, notes = configured_values(args, extra)
-    config = resolve({name: value for name, value in values.items() if name in SPECS})
+    declared = {name: value for name, value in values.items() if name in SPECS}
+    config = resolve(declared)
     ignored = ignored_parameters(values, config.model_name, SPECS)
     if ignored:
         notes.append('ignoring ' + '; '.join(ignored))
     for note in notes:
         print(f'quat_ref: note: {note}', file=sys.stderr)
-    return config, frozenset(name for name in values if name in SPECS)
+    return config, declared
 
 
 def configured_ticks(config: GyroConfig, duration: Optional[float], command: str) -> int:
